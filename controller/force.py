@@ -1,0 +1,206 @@
+"""The thesis's force controller as a sampled law (MODEL.md section 3).
+
+Motor torque (motor side) ``tau = tau_compensate + tau_error + tau_retract``, saturated:
+
+- ``tau_compensate = (r/G) F_m`` cancels the spring torque on the motor (F_m = k x measured);
+- force mode (F_d > 0 or F_m > 0): ``tau_error = Kp e + Kd e'`` with the motor-angle error
+  ``e = (G/r)(F_d - F_m)/k`` that would correct the spring deflection;
+- flight mode (F_d = 0 and F_m = 0): ``tau_retract = Kp_r (theta0 - theta) - Kd_r theta'`` alone.
+
+The law is memoryless: the output at time t is a function of t and the measurements at t.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import NamedTuple
+
+from .gains import DEFAULT_FORCE_BANDWIDTH_HZ, DEFAULT_RETRACT_BANDWIDTH_HZ, critically_damped_gains
+from .nominal import NominalHopper
+
+__all__ = ["ForceControllerParameters", "ForceController", "ControlOutput", "FLIGHT_MODE", "FORCE_MODE"]
+
+FLIGHT_MODE = 0
+FORCE_MODE = 1
+
+_DEFAULT_ROTOR_INERTIA = 1.0 / 17.25**2
+_DEFAULT_FORCE_KP, _DEFAULT_FORCE_KD = critically_damped_gains(_DEFAULT_ROTOR_INERTIA, DEFAULT_FORCE_BANDWIDTH_HZ)
+_DEFAULT_RETRACT_KP, _DEFAULT_RETRACT_KD = critically_damped_gains(_DEFAULT_ROTOR_INERTIA, DEFAULT_RETRACT_BANDWIDTH_HZ)
+
+_POSITIVE = (
+    "body_mass", "gravity", "spring_stiffness", "spring_rest_length", "initial_body_height",
+    "output_radius", "gear_ratio", "reflected_inertia",
+)
+_NON_NEGATIVE = ("actuator_rest_length", "motor_torque_limit", "force_kp", "force_kd", "retract_kp", "retract_kd")
+
+
+class ControlOutput(NamedTuple):
+    """What the law returns for one sample.
+
+    Attributes
+    ----------
+    motor_torque : float
+        Saturated motor torque command [N.m].
+    desired_force : float
+        F_d(t) [N].
+    mode : int
+        ``FORCE_MODE`` (1) or ``FLIGHT_MODE`` (0).
+    """
+
+    motor_torque: float
+    desired_force: float
+    mode: int
+
+
+@dataclass(frozen=True)
+class ForceControllerParameters:
+    """Nominal-model parameters and gains of the force controller.
+
+    The nominal-model parameters mirror the plant's (same names, same defaults); they are the
+    controller's own belief, so a mismatch with the plant is a modelling choice, not a bug.
+
+    Parameters
+    ----------
+    body_mass, gravity, spring_stiffness : float
+        Nominal m [kg], g [m/s2], k [N/m].
+    spring_rest_length, actuator_rest_length : float
+        l_s, l_a [m].
+    initial_body_height : float
+        Nominal apex y0 [m].
+    initial_motor_angle : float
+        theta0 [rad], the retract target.
+    output_radius, gear_ratio : float
+        r [m], G [1].
+    reflected_inertia : float
+        I [kg.m2], for :meth:`with_bandwidths`.
+    motor_torque_limit : float
+        Saturation +-tau_lim [N.m].
+    force_kp, force_kd : float
+        Force-mode PD gains, motor side [N.m/rad], [N.m.s/rad].
+    retract_kp, retract_kd : float
+        Flight-mode retract PD gains [N.m/rad], [N.m.s/rad].
+    """
+
+    body_mass: float = 10.0
+    gravity: float = 9.81
+    spring_stiffness: float = 1.0e4
+    spring_rest_length: float = 0.10
+    actuator_rest_length: float = 0.05
+    initial_body_height: float = 0.2275
+    initial_motor_angle: float = 0.0
+    output_radius: float = 0.40
+    gear_ratio: float = 17.25
+    reflected_inertia: float = 1.0
+    motor_torque_limit: float = 25.0
+    force_kp: float = _DEFAULT_FORCE_KP
+    force_kd: float = _DEFAULT_FORCE_KD
+    retract_kp: float = _DEFAULT_RETRACT_KP
+    retract_kd: float = _DEFAULT_RETRACT_KD
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"ForceControllerParameters.{f.name} must be a finite number, got {value!r}")
+            if f.name in _POSITIVE and value <= 0.0:
+                raise ValueError(f"ForceControllerParameters.{f.name} must be > 0, got {value!r}")
+            if f.name in _NON_NEGATIVE and value < 0.0:
+                raise ValueError(f"ForceControllerParameters.{f.name} must be >= 0, got {value!r}")
+            object.__setattr__(self, f.name, float(value))
+
+    @property
+    def rotor_inertia(self) -> float:
+        """J = I / G**2 [kg.m2]."""
+        return self.reflected_inertia / self.gear_ratio**2
+
+    def with_bandwidths(self, force_hz: float, retract_hz: float) -> "ForceControllerParameters":
+        """A copy with critically damped gains for the given bandwidths [Hz] on J."""
+        from dataclasses import replace
+
+        kp, kd = critically_damped_gains(self.rotor_inertia, force_hz)
+        rkp, rkd = critically_damped_gains(self.rotor_inertia, retract_hz)
+        return replace(self, force_kp=kp, force_kd=kd, retract_kp=rkp, retract_kd=rkd)
+
+    def nominal(self) -> NominalHopper:
+        """The ideal passive hopper these parameters describe."""
+        leg = self.spring_rest_length + self.actuator_rest_length + self.output_radius / self.gear_ratio * self.initial_motor_angle
+        return NominalHopper(self.body_mass, self.gravity, self.spring_stiffness, leg, self.initial_body_height)
+
+
+class ForceController:
+    """The sampled force-control law.
+
+    Parameters
+    ----------
+    parameters : ForceControllerParameters, optional
+        Defaults are the project's (MODEL.md plus the default bandwidths).
+    """
+
+    def __init__(self, parameters: ForceControllerParameters | None = None) -> None:
+        self.parameters = p = parameters if parameters is not None else ForceControllerParameters()
+        self.nominal = p.nominal()
+        self._rho = p.output_radius / p.gear_ratio
+        # e = (G/r)(F_d - F_m)/k: motor angle per newton of force error.
+        self._angle_per_force = 1.0 / (self._rho * p.spring_stiffness)
+
+    def mode(self, time: float, spring_deflection: float) -> int:
+        """``FORCE_MODE`` when F_d(time) > 0 or the measured force is positive, else ``FLIGHT_MODE``."""
+        if self.nominal.desired_force(time) > 0.0 or spring_deflection > 0.0:
+            return FORCE_MODE
+        return FLIGHT_MODE
+
+    def unsaturated_torque(
+        self, mode: int, time: float, spring_deflection: float, spring_deflection_rate: float,
+        motor_angle: float, motor_velocity: float,
+    ) -> float:
+        """The torque command of ``mode`` before the saturation [N.m] (arguments as :meth:`__call__`)."""
+        nominal = self.nominal
+        return self.torque_law(
+            mode, nominal.desired_force(time), nominal.desired_force_rate(time),
+            spring_deflection, spring_deflection_rate, motor_angle, motor_velocity,
+        )
+
+    def torque_law(
+        self, mode: int, desired_force: float, desired_force_rate: float, spring_deflection: float,
+        spring_deflection_rate: float, motor_angle: float, motor_velocity: float,
+    ) -> float:
+        """The unsaturated torque [N.m] for a given desired force [N] and its rate [N/s].
+
+        Lets a caller that knows on which side of a stance-window edge it is (the monolithic
+        reference, whose segments end there) evaluate the law without the edge ambiguity.
+        """
+        p = self.parameters
+        if mode == FORCE_MODE:
+            measured = p.spring_stiffness * spring_deflection
+            error = self._angle_per_force * (desired_force - measured)
+            error_rate = self._angle_per_force * (desired_force_rate - p.spring_stiffness * spring_deflection_rate)
+            return self._rho * measured + p.force_kp * error + p.force_kd * error_rate
+        return p.retract_kp * (p.initial_motor_angle - motor_angle) - p.retract_kd * motor_velocity
+
+    def saturate(self, torque: float) -> float:
+        """Clip a torque to +-motor_torque_limit [N.m]."""
+        limit = self.parameters.motor_torque_limit
+        return min(max(torque, -limit), limit)
+
+    def __call__(
+        self, time: float, spring_deflection: float, spring_deflection_rate: float, motor_angle: float, motor_velocity: float
+    ) -> ControlOutput:
+        """Torque command for the measurements at ``time``.
+
+        Parameters
+        ----------
+        time : float
+            [s], on the undisturbed clock that started at t = 0.
+        spring_deflection, spring_deflection_rate : float
+            x [m], x' [m/s] (the force sensor: F_m = k x).
+        motor_angle, motor_velocity : float
+            theta [rad], theta' [rad/s].
+
+        Returns
+        -------
+        ControlOutput
+        """
+        mode = self.mode(time, spring_deflection)
+        torque = self.unsaturated_torque(mode, time, spring_deflection, spring_deflection_rate, motor_angle, motor_velocity)
+        return ControlOutput(self.saturate(torque), self.nominal.desired_force(time), mode)

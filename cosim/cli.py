@@ -1,0 +1,106 @@
+"""The ``hopper-cosim`` command line.
+
+Exit codes: 0 success, 1 a simulation failed, 2 bad input (one line per problem, no traceback
+unless ``--debug``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["main"]
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class BadInput(ValueError):
+    """An error in what the user typed; printed without a traceback, exit code 2."""
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+def _reference_command(args: argparse.Namespace) -> int:
+    from .cases import reference_case
+    from .reference import simulate_reference
+    from .summary import format_summary
+
+    try:
+        case = reference_case(args.scenario, args.controller, args.set or [])
+    except ValueError as error:
+        raise BadInput(str(error)) from error
+    stop = args.stop_time if args.stop_time is not None else 3.0 * case.nominal.period
+    started = time.perf_counter()
+    result = simulate_reference(case.plant, case.schedule, case.controller, stop)
+    elapsed = time.perf_counter() - started
+    path = result.to_csv(args.output)
+    print(f"wrote {path} ({len(result.time)} rows, {elapsed:.2f} s)")
+    print(format_summary([(f"{case.scenario}/{case.controller_kind}", case, result)]))
+    return EXIT_OK
+
+
+def _scenarios_command(args: argparse.Namespace) -> int:
+    from .cases import CONTROLLERS, reference_case
+    from .reference import simulate_reference
+    from .summary import format_summary
+    from ground import SCENARIOS
+
+    rows = []
+    for name in SCENARIOS:
+        for kind in CONTROLLERS:
+            case = reference_case(name, kind, args.set or [])
+            result = simulate_reference(case.plant, case.schedule, case.controller, 3.0 * case.nominal.period)
+            rows.append((f"{name}/{kind}", case, result))
+    print(format_summary(rows))
+    return EXIT_OK
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hopper-cosim", description=__doc__.splitlines()[0])
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    reference = commands.add_parser("reference", help="monolithic reference run (one stiff ODE) to CSV")
+    reference.add_argument("scenario", help="undisturbed, drop or soft")
+    reference.add_argument("--controller", default="force", help="passive (locked motor) or force (default)")
+    reference.add_argument("--stop-time", type=_positive_float, help="end time [s] (default: 3 nominal periods)")
+    reference.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")
+    reference.add_argument("--output", required=True, help="CSV file to write")
+    reference.set_defaults(run=_reference_command)
+
+    scenarios = commands.add_parser("scenarios", help="the six reference runs and their key numbers")
+    scenarios.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")
+    scenarios.set_defaults(run=_scenarios_command)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except BadInput as error:
+        if args.debug:
+            raise
+        print(f"hopper-cosim: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (RuntimeError, ArithmeticError, OSError) as error:
+        if args.debug:
+            raise
+        print(f"hopper-cosim: simulation failed: {error}", file=sys.stderr)
+        return EXIT_FAILED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,123 @@
+"""A simulation result: sampled columns, the events seen, and an atomic CSV writer."""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ResultEvent", "SimulationResult", "write_csv_atomically"]
+
+
+@dataclass(frozen=True)
+class ResultEvent:
+    """An event reported by a simulation.
+
+    Attributes
+    ----------
+    kind : str
+        ``touchdown``, ``liftoff``, ``apex``, ``peak_force``, ``spring_bottomed``, ...
+    time : float
+        [s].
+    source : str
+        Where it came from (for example ``plant`` or ``reference``).
+    """
+
+    kind: str
+    time: float
+    source: str = "plant"
+
+
+@dataclass
+class SimulationResult:
+    """Time series of a run, one row per sample, columns named ``instance.variable``.
+
+    Attributes
+    ----------
+    time : numpy.ndarray
+        Sample times [s], non-decreasing.
+    columns : dict of str to numpy.ndarray
+        One array per variable, aligned with ``time``.
+    events : list of ResultEvent
+        Events in time order.
+    complete : bool
+        False when the run stopped before its stop time; such a result is written with
+        an ``# INCOMPLETE`` first line so that no reader mistakes it for a whole run.
+    metadata : dict
+        Free-form facts about the run (scenario, controller, step size ...).
+    """
+
+    time: np.ndarray
+    columns: dict[str, np.ndarray]
+    events: list[ResultEvent] = field(default_factory=list)
+    complete: bool = True
+    metadata: dict = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == "time":
+            return self.time
+        try:
+            return self.columns[name]
+        except KeyError:
+            raise KeyError(f"no column {name!r} in the result; columns: {', '.join(self.columns)}") from None
+
+    def event_times(self, kind: str) -> list[float]:
+        """Times of the events of one kind [s]."""
+        return [e.time for e in self.events if e.kind == kind]
+
+    def to_csv(self, path: str | os.PathLike) -> Path:
+        """Write ``time`` then every column, atomically (see :func:`write_csv_atomically`)."""
+        names = ["time", *self.columns]
+        data = [self.time, *self.columns.values()]
+        header = None if self.complete else "# INCOMPLETE: the run stopped early; rows end at the last good sample"
+        return write_csv_atomically(path, names, data, header)
+
+
+def _format(value: float) -> str:
+    # repr round-trips a float exactly and is deterministic: the same run gives the same bytes.
+    if math.isfinite(value) and value == int(value) and abs(value) < 1e15:
+        return str(int(value))
+    return repr(float(value))
+
+
+def write_csv_atomically(
+    path: str | os.PathLike, names: list[str], columns: list[np.ndarray], comment: str | None = None
+) -> Path:
+    """Write columns to a CSV file through a temporary file and a rename.
+
+    An interrupted write never leaves a truncated file under ``path``.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination.
+    names : list of str
+        Header row.
+    columns : list of numpy.ndarray
+        Equal-length columns; booleans are written as 0/1.
+    comment : str, optional
+        A first line, written as is (it should start with ``#``).
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    arrays = [np.asarray(c, dtype=float) for c in columns]
+    lengths = {len(a) for a in arrays}
+    if len(lengths) > 1:
+        raise ValueError(f"columns of unequal length {sorted(lengths)} for {target}")
+    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
+    try:
+        with os.fdopen(handle, "w", newline="") as stream:
+            if comment:
+                stream.write(comment + "\n")
+            stream.write(",".join(names) + "\n")
+            for row in zip(*(a.tolist() for a in arrays)):
+                stream.write(",".join(_format(v) for v in row) + "\n")
+        os.replace(temporary, target)
+    except BaseException:
+        os.unlink(temporary)
+        raise
+    return target

@@ -1,0 +1,1 @@
+"""pythonfmu adapters of the plant, ground and controller, and the FMU build."""

@@ -1,0 +1,48 @@
+"""A minimal in-process loop over the physics objects (no FMI): plant, ground, sampled controller.
+
+It is the co-simulation in its simplest form (Gauss-Seidel: plant steps, then ground and
+controller read its outputs at the new time) and lets the physics tests check the coupling
+error without building anything.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controller import ForceController, ForceControllerParameters
+from ground import GroundModel, GroundSchedule
+from plant import HopperPlant, PlantParameters
+
+
+def run_sampled(
+    plant_parameters: PlantParameters,
+    schedule: GroundSchedule,
+    controller_parameters: ForceControllerParameters | None,
+    step_size: float,
+    steps: int,
+) -> dict[str, np.ndarray]:
+    """Run ``steps`` steps of ``step_size`` [s]; returns sampled columns (time first)."""
+    plant = HopperPlant(plant_parameters)
+    ground = GroundModel(schedule)
+    law = ForceController(controller_parameters) if controller_parameters is not None else None
+    surface = ground.update(0.0, False, plant.outputs().toe_height)
+    plant.reset(None, surface.height, surface.compliance)
+    rows = []
+    events = []
+    torque = 0.0
+    for n in range(steps + 1):
+        t = n * step_size
+        out = plant.outputs()
+        surface = ground.update(t, out.in_contact, out.toe_height)
+        if law is not None:
+            torque = law(t, out.spring_deflection, out.spring_deflection_rate, out.motor_angle, out.motor_velocity).motor_torque
+        rows.append((t, out.body_height, out.body_velocity, out.motor_angle, out.motor_velocity, out.spring_force,
+                     out.mechanical_energy, out.motor_work, torque))
+        if n < steps:
+            events += plant.step(step_size, torque, surface.height, surface.compliance)
+    data = np.array(rows)
+    names = ("time", "body_height", "body_velocity", "motor_angle", "motor_velocity", "spring_force",
+             "mechanical_energy", "motor_work", "motor_torque")
+    columns = {name: data[:, i] for i, name in enumerate(names)}
+    columns["events"] = events
+    return columns
