@@ -1,0 +1,97 @@
+"""The nominal profile and the force-control law as a sampled function."""
+
+import math
+
+import pytest
+
+from controller import (
+    FLIGHT_MODE, FORCE_MODE, ForceController, ForceControllerParameters, NominalHopper,
+    bandwidth_of_gains, critically_damped_gains,
+)
+
+NOMINAL = NominalHopper()
+J = 1.0 / 17.25**2
+RHO = 0.4 / 17.25
+
+
+def test_profile_is_zero_outside_the_window_and_continuous_at_its_edges():
+    tf, ts, T = NOMINAL.fall_time, NOMINAL.stance_duration, NOMINAL.period
+    assert NOMINAL.desired_force(0.5 * tf) == 0.0
+    assert NOMINAL.desired_force(tf + 1e-9) == pytest.approx(0.0, abs=1e-4)
+    assert NOMINAL.desired_force(tf + ts - 1e-9) == pytest.approx(0.0, abs=1e-4)
+    assert NOMINAL.desired_force(tf + 0.5 * ts) == pytest.approx(NOMINAL.peak_force, rel=1e-12)
+    assert NOMINAL.desired_force(2 * T + tf + 0.5 * ts) == pytest.approx(NOMINAL.peak_force, rel=1e-12)
+    # Rate at touchdown is k v: the spring starts compressing at the touchdown speed.
+    assert NOMINAL.desired_force_rate(tf + 1e-12) == pytest.approx(1e4 * NOMINAL.touchdown_speed, rel=1e-9)
+
+
+def test_nominal_trajectory_is_continuous_and_periodic():
+    tf, ts, T = NOMINAL.fall_time, NOMINAL.stance_duration, NOMINAL.period
+    for edge in (tf, tf + ts):
+        assert NOMINAL.body_height(edge - 1e-12) == pytest.approx(NOMINAL.body_height(edge + 1e-12), abs=1e-10)
+        assert NOMINAL.body_velocity(edge - 1e-12) == pytest.approx(NOMINAL.body_velocity(edge + 1e-12), abs=1e-8)
+    assert NOMINAL.body_height(tf + 0.5 * ts) == pytest.approx(NOMINAL.minimum_body_height, abs=1e-15)
+    assert NOMINAL.body_height(1.3) == pytest.approx(NOMINAL.body_height(1.3 + 4 * T), abs=1e-12)
+
+
+def test_impulse_of_the_profile_balances_gravity_over_a_period():
+    n = 20000
+    ts = NOMINAL.stance_duration
+    impulse = sum(NOMINAL.stance_force((i + 0.5) * ts / n) for i in range(n)) * ts / n
+    assert impulse == pytest.approx(NOMINAL.stance_impulse, rel=1e-8)
+
+
+def test_gains_are_critically_damped_on_the_rotor_inertia():
+    kp, kd = critically_damped_gains(J, 40.0)
+    w = 2 * math.pi * 40.0
+    assert kp == pytest.approx(J * w * w) and kd == pytest.approx(2 * J * w)
+    assert kd**2 == pytest.approx(4 * J * kp)  # discriminant zero: double pole
+    assert bandwidth_of_gains(J, kp) == pytest.approx(40.0)
+    with pytest.raises(ValueError, match="bandwidth_hz"):
+        critically_damped_gains(J, 0.0)
+    p = ForceControllerParameters().with_bandwidths(20.0, 5.0)
+    assert p.force_kp == pytest.approx(J * (2 * math.pi * 20.0) ** 2)
+    assert p.retract_kd == pytest.approx(2 * J * 2 * math.pi * 5.0)
+
+
+def test_on_the_nominal_profile_the_command_only_compensates_the_spring():
+    law = ForceController()
+    tf, ts = NOMINAL.fall_time, NOMINAL.stance_duration
+    for s in (0.01, 0.05, 0.1):
+        t = tf + s
+        x = NOMINAL.compression(s)
+        xdot = NOMINAL.stance_force_rate(s) / 1e4
+        out = law(t, x, xdot, 0.0, 0.0)
+        assert out.mode == FORCE_MODE
+        assert out.desired_force == pytest.approx(1e4 * x)
+        assert out.motor_torque == pytest.approx(RHO * 1e4 * x, rel=1e-12)
+
+
+def test_force_error_extends_the_leg_and_flight_retracts_it():
+    law = ForceController()
+    t = NOMINAL.fall_time + 0.03
+    # Less force than desired and the toe unloaded (ground dropped away): push the leg out.
+    assert law(t, 0.0, 0.0, 0.0, 0.0).motor_torque > 0.0
+    # Flight outside the window: PD back to theta0.
+    out = law(0.05, 0.0, 0.0, 0.2, 0.0)
+    assert out.mode == FLIGHT_MODE and out.desired_force == 0.0
+    p = law.parameters
+    assert out.motor_torque == pytest.approx(max(-p.motor_torque_limit, -p.retract_kp * 0.2))
+    assert law(0.05, 0.0, 0.0, 0.0, 0.0).motor_torque == 0.0
+
+
+def test_command_is_saturated():
+    law = ForceController()
+    assert law(NOMINAL.fall_time + 0.05, 0.0, 0.0, 0.0, 0.0).motor_torque == 25.0
+    assert law(0.05, 0.0, 0.0, 100.0, 0.0).motor_torque == -25.0
+
+
+@pytest.mark.parametrize("name, value", [("force_kp", -1.0), ("body_mass", 0.0), ("gear_ratio", math.nan), ("retract_kd", math.inf)])
+def test_invalid_controller_parameters_are_refused(name, value):
+    with pytest.raises(ValueError, match=name):
+        ForceControllerParameters(**{name: value})
+
+
+def test_nominal_hopper_must_start_in_flight():
+    with pytest.raises(ValueError, match="initial_body_height"):
+        NominalHopper(initial_body_height=0.1)

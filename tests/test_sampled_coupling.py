@@ -1,0 +1,66 @@
+"""The exact stepper under the sampled controller: the coupling error and its convergence.
+
+With the torque held over a step, the only error left is the coupling's. Undisturbed, the
+controlled hopper leaves the passive trajectory only in the step in which touchdown falls
+(the command sampled in flight is 0 while the spring already loads the motor) and through the
+zero-order hold in stance; both vanish with the step.
+"""
+
+import numpy as np
+import pytest
+
+from controller import ForceControllerParameters, NominalHopper
+from cosim.reference import simulate_reference
+from ground import scenario
+from physics_loop import run_sampled
+from plant import PlantParameters
+
+NOMINAL = NominalHopper()
+T = NOMINAL.period
+
+
+def test_identical_to_passive_until_the_touchdown_step():
+    h = 1e-3
+    n = int(NOMINAL.fall_time / h)  # the last sample before touchdown
+    passive = run_sampled(PlantParameters(motor_locked=True), scenario("undisturbed"), None, h, n + 3)
+    force = run_sampled(PlantParameters(), scenario("undisturbed"), ForceControllerParameters(), h, n + 3)
+    before = slice(0, n + 1)
+    assert np.array_equal(force["body_height"][before], passive["body_height"][before])
+    assert np.all(force["motor_angle"][before] == 0.0)
+    # In the touchdown step the held command is 0 while the spring pushes on the motor.
+    assert force["motor_torque"][n] == 0.0
+    assert force["motor_angle"][n + 1] < 0.0
+
+
+def test_difference_from_passive_shrinks_with_the_step():
+    # Touchdown at the middle of a step for every h, so the touchdown-step share is comparable.
+    errors, steps = [], []
+    for periods_in_fall in (31.5, 63.5, 127.5, 255.5):
+        h = NOMINAL.fall_time / periods_in_fall
+        steps.append(h)
+        n = int(T / h)
+        passive = run_sampled(PlantParameters(motor_locked=True), scenario("undisturbed"), None, h, n)
+        force = run_sampled(PlantParameters(), scenario("undisturbed"), ForceControllerParameters(), h, n)
+        errors.append(np.abs(force["body_height"] - passive["body_height"]).max())
+    assert all(a > b for a, b in zip(errors, errors[1:])), errors
+    # The zero-order hold makes the error first order in h. At coarse steps the discrete
+    # force loop is far from its continuous limit (w_f h is 0.5 at the first step, with the
+    # 40 Hz loop), which lowers the observed order (0.6 there); between the two finest steps
+    # (w_f h < 0.13) it must be within 20 % of 1.
+    order = np.log(errors[-2] / errors[-1]) / np.log(steps[-2] / steps[-1])
+    assert 0.8 < order < 1.2, (order, errors)
+    assert errors[-1] < 5e-5
+
+
+@pytest.mark.parametrize("name", ["undisturbed", "soft"])
+def test_converges_to_the_monolithic_reference(name):
+    reference = simulate_reference(PlantParameters(), scenario(name), ForceControllerParameters(), 3 * T)
+    errors = []
+    for k in range(4):
+        h = 5e-4 / 2**k
+        run = run_sampled(PlantParameters(), scenario(name), ForceControllerParameters(), h, int(round(3 * T / h)))
+        inside = reference.time <= run["time"][-1]
+        y = np.interp(reference.time[inside], run["time"], run["body_height"])
+        errors.append(np.abs(y - reference["plant.body_height"][inside]).max())
+    assert all(a > b for a, b in zip(errors, errors[1:])), errors
+    assert errors[-1] < 1e-4
