@@ -65,6 +65,33 @@ def _scenarios_command(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _build_command(args: argparse.Namespace) -> int:
+    from fmus.build import build_fmus, default_build_dir
+
+    out = Path(args.out) if args.out else default_build_dir()
+    started = time.perf_counter()
+    paths = build_fmus(out, only_stale=not args.force)
+    for path in paths:
+        print(path)
+    print(f"{len(paths)} FMUs in {out} ({time.perf_counter() - started:.2f} s)")
+    return EXIT_OK
+
+
+def _validate_command(args: argparse.Namespace) -> int:
+    from .validation import validate_fmu_file
+
+    failed = False
+    for name in args.fmu:
+        problems = validate_fmu_file(Path(name))
+        if problems:
+            failed = True
+            for problem in problems:
+                print(f"{name}: {problem}")
+        else:
+            print(f"{name}: no problems")
+    return EXIT_FAILED if failed else EXIT_OK
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hopper-cosim", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -81,6 +108,15 @@ def _parser() -> argparse.ArgumentParser:
     scenarios = commands.add_parser("scenarios", help="the six reference runs and their key numbers")
     scenarios.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")
     scenarios.set_defaults(run=_scenarios_command)
+
+    build = commands.add_parser("build", help="build the plant, ground and controller FMUs from the sources")
+    build.add_argument("--out", help="destination folder (default: build/fmus in a checkout, else a user cache)")
+    build.add_argument("--force", action="store_true", help="rebuild even FMUs that are up to date")
+    build.set_defaults(run=_build_command)
+
+    validate = commands.add_parser("validate", help="check FMUs against the FMI standard (fmpy.validation)")
+    validate.add_argument("fmu", nargs="+", help="FMU files")
+    validate.set_defaults(run=_validate_command)
     return parser
 
 

@@ -111,6 +111,9 @@ class PlantOutputs:
         Kinetic + gravitational (y = 0 reference) + spring + ground-spring energy [J].
     motor_work : float
         Net motor work since t = 0 [J].
+    stance_peak_force : float
+        Largest toe force since the last touchdown (in stance) or of the last stance (in
+        flight), located exactly inside the steps [N]: the true peak whatever the step.
     """
 
     body_height: float
@@ -129,6 +132,7 @@ class PlantOutputs:
     ground_deflection: float
     mechanical_energy: float
     motor_work: float
+    stance_peak_force: float
 
 
 class HopperPlant:
@@ -156,6 +160,7 @@ class HopperPlant:
         self.state = self.initial_state()
         self._last_inputs = (0.0, 0.0, 0.0)
         self._bottomed_in_last_step = False
+        self._stance_peak_force = 0.0
 
     # -- state -----------------------------------------------------------------------------
     def initial_state(self, time: float = 0.0) -> PlantState:
@@ -174,14 +179,15 @@ class HopperPlant:
         self.state = replace(state, in_contact=overlap > _SURFACE_BAND or (state.in_contact and overlap >= -_SURFACE_BAND))
         self._last_inputs = (0.0, float(ground_height), float(ground_compliance))
         self._bottomed_in_last_step = False
+        self._stance_peak_force = self._effective_stiffness(ground_compliance) * max(overlap, 0.0) if self.state.in_contact else 0.0
 
     def snapshot(self) -> tuple:
         """Everything needed to restore the plant exactly (for FMI get/set FMU state)."""
-        return (self.state, self._last_inputs, self._bottomed_in_last_step)
+        return (self.state, self._last_inputs, self._bottomed_in_last_step, self._stance_peak_force)
 
     def restore(self, snapshot: tuple) -> None:
         """Undo to a :meth:`snapshot`."""
-        self.state, self._last_inputs, self._bottomed_in_last_step = snapshot
+        self.state, self._last_inputs, self._bottomed_in_last_step, self._stance_peak_force = snapshot
 
     # -- geometry --------------------------------------------------------------------------
     def _overlap(self, y: float, theta: float, ground_height: float) -> float:
@@ -271,6 +277,7 @@ class HopperPlant:
         elapsed = 0.0
         events: list[PlantEvent] = []
         bottomed = False
+        peak = self._stance_peak_force
         zero_length = 0
         while True:
             segment = self._segment(state, tau_a, ground_height, stiffness)
@@ -282,6 +289,8 @@ class HopperPlant:
                         f"(overlap {segment.d0!r} m, rate {segment.dv0!r} m/s)"
                     )
                 state = replace(state, in_contact=not state.in_contact)
+                if state.in_contact:
+                    peak = 0.0
                 events.append(PlantEvent("touchdown" if state.in_contact else "liftoff", start_time + elapsed, state.body_height, state.body_velocity))
                 continue
             if state.in_contact and segment.d0 >= bottom_overlap - _SURFACE_BAND:
@@ -307,6 +316,8 @@ class HopperPlant:
                     t = state.body_velocity / p.gravity
                     if t < t_event or (kind is None and t <= t_event):
                         kind, t_event = "apex", t
+            if state.in_contact:
+                peak = max(peak, stiffness * segment.max_overlap(t_event))
             trig = self._cached_trig(segment.w, t_event) if segment.w > 0.0 and kind is None and elapsed == 0.0 else None
             y, v, theta, omega = segment.at(t_event, trig)
             work = state.motor_work + tau_a * (theta - state.motor_angle)
@@ -322,6 +333,8 @@ class HopperPlant:
                 bottomed = True
             else:
                 in_contact = kind == "touchdown"
+                if in_contact:
+                    peak = 0.0
             event_time = start_time + elapsed
             state = PlantState(event_time, y, v, theta, omega, in_contact, work)
             events.append(PlantEvent(kind, event_time, y, v))
@@ -330,6 +343,7 @@ class HopperPlant:
         self.state = replace(state, time=start_time + h)
         self._last_inputs = (tau_a, ground_height, ground_compliance)
         self._bottomed_in_last_step = bottomed
+        self._stance_peak_force = peak
         return events
 
     # -- outputs ---------------------------------------------------------------------------
@@ -373,4 +387,5 @@ class HopperPlant:
             ground_deflection=force * ground_compliance,
             mechanical_energy=energy,
             motor_work=s.motor_work,
+            stance_peak_force=max(self._stance_peak_force, force),
         )

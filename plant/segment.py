@@ -152,6 +152,27 @@ class Segment:
             sign * (self.d0 - level), sign * self.dv0, sign * 0.5 * self.overlap_accel, horizon
         )
 
+    def max_overlap(self, t_end: float) -> float:
+        """Largest overlap d over ``[0, t_end]`` [m] (contact segments: a crest of the sinusoid
+        or an end point; flight segments: an end point of the parabola or its vertex)."""
+        best = max(self.d0, self.overlap_at(t_end))
+        if self.w > 0.0:
+            amplitude = math.hypot(self.cos_amp, self.sin_amp)
+            crest = (math.atan2(self.sin_amp, self.cos_amp) % _TWO_PI) / self.w
+            if 0.0 < crest < t_end:
+                best = max(best, self.d_eq + amplitude)
+        elif self.overlap_accel < 0.0:
+            vertex = -self.dv0 / self.overlap_accel
+            if 0.0 < vertex < t_end:
+                best = max(best, self.overlap_at(vertex))
+        return best
+
+    def overlap_at(self, t: float) -> float:
+        """Overlap d at ``t`` after the start [m]."""
+        if self.w > 0.0:
+            return self.d_eq + self.cos_amp * math.cos(self.w * t) + self.sin_amp * math.sin(self.w * t)
+        return self.d0 + t * (self.dv0 + 0.5 * self.overlap_accel * t)
+
     def at(self, t: float, trig: tuple[float, float] | None = None) -> tuple[float, float, float, float]:
         """State ``(y, v, theta, omega)`` at time ``t`` after the start [m, m/s, rad, rad/s].
 

@@ -1,0 +1,112 @@
+"""FMU adapter of the thesis force controller (``ForceController.fmu``): FMI glue around :mod:`controller`.
+
+The law is memoryless: its outputs at a communication point are computed from the inputs of
+that point and the FMU's time whenever they are read (direct feedthrough), so a Gauss-Seidel
+master that sets the plant's new outputs first applies the torque without delay.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pythonfmu import DefaultExperiment, Fmi2Slave
+
+from controller import ForceController as ControlLaw
+from controller import ForceControllerParameters
+
+try:
+    from . import hopper_fmu_support as support
+except ImportError:  # pragma: no cover - exercised inside built FMUs
+    import hopper_fmu_support as support
+
+Var = support.Var
+_DEFAULTS = ForceControllerParameters()
+
+PARAMETERS = [
+    Var("body_mass", "Real", "parameter", "Nominal body mass m [kg]", _DEFAULTS.body_mass),
+    Var("gravity", "Real", "parameter", "Nominal gravitational acceleration g [m/s2]", _DEFAULTS.gravity),
+    Var("spring_stiffness", "Real", "parameter", "Leg spring stiffness k, also the force sensor's gain [N/m]", _DEFAULTS.spring_stiffness),
+    Var("spring_rest_length", "Real", "parameter", "Unstretched leg spring length l_s [m]", _DEFAULTS.spring_rest_length),
+    Var("actuator_rest_length", "Real", "parameter", "Actuator length l_a at motor angle 0 [m]", _DEFAULTS.actuator_rest_length),
+    Var("initial_body_height", "Real", "parameter", "Nominal apex height y0 [m]", _DEFAULTS.initial_body_height),
+    Var("initial_motor_angle", "Real", "parameter", "Retract target theta0 [rad]", _DEFAULTS.initial_motor_angle),
+    Var("output_radius", "Real", "parameter", "Transmission output radius r [m]", _DEFAULTS.output_radius),
+    Var("gear_ratio", "Real", "parameter", "Transmission ratio G [1]", _DEFAULTS.gear_ratio),
+    Var("reflected_inertia", "Real", "parameter", "Reflected inertia I, for reference only (gains are explicit) [kg.m2]", _DEFAULTS.reflected_inertia),
+    Var("motor_torque_limit", "Real", "parameter", "Saturation of the command [N.m]", _DEFAULTS.motor_torque_limit),
+    Var("force_kp", "Real", "parameter", "Force-mode proportional gain, motor side [N.m/rad]", _DEFAULTS.force_kp),
+    Var("force_kd", "Real", "parameter", "Force-mode derivative gain, motor side [N.m.s/rad]", _DEFAULTS.force_kd),
+    Var("retract_kp", "Real", "parameter", "Flight retract proportional gain [N.m/rad]", _DEFAULTS.retract_kp),
+    Var("retract_kd", "Real", "parameter", "Flight retract derivative gain [N.m.s/rad]", _DEFAULTS.retract_kd),
+]
+INPUTS = [
+    Var("spring_deflection", "Real", "input", "Measured spring compression x; F_m = k x [m]", 0.0),
+    Var("spring_deflection_rate", "Real", "input", "Measured compression rate x' [m/s]", 0.0),
+    Var("motor_angle", "Real", "input", "Measured motor angle theta [rad]", 0.0),
+    Var("motor_velocity", "Real", "input", "Measured motor velocity theta' [rad/s]", 0.0),
+]
+OUTPUTS = [
+    Var("motor_torque", "Real", "output", "Saturated motor torque command [N.m]"),
+    Var("desired_force", "Real", "output", "Desired toe force F_d of the nominal profile [N]"),
+    Var("mode", "Integer", "output", "Active mode: 1 force control, 0 flight retract"),
+]
+VARIABLES = PARAMETERS + INPUTS + OUTPUTS
+DIRECT_FEEDTHROUGH = True
+_INPUT_NAMES = tuple(var.name for var in INPUTS)
+
+
+class ForceController(Fmi2Slave):
+    """Force controller of Koepl (2009): spring compensation, force PD in stance, retract PD in flight."""
+
+    author = "hopper-cosim"
+    description = "Force controller tracking the ideal passive hopper's toe-force profile (Koepl 2009)"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self._law = ControlLaw(_DEFAULTS)
+        self._time = 0.0
+        getters = {
+            "motor_torque": lambda: self._output().motor_torque,
+            "desired_force": lambda: self._output().desired_force,
+            "mode": lambda: self._output().mode,
+        }
+        support.register_table(self, VARIABLES, getters)
+
+    def _output(self):
+        if support.check_finite_inputs(self, _INPUT_NAMES):
+            # Never hand a number computed from garbage to the plant: a zero command is safe and
+            # do_step reports the problem with a Discard.
+            return self._law(self._time, 0.0, 0.0, 0.0, 0.0)._replace(motor_torque=math.nan)
+        return self._law(self._time, self.spring_deflection, self.spring_deflection_rate, self.motor_angle, self.motor_velocity)
+
+    def setup_experiment(self, start_time: float, stop_time=None, tolerance=None) -> None:
+        self._time = float(start_time)
+
+    def exit_initialization_mode(self) -> None:
+        try:
+            self._law = ControlLaw(ForceControllerParameters(**{var.name: getattr(self, var.name) for var in PARAMETERS}))
+        except ValueError as error:
+            support.log_error(self, self._time, f"invalid parameter: {error}")
+            raise
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        bad = support.check_finite_inputs(self, _INPUT_NAMES)
+        if bad:
+            support.log_error(self, current_time, "invalid input, step refused: " + ", ".join(bad))
+            return False
+        self._time = current_time + step_size
+        return True
+
+    def _get_fmu_state(self) -> dict:
+        return {
+            "parameters": {var.name: getattr(self, var.name) for var in PARAMETERS},
+            "inputs": {var.name: getattr(self, var.name) for var in INPUTS},
+            "time": self._time,
+        }
+
+    def _set_fmu_state(self, saved: dict) -> None:
+        for name, value in {**saved["parameters"], **saved["inputs"]}.items():
+            setattr(self, name, value)
+        self._law = ControlLaw(ForceControllerParameters(**saved["parameters"]))
+        self._time = saved["time"]

@@ -1,0 +1,135 @@
+"""The pythonfmu adapters exercised in process (no build): same numbers as the physics core.
+
+This layer checks the glue (variables, initialization, stepping, state, errors) fast; the
+built FMUs are exercised through fmpy in ``test_built_fmus.py``.
+"""
+
+import math
+
+import pytest
+
+from controller import ForceController as Law
+from controller import ForceControllerParameters
+from fmus.force_controller_fmu import ForceController
+from fmus.ground_fmu import Ground
+from fmus.hopper_plant_fmu import HopperPlant
+from ground import GroundModel, scenario
+from plant import HopperPlant as Plant
+from plant import PlantParameters
+
+
+def initialized(slave_class, **values):
+    slave = slave_class(instance_name="test")
+    for name, value in values.items():
+        setattr(slave, name, value)
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    return slave
+
+
+def outputs(slave, names):
+    by_name = {v.name: v for v in slave.vars.values()}
+    return {name: by_name[name].getter() for name in names}
+
+
+def test_plant_slave_matches_the_stepper():
+    slave = initialized(HopperPlant, motor_locked=False)
+    plant = Plant(PlantParameters())
+    events = []
+    for n in range(300):
+        torque = 0.5 * math.sin(n / 10)
+        slave.motor_torque = torque
+        assert slave.do_step(n * 1e-3, 1e-3)
+        events += plant.step(1e-3, torque, 0.0, 0.0)
+    expected = plant.outputs()
+    got = outputs(slave, ["body_height", "motor_angle", "spring_force", "motor_work", "in_contact", "stance_peak_force"])
+    for name, value in got.items():
+        assert value == getattr(expected, name), name
+    counts = outputs(slave, ["touchdown_count", "liftoff_count", "last_touchdown_time"])
+    assert counts["touchdown_count"] == 1 and counts["liftoff_count"] == 1
+    assert counts["last_touchdown_time"] == next(e.time for e in events if e.kind == "touchdown")
+
+
+def test_ground_slave_plays_the_schedule_from_its_inputs():
+    slave = initialized(Ground, scenario="drop", drop_depth=0.08)
+    model = GroundModel(scenario("drop", drop_depth=0.08))
+    for n, (contact, toe) in enumerate([(False, 0.1), (True, 0.0), (False, 0.01), (True, -0.08), (False, -0.07), (False, 0.01)]):
+        slave.in_contact, slave.toe_height = contact, toe
+        slave.do_step(n * 0.1, 0.1)
+        expected = model.update((n + 1) * 0.1, contact, toe)
+        got = outputs(slave, ["ground_height", "ground_compliance"])
+        assert (got["ground_height"], got["ground_compliance"]) == (expected.height, expected.compliance)
+    assert outputs(slave, ["liftoff_count"])["liftoff_count"] == 2
+
+
+def test_controller_slave_is_the_law_at_the_current_time_and_inputs():
+    slave = initialized(ForceController, force_kp=80.0)
+    law = Law(ForceControllerParameters(force_kp=80.0))
+    slave.do_step(0.0, 0.15)  # time is now 0.15 s, inside the first nominal stance
+    slave.spring_deflection, slave.spring_deflection_rate = 0.01, 0.3
+    expected = law(0.15, 0.01, 0.3, 0.0, 0.0)
+    got = outputs(slave, ["motor_torque", "desired_force", "mode"])
+    assert (got["motor_torque"], got["desired_force"], got["mode"]) == tuple(expected)
+    # Direct feedthrough: a new input changes the output at once, without a step.
+    slave.spring_deflection = 0.02
+    assert outputs(slave, ["motor_torque"])["motor_torque"] == law(0.15, 0.02, 0.3, 0.0, 0.0).motor_torque
+
+
+def test_plant_state_round_trip_through_json():
+    import json
+
+    slave = initialized(HopperPlant)
+    for n in range(130):
+        slave.motor_torque = 1.0
+        slave.do_step(n * 1e-3, 1e-3)
+    saved = json.loads(json.dumps(slave._get_fmu_state()))
+    slave.do_step(0.13, 0.01)
+    first = outputs(slave, ["body_height", "motor_velocity", "touchdown_count"])
+    slave._set_fmu_state(saved)
+    slave.do_step(0.13, 0.01)
+    assert outputs(slave, ["body_height", "motor_velocity", "touchdown_count"]) == first
+
+
+def test_invalid_inputs_discard_the_step_and_log_what_and_when():
+    slave = initialized(HopperPlant)
+    before = slave._get_fmu_state()
+    slave.motor_torque = math.nan
+    assert slave.do_step(0.0, 1e-3) is False
+    message = slave.log_queue[-1].msg
+    assert "test at t = 0.0 s" in message and "motor_torque = nan" in message
+    assert slave._get_fmu_state()["plant_state"] == before["plant_state"]
+    slave.motor_torque, slave.ground_compliance = 0.0, -1.0
+    assert slave.do_step(0.0, 1e-3) is False
+    assert "ground_compliance = -1.0" in slave.log_queue[-1].msg
+
+
+def test_plant_refuses_a_step_from_the_wrong_time():
+    slave = initialized(HopperPlant)
+    assert slave.do_step(0.5, 1e-3) is False
+    assert "plant is at t = 0.0" in slave.log_queue[-1].msg
+
+
+@pytest.mark.parametrize(
+    "slave_class, values, fragment",
+    [
+        (HopperPlant, {"body_mass": -1.0}, "body_mass must be > 0, got -1.0"),
+        (Ground, {"scenario": "dorp"}, "scenario = 'dorp'"),
+        (ForceController, {"force_kd": math.nan}, "force_kd must be a finite number"),
+    ],
+)
+def test_invalid_parameters_fail_initialization_with_a_logged_reason(slave_class, values, fragment):
+    slave = slave_class(instance_name="bad")
+    for name, value in values.items():
+        setattr(slave, name, value)
+    with pytest.raises(ValueError):
+        slave.exit_initialization_mode()
+    assert fragment in slave.log_queue[-1].msg
+
+
+def test_controller_never_outputs_a_number_from_non_finite_inputs():
+    slave = initialized(ForceController)
+    slave.motor_velocity = math.inf
+    assert math.isnan(outputs(slave, ["motor_torque"])["motor_torque"])
+    assert slave.do_step(0.0, 1e-3) is False
+    assert "motor_velocity = inf" in slave.log_queue[-1].msg
