@@ -15,7 +15,7 @@ from controller import ForceControllerParameters, NominalHopper
 from ground import SCENARIOS, GroundSchedule, scenario
 from plant import PlantParameters
 
-__all__ = ["CONTROLLERS", "ReferenceCase", "parse_assignment", "reference_case"]
+__all__ = ["CONTROLLERS", "ReferenceCase", "parse_assignment", "reference_case", "nominal_from_start_values"]
 
 CONTROLLERS = ("passive", "force")
 _GROUND_OPTIONS = {"drop": ("drop_depth",), "soft": ("soft_compliance",), "undisturbed": ()}
@@ -115,3 +115,15 @@ def reference_case(scenario_name: str, controller_kind: str, assignments: list[s
         shared = {name: getattr(plant, name) for name in _SHARED}
         controller = replace(ForceControllerParameters(), **{**shared, **values["controller"]})
     return ReferenceCase(scenario_name, controller_kind, plant, schedule, controller)
+
+
+def nominal_from_start_values(plant_start: dict) -> NominalHopper:
+    """The nominal hopper that a plant's start values describe (MODEL.md defaults elsewhere).
+
+    Used by the command line to put the default stop time at three nominal periods; invalid
+    values raise ``ValueError`` naming the parameter.
+    """
+    names = set(PlantParameters.field_names())
+    plant = PlantParameters(**{k: v for k, v in plant_start.items() if k in names})
+    return NominalHopper(plant.body_mass, plant.gravity, plant.spring_stiffness, plant.leg_rest_length,
+                         plant.initial_body_height)

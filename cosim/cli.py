@@ -49,6 +49,42 @@ def _reference_command(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _run_command(args: argparse.Namespace) -> int:
+    from .errors import StepFailedError, SystemDescriptionError
+    from .master import Master
+    from .progress import ProgressBar
+    from .runs import prepare_system
+
+    try:
+        system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
+                                args.coupling, args.set or [], args.fmu or [])
+        master = Master(system)
+    except SystemDescriptionError as error:
+        raise BadInput("\n".join(error.problems)) from error
+    for warning in master.warnings:
+        print(f"hopper-cosim: warning: {warning}", file=sys.stderr)
+    output = Path(args.output)
+    bar = ProgressBar(f"{args.scenario or 'run'}")
+    started = time.perf_counter()
+    try:
+        result = master.run(progress=bar)
+    except StepFailedError as error:
+        bar.close()
+        partial = error.result.to_csv(output.with_name(output.stem + ".incomplete.csv"))
+        print(f"hopper-cosim: simulation failed: {error}", file=sys.stderr)
+        print(f"hopper-cosim: samples up to t = {error.result.time[-1] if len(error.result.time) else 'start'} s "
+              f"kept in {partial} (marked incomplete)", file=sys.stderr)
+        return EXIT_FAILED
+    bar.close()
+    elapsed = time.perf_counter() - started
+    path = result.to_csv(output)
+    simulated = master.stop - master.start
+    print(f"wrote {path} ({len(result.time)} rows, {simulated / elapsed:.1f} x real time, {elapsed:.2f} s)")
+    for warning in result.metadata.get("warnings", []):
+        print(f"hopper-cosim: warning: {warning}", file=sys.stderr)
+    return EXIT_OK
+
+
 def _scenarios_command(args: argparse.Namespace) -> int:
     from .cases import CONTROLLERS, reference_case
     from .reference import simulate_reference
@@ -104,6 +140,18 @@ def _parser() -> argparse.ArgumentParser:
     reference.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")
     reference.add_argument("--output", required=True, help="CSV file to write")
     reference.set_defaults(run=_reference_command)
+
+    run = commands.add_parser("run", help="co-simulate a scenario through the FMUs, to CSV")
+    run.add_argument("scenario", nargs="?", help="undisturbed, drop, soft or random (sets ground.scenario)")
+    run.add_argument("--controller", default="force", help="passive or force: the shipped system to use")
+    run.add_argument("--system", help="a system file (TOML) instead of the shipped one")
+    run.add_argument("--step-size", type=_positive_float, help="communication step [s] (default: the system's)")
+    run.add_argument("--stop-time", type=_positive_float, help="end time [s] (default: 3 nominal periods)")
+    run.add_argument("--coupling", choices=["gauss-seidel", "jacobi"], help="coupling scheme")
+    run.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value (repeatable)")
+    run.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU (repeatable)")
+    run.add_argument("--output", required=True, help="CSV file to write")
+    run.set_defaults(run=_run_command)
 
     scenarios = commands.add_parser("scenarios", help="the six reference runs and their key numbers")
     scenarios.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")

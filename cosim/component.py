@@ -1,0 +1,291 @@
+"""Components the master drives: the interface, and FMI 2 co-simulation FMUs through fmpy.
+
+The master talks to a component through :class:`Component` only, so it runs any FMU (Python
+or not) and, in tests, mock components. Values move through *readers* and *writers* made once
+per set of variables, so the hot loop does no name lookups and builds no ctypes arrays.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+import zipfile
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from .errors import ComponentError, SystemDescriptionError
+
+__all__ = ["VariableInfo", "Component", "FmuComponent", "open_fmu_component"]
+
+_LOG_LIMIT = 200
+
+
+@dataclass(frozen=True)
+class VariableInfo:
+    """What the master needs to know of one variable.
+
+    Attributes
+    ----------
+    name : str
+    value_reference : int
+    type : str
+        ``Real``, ``Integer``, ``Boolean``, ``String`` or ``Enumeration``.
+    causality : str
+        ``parameter``, ``calculatedParameter``, ``input``, ``output``, ``local``, ``independent``.
+    variability : str
+    unit : str or None
+    start : Any
+    """
+
+    name: str
+    value_reference: int
+    type: str
+    causality: str
+    variability: str
+    unit: str | None = None
+    start: Any = None
+
+
+class Component(ABC):
+    """One simulation unit, with the FMI co-simulation life cycle.
+
+    Attributes
+    ----------
+    name : str
+        Instance name.
+    variables : dict of str to VariableInfo
+        Every variable, by name.
+    """
+
+    name: str
+    variables: dict[str, VariableInfo]
+
+    @abstractmethod
+    def output_dependencies(self) -> dict[str, set[str] | None]:
+        """For each output, the inputs it depends on directly (None: unknown, assume all)."""
+
+    @abstractmethod
+    def instantiate(self) -> None: ...
+
+    @abstractmethod
+    def setup(self, start_time: float, stop_time: float) -> None:
+        """Set up the experiment and enter initialization mode."""
+
+    @abstractmethod
+    def exit_initialization(self) -> None: ...
+
+    @abstractmethod
+    def reader(self, names: list[str]) -> Callable[[], list]:
+        """A function returning the current values of ``names``, in that order."""
+
+    @abstractmethod
+    def writer(self, names: list[str]) -> Callable[[list], None]:
+        """A function setting ``names`` to the values it is given, in that order."""
+
+    @abstractmethod
+    def do_step(self, time: float, step_size: float) -> int:
+        """Advance from ``time`` by ``step_size``; returns the FMI status (0 ok, 1 warning)."""
+
+    @abstractmethod
+    def terminate(self) -> None: ...
+
+    @abstractmethod
+    def free(self) -> None:
+        """Release everything; safe to call twice and after any failure."""
+
+    def log_messages(self) -> list[str]:
+        """The component's own log, most recent last."""
+        return []
+
+
+def _read_description(path: Path):
+    from fmpy import read_model_description
+
+    if not path.is_file():
+        raise SystemDescriptionError(f"{path}: no such FMU file")
+    if not zipfile.is_zipfile(path):
+        raise SystemDescriptionError(f"{path}: not an FMU (not a zip archive)")
+    try:
+        description = read_model_description(str(path), validate=False)
+    except Exception as error:  # fmpy raises assorted errors on malformed descriptions
+        raise SystemDescriptionError(f"{path}: cannot read the model description: {error}") from None
+    if description.fmiVersion != "2.0":
+        raise SystemDescriptionError(
+            f"{path}: FMI {description.fmiVersion} is not supported by this master yet (FMI 2.0 co-simulation only)"
+        )
+    if description.coSimulation is None:
+        raise SystemDescriptionError(f"{path}: the FMU has no co-simulation interface (model exchange only)")
+    return description
+
+
+class FmuComponent(Component):
+    """An FMI 2.0 co-simulation FMU, driven through fmpy's low-level calls.
+
+    Parameters
+    ----------
+    name : str
+        Instance name.
+    path : Path
+        The FMU file.
+    """
+
+    def __init__(self, name: str, path: Path) -> None:
+        self.name = name
+        self.path = Path(path)
+        self.description = _read_description(self.path)
+        self.variables = {
+            v.name: VariableInfo(v.name, v.valueReference, v.type, v.causality, v.variability, v.unit, v.start)
+            for v in self.description.modelVariables
+        }
+        self._fmu = None
+        self._directory: str | None = None
+        self._log: list[str] = []
+        self._callbacks = None
+        self._time = self.description.defaultExperiment.startTime if self.description.defaultExperiment else 0.0
+
+    # -- structure -----------------------------------------------------------------------------
+    def output_dependencies(self) -> dict[str, set[str] | None]:
+        result: dict[str, set[str] | None] = {}
+        for unknown in self.description.outputs:
+            deps = unknown.dependencies
+            result[unknown.variable.name] = None if deps is None else {d.name for d in deps if d.causality == "input"}
+        for v in self.description.modelVariables:
+            if v.causality == "output" and v.name not in result:
+                result[v.name] = None
+        return result
+
+    # -- life cycle ----------------------------------------------------------------------------
+    def _logger(self, env, instance, status, category, message) -> None:
+        text = message.decode(errors="replace") if message else ""
+        labels = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+        self._log.append(f"[{labels.get(status, status)}] {text}")
+        del self._log[:-_LOG_LIMIT]
+
+    def instantiate(self) -> None:
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+        self._directory = tempfile.mkdtemp(prefix=f"hopper-cosim-{self.name}-")
+        with zipfile.ZipFile(self.path) as archive:
+            archive.extractall(self._directory)
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks = callbacks  # keep the ctypes callbacks alive as long as the instance
+        fmu = FMU2Slave(guid=self.description.guid, unzipDirectory=self._directory,
+                        modelIdentifier=self.description.coSimulation.modelIdentifier, instanceName=self.name)
+        self._call("instantiate", lambda: fmu.instantiate(callbacks=callbacks, loggingOn=True))
+        self._fmu = fmu
+
+    def _call(self, call: str, function: Callable[[], Any]) -> Any:
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            return function()
+        except FMICallException as error:
+            raise ComponentError(self.name, call, self._time, f"status {error.status}", error.status, self._log) from None
+        except ComponentError:
+            raise
+        except Exception as error:
+            raise ComponentError(self.name, call, self._time, str(error), None, self._log) from None
+
+    def setup(self, start_time: float, stop_time: float) -> None:
+        self._time = start_time
+        self._call("setupExperiment", lambda: self._fmu.setupExperiment(startTime=start_time, stopTime=stop_time))
+        self._call("enterInitializationMode", self._fmu.enterInitializationMode)
+
+    def exit_initialization(self) -> None:
+        self._call("exitInitializationMode", self._fmu.exitInitializationMode)
+
+    # -- values ----------------------------------------------------------------------------------
+    def _groups(self, names: list[str]):
+        from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real, fmi2ValueReference
+
+        kinds = {"Real": fmi2Real, "Integer": fmi2Integer, "Enumeration": fmi2Integer, "Boolean": fmi2Boolean}
+        groups: dict[str, list[int]] = {}
+        for position, name in enumerate(names):
+            info = self.variables[name]
+            if info.type not in kinds:
+                raise SystemDescriptionError(f"{self.name}.{name}: {info.type} variables cannot be exchanged")
+            key = "Integer" if info.type == "Enumeration" else info.type
+            groups.setdefault(key, []).append(position)
+        prepared = []
+        for kind, positions in groups.items():
+            vrs = (fmi2ValueReference * len(positions))(*(self.variables[names[p]].value_reference for p in positions))
+            prepared.append((kind, positions, vrs, (kinds[kind] * len(positions))()))
+        return prepared
+
+    def reader(self, names: list[str]) -> Callable[[], list]:
+        groups = self._groups(names)
+        size = len(names)
+        fmu = self._fmu
+        functions = {"Real": fmu.fmi2GetReal, "Integer": fmu.fmi2GetInteger, "Boolean": fmu.fmi2GetBoolean}
+        calls = [(functions[kind], positions, vrs, buffer, kind == "Boolean") for kind, positions, vrs, buffer in groups]
+        component = fmu.component
+
+        def read() -> list:
+            values = [None] * size
+            for function, positions, vrs, buffer, boolean in calls:
+                function(component, vrs, len(positions), buffer)
+                for position, value in zip(positions, buffer):
+                    values[position] = bool(value) if boolean else value
+            return values
+
+        return lambda: self._call("get", read)
+
+    def writer(self, names: list[str]) -> Callable[[list], None]:
+        groups = self._groups(names)
+        fmu = self._fmu
+        functions = {"Real": fmu.fmi2SetReal, "Integer": fmu.fmi2SetInteger, "Boolean": fmu.fmi2SetBoolean}
+        calls = [(functions[kind], positions, vrs, buffer) for kind, positions, vrs, buffer in groups]
+        component = fmu.component
+
+        def write(values: list) -> None:
+            for function, positions, vrs, buffer in calls:
+                for slot, position in enumerate(positions):
+                    buffer[slot] = values[position]
+                function(component, vrs, len(positions), buffer)
+
+        return lambda values: self._call("set", lambda: write(values))
+
+    def set_string(self, name: str, value: str) -> None:
+        """Set a String parameter or input (start values only; strings are never connected)."""
+        info = self.variables[name]
+        self._call("setString", lambda: self._fmu.setString([info.value_reference], [value]))
+
+    def do_step(self, time: float, step_size: float) -> int:
+        self._time = time
+        fmu = self._fmu
+        status = self._call("doStep", lambda: fmu.fmi2DoStep(fmu.component, time, step_size, 1))
+        self._time = time + step_size
+        return status
+
+    def terminate(self) -> None:
+        if self._fmu is not None:
+            self._call("terminate", self._fmu.terminate)
+
+    def free(self) -> None:
+        fmu, self._fmu = self._fmu, None
+        try:
+            if fmu is not None:
+                try:
+                    fmu.freeInstance()
+                except Exception:
+                    pass  # freeing after a fatal error may fail; the library is unloaded below anyway
+        finally:
+            if self._directory is not None:
+                shutil.rmtree(self._directory, ignore_errors=True)
+                self._directory = None
+
+    def log_messages(self) -> list[str]:
+        return list(self._log)
+
+
+def open_fmu_component(name: str, path: str | Path) -> FmuComponent:
+    """An :class:`FmuComponent` for ``path`` (model description read, nothing instantiated)."""
+    return FmuComponent(name, Path(path))

@@ -1,0 +1,66 @@
+"""Typed errors of the co-simulation side, each refining the built-in it subclasses.
+
+Catch ``CosimError`` for everything, or the built-in (``ValueError`` for bad input,
+``RuntimeError`` for a failed run) where the caller does not know this package.
+"""
+
+from __future__ import annotations
+
+__all__ = ["CosimError", "SystemDescriptionError", "ConnectionCheckError", "ComponentError", "StepFailedError"]
+
+
+class CosimError(Exception):
+    """Base of every error raised by the master and its helpers."""
+
+
+class SystemDescriptionError(CosimError, ValueError):
+    """A system file, a start value or an option is invalid.
+
+    Attributes
+    ----------
+    problems : list of str
+        Every problem found, one sentence each (the message joins them).
+    """
+
+    def __init__(self, problems: list[str] | str) -> None:
+        self.problems = [problems] if isinstance(problems, str) else list(problems)
+        super().__init__("\n".join(self.problems))
+
+
+class ConnectionCheckError(SystemDescriptionError):
+    """Connections that do not type-check (all of them reported at once)."""
+
+
+class ComponentError(CosimError, RuntimeError):
+    """An FMU call failed or returned a bad value.
+
+    Attributes
+    ----------
+    instance : str
+        The component.
+    call : str
+        The FMI function (``doStep``, ``exitInitializationMode`` ...).
+    time : float
+        Simulation time of the failure [s].
+    status : int or None
+        FMI status (1 warning, 2 discard, 3 error, 4 fatal) when the FMU returned one.
+    log : list of str
+        The FMU's own log messages, most recent last.
+    """
+
+    def __init__(self, instance: str, call: str, time: float, detail: str, status: int | None = None,
+                 log: list[str] | None = None) -> None:
+        self.instance, self.call, self.time, self.status, self.detail = instance, call, time, status, detail
+        self.log = list(log or [])
+        message = f"{instance}: {call} failed at t = {time!r} s: {detail}"
+        if self.log:
+            message += "\n  FMU log: " + "\n  FMU log: ".join(self.log[-5:])
+        super().__init__(message)
+
+
+class StepFailedError(ComponentError):
+    """A run stopped early; ``result`` holds the samples up to the last good communication point."""
+
+    def __init__(self, cause: ComponentError, result) -> None:
+        super().__init__(cause.instance, cause.call, cause.time, cause.detail, cause.status, cause.log)
+        self.result = result

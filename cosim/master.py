@@ -1,0 +1,465 @@
+"""The co-simulation master: wires components by their model descriptions and steps them.
+
+Time is an integer clock: sample n is at ``start + n * step``; the last sample is the stop time
+itself (when the step does not divide the interval, the last step is shortened to land on it).
+
+Coupling:
+
+- **Gauss-Seidel**, in an order derived from direct feedthrough (a component whose outputs
+  depend on an input it receives comes after that input's source) or given explicitly. Within
+  one base step each component sees the newest values: along a chain plant -> controller the
+  controller's output at t + h is computed from the plant's state at t + h, with no delay.
+- **Jacobi**: every component takes its inputs from the values at t, so each connection adds
+  one step of delay.
+
+Multi-rate: a component with ``step_multiple = m`` steps every m base steps and its outputs
+become visible at the end of its own step. A component without direct feedthrough (a plant)
+takes its inputs at the start of its step and holds them; one with direct feedthrough (a
+controller) is stepped when its step ends, so with Gauss-Seidel it samples its inputs at that
+instant and acts as a zero-delay sampled controller of period m * step.
+
+Every instance is freed whatever happens; a failed run raises :class:`StepFailedError`
+carrying the samples up to the last good communication point.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .builtin import BUILTIN_PREFIX, resolve_builtin
+from .component import Component, open_fmu_component
+from .errors import ComponentError, ConnectionCheckError, StepFailedError, SystemDescriptionError
+from .result import SimulationResult
+from .system import ConnectionSpec, SystemSpec
+
+__all__ = ["Master", "derive_order", "time_grid_length"]
+
+_TYPE_GROUPS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
+_SETTABLE = {"parameter", "input"}
+
+
+def _suggest(name: str, known) -> str:
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def time_grid_length(start: float, stop: float, step: float) -> int:
+    """Number of steps N so that ``start + N * step`` reaches ``stop`` (the last may be shorter)."""
+    ratio = (stop - start) / step
+    steps = math.ceil(ratio - 1e-9 * max(1.0, ratio))
+    return max(steps, 1)
+
+
+@dataclass
+class _Wiring:
+    """What one component needs per step: which published values feed which inputs."""
+
+    component: Component
+    multiple: int
+    outputs: list[str]
+    inputs: list[str] = field(default_factory=list)
+    sources: list[tuple[str, int, float, float, bool]] = field(default_factory=list)  # instance, index, factor, offset, scaled
+    steps_at_end: bool = False
+    read: Callable[[], list] | None = None
+    write: Callable[[list], None] | None = None
+    last_end: int = 0
+
+
+def derive_order(components: dict[str, Component], connections: tuple[ConnectionSpec, ...], declared: list[str]) -> list[str]:
+    """Gauss-Seidel order: a source comes before every component whose outputs depend on the
+    input it feeds. Ties keep the declaration order.
+
+    Raises
+    ------
+    SystemDescriptionError
+        When direct feedthrough closes a loop (an algebraic loop; give the order explicitly).
+    """
+    after: dict[str, set[str]] = {name: set() for name in declared}
+    for connection in connections:
+        source, target = connection.source_instance, connection.target_instance
+        if source == target:
+            continue
+        dependencies = components[target].output_dependencies()
+        if any(deps is None or connection.target_variable in deps for deps in dependencies.values()):
+            after[target].add(source)
+    order: list[str] = []
+    remaining = list(declared)
+    while remaining:
+        ready = [name for name in remaining if after[name] <= set(order)]
+        if not ready:
+            raise SystemDescriptionError(
+                f"algebraic loop: {', '.join(remaining)} feed each other through direct feedthrough; "
+                "give [experiment] order explicitly"
+            )
+        order.append(ready[0])
+        remaining.remove(ready[0])
+    return order
+
+
+class Master:
+    """Drive a system of components over a time grid.
+
+    Parameters
+    ----------
+    system : SystemSpec
+        Components, connections, experiment. ``experiment.stop`` must be set.
+    components : dict of str to Component, optional
+        Ready-made components by instance name (tests use mocks); by default each FMU of the
+        system is opened (``builtin:`` references are built when missing or stale).
+    build_dir : Path, optional
+        Where ``builtin:`` FMUs live.
+
+    Raises
+    ------
+    SystemDescriptionError
+        For unreadable FMUs or invalid start values.
+    ConnectionCheckError
+        For connections that do not type-check; every problem is listed.
+
+    Examples
+    --------
+    >>> master = Master(load_system("cosim/systems/force.toml").with_experiment(stop=1.0))  # doctest: +SKIP
+    >>> result = master.run()  # doctest: +SKIP
+    """
+
+    def __init__(self, system: SystemSpec, components: dict[str, Component] | None = None,
+                 build_dir: Path | None = None) -> None:
+        if system.experiment.stop is None:
+            raise SystemDescriptionError(f"{system.source}: no stop time (set [experiment] stop or pass one)")
+        self.system = system
+        self.warnings: list[str] = []
+        self.components = components if components is not None else self._open(system, build_dir)
+        self._check_start_values()
+        self._check_connections()
+        declared = [c.name for c in system.components]
+        if system.experiment.order is not None:
+            order = list(system.experiment.order)
+            if sorted(order) != sorted(declared):
+                raise SystemDescriptionError(
+                    f"{system.source}: [experiment] order {order!r} must list each instance once: {', '.join(declared)}"
+                )
+            self.order = order
+        else:
+            self.order = derive_order(self.components, system.connections, declared)
+        experiment = system.experiment
+        self.start, self.stop, self.step_size = float(experiment.start), float(experiment.stop), float(experiment.step)
+        self.coupling = experiment.coupling
+        self.steps = time_grid_length(self.start, self.stop, self.step_size)
+        self.index = 0
+        self._initialized = False
+        self._closed = False
+        self._instantiated: list[Component] = []
+        self._published: dict[str, list] = {}
+        self._pending: dict[str, tuple[int, list]] = {}
+        self._rows: list[list[float]] = []
+        self._wiring: dict[str, _Wiring] = {}
+
+    # -- construction and checks -----------------------------------------------------------
+    @staticmethod
+    def _open(system: SystemSpec, build_dir: Path | None) -> dict[str, Component]:
+        components, problems = {}, []
+        for spec in system.components:
+            reference = system.resolve_fmu(spec)
+            try:
+                path = resolve_builtin(reference, build_dir) if reference.startswith(BUILTIN_PREFIX) else Path(reference)
+                components[spec.name] = open_fmu_component(spec.name, path)
+            except SystemDescriptionError as error:
+                problems += [f"{system.source}: component {spec.name!r}: {p}" for p in error.problems]
+        if problems:
+            raise SystemDescriptionError(problems)
+        return components
+
+    def _check_start_values(self) -> None:
+        problems = []
+        for spec in self.system.components:
+            variables = self.components[spec.name].variables
+            for name, value in spec.start.items():
+                where = f"{self.system.source}: start value {spec.name}.{name} = {value!r}"
+                info = variables.get(name)
+                if info is None:
+                    problems.append(f"{where}: {spec.name} has no variable {name!r}{_suggest(name, variables)}")
+                    continue
+                if info.causality not in _SETTABLE:
+                    problems.append(f"{where}: {name} is an {info.causality}, only parameters and inputs take start values")
+                    continue
+                kind = _TYPE_GROUPS.get(info.type)
+                ok = (
+                    (kind == "Real" and isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value))
+                    or (kind == "Integer" and isinstance(value, int) and not isinstance(value, bool))
+                    or (kind == "Boolean" and isinstance(value, bool))
+                    or (kind == "String" and isinstance(value, str))
+                )
+                if not ok:
+                    problems.append(f"{where}: {name} is {info.type}; the value does not fit")
+        if problems:
+            raise SystemDescriptionError(problems)
+
+    def _check_connections(self) -> None:
+        problems, fed = [], {}
+        source = self.system.source
+        for connection in self.system.connections:
+            where = f"{source}: connection {connection.source} -> {connection.target}"
+            ends = []
+            for role, instance, variable, causality in (
+                ("from", connection.source_instance, connection.source_variable, "output"),
+                ("to", connection.target_instance, connection.target_variable, "input"),
+            ):
+                component = self.components.get(instance)
+                if component is None:
+                    problems.append(f"{where}: unknown instance {instance!r}{_suggest(instance, self.components)}")
+                    ends.append(None)
+                    continue
+                info = component.variables.get(variable)
+                if info is None:
+                    problems.append(f"{where}: {instance} has no variable {variable!r}{_suggest(variable, component.variables)}")
+                    ends.append(None)
+                    continue
+                if info.causality != causality:
+                    problems.append(f"{where}: {instance}.{variable} is an {info.causality}, a connection goes {role} an {causality}")
+                ends.append(info)
+            out, into = ends
+            if out is not None and into is not None:
+                kinds = (_TYPE_GROUPS.get(out.type), _TYPE_GROUPS.get(into.type))
+                if kinds[0] != kinds[1]:
+                    problems.append(f"{where}: type {out.type} does not match {into.type}")
+                elif kinds[0] == "String":
+                    problems.append(f"{where}: String variables cannot be connected")
+                scaled = connection.factor != 1.0 or connection.offset != 0.0
+                if scaled and kinds[0] != "Real":
+                    problems.append(f"{where}: factor and offset apply to Real connections only, not {out.type}")
+                if out.unit and into.unit and out.unit != into.unit and not scaled:
+                    problems.append(f"{where}: unit {out.unit} does not match {into.unit}; give factor/offset to convert")
+            if connection.target in fed:
+                problems.append(f"{where}: {connection.target} already has a source, {fed[connection.target]}")
+            fed.setdefault(connection.target, connection.source)
+        for name, component in self.components.items():
+            for info in component.variables.values():
+                if info.causality == "input" and f"{name}.{info.name}" not in fed:
+                    self.warnings.append(f"{source}: input {name}.{info.name} is not connected; it keeps its start value")
+        if problems:
+            raise ConnectionCheckError(problems)
+
+    # -- time -------------------------------------------------------------------------------
+    def time_at(self, index: int) -> float:
+        """Time of sample ``index`` [s]: ``start + index * step``, the stop time at the end."""
+        return self.stop if index >= self.steps else self.start + index * self.step_size
+
+    @property
+    def time(self) -> float:
+        """Current time [s]."""
+        return self.time_at(self.index)
+
+    # -- life cycle -------------------------------------------------------------------------
+    def initialize(self) -> None:
+        """Instantiate, set start values, initialize, and settle the values at the start time."""
+        if self._initialized:
+            raise RuntimeError("Master.initialize called twice")
+        try:
+            self._initialize()
+        except BaseException:
+            self.close()
+            raise
+
+    def _initialize(self) -> None:
+        for spec in self.system.components:
+            component = self.components[spec.name]
+            component.instantiate()
+            self._instantiated.append(component)
+        for spec in self.system.components:
+            component = self.components[spec.name]
+            numeric = {k: v for k, v in spec.start.items() if _TYPE_GROUPS[component.variables[k].type] != "String"}
+            if numeric:
+                component.writer(list(numeric))(list(numeric.values()))
+            for name, value in spec.start.items():
+                if name not in numeric:
+                    component.set_string(name, value)
+        for component in self.components.values():
+            component.setup(self.start, self.stop)
+        for component in self.components.values():
+            component.exit_initialization()
+        self._wire()
+        for name, wiring in self._wiring.items():
+            self._published[name] = wiring.read()
+        # Settle the start values along the order, so feedthrough outputs see their inputs.
+        for name in self.order:
+            wiring = self._wiring[name]
+            if wiring.inputs:
+                wiring.write(self._input_values(wiring, self._published))
+                self._published[name] = wiring.read()
+        self._initialized = True
+        self._record()
+
+    def _wire(self) -> None:
+        by_target: dict[str, list[ConnectionSpec]] = {}
+        for connection in self.system.connections:
+            by_target.setdefault(connection.target_instance, []).append(connection)
+        outputs = {name: [v.name for v in c.variables.values() if v.causality == "output"] for name, c in self.components.items()}
+        for spec in self.system.components:
+            component = self.components[spec.name]
+            wiring = _Wiring(component, spec.step_multiple, outputs[spec.name])
+            dependencies = component.output_dependencies()
+            for connection in by_target.get(spec.name, []):
+                wiring.inputs.append(connection.target_variable)
+                index = outputs[connection.source_instance].index(connection.source_variable)
+                scaled = connection.factor != 1.0 or connection.offset != 0.0
+                wiring.sources.append((connection.source_instance, index, connection.factor, connection.offset, scaled))
+                if any(deps is None or connection.target_variable in deps for deps in dependencies.values()):
+                    wiring.steps_at_end = True
+            wiring.read = component.reader(wiring.outputs)
+            wiring.write = component.writer(wiring.inputs) if wiring.inputs else None
+            self._wiring[spec.name] = wiring
+
+    @staticmethod
+    def _input_values(wiring: _Wiring, published: dict[str, list]) -> list:
+        return [
+            published[instance][index] * factor + offset if scaled else published[instance][index]
+            for instance, index, factor, offset, scaled in wiring.sources
+        ]
+
+    def _step_component(self, name: str, wiring: _Wiring, begin: int, end: int, values: dict[str, list]) -> list:
+        if wiring.write is not None:
+            wiring.write(self._input_values(wiring, values))
+        start = self.time_at(begin)
+        status = wiring.component.do_step(start, self.time_at(end) - start)
+        if status == 1:
+            messages = wiring.component.log_messages()
+            self.warnings.append(f"{name}: doStep returned a warning at t = {start!r} s" + (f": {messages[-1]}" if messages else ""))
+        wiring.last_end = end
+        return wiring.read()
+
+    def step(self) -> float:
+        """Advance one base step; returns the new time [s]."""
+        if not self._initialized or self._closed:
+            raise RuntimeError("Master.step needs an initialized, open master")
+        if self.index >= self.steps:
+            raise RuntimeError(f"Master.step: already at the stop time {self.stop!r} s")
+        n, final = self.index, self.steps
+        if self.coupling == "jacobi":
+            snapshot = {name: list(values) for name, values in self._published.items()}
+            for spec in self.system.components:
+                wiring = self._wiring[spec.name]
+                if n % wiring.multiple == 0:
+                    end = min(n + wiring.multiple, final)
+                    self._pending[spec.name] = (end, self._step_component(spec.name, wiring, n, end, snapshot))
+        else:
+            for name in self.order:
+                wiring = self._wiring[name]
+                if wiring.steps_at_end:
+                    if (n + 1) % wiring.multiple == 0 or n + 1 == final:
+                        self._published[name] = self._step_component(name, wiring, wiring.last_end, n + 1, self._published)
+                elif n % wiring.multiple == 0:
+                    end = min(n + wiring.multiple, final)
+                    outputs = self._step_component(name, wiring, n, end, self._published)
+                    if end == n + 1:
+                        self._published[name] = outputs
+                    else:
+                        self._pending[name] = (end, outputs)
+        for name, (end, outputs) in list(self._pending.items()):
+            if end == n + 1:
+                self._published[name] = outputs
+                del self._pending[name]
+        self.index = n + 1
+        self._record()
+        return self.time
+
+    def run_until(self, time: float, progress: Callable[[float], None] | None = None) -> float:
+        """Step while the next sample is at or before ``time`` [s]; returns the time reached."""
+        while self.index < self.steps and self.time_at(self.index + 1) <= time + 1e-12 * max(1.0, abs(time)):
+            self.step()
+            if progress is not None:
+                progress(self.index / self.steps)
+        return self.time
+
+    def run(self, progress: Callable[[float], None] | None = None) -> SimulationResult:
+        """Initialize, step to the stop time, terminate and free; returns the whole result.
+
+        Raises
+        ------
+        StepFailedError
+            When a component fails; its ``result`` holds the samples up to the failure, marked
+            incomplete. All instances are freed either way.
+        """
+        try:
+            if not self._initialized:
+                self.initialize()
+            self.run_until(self.stop, progress)
+            self.terminate()
+        except ComponentError as error:
+            raise StepFailedError(error, self.result()) from error
+        finally:
+            self.close()
+        return self.result()
+
+    def terminate(self) -> None:
+        """Terminate every instance (before :meth:`close`)."""
+        for component in self._instantiated:
+            component.terminate()
+
+    def close(self) -> None:
+        """Free every instance; safe to call more than once and after any failure."""
+        if self._closed:
+            return
+        self._closed = True
+        errors = []
+        for component in self._instantiated:
+            try:
+                component.free()
+            except Exception as error:  # keep freeing the others
+                errors.append(f"{component.name}: {error}")
+        self._instantiated = []
+        if errors:
+            self.warnings.append("freeing instances: " + "; ".join(errors))
+
+    def __enter__(self) -> "Master":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- values -----------------------------------------------------------------------------
+    def _split(self, reference: str) -> tuple[Component, str]:
+        instance, _, variable = reference.partition(".")
+        component = self.components.get(instance)
+        if component is None:
+            raise SystemDescriptionError(f"{reference!r}: unknown instance {instance!r}{_suggest(instance, self.components)}")
+        if variable not in component.variables:
+            raise SystemDescriptionError(f"{reference!r}: {instance} has no variable {variable!r}{_suggest(variable, component.variables)}")
+        return component, variable
+
+    def get(self, reference: str):
+        """Current value of ``instance.variable`` read from the component."""
+        component, variable = self._split(reference)
+        return component.reader([variable])()[0]
+
+    def set(self, reference: str, value) -> None:
+        """Set ``instance.variable`` on the component now (a connection overwrites it at the next step)."""
+        component, variable = self._split(reference)
+        component.writer([variable])([value])
+
+    # -- results ----------------------------------------------------------------------------
+    def _record(self) -> None:
+        row = [self.time]
+        for spec in self.system.components:
+            row.extend(self._published[spec.name])
+        self._rows.append(row)
+
+    def column_names(self) -> list[str]:
+        """``instance.variable`` for every recorded output, in column order."""
+        return [f"{spec.name}.{name}" for spec in self.system.components for name in self._wiring[spec.name].outputs]
+
+    def result(self) -> SimulationResult:
+        """The samples so far; ``complete`` once the stop time is reached."""
+        if not self._rows:
+            return SimulationResult(np.zeros(0), {}, [], False, {})
+        data = np.array(self._rows, dtype=float)
+        columns = {name: data[:, i + 1] for i, name in enumerate(self.column_names())}
+        metadata = {"coupling": self.coupling, "step_size": self.step_size, "order": list(self.order),
+                    "warnings": list(self.warnings)}
+        return SimulationResult(data[:, 0], columns, [], self.index >= self.steps, metadata)

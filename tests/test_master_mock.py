@@ -1,0 +1,167 @@
+"""The master on mock components: time grid, coupling delays, multi-rate, checks, freeing."""
+
+import numpy as np
+import pytest
+
+from cosim.errors import ConnectionCheckError, StepFailedError, SystemDescriptionError
+from cosim.master import Master
+from cosim.system import ComponentSpec, ConnectionSpec, Experiment, SystemSpec
+from mock_components import MockComponent, clock, gain, integrator
+
+
+def system(components, connections, stop=1.0, step=0.1, coupling="gauss-seidel", multiples=None, order=None):
+    multiples = multiples or {}
+    specs = tuple(ComponentSpec(c.name, "mock", {}, multiples.get(c.name, 1)) for c in components)
+    links = tuple(ConnectionSpec(a, b) for a, b in connections)
+    return SystemSpec(specs, links, Experiment(0.0, stop, step, coupling, order)), {c.name: c for c in components}
+
+
+def test_time_grid_is_an_integer_clock_ending_on_the_stop_time():
+    spec, parts = system([clock()], [], stop=1.0, step=0.1)
+    result = Master(spec, parts).run()
+    assert len(result.time) == 11
+    assert list(result.time) == [n * 0.1 for n in range(10)] + [1.0]
+    assert result.time[10] == 1.0 and sum([0.1] * 10) != 1.0  # a float sum would miss it
+    spec, parts = system([clock()], [], stop=0.35, step=0.1)
+    result = Master(spec, parts).run()
+    assert list(result.time) == [0.0, 0.1, 0.2, 0.30000000000000004, 0.35]
+    assert parts["clock"].steps[-1][1] == pytest.approx(0.05)  # the last step is shortened
+
+
+def chain(coupling):
+    return system([clock(), gain("a"), gain("b")], [("clock.y", "a.u"), ("a.y", "b.u")], coupling=coupling)
+
+
+def test_gauss_seidel_chain_has_no_delay():
+    spec, parts = chain("gauss-seidel")
+    master = Master(spec, parts)
+    assert master.order == ["clock", "a", "b"]
+    result = master.run()
+    assert np.array_equal(result["a.y"], result.time)
+    assert np.array_equal(result["b.y"], result.time)
+
+
+def test_jacobi_adds_one_step_of_delay_per_connection():
+    spec, parts = chain("jacobi")
+    result = Master(spec, parts).run()
+    t = result.time
+    assert np.array_equal(result["clock.y"], t)
+    assert np.allclose(result["a.y"][1:], t[:-1], atol=0)
+    assert np.allclose(result["b.y"][2:], t[:-2], atol=0)
+
+
+def test_order_is_derived_from_direct_feedthrough_and_loops_are_refused():
+    # Declared backwards: b after a after clock.
+    spec, parts = system([gain("b"), gain("a"), clock()], [("clock.y", "a.u"), ("a.y", "b.u")])
+    assert Master(spec, parts).order == ["clock", "a", "b"]
+    spec, parts = system([gain("a"), gain("b")], [("a.y", "b.u"), ("b.y", "a.u")])
+    with pytest.raises(SystemDescriptionError, match="algebraic loop"):
+        Master(spec, parts)
+    spec, parts = system([gain("a"), gain("b")], [("a.y", "b.u"), ("b.y", "a.u")], order=("a", "b"))
+    assert Master(spec, parts).order == ["a", "b"]
+
+
+def test_plant_controller_loop_is_zero_delay_in_gauss_seidel():
+    # A plant-like unit (no feedthrough) with a feedthrough controller closing the loop.
+    plant = integrator("plant")
+    control = gain("control")
+    spec, parts = system([control, plant], [("plant.y", "control.u"), ("control.y", "plant.u")])
+    master = Master(spec, parts)
+    assert master.order == ["plant", "control"]
+    master.run()
+    # The plant's step from t takes the controller's output at t, which is the plant's state at t.
+    for time, _, inputs in plant.steps:
+        assert inputs["u"] == pytest.approx(time, abs=1e-15)
+
+
+def test_multi_rate_outputs_appear_at_the_end_of_the_components_own_step():
+    spec, parts = system([clock("slow"), clock("fast")], [], stop=1.0, step=0.1, multiples={"slow": 3})
+    result = Master(spec, parts).run()
+    slow = result["slow.y"]
+    # slow steps at 0, 0.3, 0.6, 0.9 (the last one shortened to 1.0); its value is published at its step end.
+    expected = [0.0, 0.0, 0.0, 0.3, 0.3, 0.3, 0.6, 0.6, 0.6, 0.9, 1.0]
+    assert slow == pytest.approx(expected, abs=1e-12)
+    assert [s[0] for s in parts["slow"].steps] == pytest.approx([0.0, 0.3, 0.6, 0.9])
+    assert [s[1] for s in parts["slow"].steps] == pytest.approx([0.3, 0.3, 0.3, 0.1])
+    assert np.array_equal(result["fast.y"], result.time)
+
+
+def test_slow_feedthrough_controller_samples_at_its_step_end():
+    plant = integrator("plant")
+    control = gain("control")
+    spec, parts = system([plant, control], [("plant.y", "control.u"), ("control.y", "plant.u")],
+                         multiples={"control": 4}, stop=1.2)
+    master = Master(spec, parts)
+    master.run()
+    # The controller steps over [0, 0.4], [0.4, 0.8] ... and reads the plant at the step end:
+    # a zero-delay sampled controller of period 0.4; the plant holds that value for 0.4 s.
+    for time, _, inputs in plant.steps:
+        assert inputs["u"] == pytest.approx(0.4 * np.floor(time / 0.4 + 1e-9), abs=1e-12)
+
+
+def test_component_failure_frees_every_instance_and_keeps_the_good_samples():
+    spec, parts = system([clock(), gain("a", fail_at=0.5), gain("b")], [("clock.y", "a.u"), ("a.y", "b.u")])
+    master = Master(spec, parts)
+    with pytest.raises(StepFailedError) as failure:
+        master.run()
+    error = failure.value
+    assert error.instance == "a" and error.time == pytest.approx(0.5) and error.status == 3
+    assert "mock failure" in str(error)
+    assert all(part.freed for part in parts.values())
+    assert not error.result.complete
+    assert error.result.time[-1] == pytest.approx(0.5)  # the last good communication point
+
+
+def test_every_connection_problem_is_reported_at_once():
+    a = MockComponent("a", inputs=["u"], outputs={"y": lambda t, u: 0.0, "n": lambda t, u: 0}, units={"y": "N", "u": "m"},
+                      types={"n": "Integer"})
+    b = MockComponent("b", inputs=["u", "v", "w", "x"], outputs={"y": lambda t, u: 0.0}, units={"u": "N.m"})
+    connections = [
+        ("a.y", "b.u"),  # unit N into N.m
+        ("a.yy", "b.v"),  # unknown variable
+        ("c.y", "b.w"),  # unknown instance
+        ("a.u", "b.x"),  # an input as a source
+        ("a.n", "a.u"),  # Integer into Real
+        ("b.y", "b.u"),  # a second source for b.u
+    ]
+    spec, parts = system([a, b], connections)
+    with pytest.raises(ConnectionCheckError) as error:
+        Master(spec, parts)
+    problems = error.value.problems
+    assert len(problems) == 6
+    text = "\n".join(problems)
+    for fragment in ("unit N does not match N.m", "no variable 'yy' (did you mean 'y'?)", "unknown instance 'c'",
+                     "a.u is an input", "type Integer does not match Real", "already has a source"):
+        assert fragment in text
+
+
+def test_scaled_connection_converts_units():
+    a = MockComponent("a", outputs={"y": lambda t, u: 2.0}, units={"y": "N.m"})
+    b = MockComponent("b", inputs=["u"], outputs={"y": lambda t, u: u["u"]}, feedthrough=True, units={"u": "N.mm"})
+    specs = (ComponentSpec("a", "mock"), ComponentSpec("b", "mock"))
+    spec = SystemSpec(specs, (ConnectionSpec("a.y", "b.u", factor=1000.0, offset=1.0),), Experiment(0.0, 0.3, 0.1))
+    result = Master(spec, {"a": a, "b": b}).run()
+    assert result["b.y"][-1] == 2001.0
+
+
+def test_step_wise_api():
+    spec, parts = chain("gauss-seidel")
+    master = Master(spec, parts)
+    master.initialize()
+    assert master.time == 0.0
+    master.step()
+    assert master.time == pytest.approx(0.1)
+    assert master.get("b.y") == pytest.approx(0.1)
+    master.set("b.gain", 3.0)
+    assert master.run_until(0.5) == pytest.approx(0.5)
+    assert master.get("b.y") == pytest.approx(1.5)
+    with pytest.raises(SystemDescriptionError, match="did you mean 'y'"):
+        master.get("b.yy")
+    master.close()
+    assert all(part.freed for part in parts.values())
+
+
+def test_unconnected_inputs_are_warned_about():
+    spec, parts = system([gain("a")], [])
+    master = Master(spec, parts)
+    assert any("a.u is not connected" in w for w in master.warnings)
