@@ -10,9 +10,11 @@ import math
 
 __all__ = ["critically_damped_gains", "bandwidth_of_gains", "DEFAULT_FORCE_BANDWIDTH_HZ", "DEFAULT_RETRACT_BANDWIDTH_HZ"]
 
-# Project defaults (the thesis gives none). Chosen by the documented sweep of the reproduction
-# (README, "Default gains"); keep the two in step.
-DEFAULT_FORCE_BANDWIDTH_HZ = 40.0
+# Project defaults (the thesis gives none): the best point of the reproduction's gain sweep
+# (`hopper-cosim reproduce`, report section "Default gains"): the criterion is the worse of the
+# drop and soft runs' max CoM deviation relative to the passive hopper's, ties broken by the
+# least positive motor work. The report says whether these still are the sweep's best.
+DEFAULT_FORCE_BANDWIDTH_HZ = 12.0
 DEFAULT_RETRACT_BANDWIDTH_HZ = 10.0
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 __all__ = ["NominalHopper"]
 
@@ -58,6 +59,9 @@ class NominalHopper:
         k (x_st + A) [N].
     """
 
+    # Derived constants are cached_property: computed once per instance (the frozen dataclass
+    # keeps the fields immutable, so the cache cannot go stale). The controller evaluates the
+    # profile at every sample, and the reference at every solver stage.
     body_mass: float = 10.0
     gravity: float = 9.81
     spring_stiffness: float = 1.0e4
@@ -73,39 +77,39 @@ class NominalHopper:
                 f"(the hopper starts in flight), got {self.initial_body_height!r}"
             )
 
-    @property
+    @cached_property
     def fall_time(self) -> float:
         return math.sqrt(2.0 * (self.initial_body_height - self.leg_length) / self.gravity)
 
-    @property
+    @cached_property
     def touchdown_speed(self) -> float:
         return self.gravity * self.fall_time
 
-    @property
+    @cached_property
     def natural_frequency(self) -> float:
         return math.sqrt(self.spring_stiffness / self.body_mass)
 
-    @property
+    @cached_property
     def static_compression(self) -> float:
         return self.gravity / self.natural_frequency**2
 
-    @property
+    @cached_property
     def amplitude(self) -> float:
         return math.hypot(self.static_compression, self.touchdown_speed / self.natural_frequency)
 
-    @property
+    @cached_property
     def phase(self) -> float:
         return math.atan2(self.static_compression, self.touchdown_speed / self.natural_frequency)
 
-    @property
+    @cached_property
     def stance_duration(self) -> float:
         return (math.pi + 2.0 * self.phase) / self.natural_frequency
 
-    @property
+    @cached_property
     def period(self) -> float:
         return 2.0 * self.fall_time + self.stance_duration
 
-    @property
+    @cached_property
     def peak_force(self) -> float:
         return self.spring_stiffness * (self.static_compression + self.amplitude)
 
@@ -166,6 +170,26 @@ class NominalHopper:
             w = self.natural_frequency
             return -self.amplitude * w * math.cos(w * (s - self.fall_time) - self.phase)
         return self.gravity * (self.period - s)
+
+    def desired_force_array(self, t):
+        """:meth:`desired_force` at every time of an array [N] (numpy is imported only here)."""
+        import numpy as np
+
+        s = np.asarray(t, dtype=float) % self.period - self.fall_time
+        inside = (s > 0.0) & (s < self.stance_duration)
+        force = self.spring_stiffness * (self.static_compression + self.amplitude * np.sin(self.natural_frequency * s - self.phase))
+        return np.where(inside, np.maximum(force, 0.0), 0.0)
+
+    def body_height_array(self, t):
+        """:meth:`body_height` at every time of an array [m] (numpy is imported only here)."""
+        import numpy as np
+
+        s = np.asarray(t, dtype=float) % self.period
+        fall = self.initial_body_height - 0.5 * self.gravity * s * s
+        rise = self.initial_body_height - 0.5 * self.gravity * (self.period - s) ** 2
+        stance = self.leg_length - self.static_compression - self.amplitude * np.sin(
+            self.natural_frequency * (s - self.fall_time) - self.phase)
+        return np.where(s <= self.fall_time, fall, np.where(s < self.fall_time + self.stance_duration, stance, rise))
 
     def touchdown_time(self, hop: int) -> float:
         """Nominal touchdown of hop ``hop`` (1-based) [s]."""

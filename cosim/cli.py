@@ -85,6 +85,18 @@ def _run_command(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _reproduce_command(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    out = Path(args.out)
+    data = reproduce(out, args.step_size, sweep=not args.no_sweep, full_sweep=args.full_sweep)
+    claims = data["claims"]["reference"]
+    for claim in claims:
+        print(f"claim {claim['number']}: {'reproduced' if claim['holds'] else 'NOT reproduced'}  ({claim['measured']})")
+    print(f"see {out / 'report.md'}")
+    return EXIT_OK
+
+
 def _scenarios_command(args: argparse.Namespace) -> int:
     from .cases import CONTROLLERS, reference_case
     from .reference import simulate_reference
@@ -152,6 +164,13 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU (repeatable)")
     run.add_argument("--output", required=True, help="CSV file to write")
     run.set_defaults(run=_run_command)
+
+    reproduce = commands.add_parser("reproduce", help="the thesis's figures, metrics and claims (the main job)")
+    reproduce.add_argument("--out", default="reproduction", help="output folder (default: ./reproduction)")
+    reproduce.add_argument("--step-size", type=_positive_float, default=1e-3, help="communication step [s]")
+    reproduce.add_argument("--no-sweep", action="store_true", help="skip the gain and inertia sweeps")
+    reproduce.add_argument("--full-sweep", action="store_true", help="also search the best force bandwidth at each inertia")
+    reproduce.set_defaults(run=_reproduce_command)
 
     scenarios = commands.add_parser("scenarios", help="the six reference runs and their key numbers")
     scenarios.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")

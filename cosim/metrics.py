@@ -86,6 +86,12 @@ def _integral(time: np.ndarray, values: np.ndarray) -> float:
 def _event_times(result: SimulationResult, kind: str) -> list[float]:
     if result.events:
         return sorted(result.event_times(kind))
+    counter, stamp = f"plant.{kind}_count", f"plant.last_{kind}_time"
+    if counter in result.columns and stamp in result.columns:
+        # Co-simulation results: the plant FMU counts events and stamps them exactly.
+        counts, stamps = result[counter], result[stamp]
+        rises = np.flatnonzero(np.diff(counts) > 0) + 1
+        return [float(stamps[i]) for i in rises]
     # Fallback for results without events: in_contact transitions between samples.
     contact = result["plant.in_contact"] > 0.5
     change = np.flatnonzero(contact[1:] != contact[:-1]) + 1
@@ -96,6 +102,29 @@ def _event_times(result: SimulationResult, kind: str) -> list[float]:
     velocity = result["plant.body_velocity"]
     crossing = np.flatnonzero((velocity[:-1] > 0.0) & (velocity[1:] <= 0.0) & ~contact[1:]) + 1
     return [float(result.time[i]) for i in crossing]
+
+
+def _apex_height(result: SimulationResult, apex: float) -> float:
+    """Body height at an apex: the plant's exact stamp where it reports one, else interpolated."""
+    if not np.isfinite(apex):
+        return float("nan")
+    if "plant.last_apex_time" in result.columns and "plant.last_apex_height" in result.columns:
+        rows = np.flatnonzero(result["plant.last_apex_time"] == apex)
+        if len(rows):
+            return float(result["plant.last_apex_height"][rows[0]])
+    return float(np.interp(apex, result.time, result["plant.body_height"]))
+
+
+def _peak_force(result: SimulationResult, t: np.ndarray, force: np.ndarray, touchdown: float, end: float,
+                in_stance: np.ndarray) -> float:
+    """Peak toe force of one stance: the plant's exact per-stance peak where it reports one
+    (co-simulation samples may straddle the crest), else the largest sample."""
+    sampled = float(force[in_stance].max()) if in_stance.any() else 0.0
+    if "plant.stance_peak_force" not in result.columns:
+        return sampled
+    first = int(np.searchsorted(t, touchdown, side="left"))
+    last = min(int(np.searchsorted(t, end, side="right")), len(t) - 1)  # one sample past liftoff
+    return max(sampled, float(result["plant.stance_peak_force"][first:last + 1].max()))
 
 
 def compute_metrics(
@@ -117,8 +146,8 @@ def compute_metrics(
     t = result.time
     y = result["plant.body_height"]
     force = result["plant.spring_force"]
-    desired = np.array([nominal.desired_force(v) for v in t])
-    nominal_y = np.array([nominal.body_height(v) for v in t])
+    desired = nominal.desired_force_array(t)
+    nominal_y = nominal.body_height_array(t)
     duration = float(t[-1] - t[0]) if len(t) > 1 else 0.0
     metrics = RunMetrics()
 
@@ -131,7 +160,7 @@ def compute_metrics(
         in_stance = (t >= touchdown) & (t <= end)
         window = (t >= touchdown) & (t <= touchdown + OVERSHOOT_WINDOW)
         apex = next((a for a in apexes if np.isfinite(liftoff) and a > liftoff), float("nan"))
-        apex_height = float(np.interp(apex, t, y)) if np.isfinite(apex) else float("nan")
+        apex_height = _apex_height(result, apex)
         hop = index + 1
         metrics.hops.append(
             HopMetrics(
@@ -139,7 +168,7 @@ def compute_metrics(
                 touchdown_time=touchdown,
                 liftoff_time=liftoff,
                 stance_duration=liftoff - touchdown,
-                peak_force=float(force[in_stance].max()) if in_stance.any() else 0.0,
+                peak_force=_peak_force(result, t, force, touchdown, end, in_stance),
                 force_overshoot=float((force - desired)[window].max()) if window.any() else 0.0,
                 apex_time=apex,
                 apex_height=apex_height,

@@ -95,3 +95,11 @@ def test_invalid_controller_parameters_are_refused(name, value):
 def test_nominal_hopper_must_start_in_flight():
     with pytest.raises(ValueError, match="initial_body_height"):
         NominalHopper(initial_body_height=0.1)
+
+
+def test_array_forms_equal_the_scalar_ones():
+    import numpy as np
+
+    t = np.linspace(0.0, 3 * NOMINAL.period, 5001)
+    assert NOMINAL.desired_force_array(t) == pytest.approx([NOMINAL.desired_force(v) for v in t], abs=1e-9)
+    assert NOMINAL.body_height_array(t) == pytest.approx([NOMINAL.body_height(v) for v in t], abs=1e-12)

@@ -1,0 +1,73 @@
+"""``hopper-cosim run`` from any folder, and ``reproduce`` writing all its files."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controller import NominalHopper
+from cosim.cli import main
+
+T = NominalHopper().period
+
+
+def console(name="hopper-cosim"):
+    beside = Path(sys.executable).with_name(name)
+    return str(beside) if beside.exists() else name
+
+
+@pytest.fixture
+def build_env(tmp_path_factory, built_fmus, monkeypatch):
+    folder = next(iter(built_fmus.values())).parent
+    monkeypatch.setenv("HOPPER_COSIM_BUILD_DIR", str(folder))
+    return {**os.environ, "HOPPER_COSIM_BUILD_DIR": str(folder)}
+
+
+def test_run_soft_from_another_folder(tmp_path, build_env):
+    run = subprocess.run([console(), "run", "soft", "--controller", "force", "--step-size", "1e-3", "--output", "soft.csv"],
+                         cwd=tmp_path, env=build_env, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    with open(tmp_path / "soft.csv") as stream:
+        header = stream.readline().strip().split(",")
+    data = np.loadtxt(tmp_path / "soft.csv", delimiter=",", skiprows=1)
+    assert header[0] == "time" and "plant.body_height" in header and "controller.motor_torque" in header
+    assert all("." in name for name in header[1:])
+    t = data[:, 0]
+    assert t[0] == 0.0 and t[-1] == pytest.approx(3 * T, abs=1e-12)
+    assert np.allclose(np.diff(t[:-1]), 1e-3, rtol=0, atol=1e-12)
+    # A row at t holds the values at t: the plant's touchdown count rises on the row after the event.
+    touchdowns = data[:, header.index("plant.touchdown_count")]
+    first = np.argmax(touchdowns > 0)
+    assert t[first - 1] < data[first, header.index("plant.last_touchdown_time")] <= t[first]
+
+
+def test_run_refuses_bad_options(tmp_path, build_env, capsys):
+    assert main(["run", "soft", "--set", "plant.body_mas=3", "--output", str(tmp_path / "x.csv")]) == 2
+    assert "did you mean 'body_mass'" in capsys.readouterr().err
+    assert main(["run", "soft", "--fmu", "controler=x.fmu", "--output", str(tmp_path / "x.csv")]) == 2
+    assert "no component 'controler'" in capsys.readouterr().err
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys):
+    out = tmp_path / "reproduction"
+    assert main(["reproduce", "--out", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    for figure in ("fig6_1_drop_com.png", "fig6_2_drop_toe_force.png", "fig6_3_drop_motor.png",
+                   "fig6_4_soft_com.png", "fig6_5_soft_toe_force.png", "fig6_6_soft_motor.png"):
+        assert figure in names and (out / figure).stat().st_size > 10_000
+    data = json.loads((out / "metrics.json").read_text())
+    assert set(data["runs"]) == {f"{s}/{c}" for s in ("undisturbed", "drop", "soft") for c in ("passive", "force")}
+    assert data["runs"]["drop/passive"]["cosim"]["hops"][1]["peak_force"] == pytest.approx(607.78, abs=0.01)
+    claims = {c["number"]: c["holds"] for c in data["claims"]["reference"]}
+    assert set(claims) == {"1", "2", "3", "4", "5", "6", "7a", "7b"}
+    assert claims["2"] and claims["4"]  # the passive claims follow from the analytic hopper
+    report = (out / "report.md").read_text()
+    assert "## The thesis's claims" in report and "Criterion:" in report and "## Reflected inertia" in report
+    assert not any(name.endswith(".part") for name in names)
+    # The defaults are the sweep's best point (the report would say otherwise).
+    assert "The defaults are this point." in report
