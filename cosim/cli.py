@@ -191,14 +191,17 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     parser = _parser()
     args = parser.parse_args(argv)
+    from .errors import ComponentError, SystemDescriptionError
+
     try:
         return args.run(args)
-    except BadInput as error:
+    except (BadInput, SystemDescriptionError) as error:
         if args.debug:
             raise
-        print(f"hopper-cosim: error: {error}", file=sys.stderr)
+        for line in str(error).splitlines():
+            print(f"hopper-cosim: error: {line}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except (RuntimeError, ArithmeticError, OSError) as error:
+    except (ComponentError, RuntimeError, ArithmeticError, OSError) as error:
         if args.debug:
             raise
         print(f"hopper-cosim: simulation failed: {error}", file=sys.stderr)
