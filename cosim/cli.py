@@ -49,40 +49,72 @@ def _reference_command(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+_INITIALIZATION_CALLS = ("instantiate", "set", "setString", "setupExperiment", "enterInitializationMode",
+                         "exitInitializationMode")
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
 def _run_command(args: argparse.Namespace) -> int:
     from .errors import StepFailedError, SystemDescriptionError
     from .master import Master
+    from .physical import physical_warnings
     from .progress import ProgressBar
     from .runs import prepare_system
 
     try:
         system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [])
-        master = Master(system)
+        master = Master(system, step_timeout=args.step_timeout, discard_retries=args.discard_retries,
+                        stop_on_warning=args.stop_on_warning)
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
     for warning in master.warnings:
         print(f"hopper-cosim: warning: {warning}", file=sys.stderr)
     output = Path(args.output)
+    incomplete = output.with_name(output.stem + ".incomplete.csv")
     bar = ProgressBar(f"{args.scenario or 'run'}")
     started = time.perf_counter()
     try:
         result = master.run(progress=bar)
     except StepFailedError as error:
         bar.close()
-        partial = error.result.to_csv(output.with_name(output.stem + ".incomplete.csv"))
+        if error.call in _INITIALIZATION_CALLS:
+            # The FMU refused its parameters or start values: bad input, not a failed simulation.
+            log = f" ({error.log[-1]})" if error.log else ""
+            raise BadInput(f"{error.instance} refused its start values in {error.call}{log}") from error
+        _keep_partial(error.result, incomplete)
         print(f"hopper-cosim: simulation failed: {error}", file=sys.stderr)
-        print(f"hopper-cosim: samples up to t = {error.result.time[-1] if len(error.result.time) else 'start'} s "
-              f"kept in {partial} (marked incomplete)", file=sys.stderr)
         return EXIT_FAILED
+    except KeyboardInterrupt:
+        bar.close()
+        _keep_partial(master.result(), incomplete)
+        print("hopper-cosim: interrupted", file=sys.stderr)
+        return 130
     bar.close()
     elapsed = time.perf_counter() - started
     path = result.to_csv(output)
     simulated = master.stop - master.start
     print(f"wrote {path} ({len(result.time)} rows, {simulated / elapsed:.1f} x real time, {elapsed:.2f} s)")
-    for warning in result.metadata.get("warnings", []):
+    for warning in result.metadata.get("warnings", []) + physical_warnings(result):
         print(f"hopper-cosim: warning: {warning}", file=sys.stderr)
     return EXIT_OK
+
+
+def _keep_partial(result, path: Path) -> None:
+    """Write the samples of a run that stopped early, marked incomplete, beside the output."""
+    if len(result.time):
+        result.complete = False
+        result.to_csv(path)
+        print(f"hopper-cosim: samples up to t = {result.time[-1]!r} s kept in {path} (marked incomplete)", file=sys.stderr)
 
 
 def _reproduce_command(args: argparse.Namespace) -> int:
@@ -162,6 +194,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--coupling", choices=["gauss-seidel", "jacobi"], help="coupling scheme")
     run.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value (repeatable)")
     run.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU (repeatable)")
+    run.add_argument("--step-timeout", type=_positive_float, help="per-step time limit of a component [s]")
+    run.add_argument("--discard-retries", type=_non_negative_int, default=0,
+                     help="on fmi2Discard, retry the step as 2, 4, ... sub-steps, up to N halvings")
+    run.add_argument("--stop-on-warning", action="store_true", help="stop when an FMU returns fmi2Warning")
     run.add_argument("--output", required=True, help="CSV file to write")
     run.set_defaults(run=_run_command)
 

@@ -7,15 +7,13 @@ per set of variables, so the hot loop does no name lookups and builds no ctypes 
 
 from __future__ import annotations
 
-import ctypes
 import shutil
-import tempfile
-import zipfile
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from .archive import check_archive, extract_archive
 from .errors import ComponentError, SystemDescriptionError
 
 __all__ = ["VariableInfo", "Component", "FmuComponent", "open_fmu_component"]
@@ -100,14 +98,31 @@ class Component(ABC):
         """The component's own log, most recent last."""
         return []
 
+    @property
+    def can_save_state(self) -> bool:
+        """Whether :meth:`save_state` and :meth:`restore_state` work (FMI canGetAndSetFMUstate)."""
+        return False
+
+    def save_state(self):
+        """A snapshot of the whole state, for :meth:`restore_state`."""
+        raise NotImplementedError(f"{self.name} cannot save its state")
+
+    def restore_state(self, state) -> None:
+        """Go back to a :meth:`save_state` snapshot."""
+        raise NotImplementedError(f"{self.name} cannot restore its state")
+
+    def discard_state(self, state) -> None:
+        """Release a snapshot."""
+
 
 def _read_description(path: Path):
     from fmpy import read_model_description
 
     if not path.is_file():
         raise SystemDescriptionError(f"{path}: no such FMU file")
-    if not zipfile.is_zipfile(path):
-        raise SystemDescriptionError(f"{path}: not an FMU (not a zip archive)")
+    names = [entry.filename for entry in check_archive(path)]
+    if "modelDescription.xml" not in names:
+        raise SystemDescriptionError(f"{path}: not an FMU: the archive has no modelDescription.xml")
     try:
         description = read_model_description(str(path), validate=False)
     except Exception as error:  # fmpy raises assorted errors on malformed descriptions
@@ -169,9 +184,7 @@ class FmuComponent(Component):
         from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                                fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
-        self._directory = tempfile.mkdtemp(prefix=f"hopper-cosim-{self.name}-")
-        with zipfile.ZipFile(self.path) as archive:
-            archive.extractall(self._directory)
+        self._directory = str(extract_archive(self.path, prefix=f"hopper-cosim-{self.name}-"))
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -284,6 +297,20 @@ class FmuComponent(Component):
 
     def log_messages(self) -> list[str]:
         return list(self._log)
+
+    @property
+    def can_save_state(self) -> bool:
+        return bool(self.description.coSimulation.canGetAndSetFMUstate)
+
+    def save_state(self):
+        return self._call("getFMUstate", self._fmu.getFMUstate)
+
+    def restore_state(self, state) -> None:
+        self._call("setFMUstate", lambda: self._fmu.setFMUstate(state))
+
+    def discard_state(self, state) -> None:
+        if self._fmu is not None:
+            self._call("freeFMUstate", lambda: self._fmu.freeFMUstate(state))
 
 
 def open_fmu_component(name: str, path: str | Path) -> FmuComponent:

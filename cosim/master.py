@@ -67,6 +67,7 @@ class _Wiring:
     inputs: list[str] = field(default_factory=list)
     sources: list[tuple[str, int, float, float, bool]] = field(default_factory=list)  # instance, index, factor, offset, scaled
     steps_at_end: bool = False
+    real_positions: list[int] = field(default_factory=list)
     read: Callable[[], list] | None = None
     write: Callable[[list], None] | None = None
     last_end: int = 0
@@ -115,6 +116,17 @@ class Master:
         system is opened (``builtin:`` references are built when missing or stale).
     build_dir : Path, optional
         Where ``builtin:`` FMUs live.
+    step_timeout : float, optional
+        Per-step time limit [s] of one component's ``doStep``; past it the run stops. It
+        interrupts Python code (pythonfmu FMUs, mocks); a native FMU stuck in C code cannot be
+        interrupted inside the process.
+    discard_retries : int
+        On a Discard, restore every component and retry the step as 2, 4, ... sub-steps, up to
+        this many halvings (needs canGetAndSetFMUstate everywhere and a single-rate system).
+        0 (default) stops at the first Discard.
+    stop_on_warning : bool
+        Treat an FMI Warning as a failure. By default it is recorded in ``warnings`` and the
+        run goes on.
 
     Raises
     ------
@@ -130,7 +142,13 @@ class Master:
     """
 
     def __init__(self, system: SystemSpec, components: dict[str, Component] | None = None,
-                 build_dir: Path | None = None) -> None:
+                 build_dir: Path | None = None, step_timeout: float | None = None, discard_retries: int = 0,
+                 stop_on_warning: bool = False) -> None:
+        if step_timeout is not None and not (isinstance(step_timeout, (int, float)) and step_timeout > 0 and math.isfinite(step_timeout)):
+            raise SystemDescriptionError(f"step_timeout = {step_timeout!r}: must be a finite number of seconds > 0")
+        if isinstance(discard_retries, bool) or not isinstance(discard_retries, int) or discard_retries < 0:
+            raise SystemDescriptionError(f"discard_retries = {discard_retries!r}: must be an integer >= 0")
+        self.step_timeout, self.discard_retries, self.stop_on_warning = step_timeout, discard_retries, stop_on_warning
         if system.experiment.stop is None:
             raise SystemDescriptionError(f"{system.source}: no stop time (set [experiment] stop or pass one)")
         self.system = system
@@ -160,6 +178,12 @@ class Master:
         self._pending: dict[str, tuple[int, list]] = {}
         self._rows: list[list[float]] = []
         self._wiring: dict[str, _Wiring] = {}
+        if discard_retries:
+            problems = [f"{c.name} cannot save its state (canGetAndSetFMUstate)" for c in self.components.values() if not c.can_save_state]
+            problems += [f"{c.name} has step_multiple {c.step_multiple}" for c in system.components if c.step_multiple != 1]
+            if problems:
+                raise SystemDescriptionError(["discard retries need every component to save its state in a single-rate system: "
+                                              + "; ".join(problems)])
 
     # -- construction and checks -----------------------------------------------------------
     @staticmethod
@@ -312,6 +336,7 @@ class Master:
                 wiring.sources.append((connection.source_instance, index, connection.factor, connection.offset, scaled))
                 if any(deps is None or connection.target_variable in deps for deps in dependencies.values()):
                     wiring.steps_at_end = True
+            wiring.real_positions = [i for i, name in enumerate(wiring.outputs) if component.variables[name].type == "Real"]
             wiring.read = component.reader(wiring.outputs)
             wiring.write = component.writer(wiring.inputs) if wiring.inputs else None
             self._wiring[spec.name] = wiring
@@ -324,15 +349,58 @@ class Master:
         ]
 
     def _step_component(self, name: str, wiring: _Wiring, begin: int, end: int, values: dict[str, list]) -> list:
+        start = self.time_at(begin)
+        outputs = self._do_step(name, wiring, start, self.time_at(end) - start, values)
+        wiring.last_end = end
+        return outputs
+
+    def _do_step(self, name: str, wiring: _Wiring, start: float, length: float, values: dict[str, list]) -> list:
+        """Set inputs, step one component, read and check its outputs."""
         if wiring.write is not None:
             wiring.write(self._input_values(wiring, values))
-        start = self.time_at(begin)
-        status = wiring.component.do_step(start, self.time_at(end) - start)
+        component = wiring.component
+        status = self._timed_step(component, start, length) if self.step_timeout else component.do_step(start, length)
         if status == 1:
-            messages = wiring.component.log_messages()
-            self.warnings.append(f"{name}: doStep returned a warning at t = {start!r} s" + (f": {messages[-1]}" if messages else ""))
-        wiring.last_end = end
-        return wiring.read()
+            messages = component.log_messages()
+            detail = f"doStep returned fmi2Warning at t = {start!r} s" + (f": {messages[-1]}" if messages else "")
+            if self.stop_on_warning:
+                raise ComponentError(name, "doStep", start, "returned fmi2Warning (stop_on_warning)", 1, messages)
+            self.warnings.append(f"{name}: {detail}")
+        outputs = wiring.read()
+        # One sum finds any NaN or infinity among the Reals (an overflowing sum is re-checked).
+        if not math.isfinite(sum(outputs[i] for i in wiring.real_positions)):
+            bad = [f"{wiring.outputs[i]} = {outputs[i]!r}" for i in wiring.real_positions if not math.isfinite(outputs[i])]
+            if bad:
+                raise ComponentError(name, "doStep", start, "non-finite output after the step: " + ", ".join(bad), None,
+                                     component.log_messages())
+        return outputs
+
+    def _timed_step(self, component: Component, start: float, length: float) -> int:
+        """``do_step`` under a wall-clock limit (SIGALRM in the main thread)."""
+        import signal
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            return component.do_step(start, length)
+        expired = []
+
+        def alarm(signum, frame):
+            expired.append(True)
+            raise TimeoutError
+
+        previous = signal.signal(signal.SIGALRM, alarm)
+        signal.setitimer(signal.ITIMER_REAL, self.step_timeout)
+        try:
+            return component.do_step(start, length)
+        except (TimeoutError, ComponentError) as error:
+            if expired:
+                raise ComponentError(component.name, "doStep", start,
+                                     f"no answer within the per-step limit of {self.step_timeout!r} s", None,
+                                     component.log_messages()) from None
+            raise error
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
 
     def step(self) -> float:
         """Advance one base step; returns the new time [s]."""
@@ -340,7 +408,17 @@ class Master:
             raise RuntimeError("Master.step needs an initialized, open master")
         if self.index >= self.steps:
             raise RuntimeError(f"Master.step: already at the stop time {self.stop!r} s")
-        n, final = self.index, self.steps
+        if self.discard_retries:
+            self._step_with_retries()
+        else:
+            self._iterate(self.index)
+        self.index += 1
+        self._record()
+        return self.time
+
+    def _iterate(self, n: int) -> None:
+        """One base step of the coupling algorithm, from sample n to n + 1."""
+        final = self.steps
         if self.coupling == "jacobi":
             snapshot = {name: list(values) for name, values in self._published.items()}
             for spec in self.system.components:
@@ -365,9 +443,47 @@ class Master:
             if end == n + 1:
                 self._published[name] = outputs
                 del self._pending[name]
-        self.index = n + 1
-        self._record()
-        return self.time
+
+    def _single_rate_pass(self, start: float, length: float) -> None:
+        """One step of every component over ``[start, start + length]`` (single-rate systems)."""
+        if self.coupling == "jacobi":
+            snapshot = {name: list(values) for name, values in self._published.items()}
+            fresh = {}
+            for spec in self.system.components:
+                fresh[spec.name] = self._do_step(spec.name, self._wiring[spec.name], start, length, snapshot)
+            self._published.update(fresh)
+        else:
+            for name in self.order:
+                self._published[name] = self._do_step(name, self._wiring[name], start, length, self._published)
+
+    def _step_with_retries(self) -> None:
+        """A base step that, on a Discard, restores everything and retries as 2, 4 ... sub-steps."""
+        start, end = self.time_at(self.index), self.time_at(self.index + 1)
+        saved = {name: c.save_state() for name, c in self.components.items()}
+        published = {name: list(values) for name, values in self._published.items()}
+        try:
+            for level in range(self.discard_retries + 1):
+                pieces = 2**level
+                try:
+                    for piece in range(pieces):
+                        a = start + (end - start) * piece / pieces
+                        b = end if piece == pieces - 1 else start + (end - start) * (piece + 1) / pieces
+                        self._single_rate_pass(a, b - a)
+                    if level:
+                        self.warnings.append(f"t = {start!r} s: step retried as {pieces} sub-steps after a Discard")
+                    return
+                except ComponentError as error:
+                    if error.status != 2 or level == self.discard_retries:
+                        raise
+                    for name, component in self.components.items():
+                        component.restore_state(saved[name])
+                    self._published = {name: list(values) for name, values in published.items()}
+        finally:
+            for name, component in self.components.items():
+                try:
+                    component.discard_state(saved[name])
+                except ComponentError:
+                    pass
 
     def run_until(self, time: float, progress: Callable[[float], None] | None = None) -> float:
         """Step while the next sample is at or before ``time`` [s]; returns the time reached."""

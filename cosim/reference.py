@@ -39,6 +39,7 @@ PLANT_COLUMNS = (
     "body_height", "body_velocity", "motor_angle", "motor_velocity", "spring_deflection",
     "spring_deflection_rate", "spring_force", "toe_height", "in_contact", "applied_motor_torque",
     "motor_power", "spring_power", "spring_bottomed", "ground_deflection", "mechanical_energy", "motor_work",
+    "actuator_length", "actuator_out_of_travel", "body_below_ground",
 )
 GROUND_COLUMNS = ("ground_height", "ground_compliance")
 CONTROLLER_COLUMNS = ("motor_torque", "desired_force", "mode")
@@ -424,6 +425,10 @@ def _columns(
         "in_contact": contact.astype(float), "applied_motor_torque": torque, "motor_power": power,
         "spring_power": force * rate, "spring_bottomed": (deflection >= plant.spring_rest_length).astype(float),
         "ground_deflection": force * compliance, "mechanical_energy": energy, "motor_work": work,
+        "actuator_length": plant.actuator_rest_length + rho * theta,
+        "actuator_out_of_travel": ((plant.actuator_rest_length + rho * theta < 0.0)
+                                   | (plant.actuator_rest_length + rho * theta > plant.actuator_max_length)).astype(float),
+        "body_below_ground": (y < height).astype(float),
     }
     for name in PLANT_COLUMNS:
         columns[f"plant.{name}"] = plant_values[name]

@@ -23,6 +23,7 @@ from .claims import Claim, evaluate_claims
 from .figures import write_figures
 from .master import Master
 from .metrics import compute_metrics
+from .physical import physical_warnings
 from .reference import ReferenceOptions
 from .runs import prepare_system
 from .sweeps import ReferenceJob, gain_sweep, inertia_sweep, run_jobs
@@ -163,6 +164,11 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
             for s in SCENARIOS for c in CONTROLLERS
         },
         "cosim_vs_reference": comparison,
+        "physical_warnings": {
+            f"{s}/{c}": {"cosim": physical_warnings(cosim[s, c]) + cosim[s, c].metadata.get("warnings", []),
+                         "reference": physical_warnings(reference[s, c])}
+            for s in SCENARIOS for c in CONTROLLERS
+        },
         "claims": {"reference": [asdict(c) for c in claims_reference], "cosim": [asdict(c) for c in claims_cosim]},
     }
     if sweep_data:
@@ -250,6 +256,17 @@ def _report(data, claims_reference: list[Claim], claims_cosim: list[Claim], swee
     for name, c in data["cosim_vs_reference"].items():
         lines.append(f"| {name} | {c['max_body_error_mm']:.4g} / {c['rms_body_error_mm']:.4g} | {c['rms_force_error_N']:.4g} | "
                      f"{c['max_touchdown_time_error_ms']:.3g} / {c['max_liftoff_time_error_ms']:.3g} |")
+    lines += ["", "## Physically invalid states", "",
+              "Spring bottoming, actuator out of travel (below zero or beyond actuator_max_length) and body below the ground, "
+              "and any FMU warning, per run:", ""]
+    found = False
+    for name, sources in data["physical_warnings"].items():
+        for source, messages in sources.items():
+            for message in messages:
+                found = True
+                lines.append(f"- {name} ({source}): {message}")
+    if not found:
+        lines.append("None in any run.")
     if sweep_data:
         points, best, inertias, inertia_best = sweep_data
         lines += ["", "## Default gains: the sweep", "",

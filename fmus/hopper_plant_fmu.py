@@ -35,6 +35,7 @@ PARAMETERS = [
     Var("motor_torque_limit", "Real", "parameter", "Symmetric motor torque limit tau_lim, applied by the plant [N.m]", 25.0),
     Var("initial_body_height", "Real", "parameter", "Body height y0 at the start, at rest [m]", 0.2275),
     Var("initial_motor_angle", "Real", "parameter", "Motor angle theta0 at the start [rad]", 0.0),
+    Var("actuator_max_length", "Real", "parameter", "Longest actuator length; beyond it (or below 0) the state is flagged out of travel [m]", 0.30),
     Var("motor_locked", "Boolean", "parameter", "Lock the motor: the passive spring-mass baseline", False),
 ]
 INPUTS = [
@@ -59,6 +60,9 @@ OUTPUTS = [
     Var("ground_deflection", "Real", "output", "Ground deflection F c_g [m]"),
     Var("mechanical_energy", "Real", "output", "Kinetic, gravitational (y = 0), spring and ground-spring energy [J]"),
     Var("motor_work", "Real", "output", "Net motor work since the start, exact [J]"),
+    Var("actuator_length", "Real", "output", "Actuator length l_a + (r/G) theta [m]"),
+    Var("actuator_out_of_travel", "Boolean", "output", "The actuator is below zero length or beyond actuator_max_length"),
+    Var("body_below_ground", "Boolean", "output", "The body is below the ground surface (physically invalid)"),
     Var("stance_peak_force", "Real", "output", "Largest toe force of the current (or last) stance, exact inside steps [N]"),
     Var("touchdown_count", "Integer", "output", "Touchdowns since the start"),
     Var("liftoff_count", "Integer", "output", "Liftoffs since the start"),

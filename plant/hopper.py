@@ -111,6 +111,12 @@ class PlantOutputs:
         Kinetic + gravitational (y = 0 reference) + spring + ground-spring energy [J].
     motor_work : float
         Net motor work since t = 0 [J].
+    actuator_length : float
+        l_a + (r/G) theta [m].
+    actuator_out_of_travel : bool
+        The actuator is shorter than zero or longer than ``actuator_max_length``.
+    body_below_ground : bool
+        The body (centre of mass) is below the ground surface: a physically invalid state.
     stance_peak_force : float
         Largest toe force since the last touchdown (in stance) or of the last stance (in
         flight), located exactly inside the steps [N]: the true peak whatever the step.
@@ -132,6 +138,9 @@ class PlantOutputs:
     ground_deflection: float
     mechanical_energy: float
     motor_work: float
+    actuator_length: float
+    actuator_out_of_travel: bool
+    body_below_ground: bool
     stance_peak_force: float
 
 
@@ -362,6 +371,7 @@ class HopperPlant:
             force = rate = 0.0
             toe = ground_height - overlap
         deflection = force / p.spring_stiffness
+        actuator = p.actuator_rest_length + self._rho * s.motor_angle
         torque = self._rho * force if p.motor_locked else tau_a
         energy = (
             0.5 * p.body_mass * s.body_velocity**2
@@ -387,5 +397,8 @@ class HopperPlant:
             ground_deflection=force * ground_compliance,
             mechanical_energy=energy,
             motor_work=s.motor_work,
+            actuator_length=actuator,
+            actuator_out_of_travel=not 0.0 <= actuator <= p.actuator_max_length,
+            body_below_ground=s.body_height < ground_height,
             stance_peak_force=max(self._stance_peak_force, force),
         )

@@ -23,6 +23,7 @@ _RULES = {
     "output_radius": "positive",
     "gear_ratio": "positive",
     "motor_torque_limit": "non_negative",
+    "actuator_max_length": "positive",
     "initial_body_height": "finite",
     "initial_motor_angle": "finite",
 }
@@ -84,6 +85,10 @@ class PlantParameters:
         Body height y0 at t = 0 [m], at rest.
     initial_motor_angle : float
         Motor angle theta0 at t = 0 [rad].
+    actuator_max_length : float
+        Longest the actuator can be [m]; beyond it (or below zero length) the state is flagged
+        as out of travel, not stopped. **Reading:** the thesis gives no travel; the default is
+        twice the rest leg length, 0.3 m.
     motor_locked : bool
         Lock the motor (theta' = 0; it holds any torque): the passive spring-mass baseline.
 
@@ -105,6 +110,7 @@ class PlantParameters:
     motor_torque_limit: float = 25.0
     initial_body_height: float = 0.2275
     initial_motor_angle: float = 0.0
+    actuator_max_length: float = 0.30
     motor_locked: bool = False
 
     def __post_init__(self) -> None:

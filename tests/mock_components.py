@@ -24,12 +24,16 @@ class MockComponent(Component):
         Units of variables.
     """
 
-    def __init__(self, name, inputs=(), outputs=None, feedthrough=False, fail_at=None, units=None, types=None):
+    def __init__(self, name, inputs=(), outputs=None, feedthrough=False, fail_at=None, units=None, types=None,
+                 status_at=None, sleep_at=None, max_step=None):
         self.name = name
         self.inputs = {n: 0.0 for n in inputs}
         self.functions = outputs or {}
         self.feedthrough = feedthrough
         self.fail_at = fail_at
+        self.status_at = status_at or {}  # time -> FMI status returned by do_step from then on
+        self.sleep_at = sleep_at
+        self.max_step = max_step  # larger steps are discarded (status 2)
         self.time = 0.0
         self.frozen = {n: 0.0 for n in self.functions}
         units, types = units or {}, types or {}
@@ -79,10 +83,31 @@ class MockComponent(Component):
     def do_step(self, time, step_size):
         if self.fail_at is not None and time >= self.fail_at - 1e-12:
             raise ComponentError(self.name, "doStep", time, "status 3", 3, ["[error] mock failure"])
+        if self.max_step is not None and step_size > self.max_step + 1e-15:
+            raise ComponentError(self.name, "doStep", time, "status 2", 2, ["[discard] step too long"])
+        if self.sleep_at is not None and time >= self.sleep_at - 1e-12:
+            import time as clock
+            clock.sleep(30)
         self.steps.append((time, step_size, dict(self.inputs)))
         self.time = time + step_size
         self._freeze()
-        return 0
+        status = 0
+        for when, value in self.status_at.items():
+            if time >= when - 1e-12:
+                status = value
+        return status
+
+    @property
+    def can_save_state(self):
+        return True
+
+    def save_state(self):
+        return (self.time, dict(self.inputs), dict(self.frozen), len(self.steps), self.gain)
+
+    def restore_state(self, state):
+        self.time, inputs, frozen, count, self.gain = state
+        self.inputs, self.frozen = dict(inputs), dict(frozen)
+        del self.steps[count:]
 
     def terminate(self):
         self.terminated = True

@@ -165,3 +165,50 @@ def test_unconnected_inputs_are_warned_about():
     spec, parts = system([gain("a")], [])
     master = Master(spec, parts)
     assert any("a.u is not connected" in w for w in master.warnings)
+
+
+def test_non_finite_output_stops_the_run_naming_the_variable():
+    bad = MockComponent("bad", outputs={"y": lambda t, u: float("nan") if t > 0.25 else t})
+    spec, parts = system([bad, clock()], [])
+    with pytest.raises(StepFailedError) as failure:
+        Master(spec, parts).run()
+    assert failure.value.instance == "bad" and "y = nan" in str(failure.value)
+    assert failure.value.result.time[-1] == pytest.approx(0.2)
+    assert all(p.freed for p in parts.values())
+
+
+def test_warnings_are_recorded_or_stop_the_run_when_asked():
+    spec, parts = system([MockComponent("w", outputs={"y": lambda t, u: t}, status_at={0.3: 1})], [])
+    result = Master(spec, parts).run()
+    assert result.complete and any("fmi2Warning" in w for w in result.metadata["warnings"])
+    spec, parts = system([MockComponent("w", outputs={"y": lambda t, u: t}, status_at={0.3: 1})], [])
+    with pytest.raises(StepFailedError, match="stop_on_warning"):
+        Master(spec, parts, stop_on_warning=True).run()
+
+
+def test_a_hanging_component_is_stopped_by_the_per_step_limit():
+    import time
+
+    spec, parts = system([MockComponent("slow", outputs={"y": lambda t, u: t}, sleep_at=0.2), clock()], [])
+    started = time.monotonic()
+    with pytest.raises(StepFailedError, match="per-step limit of 0.2 s") as failure:
+        Master(spec, parts, step_timeout=0.2).run()
+    assert time.monotonic() - started < 5
+    assert failure.value.instance == "slow" and failure.value.result.time[-1] == pytest.approx(0.2)
+    assert all(p.freed for p in parts.values())
+
+
+def test_discard_is_retried_with_smaller_steps_when_asked():
+    picky = MockComponent("picky", inputs=["u"], outputs={"y": lambda t, u: t}, max_step=0.03)
+    spec, parts = system([clock(), picky], [("clock.y", "picky.u")], stop=0.2, step=0.1)
+    with pytest.raises(StepFailedError) as failure:
+        Master(spec, parts).run()
+    assert failure.value.status == 2
+    picky = MockComponent("picky", inputs=["u"], outputs={"y": lambda t, u: t}, max_step=0.03)
+    spec, parts = system([clock(), picky], [("clock.y", "picky.u")], stop=0.2, step=0.1)
+    master = Master(spec, parts, discard_retries=2)
+    result = master.run()
+    assert result.complete and list(result.time) == [0.0, 0.1, 0.2]
+    assert [round(s[1], 12) for s in picky.steps] == [0.025] * 8  # 0.1 s as 4 sub-steps, twice
+    assert result["picky.y"][-1] == pytest.approx(0.2)
+    assert any("4 sub-steps" in w for w in result.metadata["warnings"])
