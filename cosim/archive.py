@@ -12,6 +12,7 @@ import shutil
 import stat
 import tempfile
 import zipfile
+import zlib
 from pathlib import Path, PurePosixPath
 
 from .errors import SystemDescriptionError
@@ -76,7 +77,7 @@ def extract_archive(path: Path, prefix: str = "hopper-cosim-", max_entries: int 
         with zipfile.ZipFile(path) as archive:
             for entry in entries:
                 archive.extract(entry, folder)
-    except (zipfile.BadZipFile, OSError, EOFError, RuntimeError) as error:
+    except (zipfile.BadZipFile, OSError, EOFError, RuntimeError, zlib.error) as error:
         shutil.rmtree(folder, ignore_errors=True)
         raise SystemDescriptionError(f"{path}: cannot extract: {error}") from None
     except BaseException:

@@ -89,7 +89,9 @@ def _run_command(args: argparse.Namespace) -> int:
         bar.close()
         if error.call in _INITIALIZATION_CALLS:
             # The FMU refused its parameters or start values: bad input, not a failed simulation.
-            log = f" ({error.log[-1]})" if error.log else ""
+            # The FMU's own reason is its last error-level message (pythonfmu adds a generic fatal one).
+            reasons = [line for line in error.log if line.startswith("[error]")] or error.log
+            log = f": {reasons[-1]}" if reasons else ""
             raise BadInput(f"{error.instance} refused its start values in {error.call}{log}") from error
         _keep_partial(error.result, incomplete)
         print(f"hopper-cosim: simulation failed: {error}", file=sys.stderr)

@@ -156,6 +156,7 @@ class FmuComponent(Component):
             for v in self.description.modelVariables
         }
         self._fmu = None
+        self._fatal = False
         self._directory: str | None = None
         self._log: list[str] = []
         self._callbacks = None
@@ -201,6 +202,9 @@ class FmuComponent(Component):
         try:
             return function()
         except FMICallException as error:
+            if error.status == 4:
+                # fmi2Fatal: the standard allows no further call on any instance of the FMU.
+                self._fatal = True
             raise ComponentError(self.name, call, self._time, f"status {error.status}", error.status, self._log) from None
         except ComponentError:
             raise
@@ -279,17 +283,20 @@ class FmuComponent(Component):
         return status
 
     def terminate(self) -> None:
-        if self._fmu is not None:
+        if self._fmu is not None and not self._fatal:
             self._call("terminate", self._fmu.terminate)
 
     def free(self) -> None:
         fmu, self._fmu = self._fmu, None
         try:
-            if fmu is not None:
+            if fmu is not None and not self._fatal:
                 try:
                     fmu.freeInstance()
                 except Exception:
-                    pass  # freeing after a fatal error may fail; the library is unloaded below anyway
+                    pass  # a failing fmi2FreeInstance must not stop the cleanup
+            # After fmi2Fatal nothing may be called, not even fmi2FreeInstance, and unloading
+            # the library under a corrupted instance crashes the interpreter later: the
+            # instance and its library stay mapped until the process ends.
         finally:
             if self._directory is not None:
                 shutil.rmtree(self._directory, ignore_errors=True)

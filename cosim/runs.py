@@ -11,7 +11,7 @@ from .system import SHIPPED_SYSTEMS, SystemSpec, load_system
 __all__ = ["CONTROLLER_SYSTEMS", "parse_value", "prepare_system", "SCENARIO_NAMES"]
 
 CONTROLLER_SYSTEMS = {"passive": SHIPPED_SYSTEMS["passive"], "force": SHIPPED_SYSTEMS["force"]}
-SCENARIO_NAMES = ("undisturbed", "drop", "soft")
+SCENARIO_NAMES = ("undisturbed", "drop", "soft", "random")
 
 
 def parse_value(text: str):
@@ -91,6 +91,12 @@ def prepare_system(
     system = load_system(system_path)
     starts = {key: parse_value(value) for key, value in _assignments(list(assignments), "--set").items()}
     if scenario is not None:
+        if scenario not in SCENARIO_NAMES:
+            import difflib
+
+            close = difflib.get_close_matches(scenario, SCENARIO_NAMES, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise SystemDescriptionError(f"unknown scenario {scenario!r}{hint}; known: {', '.join(SCENARIO_NAMES)}")
         names = [c.name for c in system.components]
         if "ground" not in names:
             raise SystemDescriptionError(f"{system.source}: no 'ground' component to take the scenario {scenario!r}")

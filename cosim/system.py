@@ -130,7 +130,11 @@ class SystemSpec:
         for key, value in values.items():
             instance, _, variable = key.partition(".")
             if instance not in updated or not variable:
-                problems.append(f"start value {key!r}: unknown instance {instance!r}; instances: {', '.join(updated)}")
+                import difflib
+
+                close = difflib.get_close_matches(instance, list(updated), n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                problems.append(f"start value {key!r}: unknown instance {instance!r}{hint}; instances: {', '.join(updated)}")
                 continue
             updated[instance][variable] = value
         if problems:

@@ -1,0 +1,161 @@
+"""One test per row of the README's table "Bad input and what you see".
+
+Each row: what the user gives, the exit code, and a fragment of the one-line message.
+"""
+
+import math
+import zipfile
+
+import pytest
+
+from cosim.cli import main
+
+FORCE_TOML = """
+[experiment]
+step = 1e-3
+stop = 0.05
+{experiment}
+
+[[components]]
+name = "plant"
+fmu = "builtin:HopperPlant"
+
+[[components]]
+name = "controller"
+fmu = "builtin:ForceController"
+{extra}
+"""
+
+
+@pytest.fixture(autouse=True)
+def build_dir(built_fmus, monkeypatch):
+    monkeypatch.setenv("HOPPER_COSIM_BUILD_DIR", str(next(iter(built_fmus.values())).parent))
+
+
+def system_file(tmp_path, experiment="", extra=""):
+    system_file.count = getattr(system_file, "count", 0) + 1
+    path = tmp_path / f"system{system_file.count}.toml"
+    path.write_text(FORCE_TOML.format(experiment=experiment, extra=extra))
+    return str(path)
+
+
+CONNECT = """
+[[connections]]
+from = "{a}"
+to = "{b}"
+"""
+
+
+def rows(tmp_path):
+    not_zip = tmp_path / "notes.fmu"
+    not_zip.write_text("hello")
+    slip = tmp_path / "slip.fmu"
+    with zipfile.ZipFile(slip, "w") as archive:
+        archive.writestr("../../evil", "x")
+        archive.writestr("modelDescription.xml", "<x/>")
+    return {
+        "unknown scenario": (["run", "dorp"], 2, "unknown scenario 'dorp' (did you mean 'drop'?)"),
+        "unknown controller": (["run", "drop", "--controller", "forse"], 2, "did you mean 'force'?"),
+        "unknown instance": (["run", "drop", "--set", "plnt.body_mass=12"], 2, "unknown instance 'plnt' (did you mean 'plant'?)"),
+        "unknown variable": (["run", "drop", "--set", "plant.body_mas=12"], 2, "no variable 'body_mas' (did you mean 'body_mass'?)"),
+        "wrong type": (["run", "drop", "--set", "ground.scenario=3"], 2, "scenario is String; the value does not fit"),
+        "not finite": (["run", "drop", "--set", "plant.body_mass=nan"], 2, "value 'nan' is not finite"),
+        "malformed --set": (["run", "drop", "--set", "body_mass"], 2, "expected instance.variable=VALUE"),
+        "out of physical range": (["run", "drop", "--set", "plant.body_mass=-1"], 2, "body_mass must be > 0, got -1.0"),
+        "non-positive step": (["run", "drop", "--step-size", "0"], 2, "must be a finite number > 0"),
+        "stop before start": (["run", "--system", system_file(tmp_path, "start = 1.0")], 2, "must be after start = 1.0"),
+        "TOML syntax": (["run", "--system", system_file(tmp_path, "coupling = gauss")], 2, "not valid TOML"),
+        "unknown key": (["run", "--system", system_file(tmp_path, "stpe = 1")], 2, "unknown key 'stpe'"),
+        "wrong causality": (["run", "--system", system_file(tmp_path, extra=CONNECT.format(a="plant.motor_torque", b="controller.motor_angle"))],
+                            2, "plant.motor_torque is an input, a connection goes from an output"),
+        "type mismatch": (["run", "--system", system_file(tmp_path, extra=CONNECT.format(a="plant.in_contact", b="controller.motor_angle"))],
+                          2, "type Boolean does not match Real"),
+        "two sources": (["run", "--system", system_file(tmp_path, extra=CONNECT.format(a="plant.motor_angle", b="controller.motor_angle")
+                                                        + CONNECT.format(a="plant.body_height", b="controller.motor_angle"))],
+                        2, "already has a source"),
+        "unit mismatch": (["run", "--system", system_file(tmp_path, extra=CONNECT.format(a="plant.spring_force", b="controller.motor_angle"))],
+                          2, "unit N does not match rad"),
+        "missing FMU": (["run", "drop", "--fmu", f"controller={tmp_path / 'nothere.fmu'}"], 2, "no such FMU file"),
+        "not an FMU": (["run", "drop", "--fmu", f"controller={not_zip}"], 2, "not a valid zip archive"),
+        "unsafe archive": (["run", "drop", "--fmu", f"controller={slip}"], 2, "would land outside the extraction folder"),
+        "unknown component for --fmu": (["run", "drop", "--fmu", "controler=x.fmu"], 2, "no component 'controler'"),
+    }
+
+
+@pytest.mark.parametrize("row", [
+    "unknown scenario", "unknown controller", "unknown instance", "unknown variable", "wrong type", "not finite",
+    "malformed --set", "out of physical range", "non-positive step", "stop before start", "TOML syntax", "unknown key",
+    "wrong causality", "type mismatch", "two sources", "unit mismatch", "missing FMU", "not an FMU", "unsafe archive",
+    "unknown component for --fmu",
+])
+def test_bad_input_row(tmp_path, capsys, row):
+    argv, code, fragment = rows(tmp_path)[row]
+    output = tmp_path / "out.csv"
+    with pytest.raises(SystemExit) if argv[-2:] == ["--step-size", "0"] else _no_exit() as caught:
+        returned = main([*argv, "--output", str(output)])
+    exit_code = caught.value.code if caught is not None and hasattr(caught, "value") else returned
+    err = capsys.readouterr().err
+    assert exit_code == code, err
+    assert fragment in err, err
+    assert "Traceback" not in err
+    assert not output.exists()
+
+
+class _no_exit:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc):
+        return False
+
+
+def test_unconnected_input_is_a_warning_not_an_error(tmp_path, capsys):
+    output = tmp_path / "out.csv"
+    assert main(["run", "--system", system_file(tmp_path), "--output", str(output)]) == 0
+    err = capsys.readouterr().err
+    assert "input plant.motor_torque is not connected" in err
+    assert output.exists()
+
+
+def test_failing_simulation_exits_1_and_keeps_an_incomplete_file(tmp_path, capsys, misbehaving_fmu):
+    system = tmp_path / "failing.toml"
+    system.write_text(f"""
+[experiment]
+step = 0.1
+stop = 1.0
+
+[[components]]
+name = "bad"
+fmu = "{misbehaving_fmu}"
+start = {{ behaviour = 2, fail_time = 0.5 }}
+""")
+    output = tmp_path / "out.csv"
+    assert main(["run", "--system", str(system), "--output", str(output)]) == 1
+    err = capsys.readouterr().err
+    assert "bad: doStep failed at t = 0.5 s" in err and "deliberate failure" in err
+    assert not output.exists()
+    partial = tmp_path / "out.incomplete.csv"
+    lines = partial.read_text().splitlines()
+    assert lines[0].startswith("# INCOMPLETE") and lines[1] == "time,bad.y"
+    assert lines[-1].startswith("0.5,")
+
+
+def test_parameter_refused_by_the_ground_fmu_is_bad_input(tmp_path, capsys):
+    output = tmp_path / "out.csv"
+    assert main(["run", "soft", "--set", "ground.soft_compliance=-1", "--output", str(output)]) == 2
+    err = capsys.readouterr().err
+    assert "ground refused its start values" in err and "compliance" in err
+
+
+def test_python_api_arguments_are_checked():
+    from cosim.errors import SystemDescriptionError
+    from cosim.master import Master
+    from cosim.runs import prepare_system
+    from plant import HopperPlant, PlantParameters
+
+    with pytest.raises(SystemDescriptionError, match="step_timeout"):
+        Master(prepare_system("drop"), step_timeout=-1.0)
+    with pytest.raises(SystemDescriptionError, match="discard_retries"):
+        Master(prepare_system("drop"), discard_retries=-1)
+    with pytest.raises(ValueError, match="motor_torque must be finite"):
+        HopperPlant(PlantParameters()).step(1e-3, math.nan, 0.0, 0.0)

@@ -1,0 +1,83 @@
+"""Result files: deterministic bytes, atomic writes, nothing half-written under the final name."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from cosim.cli import main
+
+
+def console():
+    beside = Path(sys.executable).with_name("hopper-cosim")
+    return str(beside) if beside.exists() else "hopper-cosim"
+
+
+@pytest.fixture
+def env(built_fmus, monkeypatch):
+    folder = str(next(iter(built_fmus.values())).parent)
+    monkeypatch.setenv("HOPPER_COSIM_BUILD_DIR", folder)
+    return {**os.environ, "HOPPER_COSIM_BUILD_DIR": folder}
+
+
+def test_the_same_run_gives_byte_identical_csv(tmp_path, env):
+    for name in ("a.csv", "b.csv"):
+        assert main(["run", "drop", "--controller", "force", "--stop-time", "0.6", "--output", str(tmp_path / name)]) == 0
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+    for name in ("ra.csv", "rb.csv"):
+        assert main(["reference", "soft", "--stop-time", "0.5", "--output", str(tmp_path / name)]) == 0
+    assert (tmp_path / "ra.csv").read_bytes() == (tmp_path / "rb.csv").read_bytes()
+
+
+def long_run(tmp_path, env):
+    return subprocess.Popen(
+        [console(), "run", "undisturbed", "--stop-time", "500", "--step-size", "1e-4", "--output", "long.csv"],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+
+
+def test_a_killed_run_leaves_no_file_under_the_final_name(tmp_path, env):
+    process = long_run(tmp_path, env)
+    time.sleep(3.0)
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=30)
+    assert not (tmp_path / "long.csv").exists()
+
+
+def test_an_interrupted_run_keeps_its_samples_marked_incomplete(tmp_path, env):
+    process = long_run(tmp_path, env)
+    time.sleep(3.0)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert not (tmp_path / "long.csv").exists()
+    partial = (tmp_path / "long.incomplete.csv").read_text().splitlines()
+    assert partial[0].startswith("# INCOMPLETE") and partial[1].startswith("time,")
+    assert len(partial) > 10
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_csv_writer_replaces_atomically(tmp_path, monkeypatch):
+    import numpy as np
+
+    import cosim.result as result_module
+
+    target = tmp_path / "r.csv"
+    target.write_text("old, whole content\n")
+    calls = []
+
+    def failing_format(value):
+        calls.append(value)
+        if len(calls) > 5:
+            raise KeyboardInterrupt  # as a Ctrl-C halfway through the rows
+        return repr(value)
+
+    monkeypatch.setattr(result_module, "_format", failing_format)
+    with pytest.raises(KeyboardInterrupt):
+        result_module.write_csv_atomically(target, ["a"], [np.arange(100.0)])
+    assert target.read_text() == "old, whole content\n"  # the old file is untouched
+    assert not list(tmp_path.glob("*.part")) and not list(tmp_path.glob(".r.csv.*"))
