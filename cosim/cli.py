@@ -7,6 +7,7 @@ unless ``--debug``).
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from pathlib import Path
@@ -83,8 +84,18 @@ def _run_command(args: argparse.Namespace) -> int:
     incomplete = output.with_name(output.stem + ".incomplete.csv")
     bar = ProgressBar(f"{args.scenario or 'run'}")
     started = time.perf_counter()
+    # Ctrl-C only raises a flag; the run stops between two steps. Raised inside an FMU's own
+    # Python code the interrupt would turn into an fmi2Fatal of that FMU instead.
+    interrupted = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
+
+    def progress(fraction: float) -> None:
+        if interrupted:
+            raise KeyboardInterrupt
+        bar(fraction)
+
     try:
-        result = master.run(progress=bar)
+        result = master.run(progress=progress)
     except StepFailedError as error:
         bar.close()
         if error.call in _INITIALIZATION_CALLS:
@@ -101,6 +112,8 @@ def _run_command(args: argparse.Namespace) -> int:
         _keep_partial(master.result(), incomplete)
         print("hopper-cosim: interrupted", file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGINT, previous)
     bar.close()
     elapsed = time.perf_counter() - started
     path = result.to_csv(output)
@@ -189,7 +202,8 @@ def _parser() -> argparse.ArgumentParser:
 
     run = commands.add_parser("run", help="co-simulate a scenario through the FMUs, to CSV")
     run.add_argument("scenario", nargs="?", help="undisturbed, drop, soft or random (sets ground.scenario)")
-    run.add_argument("--controller", default="force", help="passive or force: the shipped system to use")
+    run.add_argument("--controller", default="force",
+                     help="passive, force (Python controller FMU) or force-c (the C controller FMU)")
     run.add_argument("--system", help="a system file (TOML) instead of the shipped one")
     run.add_argument("--step-size", type=_positive_float, help="communication step [s] (default: the system's)")
     run.add_argument("--stop-time", type=_positive_float, help="end time [s] (default: 3 nominal periods)")

@@ -10,7 +10,10 @@ from .system import SHIPPED_SYSTEMS, SystemSpec, load_system
 
 __all__ = ["CONTROLLER_SYSTEMS", "parse_value", "prepare_system", "SCENARIO_NAMES"]
 
-CONTROLLER_SYSTEMS = {"passive": SHIPPED_SYSTEMS["passive"], "force": SHIPPED_SYSTEMS["force"]}
+CONTROLLER_SYSTEMS = {"passive": SHIPPED_SYSTEMS["passive"], "force": SHIPPED_SYSTEMS["force"],
+                      "force-c": SHIPPED_SYSTEMS["force"]}
+# Controllers that are the force system with another controller FMU: one path, nothing else.
+CONTROLLER_FMUS = {"force-c": "builtin:ForceControllerC"}
 SCENARIO_NAMES = ("undisturbed", "drop", "soft", "random")
 
 
@@ -62,7 +65,8 @@ def prepare_system(
     scenario : str or None
         Sets ``ground.scenario`` (undisturbed, drop, soft, random); None keeps the file's.
     controller : str
-        ``passive`` or ``force``: which shipped system to use when ``system_path`` is None.
+        ``passive``, ``force`` or ``force-c`` (the force system with the C controller FMU): which
+        shipped system to use when ``system_path`` is None.
     system_path : path, optional
         A system file of one's own.
     step_size, stop_time : float, optional
@@ -89,6 +93,8 @@ def prepare_system(
             raise SystemDescriptionError(f"--controller {controller!r}: unknown{hint}; known: {', '.join(CONTROLLER_SYSTEMS)}")
         system_path = CONTROLLER_SYSTEMS[controller]
     system = load_system(system_path)
+    if controller in CONTROLLER_FMUS and system_path == CONTROLLER_SYSTEMS[controller]:
+        system = system.with_fmu("controller", CONTROLLER_FMUS[controller])
     starts = {key: parse_value(value) for key, value in _assignments(list(assignments), "--set").items()}
     if scenario is not None:
         if scenario not in SCENARIO_NAMES:

@@ -10,6 +10,8 @@ here, at build time, instead of switching validation off:
 - ``ModelStructure``: ``Outputs`` with their real input dependencies (none for the plant, all
   inputs for the ground and the controller) and ``InitialUnknowns`` for every output.
 
+``ForceControllerC`` is built from C sources by the system's C compiler (:mod:`fmus.build_c`).
+
 Each FMU carries the digest of the sources it was built from (``resources/source-digest.txt``),
 so a stale FMU can be told from a fresh one without rebuilding.
 """
@@ -36,11 +38,13 @@ DIGEST_ENTRY = "resources/source-digest.txt"
 
 @dataclass(frozen=True)
 class FmuSpec:
-    """One FMU: adapter module (in ``fmus/``), its class and the physics package it carries."""
+    """One FMU: a pythonfmu adapter module (in ``fmus/``) with the physics package it carries,
+    or (``kind == "c"``) the C controller."""
 
     model_name: str
     module: str
     package: str
+    kind: str = "python"
 
     @property
     def script(self) -> Path:
@@ -49,8 +53,13 @@ class FmuSpec:
     @property
     def sources(self) -> list[Path]:
         """Every file whose content goes into the FMU (the digest covers them all)."""
+        files = [HERE / "build.py", HERE / "units.py", HERE / "hopper_fmu_support.py"]
+        if self.kind == "c":
+            from fmus.build_c import c_sources
+
+            return files + c_sources()
         package = ROOT / self.package
-        files = [self.script, HERE / "hopper_fmu_support.py", HERE / "build.py", HERE / "units.py"]
+        files += [self.script]
         files += sorted(p for p in package.rglob("*.py") if "__pycache__" not in p.parts)
         return files
 
@@ -59,6 +68,7 @@ FMUS = (
     FmuSpec("HopperPlant", "hopper_plant_fmu", "plant"),
     FmuSpec("Ground", "ground_fmu", "ground"),
     FmuSpec("ForceController", "force_controller_fmu", "controller"),
+    FmuSpec("ForceControllerC", "force_controller_fmu", "controller", kind="c"),
 )
 
 
@@ -184,6 +194,10 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
     from pythonfmu import FmuBuilder
 
     out_dir.mkdir(parents=True, exist_ok=True)
+    if spec.kind == "c":
+        from fmus.build_c import build_c_fmu
+
+        return build_c_fmu(out_dir, source_digest(spec))
     adapter = importlib.import_module(f"fmus.{spec.module}")
     with tempfile.TemporaryDirectory(prefix="hopper-fmu-") as scratch:
         staging = Path(scratch)

@@ -21,3 +21,60 @@ def misbehaving_fmu(tmp_path_factory) -> Path:
 
     out = tmp_path_factory.mktemp("misbehaving")
     return Path(FmuBuilder.build_FMU(Path(__file__).parent / "fmu_sources" / "misbehaving_slave.py", dest=out))
+
+
+class FmuHandle:
+    """A raw fmpy FMU2Slave with a logger that records messages (for call-sequence tests)."""
+
+    def __init__(self, path: Path, name: str = "unit", guid: str | None = None):
+        from fmpy import calloc, extract, free, read_model_description
+        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+        self.description = read_model_description(str(path))
+        self.directory = extract(str(path))
+        self.messages: list[tuple[int, str]] = []
+        self.vr = {v.name: v.valueReference for v in self.description.modelVariables}
+        self.fmu = FMU2Slave(guid=guid or self.description.guid, unzipDirectory=self.directory,
+                             modelIdentifier=self.description.coSimulation.modelIdentifier, instanceName=name)
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: self.messages.append((status, msg.decode())))
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.callbacks = callbacks
+        try:
+            self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
+        except Exception:
+            import shutil
+
+            shutil.rmtree(self.directory, ignore_errors=True)
+            raise
+
+    def initialize(self, **reals):
+        if reals:
+            self.fmu.setReal([self.vr[k] for k in reals], list(reals.values()))
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+
+    def close(self):
+        import shutil
+
+        try:
+            self.fmu.freeInstance()
+        finally:
+            shutil.rmtree(self.directory, ignore_errors=True)
+
+
+@pytest.fixture
+def fmu_handle():
+    handles = []
+
+    def open_handle(path, name="unit", guid=None):
+        handle = FmuHandle(path, name, guid)
+        handles.append(handle)
+        return handle
+
+    yield open_handle
+    for handle in handles:
+        handle.close()
