@@ -144,6 +144,48 @@ def _reproduce_command(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _export_ssp_command(args: argparse.Namespace) -> int:
+    from .errors import SystemDescriptionError
+    from .runs import prepare_system
+    from .ssp import export_ssp
+
+    try:
+        system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
+                                args.coupling, args.set or [], args.fmu or [])
+        path = export_ssp(system, args.output)
+    except SystemDescriptionError as error:
+        raise BadInput("\n".join(error.problems)) from error
+    print(f"wrote {path}")
+    return EXIT_OK
+
+
+def _host_check_command(args: argparse.Namespace) -> int:
+    from .errors import SystemDescriptionError
+    from .hosting import check_native_host, is_missing_python_symbol, native_host_hint
+
+    status = EXIT_OK
+    hint = False
+    for name in args.fmu:
+        try:
+            check = check_native_host(Path(name))
+        except (RuntimeError, SystemDescriptionError) as error:
+            print(f"{name}: cannot check: {error}")
+            status = EXIT_FAILED
+            continue
+        if check.loads:
+            print(f"{name}: loads in a native host")
+            continue
+        print(f"{name}: fails in a native host: {check.plain}")
+        if is_missing_python_symbol(check.plain):
+            hint = True
+            print(f"{name}: with libpython preloaded: {'loads' if check.loads_with_preload else check.preloaded}")
+        if not check.loads_with_preload:
+            status = EXIT_FAILED
+    if hint:
+        print(f"hint: {native_host_hint()}")
+    return status
+
+
 def _scenarios_command(args: argparse.Namespace) -> int:
     from .cases import CONTROLLERS, reference_case
     from .reference import simulate_reference
@@ -204,7 +246,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", nargs="?", help="undisturbed, drop, soft or random (sets ground.scenario)")
     run.add_argument("--controller", default="force",
                      help="passive, force (Python controller FMU) or force-c (the C controller FMU)")
-    run.add_argument("--system", help="a system file (TOML) instead of the shipped one")
+    run.add_argument("--system", help="a system file (TOML) or an SSP 1.0 archive instead of the shipped system")
     run.add_argument("--step-size", type=_positive_float, help="communication step [s] (default: the system's)")
     run.add_argument("--stop-time", type=_positive_float, help="end time [s] (default: 3 nominal periods)")
     run.add_argument("--coupling", choices=["gauss-seidel", "jacobi"], help="coupling scheme")
@@ -216,6 +258,22 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--stop-on-warning", action="store_true", help="stop when an FMU returns fmi2Warning")
     run.add_argument("--output", required=True, help="CSV file to write")
     run.set_defaults(run=_run_command)
+
+    export = commands.add_parser("export-ssp", help="write a system (with its FMUs) as an SSP 1.0 archive")
+    export.add_argument("system", nargs="?", help="system file (TOML or SSP); default: the shipped one of --controller")
+    export.add_argument("--scenario", help="sets ground.scenario (undisturbed, drop, soft, random)")
+    export.add_argument("--controller", default="force", help="passive, force or force-c (when no system file is given)")
+    export.add_argument("--step-size", type=_positive_float, help="communication step [s]")
+    export.add_argument("--stop-time", type=_positive_float, help="end time [s] (default: 3 nominal periods)")
+    export.add_argument("--coupling", choices=["gauss-seidel", "jacobi"], help="coupling scheme")
+    export.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value (repeatable)")
+    export.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU (repeatable)")
+    export.add_argument("--output", required=True, help="SSP file to write")
+    export.set_defaults(run=_export_ssp_command)
+
+    host = commands.add_parser("host-check", help="can a native (C/C++) engine load these FMUs? prints what it needs")
+    host.add_argument("fmu", nargs="+", help="FMU files")
+    host.set_defaults(run=_host_check_command)
 
     reproduce = commands.add_parser("reproduce", help="the thesis's figures, metrics and claims (the main job)")
     reproduce.add_argument("--out", default="reproduction", help="output folder (default: ./reproduction)")

@@ -191,8 +191,14 @@ class FmuComponent(Component):
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._callbacks = callbacks  # keep the ctypes callbacks alive as long as the instance
-        fmu = FMU2Slave(guid=self.description.guid, unzipDirectory=self._directory,
-                        modelIdentifier=self.description.coSimulation.modelIdentifier, instanceName=self.name)
+        try:
+            fmu = FMU2Slave(guid=self.description.guid, unzipDirectory=self._directory,
+                            modelIdentifier=self.description.coSimulation.modelIdentifier, instanceName=self.name)
+        except OSError as error:  # the shared library does not load in this process
+            from .hosting import is_missing_python_symbol, native_host_hint
+
+            hint = f"; {native_host_hint()}" if is_missing_python_symbol(str(error)) else ""
+            raise ComponentError(self.name, "load binary", self._time, f"{error}{hint}") from None
         self._call("instantiate", lambda: fmu.instantiate(callbacks=callbacks, loggingOn=True))
         self._fmu = fmu
 

@@ -92,7 +92,12 @@ def prepare_system(
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise SystemDescriptionError(f"--controller {controller!r}: unknown{hint}; known: {', '.join(CONTROLLER_SYSTEMS)}")
         system_path = CONTROLLER_SYSTEMS[controller]
-    system = load_system(system_path)
+    if str(system_path).lower().endswith(".ssp"):
+        from .ssp import load_ssp
+
+        system = load_ssp(system_path)
+    else:
+        system = load_system(system_path)
     if controller in CONTROLLER_FMUS and system_path == CONTROLLER_SYSTEMS[controller]:
         system = system.with_fmu("controller", CONTROLLER_FMUS[controller])
     starts = {key: parse_value(value) for key, value in _assignments(list(assignments), "--set").items()}

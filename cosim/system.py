@@ -110,6 +110,8 @@ class SystemSpec:
     experiment: Experiment = Experiment()
     base_dir: Path = Path(".")
     source: str = "<system>"
+    # Keeps a folder alive as long as the system (an extracted SSP's FMUs live there).
+    workspace: object = field(default=None, compare=False, repr=False)
 
     def component(self, name: str) -> ComponentSpec:
         """The component called ``name`` (KeyError if there is none)."""

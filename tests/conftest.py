@@ -23,6 +23,19 @@ def misbehaving_fmu(tmp_path_factory) -> Path:
     return Path(FmuBuilder.build_FMU(Path(__file__).parent / "fmu_sources" / "misbehaving_slave.py", dest=out))
 
 
+@pytest.fixture(scope="session")
+def foreign_controller_fmu(tmp_path_factory) -> Path:
+    """A controller with other variable names and units (tests/fmu_sources/foreign_controller.py)."""
+    from pythonfmu import FmuBuilder
+
+    out = tmp_path_factory.mktemp("foreign")
+    root = Path(__file__).resolve().parent.parent
+    import controller
+
+    return Path(FmuBuilder.build_FMU(Path(__file__).parent / "fmu_sources" / "foreign_controller.py", dest=out,
+                                     project_files=[Path(controller.__file__).parent]))
+
+
 class FmuHandle:
     """A raw fmpy FMU2Slave with a logger that records messages (for call-sequence tests)."""
 
