@@ -14,7 +14,7 @@ import numpy as np
 from .metrics import RunMetrics
 from .result import SimulationResult
 
-__all__ = ["Claim", "evaluate_claims", "Runs"]
+__all__ = ["Claim", "evaluate_claims", "Runs", "drop_is_rejected", "soft_is_rejected"]
 
 Runs = dict[tuple[str, str], tuple[SimulationResult, RunMetrics]]
 
@@ -41,6 +41,32 @@ class Claim:
     criterion: str
     measured: str
     holds: bool
+
+
+def drop_is_rejected(force: RunMetrics, passive: RunMetrics) -> bool:
+    """Claim 3's criterion: after the drop the force-controlled run keeps the profile and the phase
+    roughly (RMS force error under half the passive run's, last-apex shift under a quarter of
+    it) and its CoM deviates less than the passive one's."""
+    return (force.rms_force_error < 0.5 * passive.rms_force_error
+            and abs(force.last_apex_phase_shift_ms) < 0.25 * abs(passive.last_apex_phase_shift_ms)
+            and force.max_body_error_mm < passive.max_body_error_mm)
+
+
+def soft_is_rejected(force: RunMetrics, force_result: SimulationResult, passive: RunMetrics) -> bool:
+    """Claim 5's criterion: on soft ground the force-controlled run keeps the profile (RMS force
+    error under half the passive run's, the leg extending to mid-stance and retracting after in
+    the first soft stance) and its CoM deviates less than the passive one's."""
+    start, middle, end = soft_stance_motor_angles(force, force_result)
+    return (force.rms_force_error < 0.5 * passive.rms_force_error and middle > start and end < middle
+            and force.max_body_error_mm < passive.max_body_error_mm)
+
+
+def soft_stance_motor_angles(force: RunMetrics, result: SimulationResult) -> tuple[float, float, float]:
+    """Motor angle at touchdown, mid-stance and liftoff of the first soft stance (NaN if none)."""
+    stance = force.hops[1] if len(force.hops) > 1 else None
+    if stance is None or not np.isfinite(stance.liftoff_time):
+        return float("nan"), float("nan"), float("nan")
+    return _theta_profile(result, stance.touchdown_time, stance.liftoff_time)
 
 
 def _theta_profile(result: SimulationResult, touchdown: float, liftoff: float) -> tuple[float, float, float]:
@@ -98,9 +124,7 @@ def evaluate_claims(runs: Runs, nominal_peak: float, hop_amplitude: float, peak_
         f"RMS force error {drop_f.rms_force_error:.1f} vs {drop_p.rms_force_error:.1f} N; last-apex shift "
         f"{drop_f.last_apex_phase_shift_ms:.2f} vs {drop_p.last_apex_phase_shift_ms:.2f} ms; max CoM error "
         f"{drop_f.max_body_error_mm:.1f} vs {drop_p.max_body_error_mm:.1f} mm",
-        drop_f.rms_force_error < 0.5 * drop_p.rms_force_error
-        and abs(drop_f.last_apex_phase_shift_ms) < 0.25 * abs(drop_p.last_apex_phase_shift_ms)
-        and drop_f.max_body_error_mm < drop_p.max_body_error_mm,
+        drop_is_rejected(drop_f, drop_p),
     ))
 
     _, soft_p = runs["soft", "passive"]
@@ -116,18 +140,13 @@ def evaluate_claims(runs: Runs, nominal_peak: float, hop_amplitude: float, peak_
         and abs(soft_p.last_apex_phase_shift_ms) > 10.0,
     ))
 
-    soft_stance = soft_f.hops[1] if len(soft_f.hops) > 1 else None
-    if soft_stance is not None and np.isfinite(soft_stance.liftoff_time):
-        start, middle, end = _theta_profile(soft_f_result, soft_stance.touchdown_time, soft_stance.liftoff_time)
-    else:
-        start = middle = end = float("nan")
+    start, middle, end = soft_stance_motor_angles(soft_f, soft_f_result)
     claims.append(Claim(
         "5", "On soft ground, the force-controlled hopper keeps the nominal force profile (extending the leg early in stance, retracting late) and its CoM deviates less.",
         "RMS |F - F_d| < 50 % of the passive run's; in the first soft stance the motor angle rises to mid-stance and falls after; max |y - y*| below the passive run's",
         f"RMS force error {soft_f.rms_force_error:.1f} vs {soft_p.rms_force_error:.1f} N; motor angle at touchdown / mid / liftoff "
         f"{start:.3f} / {middle:.3f} / {end:.3f} rad; max CoM error {soft_f.max_body_error_mm:.1f} vs {soft_p.max_body_error_mm:.1f} mm",
-        soft_f.rms_force_error < 0.5 * soft_p.rms_force_error and middle > start and end < middle
-        and soft_f.max_body_error_mm < soft_p.max_body_error_mm,
+        soft_is_rejected(soft_f, soft_f_result, soft_p),
     ))
 
     shares = {name: runs[name, "force"][1].spring_work_share for name in ("undisturbed", "drop", "soft")}

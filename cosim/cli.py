@@ -186,6 +186,46 @@ def _host_check_command(args: argparse.Namespace) -> int:
     return status
 
 
+def _sweep_command(args: argparse.Namespace) -> int:
+    from .builtin import resolve_builtin
+    from .errors import SystemDescriptionError
+    from .executors import bundle_fmus, make_executor
+    from .sweep import grid_study, parse_grid, parse_seeds, sensitivity_study, write_grid, write_sensitivity
+
+    try:
+        grid = parse_grid(args.grid or [])
+        seeds = parse_seeds(args.terrain_seeds) if args.terrain_seeds else None
+        steps = args.step_sizes or [1e-3]
+        from .runs import prepare_system
+
+        prepare_system(args.scenario, args.controller, step_size=steps[0], assignments=args.set or [])  # check early
+    except SystemDescriptionError as error:
+        raise BadInput("\n".join(error.problems)) from error
+    fmus = [resolve_builtin(f"builtin:{name}") for name in ("HopperPlant", "Ground", "ForceController", "ForceControllerC")]
+    out = Path(args.out)
+    started = time.perf_counter()
+    with make_executor(bundle_fmus(fmus), args.scheduler, args.processes) as executor:
+        where = args.scheduler or f"{getattr(executor, 'processes', 1)} local process(es)"
+        if not grid and not seeds and len(steps) >= 2:
+            study = sensitivity_study(args.scenario, args.controller, steps, executor, args.coupling, tuple(args.set or []))
+            files = write_sensitivity(study, out)
+            print(f"{len(steps)} step sizes on {where} ({time.perf_counter() - started:.1f} s); wrote {', '.join(map(str, files))}")
+            print(f"observed order of convergence: {study['order_rms']:.2f} (RMS CoM error), {study['order_max']:.2f} (max)")
+            largest = study["largest_rejecting_step"]
+            print(f"largest step that still rejects the disturbance ({study['criterion']}): "
+                  + (f"{largest:g} s" if largest else "none of the steps"))
+            failed = [r for r in study["rows"] if r.get("error")]
+        else:
+            study = grid_study(args.scenario, args.controller, grid, seeds, steps, executor, args.coupling,
+                               tuple(args.set or []))
+            files = write_grid(study, out)
+            failed = [r for r in study["rows"] if r["error"]]
+            print(f"{len(study['rows'])} runs on {where} ({time.perf_counter() - started:.1f} s); wrote {', '.join(map(str, files))}")
+    for row in failed:
+        print(f"hopper-cosim: warning: run failed: {row['error']}", file=sys.stderr)
+    return EXIT_FAILED if failed else EXIT_OK
+
+
 def _scenarios_command(args: argparse.Namespace) -> int:
     from .cases import CONTROLLERS, reference_case
     from .reference import simulate_reference
@@ -270,6 +310,20 @@ def _parser() -> argparse.ArgumentParser:
     export.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU (repeatable)")
     export.add_argument("--output", required=True, help="SSP file to write")
     export.set_defaults(run=_export_ssp_command)
+
+    sweep = commands.add_parser("sweep", help="step-size sensitivity, or a grid of parameters and terrains")
+    sweep.add_argument("scenario", help="undisturbed, drop, soft or random")
+    sweep.add_argument("--controller", default="force", help="passive, force or force-c")
+    sweep.add_argument("--step-sizes", type=_positive_float, nargs="+", metavar="H",
+                       help="communication steps [s]; two or more alone make a sensitivity study")
+    sweep.add_argument("--coupling", choices=["gauss-seidel", "jacobi"], default="gauss-seidel")
+    sweep.add_argument("--grid", action="append", metavar="INST.VAR=V1,V2,...", help="a swept parameter (repeatable)")
+    sweep.add_argument("--terrain-seeds", metavar="FIRST..LAST", help="random terrains with these seeds (scenario random)")
+    sweep.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value for every run")
+    sweep.add_argument("--processes", type=_non_negative_int, help="local worker processes (default: 2)")
+    sweep.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
+    sweep.add_argument("--out", required=True, help="output folder")
+    sweep.set_defaults(run=_sweep_command)
 
     host = commands.add_parser("host-check", help="can a native (C/C++) engine load these FMUs? prints what it needs")
     host.add_argument("fmu", nargs="+", help="FMU files")

@@ -1,0 +1,151 @@
+"""Sweeps: step-size sensitivity, grids and terrains, on local processes and on Dask."""
+
+import csv
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.cli import main
+from cosim.executors import LocalExecutor, bundle_fmus
+from cosim.sweep import grid_study, observed_order, sensitivity_study
+
+HALVINGS = [4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4]
+
+
+@pytest.fixture(scope="module")
+def bundle(built_fmus):
+    return bundle_fmus(list(built_fmus.values()))
+
+
+@pytest.fixture
+def build_env(built_fmus, monkeypatch):
+    monkeypatch.setenv("HOPPER_COSIM_BUILD_DIR", str(next(iter(built_fmus.values())).parent))
+
+
+def check_convergence(study):
+    rows = sorted(study["rows"], key=lambda r: -r["step_size"])
+    rms = [r["rms_body_error_mm"] for r in rows]
+    assert all(a > b for a, b in zip(rms, rms[1:])), rms
+    # First order: the controller's torque is held over each step (zero-order hold), so the
+    # torque error is O(h), and the plant adds no error of its own. Each touchdown also falls
+    # somewhere inside a step, which adds an O(h^2) term whose size depends on that phase; it
+    # scatters the order of single halvings (0.3 to 1.8 seen) but not the fit over the range.
+    # Band: 0.8 to 1.4.
+    assert 0.8 < study["order_rms"] < 1.4, study["order_rms"]
+
+
+@pytest.mark.parametrize("scenario", ["undisturbed", "soft"])
+def test_error_falls_with_the_step_at_first_order(bundle, scenario):
+    with LocalExecutor(bundle, processes=2) as executor:
+        study = sensitivity_study(scenario, "force", HALVINGS, executor)
+    check_convergence(study)
+    for row in study["rows"]:
+        assert row["wall_time_s"] > 0 and row["hop_count_difference"] == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["undisturbed", "soft"])
+def test_error_falls_with_the_step_down_to_60_microseconds(bundle, scenario):
+    with LocalExecutor(bundle, processes=2) as executor:
+        study = sensitivity_study(scenario, "force", HALVINGS + [1.25e-4, 6.25e-5], executor)
+    check_convergence(study)
+
+
+def test_observed_order_is_the_fitted_slope():
+    assert observed_order([1e-3, 2e-3, 4e-3], [1.0, 2.0, 4.0]) == pytest.approx(1.0)
+    assert observed_order([1e-3, 2e-3], [1.0, 4.0]) == pytest.approx(2.0)
+
+
+def test_sweep_command_writes_csv_plot_and_the_largest_rejecting_step(tmp_path, build_env, capsys):
+    out = tmp_path / "sensitivity"
+    assert main(["sweep", "soft", "--controller", "force", "--step-sizes", "8e-3", "4e-3", "1e-3", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "observed order of convergence" in printed and "largest step that still rejects" in printed
+    with open(out / "sensitivity.csv") as stream:
+        rows = list(csv.DictReader(stream))
+    assert [float(r["step_size"]) for r in rows] == [1e-3, 4e-3, 8e-3]
+    assert {"max_body_error_mm", "rms_force_error_N", "peak_force_error_N", "touchdown_time_error_ms",
+            "motor_positive_work_J", "wall_time_s", "disturbance_rejected"} <= set(rows[0])
+    assert (out / "sensitivity.png").stat().st_size > 10_000
+
+
+def run_grid(bundle, processes):
+    with LocalExecutor(bundle, processes=processes) as executor:
+        return grid_study("drop", "force", {"plant.reflected_inertia": [0.1, 1.0], "ground.drop_depth": [0.02, 0.05]},
+                          None, [2e-3], executor)
+
+
+def test_grid_sweep_is_tidy_and_the_same_on_one_or_two_processes(bundle):
+    one, two = run_grid(bundle, 1), run_grid(bundle, 2)
+    assert len(one["rows"]) == 4
+    assert {(r["plant.reflected_inertia"], r["ground.drop_depth"]) for r in one["rows"]} == {
+        (0.1, 0.02), (0.1, 0.05), (1.0, 0.02), (1.0, 0.05)}
+    for a, b in zip(one["rows"], two["rows"]):
+        assert {k: v for k, v in a.items() if k != "wall_time_s"} == {k: v for k, v in b.items() if k != "wall_time_s"}
+    assert all(not r["error"] for r in one["rows"])
+
+
+def test_terrain_seeds(tmp_path, build_env, capsys):
+    out = tmp_path / "terrain"
+    assert main(["sweep", "random", "--terrain-seeds", "0..3", "--step-sizes", "2e-3", "--set", "ground.terrain_hops=3",
+                 "--out", str(out)]) == 0
+    with open(out / "sweep.csv") as stream:
+        rows = list(csv.DictReader(stream))
+    assert [r["terrain_seed"] for r in rows] == ["0", "1", "2", "3"]
+    assert len({r["max_body_error_mm"] for r in rows}) == 4  # different terrains, different runs
+    assert (out / "sweep.png").exists()
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_the_same_sweep_on_a_dask_cluster_started_by_hand(tmp_path, build_env, capsys):
+    pytest.importorskip("distributed")
+    dask = shutil.which("dask") or str(Path(sys.executable).with_name("dask"))
+    port = free_port()
+    scheduler = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                                 cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker_dir = tmp_path / "worker"
+    worker_dir.mkdir()
+    environment = {k: v for k, v in os.environ.items() if k != "HOPPER_COSIM_BUILD_DIR"}  # workers get the FMUs shipped
+    worker = subprocess.Popen([dask, "worker", f"tcp://127.0.0.1:{port}", "--nworkers", "2", "--nthreads", "1",
+                               "--no-dashboard", "--local-directory", str(worker_dir)],
+                              cwd=worker_dir, env=environment, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        from distributed import Client
+
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                with Client(f"tcp://127.0.0.1:{port}", timeout="5s") as client:
+                    if len(client.scheduler_info()["workers"]) >= 2:
+                        break
+            except OSError:
+                pass
+            assert time.monotonic() < deadline, "the Dask cluster did not come up"
+            time.sleep(0.5)
+        arguments = ["sweep", "drop", "--grid", "plant.reflected_inertia=0.1,1.0", "--step-sizes", "2e-3"]
+        assert main([*arguments, "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "dask")]) == 0
+        assert main([*arguments, "--processes", "1", "--out", str(tmp_path / "local")]) == 0
+    finally:
+        worker.terminate()
+        scheduler.terminate()
+        worker.wait(timeout=30)
+        scheduler.wait(timeout=30)
+
+    def numbers(folder):
+        with open(folder / "sweep.csv") as stream:
+            return [{k: v for k, v in row.items() if k != "wall_time_s"} for row in csv.DictReader(stream)]
+
+    assert numbers(tmp_path / "dask") == numbers(tmp_path / "local")
