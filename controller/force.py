@@ -201,6 +201,9 @@ class ForceController:
         -------
         ControlOutput
         """
-        mode = self.mode(time, spring_deflection)
-        torque = self.unsaturated_torque(mode, time, spring_deflection, spring_deflection_rate, motor_angle, motor_velocity)
-        return ControlOutput(self.saturate(torque), self.nominal.desired_force(time), mode)
+        nominal = self.nominal
+        desired = nominal.desired_force(time)
+        mode = FORCE_MODE if desired > 0.0 or spring_deflection > 0.0 else FLIGHT_MODE
+        rate = nominal.desired_force_rate(time) if mode == FORCE_MODE else 0.0
+        torque = self.torque_law(mode, desired, rate, spring_deflection, spring_deflection_rate, motor_angle, motor_velocity)
+        return ControlOutput(self.saturate(torque), desired, mode)

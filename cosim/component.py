@@ -20,6 +20,31 @@ __all__ = ["VariableInfo", "Component", "FmuComponent", "open_fmu_component"]
 
 _LOG_LIMIT = 200
 
+# One extraction per FMU file and process: instances of the same FMU share its (read-only)
+# folder, as FMI allows; a sweep or a reproduction then unpacks each FMU once, not once a run.
+# The folders are removed when the process ends.
+_EXTRACTED: dict[tuple, Path] = {}
+
+
+def _extracted(path: Path) -> Path:
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+    folder = _EXTRACTED.get(key)
+    if folder is None or not (folder / "modelDescription.xml").exists():
+        folder = extract_archive(path, prefix="hopper-cosim-fmu-")
+        if not _EXTRACTED:
+            import atexit
+
+            atexit.register(_remove_extracted)
+        _EXTRACTED[key] = folder
+    return folder
+
+
+def _remove_extracted() -> None:
+    for folder in _EXTRACTED.values():
+        shutil.rmtree(folder, ignore_errors=True)
+    _EXTRACTED.clear()
+
 
 @dataclass(frozen=True)
 class VariableInfo:
@@ -156,6 +181,7 @@ class FmuComponent(Component):
             for v in self.description.modelVariables
         }
         self._fmu = None
+        self._do_step = None
         self._fatal = False
         self._directory: str | None = None
         self._log: list[str] = []
@@ -185,7 +211,7 @@ class FmuComponent(Component):
         from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                                fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
-        self._directory = str(extract_archive(self.path, prefix=f"hopper-cosim-{self.name}-"))
+        self._directory = str(_extracted(self.path))
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -243,38 +269,70 @@ class FmuComponent(Component):
             prepared.append((kind, positions, vrs, (kinds[kind] * len(positions))()))
         return prepared
 
+    def _raw(self, name: str):
+        """The FMU's own C function, without fmpy's per-call Python wrapper (about 1 us a call
+        on this machine, a third of a pythonfmu call); the status is checked here instead."""
+        return self._fmu._functions[name]
+
+    def _failed(self, call: str, status: int) -> ComponentError:
+        if status == 4:
+            self._fatal = True
+        return ComponentError(self.name, call, self._time, f"status {status}", status, self._log)
+
     def reader(self, names: list[str]) -> Callable[[], list]:
         groups = self._groups(names)
         size = len(names)
-        fmu = self._fmu
-        functions = {"Real": fmu.fmi2GetReal, "Integer": fmu.fmi2GetInteger, "Boolean": fmu.fmi2GetBoolean}
-        calls = [(functions[kind], positions, vrs, buffer, kind == "Boolean") for kind, positions, vrs, buffer in groups]
-        component = fmu.component
+        functions = {"Real": "fmi2GetReal", "Integer": "fmi2GetInteger", "Boolean": "fmi2GetBoolean"}
+        calls = [(self._raw(functions[kind]), positions, vrs, buffer, kind == "Boolean", len(positions))
+                 for kind, positions, vrs, buffer in groups]
+        component = self._fmu.component
+        contiguous = [p for _, p, _, _, _, _ in calls] == [list(range(sum(len(c[1]) for c in calls[:i]),
+                                                                       sum(len(c[1]) for c in calls[:i + 1])))
+                                                            for i in range(len(calls))]
+        if contiguous:
+            # Names grouped by type (the master orders them so): one slice copy per group.
+            def read_grouped() -> list:
+                values = []
+                for function, _, vrs, buffer, boolean, count in calls:
+                    status = function(component, vrs, count, buffer)
+                    if status > 1:
+                        raise self._failed("get", status)
+                    values += [v != 0 for v in buffer] if boolean else buffer[:]
+                return values
+
+            return read_grouped
 
         def read() -> list:
             values = [None] * size
-            for function, positions, vrs, buffer, boolean in calls:
-                function(component, vrs, len(positions), buffer)
-                for position, value in zip(positions, buffer):
-                    values[position] = bool(value) if boolean else value
+            for function, positions, vrs, buffer, boolean, count in calls:
+                status = function(component, vrs, count, buffer)
+                if status > 1:
+                    raise self._failed("get", status)
+                if boolean:
+                    for position, value in zip(positions, buffer):
+                        values[position] = value != 0
+                else:
+                    for position, value in zip(positions, buffer):
+                        values[position] = value
             return values
 
-        return lambda: self._call("get", read)
+        return read
 
     def writer(self, names: list[str]) -> Callable[[list], None]:
         groups = self._groups(names)
-        fmu = self._fmu
-        functions = {"Real": fmu.fmi2SetReal, "Integer": fmu.fmi2SetInteger, "Boolean": fmu.fmi2SetBoolean}
-        calls = [(functions[kind], positions, vrs, buffer) for kind, positions, vrs, buffer in groups]
-        component = fmu.component
+        functions = {"Real": "fmi2SetReal", "Integer": "fmi2SetInteger", "Boolean": "fmi2SetBoolean"}
+        calls = [(self._raw(functions[kind]), positions, vrs, buffer, len(positions)) for kind, positions, vrs, buffer in groups]
+        component = self._fmu.component
 
         def write(values: list) -> None:
-            for function, positions, vrs, buffer in calls:
+            for function, positions, vrs, buffer, count in calls:
                 for slot, position in enumerate(positions):
                     buffer[slot] = values[position]
-                function(component, vrs, len(positions), buffer)
+                status = function(component, vrs, count, buffer)
+                if status > 1:
+                    raise self._failed("set", status)
 
-        return lambda values: self._call("set", lambda: write(values))
+        return write
 
     def set_string(self, name: str, value: str) -> None:
         """Set a String parameter or input (start values only; strings are never connected)."""
@@ -283,8 +341,11 @@ class FmuComponent(Component):
 
     def do_step(self, time: float, step_size: float) -> int:
         self._time = time
-        fmu = self._fmu
-        status = self._call("doStep", lambda: fmu.fmi2DoStep(fmu.component, time, step_size, 1))
+        if self._do_step is None:
+            self._do_step = self._raw("fmi2DoStep")
+        status = self._do_step(self._fmu.component, time, step_size, 1)
+        if status > 1:
+            raise self._failed("doStep", status)
         self._time = time + step_size
         return status
 
@@ -304,9 +365,7 @@ class FmuComponent(Component):
             # the library under a corrupted instance crashes the interpreter later: the
             # instance and its library stay mapped until the process ends.
         finally:
-            if self._directory is not None:
-                shutil.rmtree(self._directory, ignore_errors=True)
-                self._directory = None
+            self._directory = None  # the shared extraction stays for other instances
 
     def log_messages(self) -> list[str]:
         return list(self._log)

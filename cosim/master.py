@@ -178,6 +178,7 @@ class Master:
         self._pending: dict[str, tuple[int, list]] = {}
         self._rows: list[list[float]] = []
         self._wiring: dict[str, _Wiring] = {}
+        self._fast_pass = None
         if discard_retries:
             problems = [f"{c.name} cannot save its state (canGetAndSetFMUstate)" for c in self.components.values() if not c.can_save_state]
             problems += [f"{c.name} has step_multiple {c.step_multiple}" for c in system.components if c.step_multiple != 1]
@@ -317,6 +318,7 @@ class Master:
             if wiring.inputs:
                 wiring.write(self._input_values(wiring, self._published))
                 self._published[name] = wiring.read()
+        self._fast_pass = self._compile_single_rate_pass()
         self._initialized = True
         self._record()
 
@@ -324,7 +326,14 @@ class Master:
         by_target: dict[str, list[ConnectionSpec]] = {}
         for connection in self.system.connections:
             by_target.setdefault(connection.target_instance, []).append(connection)
-        outputs = {name: [v.name for v in c.variables.values() if v.causality == "output"] for name, c in self.components.items()}
+        # Outputs grouped by type (Real, Integer, Boolean), declaration order within: a read is
+        # then one slice copy per FMI call.
+        rank = {"Real": 0, "Integer": 1, "Enumeration": 1, "Boolean": 2, "String": 3}
+        outputs = {
+            name: sorted((v.name for v in c.variables.values() if v.causality == "output"),
+                         key=lambda n, c=c: rank.get(c.variables[n].type, 4))
+            for name, c in self.components.items()
+        }
         for spec in self.system.components:
             component = self.components[spec.name]
             wiring = _Wiring(component, spec.step_multiple, outputs[spec.name])
@@ -361,18 +370,11 @@ class Master:
         component = wiring.component
         status = self._timed_step(component, start, length) if self.step_timeout else component.do_step(start, length)
         if status == 1:
-            messages = component.log_messages()
-            detail = f"doStep returned fmi2Warning at t = {start!r} s" + (f": {messages[-1]}" if messages else "")
-            if self.stop_on_warning:
-                raise ComponentError(name, "doStep", start, "returned fmi2Warning (stop_on_warning)", 1, messages)
-            self.warnings.append(f"{name}: {detail}")
+            self._record_warning(name, wiring, start)
         outputs = wiring.read()
         # One sum finds any NaN or infinity among the Reals (an overflowing sum is re-checked).
-        if not math.isfinite(sum(outputs[i] for i in wiring.real_positions)):
-            bad = [f"{wiring.outputs[i]} = {outputs[i]!r}" for i in wiring.real_positions if not math.isfinite(outputs[i])]
-            if bad:
-                raise ComponentError(name, "doStep", start, "non-finite output after the step: " + ", ".join(bad), None,
-                                     component.log_messages())
+        if not math.isfinite(sum([outputs[i] for i in wiring.real_positions])):
+            self._fail_non_finite(name, wiring, start, outputs)
         return outputs
 
     def _timed_step(self, component: Component, start: float, length: float) -> int:
@@ -410,6 +412,9 @@ class Master:
             raise RuntimeError(f"Master.step: already at the stop time {self.stop!r} s")
         if self.discard_retries:
             self._step_with_retries()
+        elif self._fast_pass is not None:
+            start = self.start + self.index * self.step_size
+            self._fast_pass(start, self.time_at(self.index + 1) - start)
         else:
             self._iterate(self.index)
         self.index += 1
@@ -443,6 +448,49 @@ class Master:
             if end == n + 1:
                 self._published[name] = outputs
                 del self._pending[name]
+
+    def _compile_single_rate_pass(self):
+        """For single-rate Gauss-Seidel without time limit (the usual run), one closure per base
+        step that does exactly what :meth:`_iterate` does, with every lookup hoisted out of the
+        loop: the master's own cost per step drops to a few microseconds."""
+        if self.coupling != "gauss-seidel" or self.step_timeout or any(w.multiple != 1 for w in self._wiring.values()):
+            return None
+        published = self._published
+        plan = []
+        for name in self.order:
+            wiring = self._wiring[name]
+            sources = [(published, instance, index, factor, offset, scaled)
+                       for instance, index, factor, offset, scaled in wiring.sources]
+            plan.append((name, wiring, wiring.write, wiring.component.do_step, wiring.read, wiring.real_positions, sources))
+        record_warning = self._record_warning
+        fail_non_finite = self._fail_non_finite
+        isfinite = math.isfinite
+
+        def single_rate_pass(start: float, length: float) -> None:
+            for name, wiring, write, do_step, read, reals, sources in plan:
+                if write is not None:
+                    write([p[i][k] * f + o if scaled else p[i][k] for p, i, k, f, o, scaled in sources])
+                if do_step(start, length) == 1:
+                    record_warning(name, wiring, start)
+                outputs = read()
+                if not isfinite(sum([outputs[i] for i in reals])):
+                    fail_non_finite(name, wiring, start, outputs)
+                published[name] = outputs
+                wiring.last_end = self.index + 1
+
+        return single_rate_pass
+
+    def _record_warning(self, name: str, wiring: _Wiring, start: float) -> None:
+        messages = wiring.component.log_messages()
+        if self.stop_on_warning:
+            raise ComponentError(name, "doStep", start, "returned fmi2Warning (stop_on_warning)", 1, messages)
+        self.warnings.append(f"{name}: doStep returned fmi2Warning at t = {start!r} s" + (f": {messages[-1]}" if messages else ""))
+
+    def _fail_non_finite(self, name: str, wiring: _Wiring, start: float, outputs: list) -> None:
+        bad = [f"{wiring.outputs[i]} = {outputs[i]!r}" for i in wiring.real_positions if not math.isfinite(outputs[i])]
+        if bad:
+            raise ComponentError(name, "doStep", start, "non-finite output after the step: " + ", ".join(bad), None,
+                                 wiring.component.log_messages())
 
     def _single_rate_pass(self, start: float, length: float) -> None:
         """One step of every component over ``[start, start + length]`` (single-rate systems)."""

@@ -55,7 +55,7 @@ DIRECT_FEEDTHROUGH = True
 _INPUT_NAMES = tuple(var.name for var in INPUTS)
 
 
-class ForceController(Fmi2Slave):
+class ForceController(support.FastAccess, Fmi2Slave):
     """Force controller of Koepl (2009): spring compensation, force PD in stance, retract PD in flight."""
 
     author = "hopper-cosim"
@@ -72,8 +72,20 @@ class ForceController(Fmi2Slave):
             "mode": lambda: self._output().mode,
         }
         support.register_table(self, VARIABLES, getters)
+        self.index_variables()
+        self._memo_key = None
+        self._memo = None
 
     def _output(self):
+        # The three outputs are read one by one at each communication point; the law runs once
+        # per distinct (time, inputs).
+        key = (self._time, self.spring_deflection, self.spring_deflection_rate, self.motor_angle, self.motor_velocity)
+        if key == self._memo_key:
+            return self._memo
+        self._memo_key, self._memo = key, self._evaluate()
+        return self._memo
+
+    def _evaluate(self):
         if support.check_finite_inputs(self, _INPUT_NAMES):
             # Never hand a number computed from garbage to the plant: a zero command is safe and
             # do_step reports the problem with a Discard.
@@ -84,6 +96,7 @@ class ForceController(Fmi2Slave):
         self._time = float(start_time)
 
     def exit_initialization_mode(self) -> None:
+        self._memo_key = None
         try:
             self._law = ControlLaw(ForceControllerParameters(**{var.name: getattr(self, var.name) for var in PARAMETERS}))
         except ValueError as error:
@@ -110,3 +123,4 @@ class ForceController(Fmi2Slave):
             setattr(self, name, value)
         self._law = ControlLaw(ForceControllerParameters(**saved["parameters"]))
         self._time = saved["time"]
+        self._memo_key = None

@@ -62,7 +62,7 @@ def schedule_from(values: dict):
     raise ValueError(f"scenario = {name!r} is not one of {', '.join(SCENARIO_NAMES)}")
 
 
-class Ground(Fmi2Slave):
+class Ground(support.FastAccess, Fmi2Slave):
     """Ground surface height and compliance, switched by liftoffs or by time."""
 
     author = "hopper-cosim"
@@ -79,15 +79,22 @@ class Ground(Fmi2Slave):
             "liftoff_count": lambda: (self._refresh(), self._model.liftoff_count)[1],
         }
         support.register_table(self, VARIABLES, getters)
+        self.index_variables()
+        self._memo_key = None
 
     def _refresh(self):
-        return self._model.update(self._time, bool(self.in_contact), float(self.toe_height))
+        # Idempotent for the same (time, inputs), so it runs once however many outputs are read.
+        key = (self._time, bool(self.in_contact), float(self.toe_height))
+        if key != self._memo_key:
+            self._memo_key, self._memo = key, self._model.update(*key)
+        return self._memo
 
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None) -> None:
         self._time = float(start_time)
 
     def exit_initialization_mode(self) -> None:
         values = {var.name: getattr(self, var.name) for var in PARAMETERS}
+        self._memo_key = None
         try:
             self._model = GroundModel(schedule_from(values))
         except ValueError as error:
@@ -117,3 +124,4 @@ class Ground(Fmi2Slave):
         self._model = GroundModel(schedule_from(saved["parameters"]))
         self._model.restore((GroundSurface(*saved["surface"]), *saved["counters"]))
         self._time = saved["time"]
+        self._memo_key = None

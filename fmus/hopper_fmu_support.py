@@ -18,7 +18,7 @@ from typing import Any, Callable
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["Var", "register_table", "unit_of", "log_error", "log_warning", "check_finite_inputs", "Fmi2Status"]
+__all__ = ["Var", "register_table", "FastAccess", "unit_of", "log_error", "log_warning", "check_finite_inputs", "Fmi2Status"]
 
 _UNIT = re.compile(r"\[([^\]]+)\]\s*$")
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
@@ -79,6 +79,53 @@ def register_table(slave: Fmi2Slave, table: list[Var], getters: dict[str, Callab
         slave.register_variable(variable)
 
 
+class FastAccess:
+    """Mixin replacing pythonfmu's per-variable get/set loops by table look-ups.
+
+    pythonfmu checks each variable's type with isinstance and calls it through two lambdas on
+    every access; here the getters and setters are gathered once per type, by value reference,
+    after registration (:meth:`index_variables`). A value reference of the wrong type raises
+    KeyError, which pythonfmu reports as an error, as before.
+    """
+
+    def index_variables(self) -> None:
+        tables = {Real: {}, Integer: {}, Boolean: {}, String: {}}
+        setters = {Real: {}, Integer: {}, Boolean: {}, String: {}}
+        for vr, variable in self.vars.items():
+            kind = type(variable)
+            tables[kind][vr] = variable.getter
+            if variable.setter is not None:
+                setters[kind][vr] = variable.setter
+        self._get_tables, self._set_tables = tables, setters
+
+    def get_real(self, vrs):
+        table = self._get_tables[Real]
+        return [float(table[vr]()) for vr in vrs]
+
+    def get_integer(self, vrs):
+        table = self._get_tables[Integer]
+        return [int(table[vr]()) for vr in vrs]
+
+    def get_boolean(self, vrs):
+        table = self._get_tables[Boolean]
+        return [bool(table[vr]()) for vr in vrs]
+
+    def set_real(self, vrs, values):
+        table = self._set_tables[Real]
+        for vr, value in zip(vrs, values):
+            table[vr](value)
+
+    def set_integer(self, vrs, values):
+        table = self._set_tables[Integer]
+        for vr, value in zip(vrs, values):
+            table[vr](value)
+
+    def set_boolean(self, vrs, values):
+        table = self._set_tables[Boolean]
+        for vr, value in zip(vrs, values):
+            table[vr](value)
+
+
 def log_error(slave: Fmi2Slave, time: float, message: str) -> None:
     """Log ``message`` at Error status, prefixed with the instance name and the time."""
     slave.log(f"{slave.instance_name} at t = {time!r} s: {message}", Fmi2Status.error)
@@ -91,6 +138,11 @@ def log_warning(slave: Fmi2Slave, time: float, message: str) -> None:
 
 def check_finite_inputs(slave: Fmi2Slave, names: tuple[str, ...]) -> list[str]:
     """Names and values of the Real inputs of ``slave`` that are not finite numbers."""
+    try:  # the usual case, all finite floats, in one pass
+        if math.isfinite(math.fsum(getattr(slave, name) for name in names)):
+            return []
+    except (TypeError, ValueError, OverflowError):
+        pass
     bad = []
     for name in names:
         value = getattr(slave, name)

@@ -74,11 +74,12 @@ OUTPUTS = [
 ]
 VARIABLES = PARAMETERS + INPUTS + OUTPUTS
 DIRECT_FEEDTHROUGH = False  # read by the build when it writes ModelStructure
+_INPUT_NAMES = tuple(var.name for var in INPUTS)
 _EVENT_FIELDS = ("touchdown_count", "liftoff_count", "apex_count", "last_touchdown_time", "last_liftoff_time",
                  "last_apex_time", "last_apex_height")
 
 
-class HopperPlant(Fmi2Slave):
+class HopperPlant(support.FastAccess, Fmi2Slave):
     """Series-elastic hopper mechanics, exact for inputs held over each communication step."""
 
     author = "hopper-cosim"
@@ -95,6 +96,7 @@ class HopperPlant(Fmi2Slave):
         self._events["last_apex_height"] = PlantParameters().initial_body_height
         getters = {var.name: self._output_getter(var.name) for var in OUTPUTS}
         support.register_table(self, VARIABLES, getters)
+        self.index_variables()
 
     def _output_getter(self, name: str):
         if name in _EVENT_FIELDS:
@@ -126,7 +128,7 @@ class HopperPlant(Fmi2Slave):
         if not self._initialized:
             support.log_error(self, current_time, "doStep before the end of initialization")
             return False
-        bad = support.check_finite_inputs(self, ("motor_torque", "ground_height", "ground_compliance"))
+        bad = support.check_finite_inputs(self, _INPUT_NAMES)
         if not self.ground_compliance >= 0.0:
             bad.append(f"ground_compliance = {self.ground_compliance!r} (must be >= 0)")
         if not (math.isfinite(step_size) and step_size > 0.0):
@@ -139,13 +141,14 @@ class HopperPlant(Fmi2Slave):
             return False
         saved = model.snapshot()
         try:
-            events = model.step(step_size, self.motor_torque, self.ground_height, self.ground_compliance)
+            events = model.step(float(step_size), float(self.motor_torque), float(self.ground_height),
+                                float(self.ground_compliance))
         except (ValueError, RuntimeError) as error:
             model.restore(saved)
             support.log_error(self, current_time, f"step refused: {error}")
             return False
         state = model.state
-        if not all(math.isfinite(v) for v in (state.body_height, state.body_velocity, state.motor_angle, state.motor_velocity)):
+        if not math.isfinite(state.body_height + state.body_velocity + state.motor_angle + state.motor_velocity):
             model.restore(saved)
             support.log_error(self, current_time, f"non-finite state after the step: {state!r}; inputs motor_torque = "
                               f"{self.motor_torque!r}, ground_height = {self.ground_height!r}")

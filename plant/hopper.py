@@ -11,7 +11,7 @@ state up to round-off. The cost of a step is one segment plus one per event cros
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 from .parameters import PlantParameters, check_number
 from .segment import Segment
@@ -31,9 +31,10 @@ _MAX_ZERO_LENGTH_SEGMENTS = 8
 _TRIG_CACHE_SIZE = 64
 
 
-@dataclass(frozen=True)
-class PlantState:
+class PlantState(NamedTuple):
     """Complete state of the plant; with the parameters it determines every output.
+
+    Immutable (a NamedTuple: cheap to build at every step, unlike a frozen dataclass).
 
     Attributes
     ----------
@@ -58,8 +59,7 @@ class PlantState:
     motor_work: float = 0.0
 
 
-@dataclass(frozen=True)
-class PlantEvent:
+class PlantEvent(NamedTuple):
     """An event crossed inside a step.
 
     Attributes
@@ -78,8 +78,7 @@ class PlantEvent:
     body_velocity: float
 
 
-@dataclass(frozen=True)
-class PlantOutputs:
+class PlantOutputs(NamedTuple):
     """Outputs of the interface contract, at the end of a step (inputs held over that step).
 
     Attributes
@@ -185,7 +184,7 @@ class HopperPlant:
         """
         state = state if state is not None else self.initial_state()
         overlap = self._overlap(state.body_height, state.motor_angle, ground_height)
-        self.state = replace(state, in_contact=overlap > _SURFACE_BAND or (state.in_contact and overlap >= -_SURFACE_BAND))
+        self.state = state._replace(in_contact=overlap > _SURFACE_BAND or (state.in_contact and overlap >= -_SURFACE_BAND))
         self._last_inputs = (0.0, float(ground_height), float(ground_compliance))
         self._bottomed_in_last_step = False
         self._stance_peak_force = self._effective_stiffness(ground_compliance) * max(overlap, 0.0) if self.state.in_contact else 0.0
@@ -272,10 +271,16 @@ class HopperPlant:
         ValueError
             For a negative or non-finite step or a non-finite or out-of-range input.
         """
-        h = check_number("HopperPlant.step", "step_size", step_size, "non_negative")
-        motor_torque = check_number("HopperPlant.step", "motor_torque", motor_torque, "finite")
-        ground_height = check_number("HopperPlant.step", "ground_height", ground_height, "finite")
-        ground_compliance = check_number("HopperPlant.step", "ground_compliance", ground_compliance, "non_negative")
+        # Fast path for the usual finite floats; anything else goes through the full check,
+        # which names the argument and the value.
+        if not (type(step_size) is float and type(motor_torque) is float and type(ground_height) is float
+                and type(ground_compliance) is float and step_size >= 0.0 and ground_compliance >= 0.0
+                and math.isfinite(step_size + motor_torque + ground_height + ground_compliance)):
+            step_size = check_number("HopperPlant.step", "step_size", step_size, "non_negative")
+            motor_torque = check_number("HopperPlant.step", "motor_torque", motor_torque, "finite")
+            ground_height = check_number("HopperPlant.step", "ground_height", ground_height, "finite")
+            ground_compliance = check_number("HopperPlant.step", "ground_compliance", ground_compliance, "non_negative")
+        h = step_size
         p = self.parameters
         tau_a = 0.0 if p.motor_locked else self.applied_torque(motor_torque)
         stiffness = self._effective_stiffness(ground_compliance)
@@ -297,7 +302,7 @@ class HopperPlant:
                         f"HopperPlant.step: contact chatters at t = {start_time + elapsed!r} s "
                         f"(overlap {segment.d0!r} m, rate {segment.dv0!r} m/s)"
                     )
-                state = replace(state, in_contact=not state.in_contact)
+                state = state._replace(in_contact=not state.in_contact)
                 if state.in_contact:
                     peak = 0.0
                 events.append(PlantEvent("touchdown" if state.in_contact else "liftoff", start_time + elapsed, state.body_height, state.body_velocity))
@@ -349,7 +354,7 @@ class HopperPlant:
             events.append(PlantEvent(kind, event_time, y, v))
         if state.in_contact and self._overlap(state.body_height, state.motor_angle, ground_height) >= bottom_overlap - _SURFACE_BAND:
             bottomed = True
-        self.state = replace(state, time=start_time + h)
+        self.state = state if state.time == start_time + h else state._replace(time=start_time + h)
         self._last_inputs = (tau_a, ground_height, ground_compliance)
         self._bottomed_in_last_step = bottomed
         self._stance_peak_force = peak
