@@ -86,8 +86,8 @@ def test_grid_sweep_is_tidy_and_the_same_on_one_or_two_processes(bundle):
     assert len(one["rows"]) == 4
     assert {(r["plant.reflected_inertia"], r["ground.drop_depth"]) for r in one["rows"]} == {
         (0.1, 0.02), (0.1, 0.05), (1.0, 0.02), (1.0, 0.05)}
-    for a, b in zip(one["rows"], two["rows"]):
-        assert {k: v for k, v in a.items() if k != "wall_time_s"} == {k: v for k, v in b.items() if k != "wall_time_s"}
+    for a, b in zip(one["rows"], two["rows"]):  # repr: a NaN metric equals itself
+        assert {k: repr(v) for k, v in a.items() if k != "wall_time_s"} == {k: repr(v) for k, v in b.items() if k != "wall_time_s"}
     assert all(not r["error"] for r in one["rows"])
 
 

@@ -1,0 +1,63 @@
+"""Real-time factor of the six reproduction runs at 1 kHz and 10 kHz, and co-simulation wall
+time against the monolithic reference.
+
+Real-time factor = simulated time / wall time, for a whole ``Master.run`` (opening the FMUs,
+instantiation, initialization, stepping, freeing) and for the stepping alone. Target: the
+force-controlled hopper at least 20 times faster than real time at 1 kHz.
+
+    python benchmarks/bench_realtime.py
+"""
+
+from __future__ import annotations
+
+import time
+
+from _common import best_of, machine
+
+from cosim.cases import reference_case
+from cosim.master import Master
+from cosim.reference import simulate_reference
+from cosim.runs import prepare_system
+
+SCENARIOS = ("undisturbed", "drop", "soft")
+CONTROLLERS = ("passive", "force")
+
+
+def stepping_time(system) -> float:
+    master = Master(system)
+    master.initialize()
+    started = time.perf_counter()
+    master.run_until(master.stop)
+    elapsed = time.perf_counter() - started
+    master.close()
+    return elapsed
+
+
+def main() -> None:
+    print(f"machine: {machine()}")
+    print(f"{'run':<22} {'rate':>7} {'whole run':>10} {'RTF':>7} {'stepping':>10} {'RTF':>7}")
+    for rate, step in (("1 kHz", 1e-3), ("10 kHz", 1e-4)):
+        for scenario in SCENARIOS:
+            for controller in CONTROLLERS:
+                system = prepare_system(scenario, controller, step_size=step)
+                simulated = system.experiment.stop - system.experiment.start
+                Master(system).run()  # build and warm up
+                whole = best_of(lambda: Master(system).run(), 3)
+                stepping = min(stepping_time(system) for _ in range(3))
+                print(f"{scenario + '/' + controller:<22} {rate:>7} {1e3 * whole:8.1f} ms {simulated / whole:6.1f}x "
+                      f"{1e3 * stepping:8.1f} ms {simulated / stepping:6.1f}x")
+    print()
+    print("co-simulation (1 kHz, whole run) against the monolithic reference (Radau, rtol 1e-10):")
+    for scenario in SCENARIOS:
+        for controller in CONTROLLERS:
+            system = prepare_system(scenario, controller, step_size=1e-3)
+            case = reference_case(scenario, controller)
+            stop = system.experiment.stop
+            cosim = best_of(lambda: Master(system).run(), 3)
+            reference = best_of(lambda: simulate_reference(case.plant, case.schedule, case.controller, stop), 3)
+            print(f"  {scenario + '/' + controller:<22} co-sim {1e3 * cosim:7.1f} ms, reference {1e3 * reference:7.1f} ms, "
+                  f"ratio reference / co-sim {reference / cosim:5.2f}")
+
+
+if __name__ == "__main__":
+    main()
