@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import platform
-import statistics
 import time
 from pathlib import Path
 
@@ -30,12 +29,3 @@ def best_of(function, repeats: int = 5) -> float:
         function()
         times.append(time.perf_counter() - started)
     return min(times)
-
-
-def median_of(function, repeats: int = 5) -> float:
-    times = []
-    for _ in range(repeats):
-        started = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - started)
-    return statistics.median(times)

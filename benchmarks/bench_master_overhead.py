@@ -50,9 +50,7 @@ def bare_fmpy_loop(paths: dict) -> list:
     p_out = {n: vr(plant, n) for n in ("in_contact", "toe_height", "spring_deflection", "spring_deflection_rate",
                                        "motor_angle", "motor_velocity")}
     g_real, g_bool = [vr(ground, "toe_height")], [vr(ground, "in_contact")]
-    g_out = [vr(ground, "ground_height"), vr(ground, "ground_compliance")]
     c_in = [vr(controller, n) for n in ("spring_deflection", "spring_deflection_rate", "motor_angle", "motor_velocity")]
-    c_out = vr(controller, "motor_torque")
     rows = []
     torque, height, compliance = 0.0, 0.0, 0.0
     steps = 1099
@@ -93,7 +91,7 @@ def main() -> None:
     bare = best_of(lambda: bare_fmpy_loop(paths))
     master = best_of(lambda: Master(system).run())
     print(f"machine: {machine()}")
-    print(f"force-controlled soft run, 1099 steps of 1 ms, plant + ground + controller (Gauss-Seidel)")
+    print("force-controlled soft run, 1099 steps of 1 ms, plant + ground + controller (Gauss-Seidel)")
     print(f"bare fmpy loop: {1e3 * bare:.1f} ms ({1e6 * bare / 1099:.1f} us/step)")
     print(f"Master.run:     {1e3 * master:.1f} ms ({1e6 * master / 1099:.1f} us/step)")
     print(f"master overhead over the bare fmpy calls: {100 * (master / bare - 1):+.1f} % (target <= +25 %)")

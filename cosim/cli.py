@@ -269,6 +269,15 @@ def _validate_command(args: argparse.Namespace) -> int:
     return EXIT_FAILED if failed else EXIT_OK
 
 
+def _add_system_options(parser: argparse.ArgumentParser) -> None:
+    """The options that shape a system, shared by run and export-ssp."""
+    parser.add_argument("--step-size", type=_positive_float, help="communication step [s] (default: the system's)")
+    parser.add_argument("--stop-time", type=_positive_float, help="end time [s] (default: 3 nominal periods)")
+    parser.add_argument("--coupling", choices=["gauss-seidel", "jacobi"], help="coupling scheme")
+    parser.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value (repeatable)")
+    parser.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU (repeatable)")
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hopper-cosim", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -287,11 +296,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--controller", default="force",
                      help="passive, force (Python controller FMU) or force-c (the C controller FMU)")
     run.add_argument("--system", help="a system file (TOML) or an SSP 1.0 archive instead of the shipped system")
-    run.add_argument("--step-size", type=_positive_float, help="communication step [s] (default: the system's)")
-    run.add_argument("--stop-time", type=_positive_float, help="end time [s] (default: 3 nominal periods)")
-    run.add_argument("--coupling", choices=["gauss-seidel", "jacobi"], help="coupling scheme")
-    run.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value (repeatable)")
-    run.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU (repeatable)")
+    _add_system_options(run)
     run.add_argument("--step-timeout", type=_positive_float, help="per-step time limit of a component [s]")
     run.add_argument("--discard-retries", type=_non_negative_int, default=0,
                      help="on fmi2Discard, retry the step as 2, 4, ... sub-steps, up to N halvings")
@@ -303,11 +308,7 @@ def _parser() -> argparse.ArgumentParser:
     export.add_argument("system", nargs="?", help="system file (TOML or SSP); default: the shipped one of --controller")
     export.add_argument("--scenario", help="sets ground.scenario (undisturbed, drop, soft, random)")
     export.add_argument("--controller", default="force", help="passive, force or force-c (when no system file is given)")
-    export.add_argument("--step-size", type=_positive_float, help="communication step [s]")
-    export.add_argument("--stop-time", type=_positive_float, help="end time [s] (default: 3 nominal periods)")
-    export.add_argument("--coupling", choices=["gauss-seidel", "jacobi"], help="coupling scheme")
-    export.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value (repeatable)")
-    export.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU (repeatable)")
+    _add_system_options(export)
     export.add_argument("--output", required=True, help="SSP file to write")
     export.set_defaults(run=_export_ssp_command)
 

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 
-from .result import SimulationResult
+from .result import save_figure
 
 __all__ = ["write_figures", "FIGURES"]
 
@@ -16,12 +15,6 @@ FIGURES = {
     "undisturbed": ("fig_undisturbed.png",),
 }
 _TITLES = {"drop": "unexpected 5 cm drop of the ground", "soft": "unexpected soft ground (10 kN/m)"}
-
-
-def _save(figure, path: Path) -> None:
-    temporary = path.with_name(f".{path.name}.part")
-    figure.savefig(temporary, dpi=110, format="png")
-    temporary.replace(path)
 
 
 def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[Path]:
@@ -63,7 +56,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
         axis.legend(fontsize=8, loc="best")
         axis.grid(alpha=0.3)
         figure.tight_layout()
-        _save(figure, out_dir / com_name)
+        save_figure(figure, out_dir / com_name)
         plt.close(figure)
         written.append(out_dir / com_name)
 
@@ -76,7 +69,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
         axis.legend(fontsize=8, loc="best")
         axis.grid(alpha=0.3)
         figure.tight_layout()
-        _save(figure, out_dir / force_name)
+        save_figure(figure, out_dir / force_name)
         plt.close(figure)
         written.append(out_dir / force_name)
 
@@ -97,7 +90,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
         axes[0].set_title(f"Force-controlled motor, {_TITLES[scenario]}")
         axes[-1].set_xlabel("time [s]")
         figure.tight_layout()
-        _save(figure, out_dir / motor_name)
+        save_figure(figure, out_dir / motor_name)
         plt.close(figure)
         written.append(out_dir / motor_name)
 
@@ -114,7 +107,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
     for axis in axes:
         axis.grid(alpha=0.3)
     figure.tight_layout()
-    _save(figure, out_dir / FIGURES["undisturbed"][0])
+    save_figure(figure, out_dir / FIGURES["undisturbed"][0])
     plt.close(figure)
     written.append(out_dir / FIGURES["undisturbed"][0])
     return written

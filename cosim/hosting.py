@@ -12,10 +12,8 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 import sysconfig
 import tempfile
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import difflib
 import math
-import time as _time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable

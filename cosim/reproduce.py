@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -25,8 +23,9 @@ from .master import Master
 from .metrics import compute_metrics
 from .physical import physical_warnings
 from .reference import ReferenceOptions
+from .result import write_atomically
 from .runs import prepare_system
-from .sweeps import ReferenceJob, gain_sweep, inertia_sweep, run_jobs
+from .sweeps import ReferenceJob, gain_sweep, inertia_sweep
 
 __all__ = ["reproduce", "FORCE_BANDWIDTHS", "RETRACT_BANDWIDTHS", "INERTIAS"]
 
@@ -36,17 +35,6 @@ FORCE_BANDWIDTHS = (6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 20.0, 30.0, 40.0)
 RETRACT_BANDWIDTHS = (10.0, 20.0, 40.0)
 INERTIAS = (0.03, 0.1, 0.3, 1.0)
 REFERENCE_OPTIONS = ReferenceOptions(rtol=1e-9, atol=1e-11)
-
-
-def _write_text(path: Path, text: str) -> None:
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    try:
-        with os.fdopen(handle, "w") as stream:
-            stream.write(text)
-        os.replace(temporary, path)
-    except BaseException:
-        os.unlink(temporary)
-        raise
 
 
 def _clean(value):
@@ -182,9 +170,9 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
             "at_default_bandwidths": [_point_dict(p) for p in inertias],
             "best_per_inertia": [_point_dict(top) for _, top in inertia_best] or None,
         }
-    _write_text(out_dir / "metrics.json", json.dumps(_clean(data), indent=1))
+    write_atomically(out_dir / "metrics.json", json.dumps(_clean(data), indent=1))
     elapsed = time.perf_counter() - started
-    _write_text(out_dir / "report.md", _report(data, claims_reference, claims_cosim, sweep_data, figures, elapsed))
+    write_atomically(out_dir / "report.md", _report(data, claims_reference, claims_cosim, sweep_data, figures, elapsed))
     log(f"wrote {len(figures)} figures, metrics.json and report.md to {out_dir} ({time.perf_counter() - started:.1f} s)")
     return data
 

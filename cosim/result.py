@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ResultEvent", "SimulationResult", "write_csv_atomically"]
+__all__ = ["ResultEvent", "SimulationResult", "write_csv_atomically", "write_atomically", "save_figure"]
 
 
 @dataclass(frozen=True)
@@ -75,6 +75,31 @@ class SimulationResult:
         data = [self.time, *self.columns.values()]
         header = None if self.complete else "# INCOMPLETE: the run stopped early; rows end at the last good sample"
         return write_csv_atomically(path, names, data, header)
+
+
+def write_atomically(path: str | os.PathLike, data: bytes | str) -> Path:
+    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename:
+    an interrupted write never leaves a truncated file under the final name."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data.encode() if isinstance(data, str) else data)
+        os.replace(temporary, target)
+    except BaseException:
+        os.unlink(temporary)
+        raise
+    return target
+
+
+def save_figure(figure, path: str | os.PathLike) -> Path:
+    """Save a matplotlib figure as PNG, atomically (see :func:`write_atomically`)."""
+    import io
+
+    buffer = io.BytesIO()
+    figure.savefig(buffer, dpi=110, format="png")
+    return write_atomically(path, buffer.getvalue())
 
 
 def _format(value: float) -> str:

@@ -18,9 +18,8 @@ import zipfile
 from pathlib import Path
 
 from .archive import extract_archive
-from .builtin import BUILTIN_PREFIX, resolve_builtin
 from .errors import SystemDescriptionError
-from .system import ComponentSpec, ConnectionSpec, Experiment, SystemSpec, parse_system
+from .system import SystemSpec, parse_system
 
 __all__ = ["export_ssp", "load_ssp", "PARAMETER_SET", "NAMESPACES"]
 

@@ -24,7 +24,7 @@ from .claims import drop_is_rejected, soft_is_rejected
 from .errors import CosimError
 from .master import Master
 from .metrics import compute_metrics
-from .result import SimulationResult, write_csv_atomically
+from .result import SimulationResult, save_figure, write_atomically, write_csv_atomically
 from .runs import prepare_system
 
 __all__ = ["CosimTask", "CosimOutcome", "run_cosim_task", "sensitivity_study", "grid_study", "observed_order",
@@ -207,10 +207,7 @@ def write_sensitivity(study: dict, out_dir: Path) -> list[Path]:
     axis.grid(alpha=0.3, which="both")
     axis.legend(fontsize=8, loc="lower right")
     figure.tight_layout()
-    png = out_dir / "sensitivity.png"
-    temporary = out_dir / ".sensitivity.png.part"
-    figure.savefig(temporary, dpi=110, format="png")
-    temporary.replace(png)
+    png = save_figure(figure, out_dir / "sensitivity.png")
     plt.close(figure)
     return [csv, png]
 
@@ -290,7 +287,6 @@ def write_grid(study: dict, out_dir: Path) -> list[Path]:
     """``sweep.csv`` (tidy: one row per run) and ``sweep.png`` into ``out_dir``."""
     import csv as csv_module
     import io
-    import os
 
     import matplotlib
 
@@ -305,10 +301,7 @@ def write_grid(study: dict, out_dir: Path) -> list[Path]:
     writer.writeheader()
     for row in rows:
         writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
-    target = out_dir / "sweep.csv"
-    temporary = out_dir / ".sweep.csv.part"
-    temporary.write_text(buffer.getvalue())
-    os.replace(temporary, target)
+    target = write_atomically(out_dir / "sweep.csv", buffer.getvalue())
 
     figure, axis = plt.subplots(figsize=(7, 4.5))
     keys = study["keys"]
@@ -334,9 +327,6 @@ def write_grid(study: dict, out_dir: Path) -> list[Path]:
     axis.set_title(f"{len(rows)} runs" + (f", {sum(1 for r in rows if r['error'])} failed" if any(r["error"] for r in rows) else ""))
     axis.grid(alpha=0.3)
     figure.tight_layout()
-    png = out_dir / "sweep.png"
-    temporary = out_dir / ".sweep.png.part"
-    figure.savefig(temporary, dpi=110, format="png")
-    temporary.replace(png)
+    png = save_figure(figure, out_dir / "sweep.png")
     plt.close(figure)
     return [target, png]

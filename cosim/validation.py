@@ -14,7 +14,7 @@ def validate_fmu_file(path: Path) -> list[str]:
     from fmpy.validation import validate_fmu
 
     if not path.is_file():
-        return [f"no such file"]
+        return ["no such file"]
     if not zipfile.is_zipfile(path):
         return ["not an FMU: the file is not a zip archive"]
     try:

@@ -29,7 +29,6 @@ def foreign_controller_fmu(tmp_path_factory) -> Path:
     from pythonfmu import FmuBuilder
 
     out = tmp_path_factory.mktemp("foreign")
-    root = Path(__file__).resolve().parent.parent
     import controller
 
     return Path(FmuBuilder.build_FMU(Path(__file__).parent / "fmu_sources" / "foreign_controller.py", dest=out,

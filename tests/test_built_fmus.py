@@ -6,7 +6,6 @@ import shutil
 import subprocess
 import sys
 import textwrap
-import xml.etree.ElementTree as ET
 import zipfile
 
 import numpy as np

@@ -56,7 +56,7 @@ def test_gains_are_critically_damped_on_the_rotor_inertia():
 
 def test_on_the_nominal_profile_the_command_only_compensates_the_spring():
     law = ForceController()
-    tf, ts = NOMINAL.fall_time, NOMINAL.stance_duration
+    tf = NOMINAL.fall_time
     for s in (0.01, 0.05, 0.1):
         t = tf + s
         x = NOMINAL.compression(s)

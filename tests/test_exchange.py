@@ -11,7 +11,7 @@ from cosim.errors import SystemDescriptionError
 from cosim.master import Master
 from cosim.runs import prepare_system
 from cosim.ssp import NAMESPACES, export_ssp, load_ssp
-from cosim.system import ComponentSpec, ConnectionSpec, SystemSpec, load_system
+from cosim.system import ComponentSpec, ConnectionSpec, SystemSpec
 
 
 

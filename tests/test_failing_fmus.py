@@ -1,17 +1,15 @@
 """Real FMUs that fail, and untrusted archives: one clear error, everything freed, nothing lost."""
 
-import io
 import stat
 import zipfile
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from cosim.archive import check_archive, extract_archive
 from cosim.errors import StepFailedError, SystemDescriptionError
 from cosim.master import Master
-from cosim.system import ComponentSpec, ConnectionSpec, Experiment, SystemSpec
+from cosim.system import ComponentSpec, Experiment, SystemSpec
 
 
 def run(fmu, behaviour, **options):

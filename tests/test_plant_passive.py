@@ -22,7 +22,7 @@ def run_passive(schedule_name: str, step_size: float, stop_time: float, **plant_
     plant = HopperPlant(PlantParameters(motor_locked=True, **plant_options))
     ground = GroundModel(scenario(schedule_name))
     steps = int(round(stop_time / step_size))
-    events, energies, peak = [], [], {}
+    events, energies = [], []
     for n in range(steps):
         out = plant.outputs()
         surface = ground.update(n * step_size, out.in_contact, out.toe_height)
