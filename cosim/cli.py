@@ -201,7 +201,8 @@ def _sweep_command(args: argparse.Namespace) -> int:
         prepare_system(args.scenario, args.controller, step_size=steps[0], assignments=args.set or [])  # check early
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
-    fmus = [resolve_builtin(f"builtin:{name}") for name in ("HopperPlant", "Ground", "ForceController", "ForceControllerC")]
+    fmus = [resolve_builtin(f"builtin:{name}")
+            for name in ("HopperPlant", "Ground", "ForceController", "ForceControllerC", "ForceControllerC3")]
     out = Path(args.out)
     started = time.perf_counter()
     with make_executor(bundle_fmus(fmus), args.scheduler, args.processes) as executor:
@@ -294,7 +295,7 @@ def _parser() -> argparse.ArgumentParser:
     run = commands.add_parser("run", help="co-simulate a scenario through the FMUs, to CSV")
     run.add_argument("scenario", nargs="?", help="undisturbed, drop, soft or random (sets ground.scenario)")
     run.add_argument("--controller", default="force",
-                     help="passive, force (Python controller FMU) or force-c (the C controller FMU)")
+                     help="passive, force (Python controller FMU), force-c (C, FMI 2) or force-c3 (C, FMI 3)")
     run.add_argument("--system", help="a system file (TOML) or an SSP 1.0 archive instead of the shipped system")
     _add_system_options(run)
     run.add_argument("--step-timeout", type=_positive_float, help="per-step time limit of a component [s]")

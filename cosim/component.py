@@ -152,10 +152,8 @@ def _read_description(path: Path):
         description = read_model_description(str(path), validate=False)
     except Exception as error:  # fmpy raises assorted errors on malformed descriptions
         raise SystemDescriptionError(f"{path}: cannot read the model description: {error}") from None
-    if description.fmiVersion != "2.0":
-        raise SystemDescriptionError(
-            f"{path}: FMI {description.fmiVersion} is not supported by this master yet (FMI 2.0 co-simulation only)"
-        )
+    if description.fmiVersion not in ("2.0", "3.0"):
+        raise SystemDescriptionError(f"{path}: FMI {description.fmiVersion} is not supported (FMI 2.0 and 3.0 co-simulation)")
     if description.coSimulation is None:
         raise SystemDescriptionError(f"{path}: the FMU has no co-simulation interface (model exchange only)")
     return description
@@ -172,10 +170,10 @@ class FmuComponent(Component):
         The FMU file.
     """
 
-    def __init__(self, name: str, path: Path) -> None:
+    def __init__(self, name: str, path: Path, description=None) -> None:
         self.name = name
         self.path = Path(path)
-        self.description = _read_description(self.path)
+        self.description = description if description is not None else _read_description(self.path)
         self.variables = {
             v.name: VariableInfo(v.name, v.valueReference, v.type, v.causality, v.variability, v.unit, v.start)
             for v in self.description.modelVariables
@@ -386,5 +384,10 @@ class FmuComponent(Component):
 
 
 def open_fmu_component(name: str, path: str | Path) -> FmuComponent:
-    """An :class:`FmuComponent` for ``path`` (model description read, nothing instantiated)."""
-    return FmuComponent(name, Path(path))
+    """A component for the FMU at ``path``, FMI 2.0 or 3.0 (model description read, nothing instantiated)."""
+    component = FmuComponent(name, Path(path))
+    if component.description.fmiVersion == "3.0":
+        from .fmi3_component import Fmu3Component
+
+        return Fmu3Component(name, Path(path), component.description)
+    return component

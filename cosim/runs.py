@@ -11,9 +11,9 @@ from .system import SHIPPED_SYSTEMS, SystemSpec, load_system
 __all__ = ["CONTROLLER_SYSTEMS", "parse_value", "prepare_system", "SCENARIO_NAMES"]
 
 CONTROLLER_SYSTEMS = {"passive": SHIPPED_SYSTEMS["passive"], "force": SHIPPED_SYSTEMS["force"],
-                      "force-c": SHIPPED_SYSTEMS["force"]}
+                      "force-c": SHIPPED_SYSTEMS["force"], "force-c3": SHIPPED_SYSTEMS["force"]}
 # Controllers that are the force system with another controller FMU: one path, nothing else.
-CONTROLLER_FMUS = {"force-c": "builtin:ForceControllerC"}
+CONTROLLER_FMUS = {"force-c": "builtin:ForceControllerC", "force-c3": "builtin:ForceControllerC3"}
 SCENARIO_NAMES = ("undisturbed", "drop", "soft", "random")
 
 

@@ -54,7 +54,7 @@ class FmuSpec:
     def sources(self) -> list[Path]:
         """Every file whose content goes into the FMU (the digest covers them all)."""
         files = [HERE / "build.py", HERE / "units.py", HERE / "hopper_fmu_support.py"]
-        if self.kind == "c":
+        if self.kind in ("c", "c3"):
             from fmus.build_c import c_sources
 
             return files + c_sources()
@@ -69,6 +69,7 @@ FMUS = (
     FmuSpec("Ground", "ground_fmu", "ground"),
     FmuSpec("ForceController", "force_controller_fmu", "controller"),
     FmuSpec("ForceControllerC", "force_controller_fmu", "controller", kind="c"),
+    FmuSpec("ForceControllerC3", "force_controller_fmu", "controller", kind="c3"),
 )
 
 
@@ -198,6 +199,10 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
         from fmus.build_c import build_c_fmu
 
         return build_c_fmu(out_dir, source_digest(spec))
+    if spec.kind == "c3":
+        from fmus.build_c import build_c3_fmu
+
+        return build_c3_fmu(out_dir, source_digest(spec))
     adapter = importlib.import_module(f"fmus.{spec.module}")
     with tempfile.TemporaryDirectory(prefix="hopper-fmu-") as scratch:
         staging = Path(scratch)

@@ -22,7 +22,7 @@ T = NOMINAL.period
 
 
 def test_every_fmu_passes_fmpy_validation(built_fmus):
-    assert set(built_fmus) == {"HopperPlant", "Ground", "ForceController", "ForceControllerC"}
+    assert set(built_fmus) == {"HopperPlant", "Ground", "ForceController", "ForceControllerC", "ForceControllerC3"}
     for name, path in built_fmus.items():
         assert validate_fmu(str(path)) == [], name
 
@@ -210,7 +210,7 @@ def test_built_fmus_carry_their_source_digest(built_fmus):
         assert is_fresh(built_fmus[spec.model_name], spec)
         with zipfile.ZipFile(built_fmus[spec.model_name]) as archive:
             names = archive.namelist()
-        if spec.kind == "c":
+        if spec.kind in ("c", "c3"):
             continue
         assert f"resources/{spec.package}/__init__.py" in names
         assert not any("__pycache__" in n for n in names)

@@ -9,13 +9,14 @@ def test_build_then_validate(tmp_path, capsys):
     out = tmp_path / "fmus"
     assert main(["build", "--out", str(out)]) == 0
     fmus = sorted(out.glob("*.fmu"))
-    assert [p.name for p in fmus] == ["ForceController.fmu", "ForceControllerC.fmu", "Ground.fmu", "HopperPlant.fmu"]
+    assert [p.name for p in fmus] == ["ForceController.fmu", "ForceControllerC.fmu", "ForceControllerC3.fmu", "Ground.fmu",
+                                      "HopperPlant.fmu"]
     stamp = {p: p.stat().st_mtime_ns for p in fmus}
     assert main(["build", "--out", str(out)]) == 0  # up to date: nothing rebuilt
     assert {p: p.stat().st_mtime_ns for p in fmus} == stamp
     capsys.readouterr()
     assert main(["validate", *map(str, fmus)]) == 0
-    assert capsys.readouterr().out.count("no problems") == 4
+    assert capsys.readouterr().out.count("no problems") == 5
 
 
 def test_validate_reports_bad_files(tmp_path, capsys):

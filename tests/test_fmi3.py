@@ -1,0 +1,67 @@
+"""FMI 3.0: ForceControllerC3.fmu and the master's FMI 3 path."""
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+from fmpy.validation import validate_fmu
+
+from controller import ForceController
+from cosim.master import Master
+from cosim.runs import prepare_system
+
+
+@pytest.fixture
+def build(built_fmus):
+    return next(iter(built_fmus.values())).parent
+
+
+def test_the_fmi3_controller_is_valid_and_simulates_alone(built_fmus):
+    path = built_fmus["ForceControllerC3"]
+    assert validate_fmu(str(path)) == []
+    result = simulate_fmu(str(path), stop_time=0.4, step_size=1e-3, output_interval=1e-3)
+    law = ForceController()
+    assert result["motor_torque"] == pytest.approx([law(t, 0.0, 0.0, 0.0, 0.0).motor_torque for t in result["time"]], abs=1e-12)
+
+
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("scenario", ["drop", "soft"])
+def test_an_fmi3_controller_among_fmi2_components_gives_the_same_result(build, scenario, coupling):
+    python = Master(prepare_system(scenario, "force", coupling=coupling), build_dir=build).run()
+    fmi3 = Master(prepare_system(scenario, "force-c3", coupling=coupling), build_dir=build).run()
+    for name in python.columns:
+        assert np.allclose(python[name], fmi3[name], rtol=1e-12, atol=1e-12), name
+
+
+def test_fmi3_state_save_and_restore_through_the_master(build):
+    # Discard retries save and restore every component's state at every step: FMI 2 and FMI 3.
+    plain = Master(prepare_system("drop", "force-c3", stop_time=0.5), build_dir=build).run()
+    saved = Master(prepare_system("drop", "force-c3", stop_time=0.5), build_dir=build, discard_retries=1).run()
+    assert np.array_equal(plain["plant.body_height"], saved["plant.body_height"])
+
+
+def test_the_fmi3_call_sequence_is_enforced(built_fmus):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi3 import FMU3Slave
+
+    path = built_fmus["ForceControllerC3"]
+    description = read_model_description(str(path))
+    directory = extract(str(path))
+    messages = []
+    fmu = FMU3Slave(guid=description.guid, unzipDirectory=directory,
+                    modelIdentifier=description.coSimulation.modelIdentifier, instanceName="strict3")
+    fmu.instantiate(loggingOn=True, logMessage=lambda env, status, category, message: messages.append(message.decode()))
+    try:
+        with pytest.raises(FMICallException):
+            fmu.doStep(0.0, 1e-3)
+        assert any("fmi3DoStep: not allowed in state Instantiated" in m for m in messages)
+        with pytest.raises(FMICallException):
+            fmu.getFloat32([1])
+        assert any("fmi3GetFloat32: not supported by this FMU" in m for m in messages)
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()
+        fmu.doStep(0.0, 1e-3)
+        assert fmu.getFloat64([0]) == [pytest.approx(1e-3)]  # the independent variable, time
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
