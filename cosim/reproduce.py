@@ -153,7 +153,8 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
         },
         "cosim_vs_reference": comparison,
         "physical_warnings": {
-            f"{s}/{c}": {"cosim": physical_warnings(cosim[s, c]) + cosim[s, c].metadata.get("warnings", []),
+            f"{s}/{c}": {"cosim": physical_warnings(cosim[s, c])
+                         + [w for w in cosim[s, c].metadata.get("warnings", []) if "is not connected" not in w],
                          "reference": physical_warnings(reference[s, c])}
             for s in SCENARIOS for c in CONTROLLERS
         },
@@ -279,19 +280,22 @@ def _report(data, claims_reference: list[Claim], claims_cosim: list[Claim], swee
                   f"The default bandwidths ({g['force_bandwidth_hz']:.3g} / {g['retract_bandwidth_hz']:.3g} Hz) with the gains "
                   "rescaled to each rotor inertia, so the loop dynamics stay the same and only the motor's mass changes"
                   + (", and the best force bandwidth of the grid for each inertia:" if inertia_best else ":"), "",
-                  "| I [kg.m2] | drop max CoM error (x passive) | soft max CoM error (x passive) | drop / soft RMS force error [N] |"
-                  + (" best force bandwidth [Hz] | its score |" if inertia_best else ""),
-                  "|---|---|---|---|" + ("---|---|" if inertia_best else "")]
+                  "| I [kg.m2] | drop max CoM error (x passive) | soft max CoM error (x passive) | drop / soft RMS force error [N] "
+                  "| drop / soft time in saturation [ms] |" + (" best force bandwidth [Hz] | its score |" if inertia_best else ""),
+                  "|---|---|---|---|---|" + ("---|---|" if inertia_best else "")]
         best_by_inertia = dict(inertia_best)
         for p in inertias:
             row = (f"| {p.reflected_inertia:g} | {p.drop.max_body_error_mm:.1f} mm ({p.drop_ratio:.2f}) | "
-                   f"{p.soft.max_body_error_mm:.1f} mm ({p.soft_ratio:.2f}) | {p.drop.rms_force_error:.1f} / {p.soft.rms_force_error:.1f} |")
+                   f"{p.soft.max_body_error_mm:.1f} mm ({p.soft_ratio:.2f}) | {p.drop.rms_force_error:.1f} / {p.soft.rms_force_error:.1f} | "
+                   f"{1e3 * p.drop.time_in_saturation:.1f} / {1e3 * p.soft.time_in_saturation:.1f} |")
             if inertia_best:
                 top = best_by_inertia[p.reflected_inertia]
                 row += f" {top.force_hz:g} | {top.score:.3f} |"
             lines.append(row)
-        lines += ["", "A smaller reflected inertia lets the leg follow the force profile with less torque and less saturation; "
-                  "the CoM claims (3 and 5) hold wherever the score is below 1."]
+        lines += ["", "With the gains rescaled to J, the compensated motor loop J theta'' = Kp e + Kd e' does not depend on J "
+                  "while the command stays inside the torque limit: inertias that never saturate give the same run, and a "
+                  "large inertia differs only through saturation (the time in saturation says which). The CoM claims (3 and "
+                  "5) hold wherever both ratios are below 1."]
     lines += ["", "## Figures", ""] + [f"- `{Path(f).name}`" for f in figures]
     lines += ["", f"Generated in {elapsed:.1f} s.", ""]
     return "\n".join(lines)
