@@ -250,21 +250,27 @@ class FmuComponent(Component):
         self._call("exitInitializationMode", self._fmu.exitInitializationMode)
 
     # -- values ----------------------------------------------------------------------------------
+    # FMI 3 value functions take the number of values after the buffer; FMI 2 ones do not.
+    _passes_value_count = False
+
     def _groups(self, names: list[str]):
+        """Per type: positions in ``names``, value references, a value buffer, get and set functions."""
         from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real, fmi2ValueReference
 
-        kinds = {"Real": fmi2Real, "Integer": fmi2Integer, "Enumeration": fmi2Integer, "Boolean": fmi2Boolean}
+        kinds = {"Real": (fmi2Real, "fmi2GetReal", "fmi2SetReal"), "Integer": (fmi2Integer, "fmi2GetInteger", "fmi2SetInteger"),
+                 "Boolean": (fmi2Boolean, "fmi2GetBoolean", "fmi2SetBoolean")}
         groups: dict[str, list[int]] = {}
         for position, name in enumerate(names):
             info = self.variables[name]
-            if info.type not in kinds:
-                raise SystemDescriptionError(f"{self.name}.{name}: {info.type} variables cannot be exchanged")
             key = "Integer" if info.type == "Enumeration" else info.type
+            if key not in kinds:
+                raise SystemDescriptionError(f"{self.name}.{name}: {info.type} variables cannot be exchanged")
             groups.setdefault(key, []).append(position)
         prepared = []
         for kind, positions in groups.items():
+            ctype, getter, setter = kinds[kind]
             vrs = (fmi2ValueReference * len(positions))(*(self.variables[names[p]].value_reference for p in positions))
-            prepared.append((kind, positions, vrs, (kinds[kind] * len(positions))()))
+            prepared.append((kind, positions, vrs, (ctype * len(positions))(), getter, setter))
         return prepared
 
     def _raw(self, name: str):
@@ -280,21 +286,24 @@ class FmuComponent(Component):
     def reader(self, names: list[str]) -> Callable[[], list]:
         groups = self._groups(names)
         size = len(names)
-        functions = {"Real": "fmi2GetReal", "Integer": "fmi2GetInteger", "Boolean": "fmi2GetBoolean"}
-        calls = [(self._raw(functions[kind]), positions, vrs, buffer, kind == "Boolean", len(positions))
-                 for kind, positions, vrs, buffer in groups]
+        with_count = self._passes_value_count
+        calls = [(self._raw(getter), positions, vrs, buffer, kind == "Boolean", len(positions))
+                 for kind, positions, vrs, buffer, getter, _ in groups]
         component = self._fmu.component
-        contiguous = [p for _, p, _, _, _, _ in calls] == [list(range(sum(len(c[1]) for c in calls[:i]),
-                                                                       sum(len(c[1]) for c in calls[:i + 1])))
-                                                            for i in range(len(calls))]
+        contiguous = [c[1] for c in calls] == [list(range(sum(len(c[1]) for c in calls[:i]),
+                                                          sum(len(c[1]) for c in calls[:i + 1]))) for i in range(len(calls))]
+
+        def call(function, vrs, count, buffer):
+            status = function(component, vrs, count, buffer, count) if with_count else function(component, vrs, count, buffer)
+            if status > 1:
+                raise self._failed("get", status)
+
         if contiguous:
             # Names grouped by type (the master orders them so): one slice copy per group.
             def read_grouped() -> list:
                 values = []
                 for function, _, vrs, buffer, boolean, count in calls:
-                    status = function(component, vrs, count, buffer)
-                    if status > 1:
-                        raise self._failed("get", status)
+                    call(function, vrs, count, buffer)
                     values += [v != 0 for v in buffer] if boolean else buffer[:]
                 return values
 
@@ -303,30 +312,25 @@ class FmuComponent(Component):
         def read() -> list:
             values = [None] * size
             for function, positions, vrs, buffer, boolean, count in calls:
-                status = function(component, vrs, count, buffer)
-                if status > 1:
-                    raise self._failed("get", status)
-                if boolean:
-                    for position, value in zip(positions, buffer):
-                        values[position] = value != 0
-                else:
-                    for position, value in zip(positions, buffer):
-                        values[position] = value
+                call(function, vrs, count, buffer)
+                for position, value in zip(positions, buffer):
+                    values[position] = (value != 0) if boolean else value
             return values
 
         return read
 
     def writer(self, names: list[str]) -> Callable[[list], None]:
-        groups = self._groups(names)
-        functions = {"Real": "fmi2SetReal", "Integer": "fmi2SetInteger", "Boolean": "fmi2SetBoolean"}
-        calls = [(self._raw(functions[kind]), positions, vrs, buffer, len(positions)) for kind, positions, vrs, buffer in groups]
+        with_count = self._passes_value_count
+        calls = [(self._raw(setter), positions, vrs, buffer, len(positions))
+                 for _, positions, vrs, buffer, _, setter in self._groups(names)]
         component = self._fmu.component
 
         def write(values: list) -> None:
             for function, positions, vrs, buffer, count in calls:
                 for slot, position in enumerate(positions):
                     buffer[slot] = values[position]
-                status = function(component, vrs, count, buffer)
+                status = (function(component, vrs, count, buffer, count) if with_count
+                          else function(component, vrs, count, buffer))
                 if status > 1:
                     raise self._failed("set", status)
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from ctypes import byref, c_bool, c_double
 from pathlib import Path
-from typing import Callable
 
 from .component import FmuComponent, VariableInfo, _extracted
 from .errors import ComponentError, SystemDescriptionError
@@ -67,6 +66,8 @@ class Fmu3Component(FmuComponent):
         self._call("enterInitializationMode",
                    lambda: self._fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time))
 
+    _passes_value_count = True
+
     def _groups(self, names: list[str]):
         import fmpy.fmi3 as fmi3
 
@@ -78,44 +79,10 @@ class Fmu3Component(FmuComponent):
             groups.setdefault(kind, []).append(position)
         prepared = []
         for kind, positions in groups.items():
-            _, ctype, getter, setter = FMI3_TYPES[kind]
+            group, ctype, getter, setter = FMI3_TYPES[kind]
             vrs = (fmi3.fmi3ValueReference * len(positions))(*(self.variables[names[p]].value_reference for p in positions))
-            buffer = (getattr(fmi3, ctype) * len(positions))()
-            prepared.append((kind, positions, vrs, buffer, getter, setter))
+            prepared.append((group, positions, vrs, (getattr(fmi3, ctype) * len(positions))(), getter, setter))
         return prepared
-
-    def reader(self, names: list[str]) -> Callable[[], list]:
-        calls = [(self._raw(getter), positions, vrs, buffer, kind == "Boolean", len(positions))
-                 for kind, positions, vrs, buffer, getter, _ in self._groups(names)]
-        size = len(names)
-        instance = self._fmu.component
-
-        def read() -> list:
-            values = [None] * size
-            for function, positions, vrs, buffer, boolean, count in calls:
-                status = function(instance, vrs, count, buffer, count)
-                if status > 1:
-                    raise self._failed("get", status)
-                for position, value in zip(positions, buffer):
-                    values[position] = bool(value) if boolean else value
-            return values
-
-        return read
-
-    def writer(self, names: list[str]) -> Callable[[list], None]:
-        calls = [(self._raw(setter), positions, vrs, buffer, len(positions))
-                 for kind, positions, vrs, buffer, _, setter in self._groups(names)]
-        instance = self._fmu.component
-
-        def write(values: list) -> None:
-            for function, positions, vrs, buffer, count in calls:
-                for slot, position in enumerate(positions):
-                    buffer[slot] = values[position]
-                status = function(instance, vrs, count, buffer, count)
-                if status > 1:
-                    raise self._failed("set", status)
-
-        return write
 
     def set_string(self, name: str, value: str) -> None:
         info = self.variables[name]

@@ -105,8 +105,11 @@ def _model_description(guid: str) -> bytes:
     return complete_model_description(ET.tostring(root, encoding="utf-8"), direct_feedthrough=True)
 
 
-def build_c_fmu(out_dir: Path, digest: str) -> Path:
-    """Compile and pack ``ForceControllerC.fmu`` into ``out_dir``.
+def _compile_and_pack(model_name: str, out_dir: Path, digest: str, glue: str, generated: dict[str, str],
+                      description: bytes, platform: str) -> Path:
+    """Compile ``model.c`` with ``glue`` and the ``generated`` files (name: text) into the
+    FMU's library, pack it with the model description, the sources and the digest, and place
+    the FMU in ``out_dir`` atomically.
 
     Raises
     ------
@@ -117,25 +120,24 @@ def build_c_fmu(out_dir: Path, digest: str) -> Path:
 
     compiler = c_compiler()
     if compiler is None:
-        raise RuntimeError("no C compiler found (set CC, or install gcc) to build ForceControllerC.fmu")
-    platform, extension = _platform()
-    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"hopper-cosim/{C_MODEL_NAME}/{digest}")) + "}"
+        raise RuntimeError(f"no C compiler found (set CC, or install gcc) to build {model_name}.fmu")
     headers = Path(fmpy.__file__).parent / "c-code"
     with tempfile.TemporaryDirectory(prefix="hopper-c-fmu-") as scratch:
         work = Path(scratch)
-        (work / "config.h").write_text(_config_header(guid))
-        library = work / f"{C_MODEL_NAME}{extension}"
+        for name, text in generated.items():
+            (work / name).write_text(text)
+        library = work / f"{model_name}{fmpy.sharedLibraryExtension}"
+        sources = [C_DIR / "model.c", C_DIR / glue] + [work / name for name in generated if name.endswith(".c")]
         command = [compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", "-Wno-unused-parameter",
-                   f"-I{headers}", f"-I{work}", f"-I{C_DIR}", str(C_DIR / "model.c"), str(C_DIR / "fmi2_glue.c"),
-                   "-o", str(library), "-lm"]
+                   f"-I{headers}", f"-I{work}", f"-I{C_DIR}", *map(str, sources), "-o", str(library), "-lm"]
         compiled = subprocess.run(command, capture_output=True, text=True)
         if compiled.returncode != 0:
-            raise RuntimeError(f"compiling {C_MODEL_NAME} failed:\n{' '.join(command)}\n{compiled.stderr}")
-        fmu = work / f"{C_MODEL_NAME}.fmu"
+            raise RuntimeError(f"compiling {model_name} failed:\n{' '.join(command)}\n{compiled.stderr}")
+        fmu = work / f"{model_name}.fmu"
         with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
-            archive.writestr("modelDescription.xml", _model_description(guid))
+            archive.writestr("modelDescription.xml", description)
             archive.write(library, f"binaries/{platform}/{library.name}")
-            for source in sorted(C_DIR.glob("*.[ch]")) + [work / "config.h"]:
+            for source in [C_DIR / "model.c", C_DIR / "model.h", C_DIR / glue] + [work / name for name in generated]:
                 archive.write(source, f"sources/{source.name}")
             archive.writestr("resources/source-digest.txt", digest + "\n")
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -144,6 +146,19 @@ def build_c_fmu(out_dir: Path, digest: str) -> Path:
         shutil.copy2(fmu, temporary)
         os.replace(temporary, target)
     return target
+
+
+def _guid(model_name: str, digest: str) -> str:
+    """A GUID (instantiation token) fixed by the sources, so equal sources give equal FMUs."""
+    return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"hopper-cosim/{model_name}/{digest}")) + "}"
+
+
+def build_c_fmu(out_dir: Path, digest: str) -> Path:
+    """Compile and pack ``ForceControllerC.fmu`` (FMI 2.0) into ``out_dir``."""
+    guid = _guid(C_MODEL_NAME, digest)
+    platform, _ = _platform()
+    return _compile_and_pack(C_MODEL_NAME, out_dir, digest, "fmi2_glue.c", {"config.h": _config_header(guid)},
+                             _model_description(guid), platform)
 
 
 # ---- FMI 3.0 ---------------------------------------------------------------------------------
@@ -251,35 +266,8 @@ def build_c3_fmu(out_dir: Path, digest: str) -> Path:
     """Compile and pack ``ForceControllerC3.fmu`` (FMI 3.0) into ``out_dir``."""
     import fmpy
 
-    compiler = c_compiler()
-    if compiler is None:
-        raise RuntimeError("no C compiler found (set CC, or install gcc) to build ForceControllerC3.fmu")
-    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"hopper-cosim/{C3_MODEL_NAME}/{digest}")) + "}"
-    headers = Path(fmpy.__file__).parent / "c-code"
-    platform = fmpy.platform_tuple
-    extension = fmpy.sharedLibraryExtension
-    with tempfile.TemporaryDirectory(prefix="hopper-c3-fmu-") as scratch:
-        work = Path(scratch)
-        (work / "config3.h").write_text(_config3_header(guid))
-        (work / "fmi3_unsupported.c").write_text(_unsupported_fmi3(headers / "fmi3FunctionTypes.h"))
-        library = work / f"{C3_MODEL_NAME}{extension}"
-        command = [compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", "-Wno-unused-parameter",
-                   f"-I{headers}", f"-I{work}", f"-I{C_DIR}", str(C_DIR / "model.c"), str(C_DIR / "fmi3_glue.c"),
-                   str(work / "fmi3_unsupported.c"), "-o", str(library), "-lm"]
-        compiled = subprocess.run(command, capture_output=True, text=True)
-        if compiled.returncode != 0:
-            raise RuntimeError(f"compiling {C3_MODEL_NAME} failed:\n{' '.join(command)}\n{compiled.stderr}")
-        fmu = work / f"{C3_MODEL_NAME}.fmu"
-        with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
-            archive.writestr("modelDescription.xml", _model_description3(guid))
-            archive.write(library, f"binaries/{platform}/{library.name}")
-            for source in [C_DIR / "model.c", C_DIR / "model.h", C_DIR / "fmi3_glue.c", work / "config3.h",
-                           work / "fmi3_unsupported.c"]:
-                archive.write(source, f"sources/{source.name}")
-            archive.writestr("resources/source-digest.txt", digest + "\n")
-        out_dir.mkdir(parents=True, exist_ok=True)
-        target = out_dir / fmu.name
-        temporary = out_dir / f".{fmu.name}.part"
-        shutil.copy2(fmu, temporary)
-        os.replace(temporary, target)
-    return target
+    guid = _guid(C3_MODEL_NAME, digest)
+    generated = {"config3.h": _config3_header(guid),
+                 "fmi3_unsupported.c": _unsupported_fmi3(Path(fmpy.__file__).parent / "c-code" / "fmi3FunctionTypes.h")}
+    return _compile_and_pack(C3_MODEL_NAME, out_dir, digest, "fmi3_glue.c", generated, _model_description3(guid),
+                             fmpy.platform_tuple)
