@@ -14,7 +14,8 @@ import numpy as np
 from .metrics import RunMetrics
 from .result import SimulationResult
 
-__all__ = ["Claim", "evaluate_claims", "Runs", "drop_is_rejected", "soft_is_rejected"]
+__all__ = ["Claim", "evaluate_claims", "Runs", "drop_is_rejected", "soft_is_rejected", "gain_dependent_claims",
+           "soft_stance_motor_angles"]
 
 Runs = dict[tuple[str, str], tuple[SimulationResult, RunMetrics]]
 
@@ -52,13 +53,39 @@ def drop_is_rejected(force: RunMetrics, passive: RunMetrics) -> bool:
             and force.max_body_error_mm < passive.max_body_error_mm)
 
 
-def soft_is_rejected(force: RunMetrics, force_result: SimulationResult, passive: RunMetrics) -> bool:
+def soft_is_rejected(force: RunMetrics, force_result: SimulationResult | None, passive: RunMetrics,
+                     angles: tuple[float, float, float] | None = None) -> bool:
     """Claim 5's criterion: on soft ground the force-controlled run keeps the profile (RMS force
     error under half the passive run's, the leg extending to mid-stance and retracting after in
-    the first soft stance) and its CoM deviates less than the passive one's."""
-    start, middle, end = soft_stance_motor_angles(force, force_result)
+    the first soft stance) and its CoM deviates less than the passive one's. ``angles`` may give
+    the motor angles of :func:`soft_stance_motor_angles` instead of the result."""
+    start, middle, end = angles if angles is not None else soft_stance_motor_angles(force, force_result)
     return (force.rms_force_error < 0.5 * passive.rms_force_error and middle > start and end < middle
             and force.max_body_error_mm < passive.max_body_error_mm)
+
+
+def overshoots_at_delayed_touchdown(drop: RunMetrics, nominal_peak: float) -> bool:
+    """Claim 7a's criterion: F - F_d within 20 ms of the drop hop's touchdown exceeds 5 % of F*_pk."""
+    return len(drop.hops) > 1 and drop.hops[1].force_overshoot > 0.05 * nominal_peak
+
+
+def loses_height_on_soft_ground(soft: RunMetrics, apex_height: float) -> bool:
+    """Claim 7b's criterion: an apex of the soft run more than 1 mm below y0."""
+    apexes = [h.apex_height for h in soft.hops if np.isfinite(h.apex_height)]
+    return bool(apexes) and min(apexes) < apex_height - 1e-3
+
+
+def gain_dependent_claims(drop: RunMetrics, soft: RunMetrics, soft_angles, passive_drop: RunMetrics,
+                          passive_soft: RunMetrics, nominal_peak: float, apex_height: float) -> dict[str, bool]:
+    """The claims that depend on the controller (3, 5, 6 on the disturbed runs, 7a, 7b), for one
+    gain setting; claims 1, 2 and 4 do not depend on the gains (1 holds exactly in the reference)."""
+    return {
+        "3": drop_is_rejected(drop, passive_drop),
+        "5": soft_is_rejected(soft, None, passive_soft, soft_angles),
+        "6": drop.spring_work_share >= 0.5 and soft.spring_work_share >= 0.5,
+        "7a": overshoots_at_delayed_touchdown(drop, nominal_peak),
+        "7b": loses_height_on_soft_ground(soft, apex_height),
+    }
 
 
 def soft_stance_motor_angles(force: RunMetrics, result: SimulationResult) -> tuple[float, float, float]:
@@ -159,17 +186,16 @@ def evaluate_claims(runs: Runs, nominal_peak: float, hop_amplitude: float, peak_
 
     overshoot = drop_f.hops[1].force_overshoot if len(drop_f.hops) > 1 else float("nan")
     soft_apexes = [h.apex_height for h in soft_f.hops if np.isfinite(h.apex_height)]
-    lowest = min(soft_apexes) if soft_apexes else float("nan")
     claims.append(Claim(
         "7a", "Known shortcoming: force overshoot at a delayed touchdown.",
         "drop, force-controlled: F - F_d within 20 ms of the delayed touchdown exceeds 5 % of F*_pk",
         f"overshoot {overshoot:.1f} N (5 % of F*_pk = {0.05 * nominal_peak:.1f} N)",
-        overshoot > 0.05 * nominal_peak,
+        overshoots_at_delayed_touchdown(drop_f, nominal_peak),
     ))
     claims.append(Claim(
         "7b", "Known shortcoming: steady-state force error without an integral term, losing height over hops on soft ground.",
         "soft, force-controlled: an apex more than 1 mm below y0",
         f"apex heights after each hop {', '.join(f'{1e3 * (a - apex_height):+.2f}' for a in soft_apexes)} mm from y0",
-        lowest < apex_height - 1e-3,
+        loses_height_on_soft_ground(soft_f, apex_height),
     ))
     return claims

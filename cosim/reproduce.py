@@ -117,7 +117,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
         if pool is not None:
             pool.shutdown()
     reference, reference_metrics = {}, {}
-    for job, (result, metrics, _) in zip(jobs, outcomes):
+    for job, (result, metrics, _, _) in zip(jobs, outcomes):
         reference[job.scenario, job.controller] = result
         reference_metrics[job.scenario, job.controller] = metrics
     gains = defaults
@@ -186,7 +186,29 @@ def _point_dict(point) -> dict:
         "motor_positive_work": point.motor_work,
         "drop_rms_force_error": point.drop.rms_force_error, "soft_rms_force_error": point.soft.rms_force_error,
         "drop_last_apex_shift_ms": point.drop.last_apex_phase_shift_ms, "soft_last_apex_shift_ms": point.soft.last_apex_phase_shift_ms,
+        "claims": point.claims,
     }
+
+
+def _claim_list(claims: dict) -> str:
+    held = [name for name, holds in claims.items() if holds]
+    return ", ".join(held) if held else "none"
+
+
+def _all_claims_sentence(points, what: str) -> str:
+    """Whether any point makes every gain-dependent claim hold, and which claims hold nowhere."""
+    if not points:
+        return ""
+    names = list(points[0].claims)
+    everywhere_false = [n for n in names if not any(p.claims[n] for p in points)]
+    full = [p for p in points if all(p.claims.values())]
+    if full:
+        where = ", ".join(f"{p.force_hz:g}/{p.retract_hz:g} Hz at I = {p.reflected_inertia:g}" for p in full)
+        return f"Every claim (with 1, 2 and 4, which do not depend on the gains) holds at: {where}."
+    text = f"**No {what} of this sweep makes every claim hold.**"
+    if everywhere_false:
+        text += f" Claim{'s' if len(everywhere_false) > 1 else ''} {', '.join(everywhere_false)} hold{'s' if len(everywhere_false) == 1 else ''} at none of them."
+    return text
 
 
 def _cell(text: str) -> str:
@@ -263,14 +285,17 @@ def _report(data, claims_reference: list[Claim], claims_cosim: list[Claim], swee
                   "bandwidths, each point run on the drop and the soft scenario in the reference. **Criterion:** minimise the worse "
                   "of the two relative CoM deviations, max(drop, soft) of max|y - y*| divided by the passive hopper's; ties go to the "
                   "least positive motor work.", "",
-                  "| force [Hz] | retract [Hz] | drop max CoM error [mm] (x passive) | soft max CoM error [mm] (x passive) | score | motor work + [J] |",
-                  "|---|---|---|---|---|---|"]
+                  "| force [Hz] | retract [Hz] | drop max CoM error [mm] (x passive) | soft max CoM error [mm] (x passive) | score | "
+                  "motor work + [J] | claims that hold (of 3, 5, 6, 7a, 7b) |",
+                  "|---|---|---|---|---|---|---|"]
         for p in points:
             mark = " **best**" if p is best else ""
             lines.append(f"| {p.force_hz:g} | {p.retract_hz:g} | {p.drop.max_body_error_mm:.1f} ({p.drop_ratio:.2f}) | "
-                         f"{p.soft.max_body_error_mm:.1f} ({p.soft_ratio:.2f}) | {p.score:.3f}{mark} | {p.motor_work:.1f} |")
+                         f"{p.soft.max_body_error_mm:.1f} ({p.soft_ratio:.2f}) | {p.score:.3f}{mark} | {p.motor_work:.1f} | "
+                         f"{_claim_list(p.claims)} |")
         chosen = (abs(best.force_hz - g["force_bandwidth_hz"]) < 1e-6 and abs(best.retract_hz - g["retract_bandwidth_hz"]) < 1e-6)
-        lines += ["", f"Best: {best.force_hz:g} Hz force, {best.retract_hz:g} Hz retract (score {best.score:.3f}). "
+        lines += ["", _all_claims_sentence(points, "gain setting"),
+                  "", f"Best: {best.force_hz:g} Hz force, {best.retract_hz:g} Hz retract (score {best.score:.3f}). "
                   + ("The defaults are this point." if chosen else
                      f"**The defaults ({g['force_bandwidth_hz']:.3g} / {g['retract_bandwidth_hz']:.3g} Hz) are not the sweep's best.**"),
                   "", "No single bandwidth is best for both disturbances: a stiff force loop tracks the soft ground's profile but "
@@ -281,18 +306,20 @@ def _report(data, claims_reference: list[Claim], claims_cosim: list[Claim], swee
                   "rescaled to each rotor inertia, so the loop dynamics stay the same and only the motor's mass changes"
                   + (", and the best force bandwidth of the grid for each inertia:" if inertia_best else ":"), "",
                   "| I [kg.m2] | drop max CoM error (x passive) | soft max CoM error (x passive) | drop / soft RMS force error [N] "
-                  "| drop / soft time in saturation [ms] |" + (" best force bandwidth [Hz] | its score |" if inertia_best else ""),
-                  "|---|---|---|---|---|" + ("---|---|" if inertia_best else "")]
+                  "| drop / soft time in saturation [ms] | claims that hold (of 3, 5, 6, 7a, 7b) |"
+                  + (" best force bandwidth [Hz] | its score |" if inertia_best else ""),
+                  "|---|---|---|---|---|---|" + ("---|---|" if inertia_best else "")]
         best_by_inertia = dict(inertia_best)
         for p in inertias:
             row = (f"| {p.reflected_inertia:g} | {p.drop.max_body_error_mm:.1f} mm ({p.drop_ratio:.2f}) | "
                    f"{p.soft.max_body_error_mm:.1f} mm ({p.soft_ratio:.2f}) | {p.drop.rms_force_error:.1f} / {p.soft.rms_force_error:.1f} | "
-                   f"{1e3 * p.drop.time_in_saturation:.1f} / {1e3 * p.soft.time_in_saturation:.1f} |")
+                   f"{1e3 * p.drop.time_in_saturation:.1f} / {1e3 * p.soft.time_in_saturation:.1f} | {_claim_list(p.claims)} |")
             if inertia_best:
                 top = best_by_inertia[p.reflected_inertia]
                 row += f" {top.force_hz:g} | {top.score:.3f} |"
             lines.append(row)
-        lines += ["", "With the gains rescaled to J, the compensated motor loop J theta'' = Kp e + Kd e' does not depend on J "
+        lines += ["", _all_claims_sentence(inertias, "reflected inertia"),
+                  "", "With the gains rescaled to J, the compensated motor loop J theta'' = Kp e + Kd e' does not depend on J "
                   "while the command stays inside the torque limit: inertias that never saturate give the same run, and a "
                   "large inertia differs only through saturation (the time in saturation says which). The CoM claims (3 and "
                   "5) hold wherever both ratios are below 1."]

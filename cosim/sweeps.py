@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import Executor, ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from .cases import reference_case
+from .claims import gain_dependent_claims, soft_stance_motor_angles
 from .metrics import RunMetrics, compute_metrics
 from .reference import ReferenceOptions, simulate_reference
 
@@ -34,14 +35,15 @@ class ReferenceJob:
 
 
 def run_reference_job(job: ReferenceJob):
-    """Run one job; returns ``(result or None, metrics, case)``."""
+    """Run one job; returns ``(result or None, metrics, controller, soft-stance motor angles)``."""
     case = reference_case(job.scenario, job.controller, list(job.assignments))
     controller = case.controller
     if controller is not None and job.bandwidths is not None:
         controller = controller.with_bandwidths(*job.bandwidths)
     result = simulate_reference(case.plant, case.schedule, controller, 3.0 * case.nominal.period, job.options)
     metrics = compute_metrics(result, case.nominal, case.plant.motor_torque_limit)
-    return (result if job.keep_result else None), metrics, controller
+    angles = soft_stance_motor_angles(metrics, result) if job.scenario == "soft" else None
+    return (result if job.keep_result else None), metrics, controller, angles
 
 
 def default_processes() -> int:
@@ -70,6 +72,7 @@ class SweepPoint:
     soft: RunMetrics
     drop_ratio: float
     soft_ratio: float
+    claims: dict = field(default_factory=dict)
 
     @property
     def score(self) -> float:
@@ -92,12 +95,15 @@ def _points(settings: list[tuple[float, float, float]], executor: Executor | Non
             jobs.append(ReferenceJob(scenario, "force", assignments, (force_hz, retract_hz), SWEEP_OPTIONS, False))
     outcomes = run_jobs(jobs, executor)
     passive = {"drop": outcomes[0][1], "soft": outcomes[1][1]}  # a locked motor does not see the inertia
+    nominal = reference_case("drop", "passive").nominal
     points = []
     for i, (force_hz, retract_hz, inertia) in enumerate(settings):
         drop, soft = outcomes[2 + 2 * i][1], outcomes[3 + 2 * i][1]
+        claims = gain_dependent_claims(drop, soft, outcomes[3 + 2 * i][3], passive["drop"], passive["soft"],
+                                       nominal.peak_force, nominal.initial_body_height)
         points.append(SweepPoint(force_hz, retract_hz, inertia, drop, soft,
                                  drop.max_body_error_mm / passive["drop"].max_body_error_mm,
-                                 soft.max_body_error_mm / passive["soft"].max_body_error_mm))
+                                 soft.max_body_error_mm / passive["soft"].max_body_error_mm, claims))
     return points
 
 

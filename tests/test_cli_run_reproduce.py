@@ -71,3 +71,6 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys
     assert not any(name.endswith(".part") for name in names)
     # The defaults are the sweep's best point (the report would say otherwise).
     assert "The defaults are this point." in report
+    # Every sweep point says which gain-dependent claims hold, and the report sums it up.
+    assert all(set(p["claims"]) == {"3", "5", "6", "7a", "7b"} for p in data["gain_sweep"]["points"])
+    assert "makes every claim hold" in report or "Every claim" in report
