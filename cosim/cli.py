@@ -280,7 +280,11 @@ def _add_system_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hopper-cosim", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="hopper-cosim",
+        description="FMI co-simulation of a force-controlled series-elastic hopper (Koepl 2009): build the FMUs, "
+                    "run scenarios, sweep step sizes and parameters, reproduce the thesis.",
+        epilog="Exit codes: 0 success, 1 a simulation failed, 2 bad input, 130 interrupted.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     commands = parser.add_subparsers(dest="command", required=True)
 
