@@ -7,13 +7,14 @@ objects. Overrides are ``instance.variable=value`` with instance ``plant``, ``gr
 
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import dataclass, fields, replace
 
 from controller import ForceControllerParameters, NominalHopper
 from ground import SCENARIOS, GroundSchedule, scenario
 from plant import PlantParameters
+
+from .errors import did_you_mean
 
 __all__ = ["CONTROLLERS", "ReferenceCase", "parse_assignment", "reference_case", "nominal_from_start_values"]
 
@@ -41,11 +42,6 @@ class ReferenceCase:
             return self.controller.nominal()
         p = self.plant
         return NominalHopper(p.body_mass, p.gravity, p.spring_stiffness, p.leg_rest_length, p.initial_body_height)
-
-
-def _suggest(name: str, known: list[str]) -> str:
-    close = difflib.get_close_matches(name, known, n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def parse_assignment(text: str) -> tuple[str, str, float | bool]:
@@ -91,9 +87,9 @@ def reference_case(scenario_name: str, controller_kind: str, assignments: list[s
         invalid value (the parameter classes say why).
     """
     if scenario_name not in SCENARIOS:
-        raise ValueError(f"unknown scenario {scenario_name!r}{_suggest(scenario_name, list(SCENARIOS))}; known: {', '.join(SCENARIOS)}")
+        raise ValueError(f"unknown scenario {scenario_name!r}{did_you_mean(scenario_name, list(SCENARIOS))}; known: {', '.join(SCENARIOS)}")
     if controller_kind not in CONTROLLERS:
-        raise ValueError(f"unknown controller {controller_kind!r}{_suggest(controller_kind, list(CONTROLLERS))}; known: {', '.join(CONTROLLERS)}")
+        raise ValueError(f"unknown controller {controller_kind!r}{did_you_mean(controller_kind, list(CONTROLLERS))}; known: {', '.join(CONTROLLERS)}")
     values: dict[str, dict[str, float | bool]] = {"plant": {}, "ground": {}, "controller": {}}
     known = {
         "plant": [n for n in PlantParameters.field_names() if n != "motor_locked"],
@@ -103,10 +99,10 @@ def reference_case(scenario_name: str, controller_kind: str, assignments: list[s
     for text in assignments:
         instance, variable, value = parse_assignment(text)
         if instance not in values:
-            raise ValueError(f"--set {text!r}: unknown instance {instance!r}{_suggest(instance, list(values))}; known: plant, ground, controller")
+            raise ValueError(f"--set {text!r}: unknown instance {instance!r}{did_you_mean(instance, list(values))}; known: plant, ground, controller")
         if variable not in known[instance]:
             names = ", ".join(known[instance]) or "none in this run"
-            raise ValueError(f"--set {text!r}: {instance} has no parameter {variable!r}{_suggest(variable, known[instance])}; known: {names}")
+            raise ValueError(f"--set {text!r}: {instance} has no parameter {variable!r}{did_you_mean(variable, known[instance])}; known: {names}")
         values[instance][variable] = value
     plant = PlantParameters(motor_locked=controller_kind == "passive", **values["plant"])
     schedule = scenario(scenario_name, **values["ground"])

@@ -6,7 +6,15 @@ Catch ``CosimError`` for everything, or the built-in (``ValueError`` for bad inp
 
 from __future__ import annotations
 
-__all__ = ["CosimError", "SystemDescriptionError", "ConnectionCheckError", "ComponentError", "StepFailedError"]
+__all__ = ["did_you_mean", "CosimError", "SystemDescriptionError", "ConnectionCheckError", "ComponentError", "StepFailedError"]
+
+
+def did_you_mean(name: str, known) -> str:
+    """`` (did you mean 'x'?)`` for the closest known name, or an empty string."""
+    import difflib
+
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 class CosimError(Exception):

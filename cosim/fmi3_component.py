@@ -84,10 +84,6 @@ class Fmu3Component(FmuComponent):
             prepared.append((group, positions, vrs, (getattr(fmi3, ctype) * len(positions))(), getter, setter))
         return prepared
 
-    def set_string(self, name: str, value: str) -> None:
-        info = self.variables[name]
-        self._call("setString", lambda: self._fmu.setString([info.value_reference], [value]))
-
     def do_step(self, time: float, step_size: float) -> int:
         self._time = time
         if self._do_step is None:

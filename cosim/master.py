@@ -24,7 +24,6 @@ carrying the samples up to the last good communication point.
 
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,7 +33,7 @@ import numpy as np
 
 from .builtin import BUILTIN_PREFIX, resolve_builtin
 from .component import Component, open_fmu_component
-from .errors import ComponentError, ConnectionCheckError, StepFailedError, SystemDescriptionError
+from .errors import ComponentError, ConnectionCheckError, StepFailedError, SystemDescriptionError, did_you_mean
 from .result import SimulationResult
 from .system import ConnectionSpec, SystemSpec
 
@@ -42,11 +41,6 @@ __all__ = ["Master", "derive_order", "time_grid_length"]
 
 _TYPE_GROUPS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
 _SETTABLE = {"parameter", "input"}
-
-
-def _suggest(name: str, known) -> str:
-    close = difflib.get_close_matches(name, list(known), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def time_grid_length(start: float, stop: float, step: float) -> int:
@@ -208,7 +202,7 @@ class Master:
                 where = f"{self.system.source}: start value {spec.name}.{name} = {value!r}"
                 info = variables.get(name)
                 if info is None:
-                    problems.append(f"{where}: {spec.name} has no variable {name!r}{_suggest(name, variables)}")
+                    problems.append(f"{where}: {spec.name} has no variable {name!r}{did_you_mean(name, variables)}")
                     continue
                 if info.causality not in _SETTABLE:
                     problems.append(f"{where}: {name} is an {info.causality}, only parameters and inputs take start values")
@@ -237,12 +231,12 @@ class Master:
             ):
                 component = self.components.get(instance)
                 if component is None:
-                    problems.append(f"{where}: unknown instance {instance!r}{_suggest(instance, self.components)}")
+                    problems.append(f"{where}: unknown instance {instance!r}{did_you_mean(instance, self.components)}")
                     ends.append(None)
                     continue
                 info = component.variables.get(variable)
                 if info is None:
-                    problems.append(f"{where}: {instance} has no variable {variable!r}{_suggest(variable, component.variables)}")
+                    problems.append(f"{where}: {instance} has no variable {variable!r}{did_you_mean(variable, component.variables)}")
                     ends.append(None)
                     continue
                 if info.causality != causality:
@@ -591,9 +585,9 @@ class Master:
         instance, _, variable = reference.partition(".")
         component = self.components.get(instance)
         if component is None:
-            raise SystemDescriptionError(f"{reference!r}: unknown instance {instance!r}{_suggest(instance, self.components)}")
+            raise SystemDescriptionError(f"{reference!r}: unknown instance {instance!r}{did_you_mean(instance, self.components)}")
         if variable not in component.variables:
-            raise SystemDescriptionError(f"{reference!r}: {instance} has no variable {variable!r}{_suggest(variable, component.variables)}")
+            raise SystemDescriptionError(f"{reference!r}: {instance} has no variable {variable!r}{did_you_mean(variable, component.variables)}")
         return component, variable
 
     def get(self, reference: str):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .errors import SystemDescriptionError
+from .errors import SystemDescriptionError, did_you_mean
 from .system import SHIPPED_SYSTEMS, SystemSpec, load_system
 
 __all__ = ["CONTROLLER_SYSTEMS", "parse_value", "prepare_system", "SCENARIO_NAMES"]
@@ -86,11 +86,8 @@ def prepare_system(
     """
     if system_path is None:
         if controller not in CONTROLLER_SYSTEMS:
-            import difflib
-
-            close = difflib.get_close_matches(controller, list(CONTROLLER_SYSTEMS), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise SystemDescriptionError(f"--controller {controller!r}: unknown{hint}; known: {', '.join(CONTROLLER_SYSTEMS)}")
+            raise SystemDescriptionError(f"--controller {controller!r}: unknown{did_you_mean(controller, CONTROLLER_SYSTEMS)}; "
+                                         f"known: {', '.join(CONTROLLER_SYSTEMS)}")
         system_path = CONTROLLER_SYSTEMS[controller]
     if str(system_path).lower().endswith(".ssp"):
         from .ssp import load_ssp
@@ -103,11 +100,8 @@ def prepare_system(
     starts = {key: parse_value(value) for key, value in _assignments(list(assignments), "--set").items()}
     if scenario is not None:
         if scenario not in SCENARIO_NAMES:
-            import difflib
-
-            close = difflib.get_close_matches(scenario, SCENARIO_NAMES, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise SystemDescriptionError(f"unknown scenario {scenario!r}{hint}; known: {', '.join(SCENARIO_NAMES)}")
+            raise SystemDescriptionError(f"unknown scenario {scenario!r}{did_you_mean(scenario, SCENARIO_NAMES)}; "
+                                         f"known: {', '.join(SCENARIO_NAMES)}")
         names = [c.name for c in system.components]
         if "ground" not in names:
             raise SystemDescriptionError(f"{system.source}: no 'ground' component to take the scenario {scenario!r}")

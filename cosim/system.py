@@ -18,7 +18,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .errors import SystemDescriptionError
+from .errors import SystemDescriptionError, did_you_mean
 
 __all__ = ["ComponentSpec", "ConnectionSpec", "Experiment", "SystemSpec", "load_system", "COUPLINGS", "SHIPPED_SYSTEMS"]
 
@@ -132,11 +132,8 @@ class SystemSpec:
         for key, value in values.items():
             instance, _, variable = key.partition(".")
             if instance not in updated or not variable:
-                import difflib
-
-                close = difflib.get_close_matches(instance, list(updated), n=1)
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
-                problems.append(f"start value {key!r}: unknown instance {instance!r}{hint}; instances: {', '.join(updated)}")
+                problems.append(f"start value {key!r}: unknown instance {instance!r}{did_you_mean(instance, updated)}; "
+                                f"instances: {', '.join(updated)}")
                 continue
             updated[instance][variable] = value
         if problems:
