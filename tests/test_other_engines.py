@@ -6,8 +6,8 @@ direct feedthrough, which changes what a feedthrough output reads afterwards, no
 plant received during its step). So they are compared with our master in Jacobi mode, on the
 plant's outputs, which carry the whole coupled trajectory. With the same step, the same FMUs
 and the same start values from the SSP's parameter binding, the trajectories agree to
-round-off; the tolerance, 1e-12 m and 1e-10 rad, is a hundred times the largest difference
-seen (6e-16 m).
+round-off; the tolerance, 1e-12 m and 1e-10 rad, is two hundred times the largest difference
+seen (5e-15 m in ecos, 6e-16 m in libcosim).
 """
 
 import numpy as np
