@@ -2,8 +2,9 @@
 time against the monolithic reference.
 
 Real-time factor = simulated time / wall time, for a whole ``Master.run`` (opening the FMUs,
-instantiation, initialization, stepping, freeing) and for the stepping alone. Target: the
-force-controlled hopper at least 20 times faster than real time at 1 kHz.
+instantiation, initialization, stepping, freeing) and for the stepping alone, with the master's
+compiled pass (the default) and, in the last column, the whole run with its Python pass.
+Target: the force-controlled hopper at least 20 times faster than real time at 1 kHz.
 
     python benchmarks/bench_realtime.py
 """
@@ -24,7 +25,7 @@ CONTROLLERS = ("passive", "force")
 
 
 def stepping_time(system) -> float:
-    master = Master(system)
+    master = Master(system)  # compiled pass
     master.initialize()
     started = time.perf_counter()
     master.run_until(master.stop)
@@ -35,7 +36,7 @@ def stepping_time(system) -> float:
 
 def main() -> None:
     print(f"machine: {machine()}")
-    print(f"{'run':<22} {'rate':>7} {'whole run':>10} {'RTF':>7} {'stepping':>10} {'RTF':>7}")
+    print(f"{'run':<22} {'rate':>7} {'whole run':>10} {'RTF':>7} {'stepping':>10} {'RTF':>7}   {'Python pass':>11} {'RTF':>7}")
     for rate, step in (("1 kHz", 1e-3), ("10 kHz", 1e-4)):
         for scenario in SCENARIOS:
             for controller in CONTROLLERS:
@@ -44,8 +45,9 @@ def main() -> None:
                 Master(system).run()  # build and warm up
                 whole = best_of(lambda: Master(system).run(), 3)
                 stepping = min(stepping_time(system) for _ in range(3))
+                python = best_of(lambda: Master(system, compiled=False).run(), 3)
                 print(f"{scenario + '/' + controller:<22} {rate:>7} {1e3 * whole:8.1f} ms {simulated / whole:6.1f}x "
-                      f"{1e3 * stepping:8.1f} ms {simulated / stepping:6.1f}x")
+                      f"{1e3 * stepping:8.1f} ms {simulated / stepping:6.1f}x   {1e3 * python:8.1f} ms {simulated / python:6.1f}x")
     print()
     print("co-simulation (1 kHz, whole run) against the monolithic reference (Radau, rtol 1e-10):")
     for scenario in SCENARIOS:

@@ -139,6 +139,22 @@ class Component(ABC):
     def discard_state(self, state) -> None:
         """Release a snapshot."""
 
+    # -- compiled stepping ------------------------------------------------------------------------
+    def fmi2_calls(self, outputs: list[str], inputs: list[str]):
+        """The raw FMI 2 entry points reading ``outputs`` and writing ``inputs``, as a
+        :class:`cosim.native.gauss_seidel.Fmi2Calls`, for the master's compiled pass; None when
+        the component is not an FMI 2 instance (then the master steps it from Python)."""
+        return None
+
+    def stepped_natively(self, time: float) -> None:
+        """The compiled pass advanced (or stopped) this component at ``time`` [s]."""
+        self._native_time = time
+
+    def call_failed(self, call: str, status: int) -> ComponentError:
+        """The error of an FMI ``call`` the compiled pass made, which returned ``status``."""
+        return ComponentError(self.name, call, getattr(self, "_native_time", None), f"status {status}", status,
+                              self.log_messages())
+
 
 def _read_description(path: Path):
     from fmpy import read_model_description
@@ -335,6 +351,28 @@ class FmuComponent(Component):
                     raise self._failed("set", status)
 
         return write
+
+    def fmi2_calls(self, outputs: list[str], inputs: list[str]):
+        import ctypes
+
+        from .native.gauss_seidel import Fmi2Calls
+
+        def address(function: str) -> int:
+            return ctypes.cast(self._raw(function), ctypes.c_void_p).value
+
+        def entries(names: list[str], which: int):
+            return [(kind, address(functions[which]), list(vrs), list(positions))
+                    for kind, positions, vrs, _, *functions in self._groups(names)]
+
+        instance = self._fmu.component
+        instance = instance.value if hasattr(instance, "value") else instance
+        return Fmi2Calls(instance, address("fmi2DoStep"), entries(outputs, 0), entries(inputs, 1) if inputs else [])
+
+    def stepped_natively(self, time: float) -> None:
+        self._time = time
+
+    def call_failed(self, call: str, status: int) -> ComponentError:
+        return self._failed(call, status)
 
     def set_string(self, name: str, value: str) -> None:
         """Set a String parameter or input (start values only; strings are never connected)."""

@@ -68,6 +68,9 @@ class Fmu3Component(FmuComponent):
 
     _passes_value_count = True
 
+    def fmi2_calls(self, outputs: list[str], inputs: list[str]):
+        return None  # FMI 3 calls differ (value counts, doStep flags): stepped from Python
+
     def _groups(self, names: list[str]):
         import fmpy.fmi3 as fmi3
 

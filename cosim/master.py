@@ -18,12 +18,18 @@ takes its inputs at the start of its step and holds them; one with direct feedth
 controller) is stepped when its step ends, so with Gauss-Seidel it samples its inputs at that
 instant and acts as a zero-delay sampled controller of period m * step.
 
+Speed: a single-rate Gauss-Seidel run of FMI 2 FMUs (the usual case) is stepped by a compiled
+pass (:mod:`cosim.native`) that makes the FMI calls from C, many base steps per call from
+Python, with the same values and call order as the Python pass; every other case, and any
+machine without a C compiler, uses the Python pass.
+
 Every instance is freed whatever happens; a failed run raises :class:`StepFailedError`
 carrying the samples up to the last good communication point.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,6 +47,11 @@ __all__ = ["Master", "derive_order", "time_grid_length"]
 
 _TYPE_GROUPS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
 _SETTABLE = {"parameter", "input"}
+
+
+# Base steps per compiled call when progress is reported (about 20 ms of the force-controlled
+# hopper): often enough for a progress bar and for Ctrl-C, rare enough to cost nothing.
+_COMPILED_BLOCK = 512
 
 
 def time_grid_length(start: float, stop: float, step: float) -> int:
@@ -120,6 +131,9 @@ class Master:
     stop_on_warning : bool
         Treat an FMI Warning as a failure. By default it is recorded in ``warnings`` and the
         run goes on.
+    compiled : bool
+        Step with the compiled pass where it applies (default). False keeps the Python pass,
+        which gives the same numbers; ``stepping`` says which one runs.
 
     Raises
     ------
@@ -136,7 +150,7 @@ class Master:
 
     def __init__(self, system: SystemSpec, components: dict[str, Component] | None = None,
                  build_dir: Path | None = None, step_timeout: float | None = None, discard_retries: int = 0,
-                 stop_on_warning: bool = False) -> None:
+                 stop_on_warning: bool = False, compiled: bool = True) -> None:
         if step_timeout is not None and not (isinstance(step_timeout, (int, float)) and step_timeout > 0 and math.isfinite(step_timeout)):
             raise SystemDescriptionError(f"step_timeout = {step_timeout!r}: must be a finite number of seconds > 0")
         if isinstance(discard_retries, bool) or not isinstance(discard_retries, int) or discard_retries < 0:
@@ -169,9 +183,14 @@ class Master:
         self._instantiated: list[Component] = []
         self._published: dict[str, list] = {}
         self._pending: dict[str, tuple[int, list]] = {}
-        self._rows: list[list[float]] = []
+        self._table = np.zeros((0, 0))
+        self._filled = 0
         self._wiring: dict[str, _Wiring] = {}
         self._fast_pass = None
+        self._use_compiled = compiled
+        self._compiled = None
+        self.stepping = "python"
+        """``compiled`` or ``python``: which pass steps the run (known after :meth:`initialize`)."""
         if discard_retries:
             problems = [f"{c.name} cannot save its state (canGetAndSetFMUstate)" for c in self.components.values() if not c.can_save_state]
             problems += [f"{c.name} has step_multiple {c.step_multiple}" for c in system.components if c.step_multiple != 1]
@@ -312,6 +331,10 @@ class Master:
                 wiring.write(self._input_values(wiring, self._published))
                 self._published[name] = wiring.read()
         self._fast_pass = self._compile_single_rate_pass()
+        self._compiled = self._compiled_pass() if self._use_compiled else None
+        self.stepping = "compiled" if self._compiled is not None else "python"
+        width = 1 + sum(len(w.outputs) for w in self._wiring.values())
+        self._table = np.empty((min(self.steps + 1, 4096), width))
         self._initialized = True
         self._record()
 
@@ -403,6 +426,9 @@ class Master:
             raise RuntimeError("Master.step needs an initialized, open master")
         if self.index >= self.steps:
             raise RuntimeError(f"Master.step: already at the stop time {self.stop!r} s")
+        if self._compiled is not None:
+            self._run_compiled(1)
+            return self.time
         if self.discard_retries:
             self._step_with_retries()
         elif self._fast_pass is not None:
@@ -527,12 +553,115 @@ class Master:
                     pass
 
     def run_until(self, time: float, progress: Callable[[float], None] | None = None) -> float:
-        """Step while the next sample is at or before ``time`` [s]; returns the time reached."""
-        while self.index < self.steps and self.time_at(self.index + 1) <= time + 1e-12 * max(1.0, abs(time)):
+        """Step while the next sample is at or before ``time`` [s]; returns the time reached.
+
+        ``progress`` is called with the fraction done after each step (after each block of
+        steps with the compiled pass, about every 20 ms); an exception it raises stops the run
+        between two steps.
+        """
+        limit = time + 1e-12 * max(1.0, abs(time))
+        if self._compiled is not None and not self._closed:
+            # The last sample at or before the limit (time_at is increasing in the index).
+            last = bisect.bisect_right(range(self.index + 1, self.steps + 1), limit, key=self.time_at) + self.index
+            block = _COMPILED_BLOCK if progress is not None else max(last - self.index, 1)
+            while self.index < last:
+                self._run_compiled(min(block, last - self.index))
+                if progress is not None:
+                    progress(self.index / self.steps)
+            return self.time
+        while self.index < self.steps and self.time_at(self.index + 1) <= limit:
             self.step()
             if progress is not None:
                 progress(self.index / self.steps)
         return self.time
+
+    # -- compiled pass ------------------------------------------------------------------------
+    def _compiled_pass(self):
+        """The compiled pass for this system, or None where it does not apply (the reasons:
+        Jacobi, multi-rate, a step timeout or discard retries, a component that is not an
+        FMI 2 FMU, no C compiler)."""
+        from . import native
+        from .native.gauss_seidel import CompiledPass
+
+        if self._fast_pass is None or self.discard_retries:
+            return None
+        declared = [spec.name for spec in self.system.components]
+        calls = [self._wiring[name].component.fmi2_calls(self._wiring[name].outputs, self._wiring[name].inputs)
+                 for name in declared]
+        if any(call is None for call in calls):
+            return None
+        library = native.load()
+        if library is None:
+            return None
+        kinds = [[_TYPE_GROUPS[self._wiring[name].component.variables[v].type] for v in self._wiring[name].outputs]
+                 for name in declared]
+        sources = [[(declared.index(instance), index, factor, offset, scaled)
+                    for instance, index, factor, offset, scaled in self._wiring[name].sources] for name in declared]
+        return CompiledPass(library, calls, kinds, sources, [declared.index(name) for name in self.order])
+
+    def _run_compiled(self, count: int) -> None:
+        """``count`` base steps with the compiled pass; failures and warnings as in the Python pass."""
+        from .native.gauss_seidel import DONE, WARNING
+
+        compiled = self._compiled
+        declared = [spec.name for spec in self.system.components]
+        for index, name in enumerate(declared):
+            compiled.publish(index, self._published[name])
+        while count > 0:
+            report = compiled.run(self.start, self.step_size, self.stop, self.steps, self.index, count,
+                                  self.stop_on_warning, self._reserve(count))
+            self.index += report.steps
+            self._filled += report.steps
+            count -= report.steps
+            if report.code not in (DONE, WARNING) or (report.code == WARNING and self.stop_on_warning):
+                self._compiled_failure(report, declared)
+            for index, name in enumerate(declared):
+                self._published[name] = compiled.published(index)
+                self._wiring[name].last_end = self.index
+                self._wiring[name].component.stepped_natively(self.time)
+            if report.code == WARNING:  # recorded after the step it happened in, in order
+                start = self.start + (self.index - 1) * self.step_size
+                for name in sorted((declared[i] for i in compiled.warned()), key=self.order.index):
+                    self._record_warning(name, self._wiring[name], start)
+
+    def _compiled_failure(self, report, declared: list[str]) -> None:
+        """Raise what the Python pass raises for the failure ``report`` describes, leaving the
+        components and published values as it leaves them: inside step ``self.index``, the
+        components before the failing one have stepped and published, the others have not."""
+        from .native.gauss_seidel import CALL_NAMES, FAILED, NON_FINITE
+
+        compiled = self._compiled
+        start, end = self.start + self.index * self.step_size, self.time_at(self.index + 1)
+        failing = declared[report.component]
+        call = CALL_NAMES[report.call]
+        last_row, column = self._table[self._filled - 1], 1
+        for index, name in enumerate(declared):
+            width = len(self._wiring[name].outputs)
+            stepped = self.order.index(name) < self.order.index(failing)
+            self._published[name] = (compiled.published(index) if stepped
+                                     else compiled.typed(index, last_row[column:column + width].tolist()))
+            column += width
+            # The failing component's clock moved on if its doStep itself went through.
+            moved = stepped or (name == failing and (report.code != FAILED or call == "get"))
+            self._wiring[name].component.stepped_natively(end if moved else start)
+            if stepped:
+                self._wiring[name].last_end = self.index + 1
+        wiring = self._wiring[failing]
+        if report.code == FAILED:
+            raise wiring.component.call_failed(call, report.status)
+        if report.code == NON_FINITE:
+            self._fail_non_finite(failing, wiring, start, compiled.published(report.component))
+        self._record_warning(failing, wiring, start)  # a warning with stop_on_warning: raises
+        raise AssertionError(f"the compiled pass stopped with code {report.code} and no failure")
+
+    def _reserve(self, count: int) -> np.ndarray:
+        """Room for ``count`` more rows in the result table, as a view to fill."""
+        needed = self._filled + count
+        if needed > len(self._table):
+            grown = np.empty((min(max(needed, 2 * len(self._table)), self.steps + 1), self._table.shape[1]))
+            grown[:self._filled] = self._table[:self._filled]
+            self._table = grown
+        return self._table[self._filled:needed]
 
     def run(self, progress: Callable[[float], None] | None = None) -> SimulationResult:
         """Initialize, step to the stop time, terminate and free; returns the whole result.
@@ -605,7 +734,8 @@ class Master:
         row = [self.time]
         for spec in self.system.components:
             row.extend(self._published[spec.name])
-        self._rows.append(row)
+        self._reserve(1)[0] = row
+        self._filled += 1
 
     def column_names(self) -> list[str]:
         """``instance.variable`` for every recorded output, in column order."""
@@ -613,10 +743,10 @@ class Master:
 
     def result(self) -> SimulationResult:
         """The samples so far; ``complete`` once the stop time is reached."""
-        if not self._rows:
+        if not self._filled:
             return SimulationResult(np.zeros(0), {}, [], False, {})
-        data = np.array(self._rows, dtype=float)
+        data = self._table[:self._filled].copy()
         columns = {name: data[:, i + 1] for i, name in enumerate(self.column_names())}
         metadata = {"coupling": self.coupling, "step_size": self.step_size, "order": list(self.order),
-                    "warnings": list(self.warnings)}
+                    "warnings": list(self.warnings), "stepping": self.stepping}
         return SimulationResult(data[:, 0], columns, [], self.index >= self.steps, metadata)

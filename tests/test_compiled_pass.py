@@ -1,0 +1,207 @@
+"""The compiled Gauss-Seidel pass gives what the Python pass gives: same samples bit for bit,
+same calls in the same order, same warnings, same failures with the same partial results."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from native_mocks import CallbackComponent
+
+from cosim import native
+from cosim.errors import StepFailedError
+from cosim.master import Master
+from cosim.runs import prepare_system
+from cosim.system import ComponentSpec, ConnectionSpec, Experiment, SystemSpec
+
+pytestmark = pytest.mark.skipif(native.load() is None, reason=f"compiled pass unavailable: {native.unavailable_reason()}")
+
+
+def identical(a, b) -> bool:
+    return (np.array_equal(a.time, b.time) and a.columns.keys() == b.columns.keys()
+            and all(np.array_equal(a.columns[k], b.columns[k]) for k in a.columns))
+
+
+def hopper_like(**options):
+    """A plant (no feedthrough, Real, Integer and Boolean outputs) and a feedthrough controller
+    wired through a scaled connection, with a loop back: the shape of the hopper systems."""
+    plant = CallbackComponent(
+        "plant", inputs=["torque"],
+        outputs={"x": lambda t, u: math.sin(7.0 * t) + 0.1 * u["torque"], "hops": lambda t, u: int(3 * t),
+                 "contact": lambda t, u: math.sin(7.0 * t) > 0.0},
+        types={"hops": "Integer", "contact": "Boolean"}, **options.get("plant", {}))
+    controller = CallbackComponent(
+        "controller", inputs=["x_mm", "contact"],
+        outputs={"torque": lambda t, u: -0.002 * u["x_mm"] + (0.5 if u["contact"] else 0.0), "mode": lambda t, u: int(u["contact"])},
+        types={"contact": "Boolean", "mode": "Integer"}, feedthrough=True, **options.get("controller", {}))
+    connections = (ConnectionSpec("plant.x", "controller.x_mm", factor=1000.0, offset=0.25),
+                   ConnectionSpec("plant.contact", "controller.contact"),
+                   ConnectionSpec("controller.torque", "plant.torque"))
+    spec = SystemSpec((ComponentSpec("controller", "mock"), ComponentSpec("plant", "mock")), connections,
+                      Experiment(0.0, 1.0, 0.013))  # the last step is shortened; the controller is declared first
+    return spec, {"plant": plant, "controller": controller}
+
+
+def both(make, progress=False, **master_options):
+    """Run the same system with the compiled pass and with the Python pass."""
+    outcomes = []
+    for compiled in (True, False):
+        spec, parts = make()
+        master = Master(spec, parts, compiled=compiled, **master_options)
+        fractions = []
+        try:
+            result, error = master.run(progress=fractions.append if progress else None), None
+        except StepFailedError as failure:
+            result, error = failure.result, failure
+        assert master.stepping == ("compiled" if compiled else "python")
+        outcomes.append((master, parts, result, error, fractions))
+    return outcomes
+
+
+def test_the_hopper_like_system_is_stepped_compiled_and_matches_bit_for_bit():
+    (fast, fast_parts, fast_result, _, _), (slow, slow_parts, slow_result, _, _) = both(hopper_like)
+    assert fast.stepping == "compiled" and slow.stepping == "python"
+    assert fast_result.metadata["stepping"] == "compiled"
+    assert identical(fast_result, slow_result) and fast_result.complete and len(fast_result.time) == 78
+    for name in fast_parts:
+        assert fast_parts[name].calls == slow_parts[name].calls  # same FMI calls, same order
+        assert fast_parts[name].steps == slow_parts[name].steps  # same times, step sizes and inputs
+    assert fast_result["controller.mode"].max() == 1.0 and fast_result["plant.hops"][-1] == 3.0
+
+
+def test_warnings_are_recorded_the_same_way_or_stop_the_run():
+    make = lambda: hopper_like(plant={"status_at": {0.3: 1, 0.4: 0}}, controller={"status_at": {0.35: 1, 0.36: 0}})
+    (fast, _, fast_result, _, _), (slow, _, slow_result, _, _) = both(make)
+    assert identical(fast_result, slow_result) and fast_result.complete
+    assert fast.warnings == slow.warnings and len(fast.warnings) == 8  # 7 of the plant, 1 of the controller
+    outcomes = both(make, stop_on_warning=True)
+    (_, _, fast_result, fast_error, _), (_, _, slow_result, slow_error, _) = outcomes
+    assert fast_error is not None and str(fast_error) == str(slow_error)
+    assert identical(fast_result, slow_result) and not fast_result.complete
+
+
+@pytest.mark.parametrize("options", [
+    {"plant": {"fail_at": 0.5}},  # doStep returns Error
+    {"controller": {"get_status_at": {0.5: 2}}},  # a get returns Discard
+    {"controller": {"set_status_at": {0.5: 3}}},  # a set returns Error
+    {"plant": {"outputs_override": "nan"}},  # a NaN output
+], ids=["doStep", "get", "set", "nan"])
+def test_failures_give_the_same_error_and_the_same_partial_result(options):
+    def make():
+        spec, parts = hopper_like(**{k: {o: v for o, v in opts.items() if o != "outputs_override"} for k, opts in options.items()})
+        if options.get("plant", {}).get("outputs_override") == "nan":
+            parts["plant"].functions["x"] = lambda t, u: math.nan if t > 0.5 else t
+        return spec, parts
+
+    (_, fast_parts, fast_result, fast_error, _), (_, slow_parts, slow_result, slow_error, _) = both(make)
+    assert fast_error is not None and slow_error is not None
+    assert (fast_error.instance, fast_error.call, fast_error.time, fast_error.status) == \
+           (slow_error.instance, slow_error.call, slow_error.time, slow_error.status)
+    assert identical(fast_result, slow_result) and not fast_result.complete and 0.45 < fast_result.time[-1] < 0.55
+    for name in fast_parts:
+        assert fast_parts[name].calls == slow_parts[name].calls
+        assert fast_parts[name].freed and slow_parts[name].freed
+
+
+def test_progress_comes_in_blocks_and_can_stop_the_run_between_steps():
+    def long():
+        spec, parts = hopper_like()
+        return spec.with_experiment(step=1e-3), parts
+
+    (_, _, fast_result, _, fractions), (_, _, slow_result, _, _) = both(long, progress=True)
+    assert identical(fast_result, slow_result)
+    assert fractions == sorted(fractions) and fractions[-1] == 1.0 and 1 < len(fractions) < 10
+
+    spec, parts = long()
+    master = Master(spec, parts)
+
+    def interrupt(fraction):
+        if fraction > 0.3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        master.run(progress=interrupt)
+    partial = master.result()
+    assert not partial.complete and len(partial.time) == master.index + 1
+    assert np.array_equal(partial["plant.x"], slow_result["plant.x"][:len(partial.time)])
+
+
+def test_step_by_step_and_mixed_use_matches_one_run():
+    spec, parts = hopper_like()
+    master = Master(spec, parts)
+    master.initialize()
+    for _ in range(5):
+        master.step()
+    master.set("controller.gain", 1.0)
+    master.run_until(0.5)
+    assert master.get("plant.x") == master.result()["plant.x"][-1]
+    master.run_until(1.0)
+    master.close()
+    (_, _, reference, _, _), _ = both(hopper_like)
+    assert identical(master.result(), reference)
+
+
+def test_where_the_compiled_pass_does_not_apply_the_python_pass_runs(monkeypatch):
+    spec, parts = hopper_like()
+    assert Master(spec.with_experiment(coupling="jacobi"), parts).run() and parts["plant"].calls
+    spec, parts = hopper_like()
+    master = Master(spec.with_experiment(coupling="jacobi"), parts)
+    master.initialize()
+    assert master.stepping == "python"
+    master.close()
+    monkeypatch.setenv(native.DISABLE_VARIABLE, "0")
+    spec, parts = hopper_like()
+    master = Master(spec, parts)
+    master.initialize()
+    assert master.stepping == "python" and native.unavailable_reason() == f"{native.DISABLE_VARIABLE}=0"
+    master.close()
+
+
+def test_without_a_compiler_the_master_falls_back(monkeypatch, tmp_path):
+    monkeypatch.setattr(native, "_loaded", {})
+    monkeypatch.setenv("HOPPER_COSIM_BUILD_DIR", str(tmp_path))
+    monkeypatch.setenv("CC", "/bin/false")
+    monkeypatch.setattr("fmus.build_c.c_compiler", lambda: "/bin/false")
+    assert native.load() is None and "compiling gauss_seidel.c failed" in native.unavailable_reason()
+    assert not list((tmp_path / "native").glob("*"))  # no half-written library left behind
+    spec, parts = hopper_like()
+    result = Master(spec, parts).run()
+    assert result.metadata["stepping"] == "python" and result.complete
+
+
+def test_a_fresh_cache_compiles_the_library(monkeypatch, tmp_path):
+    monkeypatch.setattr(native, "_loaded", {})
+    monkeypatch.setenv("HOPPER_COSIM_BUILD_DIR", str(tmp_path))
+    assert native.load() is not None
+    assert [p.suffix for p in (tmp_path / "native").iterdir()] == [".so"]
+
+
+@pytest.mark.parametrize("scenario", ["undisturbed", "drop", "soft"])
+@pytest.mark.parametrize("controller", ["passive", "force", "force-c"])
+def test_the_reproduction_runs_match_bit_for_bit(built_fmus, scenario, controller):
+    build = next(iter(built_fmus.values())).parent
+    system = prepare_system(scenario, controller, step_size=1e-3)
+    fast, slow = Master(system, build_dir=build), Master(system, build_dir=build, compiled=False)
+    fast_result, slow_result = fast.run(), slow.run()
+    assert fast.stepping == "compiled" and identical(fast_result, slow_result)
+    assert fast.warnings == slow.warnings
+
+
+def test_fmi3_components_keep_the_python_pass(built_fmus):
+    master = Master(prepare_system("soft", "force-c3", step_size=1e-3), build_dir=next(iter(built_fmus.values())).parent)
+    result = master.run()
+    assert master.stepping == "python" and result.complete
+
+
+@pytest.mark.parametrize("behaviour", [1, 2, 3], ids=["discard", "fatal", "nan"])
+def test_a_failing_fmu_reports_the_same_in_both_passes(misbehaving_fmu, behaviour):
+    spec = SystemSpec((ComponentSpec("bad", str(misbehaving_fmu), {"behaviour": behaviour, "fail_time": 0.5}),),
+                      (), Experiment(0.0, 1.0, 0.1))
+    failures = []
+    for compiled in (True, False):
+        with pytest.raises(StepFailedError) as failure:
+            Master(spec, compiled=compiled).run()
+        failures.append(failure.value)
+    fast, slow = failures
+    assert str(fast) == str(slow) and fast.status == slow.status and identical(fast.result, slow.result)
