@@ -12,7 +12,7 @@ import math
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
 from controller import ForceController as ControlLaw
-from controller import ForceControllerParameters
+from controller import ControlOutput, ForceControllerParameters
 
 try:
     from . import hopper_fmu_support as support
@@ -66,23 +66,21 @@ class ForceController(support.FastAccess, Fmi2Slave):
         super().__init__(**kwargs)
         self._law = ControlLaw(_DEFAULTS)
         self._time = 0.0
+        self._memo_key = self._memo = None
         getters = {
             "motor_torque": lambda: self._output().motor_torque,
             "desired_force": lambda: self._output().desired_force,
             "mode": lambda: self._output().mode,
         }
         support.register_table(self, VARIABLES, getters)
-        self.index_variables()
-        self._memo_key = None
-        self._memo = None
+        self.index_variables(self._output, ControlOutput._fields)
 
-    def _output(self):
-        # The three outputs are read one by one at each communication point; the law runs once
-        # per distinct (time, inputs).
+    def _output(self) -> ControlOutput:
+        # The outputs are read in several calls at each communication point; the law runs once
+        # per distinct (time, inputs), however the inputs were changed.
         key = (self._time, self.spring_deflection, self.spring_deflection_rate, self.motor_angle, self.motor_velocity)
-        if key == self._memo_key:
-            return self._memo
-        self._memo_key, self._memo = key, self._evaluate()
+        if key != self._memo_key:
+            self._memo_key, self._memo = key, self._evaluate()
         return self._memo
 
     def _evaluate(self):

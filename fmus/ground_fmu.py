@@ -73,20 +73,22 @@ class Ground(support.FastAccess, Fmi2Slave):
         super().__init__(**kwargs)
         self._model = GroundModel(scenario("undisturbed"))
         self._time = 0.0
+        self._memo_key = self._memo = None
         getters = {
-            "ground_height": lambda: self._refresh().height,
-            "ground_compliance": lambda: self._refresh().compliance,
-            "liftoff_count": lambda: (self._refresh(), self._model.liftoff_count)[1],
+            "ground_height": lambda: self._output_row()[0],
+            "ground_compliance": lambda: self._output_row()[1],
+            "liftoff_count": lambda: self._output_row()[2],
         }
         support.register_table(self, VARIABLES, getters)
-        self.index_variables()
-        self._memo_key = None
+        self.index_variables(self._output_row, [var.name for var in OUTPUTS])
 
-    def _refresh(self):
-        # Idempotent for the same (time, inputs), so it runs once however many outputs are read.
+    def _output_row(self) -> tuple:
+        # The surface for the current (time, inputs), sampled once per distinct (time, inputs)
+        # however many outputs are read (the sample is idempotent anyway).
         key = (self._time, bool(self.in_contact), float(self.toe_height))
         if key != self._memo_key:
-            self._memo_key, self._memo = key, self._model.update(*key)
+            surface = self._model.update(*key)
+            self._memo_key, self._memo = key, (surface.height, surface.compliance, self._model.liftoff_count)
         return self._memo
 
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None) -> None:
@@ -103,7 +105,7 @@ class Ground(support.FastAccess, Fmi2Slave):
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         self._time = current_time + step_size
-        self._refresh()
+        self._output_row()  # sample the contact state at every step, read or not
         return True
 
     def _get_fmu_state(self) -> dict:

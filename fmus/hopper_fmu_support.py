@@ -10,10 +10,12 @@ from there into real unit definitions, so the unit is written once.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass
-from typing import Any, Callable
+from operator import attrgetter, itemgetter
+from typing import Any, Callable, Sequence
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
@@ -83,12 +85,28 @@ class FastAccess:
     """Mixin replacing pythonfmu's per-variable get/set loops by table look-ups.
 
     pythonfmu checks each variable's type with isinstance and calls it through two lambdas on
-    every access; here the getters and setters are gathered once per type, by value reference,
-    after registration (:meth:`index_variables`). A value reference of the wrong type raises
-    KeyError, which pythonfmu reports as an error, as before.
+    every access. Here the getters and setters are gathered once per type, by value reference,
+    after registration (:meth:`index_variables`), and a read of the same value references as
+    before (a master reads the same outputs every step) reuses a reader made for them. When
+    the adapter gives a *row* (a function returning all outputs at once, in a known order),
+    that reader picks the values out of one row in C (``operator.itemgetter``) instead of
+    calling one getter per value.
+
+    A value reference of the wrong type raises KeyError, which pythonfmu reports as an error.
     """
 
-    def index_variables(self) -> None:
+    _READER_LIMIT = 64  # distinct value-reference lists remembered per type
+
+    def index_variables(self, row: Callable[[], Sequence] | None = None, row_names: Sequence[str] = ()) -> None:
+        """Build the look-up tables (after every variable is registered).
+
+        Parameters
+        ----------
+        row : callable, optional
+            Returns the current outputs as one sequence, ordered as ``row_names``.
+        row_names : sequence of str
+            The output names in ``row`` order.
+        """
         tables = {Real: {}, Integer: {}, Boolean: {}, String: {}}
         setters = {Real: {}, Integer: {}, Boolean: {}, String: {}}
         for vr, variable in self.vars.items():
@@ -97,33 +115,57 @@ class FastAccess:
             if variable.setter is not None:
                 setters[kind][vr] = variable.setter
         self._get_tables, self._set_tables = tables, setters
+        position = {name: index for index, name in enumerate(row_names)}
+        self._row_source = row
+        self._row_positions = {vr: position[v.name] for vr, v in self.vars.items() if v.name in position}
+        self._readers = {Real: {}, Integer: {}, Boolean: {}}
+
+    def _reader(self, kind, vrs) -> Callable[[], list]:
+        key = tuple(vrs)
+        readers = self._readers[kind]
+        reader = readers.get(key)
+        if reader is not None:
+            return reader
+        convert = {Real: float, Integer: int, Boolean: bool}[kind]
+        table = self._get_tables[kind]
+        getters = [table[vr] for vr in key]  # KeyError for a value reference of another type
+        row, positions = self._row_source, self._row_positions
+        if row is not None and key and all(vr in positions for vr in key):
+            pick = itemgetter(*(positions[vr] for vr in key))
+            if len(key) == 1:
+                reader = (lambda: [pick(row())]) if kind is Real else (lambda: [convert(pick(row()))])
+            else:
+                # Real outputs are floats already (pythonfmu converts with PyFloat_AsDouble).
+                reader = (lambda: list(pick(row()))) if kind is Real else (lambda: [convert(v) for v in pick(row())])
+        else:
+            reader = lambda: [convert(getter()) for getter in getters]  # noqa: E731
+        if len(readers) >= self._READER_LIMIT:
+            readers.clear()
+        readers[key] = reader
+        return reader
 
     def get_real(self, vrs):
-        table = self._get_tables[Real]
-        return [float(table[vr]()) for vr in vrs]
+        return self._reader(Real, vrs)()
 
     def get_integer(self, vrs):
-        table = self._get_tables[Integer]
-        return [int(table[vr]()) for vr in vrs]
+        return self._reader(Integer, vrs)()
 
     def get_boolean(self, vrs):
-        table = self._get_tables[Boolean]
-        return [bool(table[vr]()) for vr in vrs]
+        return self._reader(Boolean, vrs)()
+
+    def _set(self, kind, vrs, values) -> None:
+        table = self._set_tables[kind]
+        for vr, value in zip(vrs, values):
+            table[vr](value)
 
     def set_real(self, vrs, values):
-        table = self._set_tables[Real]
-        for vr, value in zip(vrs, values):
-            table[vr](value)
+        self._set(Real, vrs, values)
 
     def set_integer(self, vrs, values):
-        table = self._set_tables[Integer]
-        for vr, value in zip(vrs, values):
-            table[vr](value)
+        self._set(Integer, vrs, values)
 
     def set_boolean(self, vrs, values):
-        table = self._set_tables[Boolean]
-        for vr, value in zip(vrs, values):
-            table[vr](value)
+        self._set(Boolean, vrs, values)
 
 
 def log_error(slave: Fmi2Slave, time: float, message: str) -> None:
@@ -139,7 +181,8 @@ def log_warning(slave: Fmi2Slave, time: float, message: str) -> None:
 def check_finite_inputs(slave: Fmi2Slave, names: tuple[str, ...]) -> list[str]:
     """Names and values of the Real inputs of ``slave`` that are not finite numbers."""
     try:  # the usual case, all finite floats, in one pass
-        if math.isfinite(math.fsum(getattr(slave, name) for name in names)):
+        values = _attributes(names)(slave)
+        if math.isfinite(sum(values) if len(names) > 1 else values):
             return []
     except (TypeError, ValueError, OverflowError):
         pass
@@ -149,3 +192,8 @@ def check_finite_inputs(slave: Fmi2Slave, names: tuple[str, ...]) -> list[str]:
         if not isinstance(value, (int, float)) or not math.isfinite(value):
             bad.append(f"{name} = {value!r}")
     return bad
+
+
+@functools.lru_cache(maxsize=None)
+def _attributes(names: tuple[str, ...]) -> attrgetter:
+    return attrgetter(*names)

@@ -14,7 +14,7 @@ import math
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
 from plant import HopperPlant as PlantModel
-from plant import PlantParameters, PlantState
+from plant import PlantOutputs, PlantParameters, PlantState
 
 try:  # inside the FMU the support module is top level; in a checkout it sits in the package
     from . import hopper_fmu_support as support
@@ -77,6 +77,8 @@ DIRECT_FEEDTHROUGH = False  # read by the build when it writes ModelStructure
 _INPUT_NAMES = tuple(var.name for var in INPUTS)
 _EVENT_FIELDS = ("touchdown_count", "liftoff_count", "apex_count", "last_touchdown_time", "last_liftoff_time",
                  "last_apex_time", "last_apex_height")
+_ROW_NAMES = PlantOutputs._fields + _EVENT_FIELDS
+assert sorted(_ROW_NAMES) == sorted(var.name for var in OUTPUTS), "every output comes from the model or the events"
 
 
 class HopperPlant(support.FastAccess, Fmi2Slave):
@@ -94,14 +96,21 @@ class HopperPlant(support.FastAccess, Fmi2Slave):
         self._initialized = False
         self._events = dict.fromkeys(_EVENT_FIELDS, 0)
         self._events["last_apex_height"] = PlantParameters().initial_body_height
+        self._row = None
         getters = {var.name: self._output_getter(var.name) for var in OUTPUTS}
         support.register_table(self, VARIABLES, getters)
-        self.index_variables()
+        self.index_variables(self._output_row, _ROW_NAMES)
 
     def _output_getter(self, name: str):
-        if name in _EVENT_FIELDS:
-            return lambda: self._events[name]
-        return lambda: getattr(self._outputs, name)
+        position = _ROW_NAMES.index(name)
+        return lambda: self._output_row()[position]
+
+    def _output_row(self) -> tuple:
+        # Every output in _ROW_NAMES order, built once per step and read by value reference.
+        row = self._row
+        if row is None:
+            row = self._row = self._outputs + tuple(self._events[name] for name in _EVENT_FIELDS)
+        return row
 
     # -- FMI hooks -------------------------------------------------------------------------
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None) -> None:
@@ -120,7 +129,7 @@ class HopperPlant(support.FastAccess, Fmi2Slave):
         self._events = dict.fromkeys(_EVENT_FIELDS, 0)
         self._events["last_apex_height"] = parameters.initial_body_height
         self._events["last_apex_time"] = self._start_time
-        self._outputs = self._model.outputs()
+        self._outputs, self._row = self._model.outputs(), None
         self._initialized = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
@@ -162,7 +171,7 @@ class HopperPlant(support.FastAccess, Fmi2Slave):
             self._events[f"last_{event.kind}_time"] = event.time
             if event.kind == "apex":
                 self._events["last_apex_height"] = event.body_height
-        self._outputs = model.outputs()
+        self._outputs, self._row = model.outputs(), None
         return True
 
     # -- FMU state (canGetAndSetFMUstate, canSerializeFMUstate) ------------------------------
@@ -191,4 +200,4 @@ class HopperPlant(support.FastAccess, Fmi2Slave):
                              saved["stance_peak_force"]))
         self._events = dict(saved["events"])
         self._initialized = saved["initialized"]
-        self._outputs = self._model.outputs()
+        self._outputs, self._row = self._model.outputs(), None

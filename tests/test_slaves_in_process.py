@@ -51,6 +51,28 @@ def test_plant_slave_matches_the_stepper():
     assert counts["last_touchdown_time"] == next(e.time for e in events if e.kind == "touchdown")
 
 
+
+def test_plant_slave_batch_reads_equal_the_getters_and_follow_each_step():
+    from pythonfmu import Boolean, Integer, Real
+
+    slave = initialized(HopperPlant, motor_locked=False)
+    read = {Real: slave.get_real, Integer: slave.get_integer, Boolean: slave.get_boolean}
+    by_type = {}
+    for vr, variable in slave.vars.items():
+        if variable.causality.name == "output":
+            by_type.setdefault(type(variable), []).append(vr)
+    for n in range(200):  # through a touchdown: events and contact change
+        slave.motor_torque = 0.1
+        assert slave.do_step(n * 1e-3, 1e-3)
+        for kind, vrs in by_type.items():
+            assert read[kind](vrs) == [kind_value(kind, slave.vars[vr].getter()) for vr in vrs]
+    assert slave.get_integer([vr for vr in by_type[Integer] if slave.vars[vr].name == "touchdown_count"]) == [1]
+
+
+def kind_value(kind, value):
+    return {"Real": float, "Integer": int, "Boolean": bool}[kind.__name__](value)
+
+
 def test_ground_slave_plays_the_schedule_from_its_inputs():
     slave = initialized(Ground, scenario="drop", drop_depth=0.08)
     model = GroundModel(scenario("drop", drop_depth=0.08))
@@ -67,13 +89,25 @@ def test_controller_slave_is_the_law_at_the_current_time_and_inputs():
     slave = initialized(ForceController, force_kp=80.0)
     law = Law(ForceControllerParameters(force_kp=80.0))
     slave.do_step(0.0, 0.15)  # time is now 0.15 s, inside the first nominal stance
-    slave.spring_deflection, slave.spring_deflection_rate = 0.01, 0.3
-    expected = law(0.15, 0.01, 0.3, 0.0, 0.0)
+    slave.spring_deflection, slave.spring_deflection_rate = 0.03, 0.3  # the torque is not saturated
+    expected = law(0.15, 0.03, 0.3, 0.0, 0.0)
     got = outputs(slave, ["motor_torque", "desired_force", "mode"])
     assert (got["motor_torque"], got["desired_force"], got["mode"]) == tuple(expected)
-    # Direct feedthrough: a new input changes the output at once, without a step.
-    slave.spring_deflection = 0.02
-    assert outputs(slave, ["motor_torque"])["motor_torque"] == law(0.15, 0.02, 0.3, 0.0, 0.0).motor_torque
+    # Direct feedthrough: a new input changes the output at once, without a step, whichever
+    # way it is set (an attribute here, fmi2SetReal through the table below).
+    slave.spring_deflection = 0.0305
+    changed = law(0.15, 0.0305, 0.3, 0.0, 0.0)
+    assert changed.motor_torque != expected.motor_torque
+    assert outputs(slave, ["motor_torque"])["motor_torque"] == changed.motor_torque
+    by_name = {v.name: vr for vr, v in slave.vars.items()}
+    slave.set_real([by_name["spring_deflection"]], [0.03])
+    assert slave.get_real([by_name["motor_torque"], by_name["desired_force"]]) == list(expected[:2])
+    assert slave.get_integer([by_name["mode"]]) == [expected.mode]
+    with pytest.raises(KeyError):
+        slave.get_integer([by_name["motor_torque"]])  # a Real read as an Integer: an error
+    # Parameters and inputs read through the same tables, mixed with outputs.
+    assert slave.get_real([by_name["force_kp"], by_name["motor_torque"], by_name["spring_deflection"]]) == \
+        [80.0, expected.motor_torque, 0.03]
 
 
 def test_plant_state_round_trip_through_json():
