@@ -98,6 +98,9 @@ def _run_command(args: argparse.Namespace) -> int:
         result = master.run(progress=progress)
     except StepFailedError as error:
         bar.close()
+        if error.call == "load binary":
+            # No binary for this platform, or one that does not load here: an unusable FMU.
+            raise BadInput(f"{error.instance}: {error.detail}") from error
         if error.call in _INITIALIZATION_CALLS:
             # The FMU refused its parameters or start values: bad input, not a failed simulation.
             # The FMU's own reason is its last error-level message (pythonfmu adds a generic fatal one).

@@ -46,6 +46,49 @@ def _remove_extracted() -> None:
     _EXTRACTED.clear()
 
 
+_FAST_SLAVES: dict[type, type] = {}
+
+
+def _signatures_cached(slave_class: type) -> type:
+    """``slave_class`` (fmpy's FMU2Slave or FMU3Slave) made to bind its C functions from a
+    per-class table. fmpy derives each function's argument types with ``inspect.signature`` on
+    every instance, about 1 ms an FMU; the table is taken from the first instance and reused.
+    Should fmpy's internals differ, the subclass falls back to fmpy's own binding."""
+    fast = _FAST_SLAVES.get(slave_class)
+    if fast is not None:
+        return fast
+    signatures: dict[str, tuple] = {}
+
+    def _loadFunctions(self) -> None:
+        if signatures:
+            try:
+                for name, (argnames, argtypes, restype) in signatures.items():
+                    function = getattr(self.dll, name)
+                    function.argnames, function.argtypes, function.restype = argnames, argtypes, restype
+                    self._functions[name] = function
+                return
+            except AttributeError:  # a library without one of the functions: let fmpy say so
+                self._functions.clear()
+        slave_class._loadFunctions(self)
+        if not signatures:
+            signatures.update({name: (getattr(f, "argnames", None), f.argtypes, f.restype)
+                               for name, f in self._functions.items()})
+
+    fast = _FAST_SLAVES[slave_class] = type(slave_class.__name__, (slave_class,), {"_loadFunctions": _loadFunctions})
+    return fast
+
+
+def _drop_repeated_path_entries() -> None:
+    """pythonfmu puts the FMU's resources folder at the front of ``sys.path`` at every
+    instantiation; without this, a sweep's worker would grow it by one entry per FMU and run.
+    The first occurrence of each entry is the one imports use, so dropping repeats changes
+    nothing else."""
+    import sys
+
+    if len(sys.path) != len(set(sys.path)):
+        sys.path[:] = list(dict.fromkeys(sys.path))
+
+
 @dataclass(frozen=True)
 class VariableInfo:
     """What the master needs to know of one variable.
@@ -156,7 +199,26 @@ class Component(ABC):
                               self.log_messages())
 
 
+# Parsed model descriptions by FMU file (path, size, modification time): a sweep or a
+# reproduction opens the same FMUs run after run. Descriptions are only read, never changed.
+_DESCRIPTIONS: dict[tuple, Any] = {}
+
+
 def _read_description(path: Path):
+    try:
+        stat = path.stat()
+    except OSError:
+        stat = None
+    key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns) if stat else None
+    if key in _DESCRIPTIONS:
+        return _DESCRIPTIONS[key]
+    description = _parse_description(path)
+    if key is not None:
+        _DESCRIPTIONS[key] = description
+    return description
+
+
+def _parse_description(path: Path):
     from fmpy import read_model_description
 
     if not path.is_file():
@@ -231,16 +293,27 @@ class FmuComponent(Component):
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._callbacks = callbacks  # keep the ctypes callbacks alive as long as the instance
+        fmu = self._load(_signatures_cached(FMU2Slave))
+        self._call("instantiate", lambda: fmu.instantiate(callbacks=callbacks, loggingOn=True))
+        _drop_repeated_path_entries()
+        self._fmu = fmu
+
+    def _load(self, slave_class):
+        """An fmpy slave of ``slave_class`` for this FMU, its library loaded.
+
+        Raises
+        ------
+        ComponentError
+            When the binary is missing for this platform or does not load into this process.
+        """
         try:
-            fmu = FMU2Slave(guid=self.description.guid, unzipDirectory=self._directory,
-                            modelIdentifier=self.description.coSimulation.modelIdentifier, instanceName=self.name)
-        except OSError as error:  # the shared library does not load in this process
+            return slave_class(guid=self.description.guid, unzipDirectory=self._directory,
+                               modelIdentifier=self.description.coSimulation.modelIdentifier, instanceName=self.name)
+        except Exception as error:  # fmpy raises a bare Exception for a missing or unloadable library
             from .hosting import is_missing_python_symbol, native_host_hint
 
             hint = f"; {native_host_hint()}" if is_missing_python_symbol(str(error)) else ""
             raise ComponentError(self.name, "load binary", self._time, f"{error}{hint}") from None
-        self._call("instantiate", lambda: fmu.instantiate(callbacks=callbacks, loggingOn=True))
-        self._fmu = fmu
 
     def _call(self, call: str, function: Callable[[], Any]) -> Any:
         from fmpy.fmi1 import FMICallException

@@ -10,7 +10,7 @@ from __future__ import annotations
 from ctypes import byref, c_bool, c_double
 from pathlib import Path
 
-from .component import FmuComponent, VariableInfo, _extracted
+from .component import FmuComponent, VariableInfo, _extracted, _signatures_cached
 from .errors import ComponentError, SystemDescriptionError
 
 __all__ = ["Fmu3Component", "FMI3_TYPES"]
@@ -50,8 +50,7 @@ class Fmu3Component(FmuComponent):
         from fmpy.fmi3 import FMU3Slave
 
         self._directory = str(_extracted(self.path))
-        fmu = FMU3Slave(guid=self.description.guid, unzipDirectory=self._directory,
-                        modelIdentifier=self.description.coSimulation.modelIdentifier, instanceName=self.name)
+        fmu = self._load(_signatures_cached(FMU3Slave))
 
         def log_message(environment, status, category, message):
             labels = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal"}

@@ -46,6 +46,13 @@ to = "{b}"
 """
 
 
+def built_controller(tmp_path):
+    import os
+    from pathlib import Path
+
+    return Path(os.environ["HOPPER_COSIM_BUILD_DIR"]) / "ForceController.fmu"
+
+
 def rows(tmp_path):
     not_zip = tmp_path / "notes.fmu"
     not_zip.write_text("hello")
@@ -53,7 +60,14 @@ def rows(tmp_path):
     with zipfile.ZipFile(slip, "w") as archive:
         archive.writestr("../../evil", "x")
         archive.writestr("modelDescription.xml", "<x/>")
+    no_binary = tmp_path / "NoBinary.fmu"
+    with zipfile.ZipFile(built_controller(tmp_path)) as source, zipfile.ZipFile(no_binary, "w") as archive:
+        for entry in source.infolist():
+            if not entry.filename.startswith("binaries/linux64/"):
+                archive.writestr(entry, source.read(entry))
     return {
+        "no binary for this platform": (["run", "drop", "--fmu", f"controller={no_binary}"], 2,
+                                        "controller: Cannot find shared library"),
         "unknown scenario": (["run", "dorp"], 2, "unknown scenario 'dorp' (did you mean 'drop'?)"),
         "unknown controller": (["run", "drop", "--controller", "forse"], 2, "did you mean 'force'?"),
         "unknown instance": (["run", "drop", "--set", "plnt.body_mass=12"], 2, "unknown instance 'plnt' (did you mean 'plant'?)"),
@@ -86,7 +100,7 @@ def rows(tmp_path):
     "unknown scenario", "unknown controller", "unknown instance", "unknown variable", "wrong type", "not finite",
     "malformed --set", "out of physical range", "non-positive step", "stop before start", "TOML syntax", "unknown key",
     "wrong causality", "type mismatch", "two sources", "unit mismatch", "missing FMU", "not an FMU", "unsafe archive",
-    "unknown component for --fmu",
+    "unknown component for --fmu", "no binary for this platform",
 ])
 def test_bad_input_row(tmp_path, capsys, row):
     argv, code, fragment = rows(tmp_path)[row]
