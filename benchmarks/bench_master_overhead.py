@@ -2,7 +2,8 @@
 
 Same FMUs, same steps, same calls (set the connected inputs, doStep, get every output, in the
 Gauss-Seidel order plant, ground, controller) written out by hand with fmpy's FMU2Slave, versus
-``Master.run`` on the force-controlled soft scenario at 1 kHz. Target: at most 25 % overhead.
+``Master.run`` on the force-controlled soft scenario at 1 kHz, with the master's compiled pass
+(the default) and with its Python pass. Target: at most 25 % overhead.
 
     python benchmarks/bench_master_overhead.py
 """
@@ -89,12 +90,14 @@ def main() -> None:
              "controller": resolve_builtin("builtin:ForceController")}
     system = prepare_system("soft", "force", step_size=STEP, stop_time=STOP)
     bare = best_of(lambda: bare_fmpy_loop(paths))
-    master = best_of(lambda: Master(system).run())
+    compiled = best_of(lambda: Master(system).run())
+    python = best_of(lambda: Master(system, compiled=False).run())
     print(f"machine: {machine()}")
     print("force-controlled soft run, 1099 steps of 1 ms, plant + ground + controller (Gauss-Seidel)")
-    print(f"bare fmpy loop: {1e3 * bare:.1f} ms ({1e6 * bare / 1099:.1f} us/step)")
-    print(f"Master.run:     {1e3 * master:.1f} ms ({1e6 * master / 1099:.1f} us/step)")
-    print(f"master overhead over the bare fmpy calls: {100 * (master / bare - 1):+.1f} % (target <= +25 %)")
+    print(f"bare fmpy loop:               {1e3 * bare:6.1f} ms ({1e6 * bare / 1099:5.1f} us/step)")
+    for label, elapsed in (("Master.run, compiled pass:", compiled), ("Master.run, Python pass:", python)):
+        print(f"{label:<29} {1e3 * elapsed:6.1f} ms ({1e6 * elapsed / 1099:5.1f} us/step), "
+              f"{100 * (elapsed / bare - 1):+.1f} % over the bare fmpy calls (target <= +25 %)")
 
 
 if __name__ == "__main__":

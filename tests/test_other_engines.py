@@ -36,7 +36,9 @@ def ours(path):
 
 
 @pytest.mark.parametrize("scenario", ["drop", "soft"])
-def test_ecos_runs_our_ssp_with_our_numbers(exported, scenario):
+def test_ecos_runs_our_ssp_with_our_numbers(exported, scenario, tmp_path, monkeypatch):
+    # ecos unpacks the SSP into $TMPDIR/ecos_ssp_* and leaves it there: keep it in the test's folder.
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
     try:
         import ecospy
     except (ImportError, OSError) as error:  # a missing libtbb12 surfaces as an OSError of the loader
@@ -55,6 +57,7 @@ def test_ecos_runs_our_ssp_with_our_numbers(exported, scenario):
     finally:
         simulation.terminate()
         simulation.free()
+    assert list(tmp_path.glob("ecos_ssp_*")), "ecos unpacked the SSP somewhere else"
     theirs = np.array(rows)
     mine = ours(exported[scenario])
     assert len(theirs) == STEPS

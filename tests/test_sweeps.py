@@ -113,11 +113,13 @@ def test_the_same_sweep_on_a_dask_cluster_started_by_hand(tmp_path, build_env, c
     pytest.importorskip("distributed")
     dask = shutil.which("dask") or str(Path(sys.executable).with_name("dask"))
     port = free_port()
+    # Dask's scratch space defaults to $TMPDIR/dask-scratch-space, left behind: keep it here.
+    scratch = {**os.environ, "DASK_TEMPORARY_DIRECTORY": str(tmp_path / "scratch")}
     scheduler = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                                 cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                 cwd=tmp_path, env=scratch, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     worker_dir = tmp_path / "worker"
     worker_dir.mkdir()
-    environment = {k: v for k, v in os.environ.items() if k != "HOPPER_COSIM_BUILD_DIR"}  # workers get the FMUs shipped
+    environment = {k: v for k, v in scratch.items() if k != "HOPPER_COSIM_BUILD_DIR"}  # workers get the FMUs shipped
     worker = subprocess.Popen([dask, "worker", f"tcp://127.0.0.1:{port}", "--nworkers", "2", "--nthreads", "1",
                                "--no-dashboard", "--local-directory", str(worker_dir)],
                               cwd=worker_dir, env=environment, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

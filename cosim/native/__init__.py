@@ -12,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import subprocess
 import tempfile
 from pathlib import Path
@@ -29,7 +30,8 @@ def _library_path() -> Path:
     from fmus.build import default_build_dir
 
     digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16]
-    return default_build_dir() / "native" / f"{SOURCE.stem}-{digest}.so"
+    # The machine type in the name: a home folder shared by different machines keeps one each.
+    return default_build_dir() / "native" / f"{SOURCE.stem}-{platform.system()}-{platform.machine()}-{digest}.so"
 
 
 def _compile(target: Path) -> None:
