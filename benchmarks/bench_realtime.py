@@ -34,20 +34,29 @@ def stepping_time(system) -> float:
     return elapsed
 
 
+def report(label: str, system, rate: str, repeats: int) -> None:
+    """One line: whole run and stepping with the compiled pass, whole run with the Python pass
+    (each the best of ``repeats``), in ms and as real-time factors."""
+    simulated = system.experiment.stop - system.experiment.start
+    Master(system).run()  # build and warm up
+    whole = best_of(lambda: Master(system).run(), repeats)
+    stepping = min(stepping_time(system) for _ in range(repeats))
+    python = best_of(lambda: Master(system, compiled=False).run(), repeats)
+    print(f"{label:<22} {rate:>7} {1e3 * whole:8.1f} ms {simulated / whole:6.1f}x "
+          f"{1e3 * stepping:8.1f} ms {simulated / stepping:6.1f}x   {1e3 * python:8.1f} ms {simulated / python:6.1f}x")
+
+
 def main() -> None:
     print(f"machine: {machine()}")
     print(f"{'run':<22} {'rate':>7} {'whole run':>10} {'RTF':>7} {'stepping':>10} {'RTF':>7}   {'Python pass':>11} {'RTF':>7}")
-    for rate, step in (("1 kHz", 1e-3), ("10 kHz", 1e-4)):
+    for rate, step, repeats in (("1 kHz", 1e-3, 7), ("10 kHz", 1e-4, 3)):
         for scenario in SCENARIOS:
             for controller in CONTROLLERS:
-                system = prepare_system(scenario, controller, step_size=step)
-                simulated = system.experiment.stop - system.experiment.start
-                Master(system).run()  # build and warm up
-                whole = best_of(lambda: Master(system).run(), 3)
-                stepping = min(stepping_time(system) for _ in range(3))
-                python = best_of(lambda: Master(system, compiled=False).run(), 3)
-                print(f"{scenario + '/' + controller:<22} {rate:>7} {1e3 * whole:8.1f} ms {simulated / whole:6.1f}x "
-                      f"{1e3 * stepping:8.1f} ms {simulated / stepping:6.1f}x   {1e3 * python:8.1f} ms {simulated / python:6.1f}x")
+                report(f"{scenario}/{controller}", prepare_system(scenario, controller, step_size=step), rate, repeats)
+    print()
+    print("force-controlled soft run at 1 kHz, by controller FMU:")
+    for controller in ("force", "force-c", "force-c3"):
+        report(f"soft/{controller}", prepare_system("soft", controller, step_size=1e-3), "1 kHz", 7)
     print()
     print("co-simulation (1 kHz, whole run) against the monolithic reference (Radau, rtol 1e-10):")
     for scenario in SCENARIOS:

@@ -13,7 +13,7 @@ from cosim.builtin import resolve_builtin
 from cosim.executors import LocalExecutor, bundle_fmus
 from cosim.sweep import grid_study
 
-GRID = {"plant.reflected_inertia": [0.03, 0.1, 0.3, 1.0], "ground.drop_depth": [0.02, 0.05]}
+GRID = {"plant.reflected_inertia": [0.03, 0.1, 0.3, 1.0], "ground.drop_depth": [0.02, 0.03, 0.04, 0.05]}
 
 
 def main() -> None:
@@ -21,7 +21,8 @@ def main() -> None:
     results, times = {}, {}
     for processes in (1, 2):
         with LocalExecutor(bundle, processes=processes) as executor:
-            grid_study("drop", "force", {"plant.reflected_inertia": [1.0]}, None, [1e-3], executor)  # warm the workers
+            # Warm every worker (each opens its FMUs once), so both timings are of the sweep alone.
+            grid_study("drop", "force", {"plant.reflected_inertia": [1.0] * processes}, None, [1e-3], executor)
             started = time.perf_counter()
             results[processes] = grid_study("drop", "force", GRID, None, [1e-3], executor)
             times[processes] = time.perf_counter() - started

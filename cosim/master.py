@@ -49,8 +49,9 @@ _TYPE_GROUPS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", 
 _SETTABLE = {"parameter", "input"}
 
 
-# Base steps per compiled call when progress is reported (about 20 ms of the force-controlled
-# hopper): often enough for a progress bar and for Ctrl-C, rare enough to cost nothing.
+# Base steps per compiled call (about 15 ms of the force-controlled hopper): Python gets control
+# back often enough for a progress bar and for Ctrl-C (which C code never sees), rarely enough
+# to cost nothing measurable.
 _COMPILED_BLOCK = 512
 
 
@@ -556,16 +557,15 @@ class Master:
         """Step while the next sample is at or before ``time`` [s]; returns the time reached.
 
         ``progress`` is called with the fraction done after each step (after each block of
-        steps with the compiled pass, about every 20 ms); an exception it raises stops the run
-        between two steps.
+        512 steps with the compiled pass); an exception it raises stops the run between two
+        steps.
         """
         limit = time + 1e-12 * max(1.0, abs(time))
         if self._compiled is not None and not self._closed:
             # The last sample at or before the limit (time_at is increasing in the index).
             last = bisect.bisect_right(range(self.index + 1, self.steps + 1), limit, key=self.time_at) + self.index
-            block = _COMPILED_BLOCK if progress is not None else max(last - self.index, 1)
             while self.index < last:
-                self._run_compiled(min(block, last - self.index))
+                self._run_compiled(min(_COMPILED_BLOCK, last - self.index))
                 if progress is not None:
                     progress(self.index / self.steps)
             return self.time
