@@ -183,10 +183,10 @@ class Component(ABC):
         """Release a snapshot."""
 
     # -- compiled stepping ------------------------------------------------------------------------
-    def fmi2_calls(self, outputs: list[str], inputs: list[str]):
-        """The raw FMI 2 entry points reading ``outputs`` and writing ``inputs``, as a
-        :class:`cosim.native.gauss_seidel.Fmi2Calls`, for the master's compiled pass; None when
-        the component is not an FMI 2 instance (then the master steps it from Python)."""
+    def native_calls(self, outputs: list[str], inputs: list[str]):
+        """The raw FMI entry points reading ``outputs`` and writing ``inputs``, as a
+        :class:`cosim.native.gauss_seidel.NativeCalls`, for the master's compiled pass; None
+        when the component has none (then the master steps it from Python)."""
         return None
 
     def stepped_natively(self, time: float) -> None:
@@ -197,6 +197,11 @@ class Component(ABC):
         """The error of an FMI ``call`` the compiled pass made, which returned ``status``."""
         return ComponentError(self.name, call, getattr(self, "_native_time", None), f"status {status}", status,
                               self.log_messages())
+
+    def termination_requested(self, status: int) -> ComponentError:
+        """The error for a doStep after which the FMU asked to terminate the simulation (FMI 3)."""
+        return ComponentError(self.name, "doStep", getattr(self, "_native_time", None),
+                              "the FMU asked to terminate the simulation", status, self.log_messages())
 
 
 # Parsed model descriptions by FMU file (path, size, modification time): a sweep or a
@@ -425,27 +430,45 @@ class FmuComponent(Component):
 
         return write
 
-    def fmi2_calls(self, outputs: list[str], inputs: list[str]):
+    # Element types of the compiled pass's buffers, by the master's group of an FMI 2 variable.
+    _ELEMENTS = {"Real": "float64", "Integer": "int32", "Boolean": "fmi2Boolean"}
+    _VERSION, _DO_STEP = 2, "fmi2DoStep"
+
+    def _element(self, group: str, name: str) -> str | None:
+        return self._ELEMENTS.get(group)
+
+    def native_calls(self, outputs: list[str], inputs: list[str]):
         import ctypes
 
-        from .native.gauss_seidel import Fmi2Calls
+        from .native.gauss_seidel import NativeCalls
 
         def address(function: str) -> int:
             return ctypes.cast(self._raw(function), ctypes.c_void_p).value
 
         def entries(names: list[str], which: int):
-            return [(kind, address(functions[which]), list(vrs), list(positions))
-                    for kind, positions, vrs, _, *functions in self._groups(names)]
+            prepared = []
+            for group, positions, vrs, _, *functions in self._groups(names):
+                element = self._element(group, names[positions[0]])
+                if element is None:
+                    return None
+                prepared.append((element, address(functions[which]), list(vrs), list(positions)))
+            return prepared
 
+        get, set_ = entries(outputs, 0), entries(inputs, 1) if inputs else []
+        if get is None or set_ is None:
+            return None
         instance = self._fmu.component
         instance = instance.value if hasattr(instance, "value") else instance
-        return Fmi2Calls(instance, address("fmi2DoStep"), entries(outputs, 0), entries(inputs, 1) if inputs else [])
+        return NativeCalls(self._VERSION, instance, address(self._DO_STEP), get, set_)
 
     def stepped_natively(self, time: float) -> None:
         self._time = time
 
     def call_failed(self, call: str, status: int) -> ComponentError:
         return self._failed(call, status)
+
+    def termination_requested(self, status: int) -> ComponentError:
+        return ComponentError(self.name, "doStep", self._time, "the FMU asked to terminate the simulation", status, self._log)
 
     def set_string(self, name: str, value: str) -> None:
         """Set a String parameter or input (start values only; strings are never connected)."""

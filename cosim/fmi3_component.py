@@ -67,8 +67,15 @@ class Fmu3Component(FmuComponent):
 
     _passes_value_count = True
 
-    def fmi2_calls(self, outputs: list[str], inputs: list[str]):
-        return None  # FMI 3 calls differ (value counts, doStep flags): stepped from Python
+    # The compiled pass's buffer types by FMI 3 type. 64-bit integers (and enumerations, which
+    # are Int64) are left to the Python pass: the compiled pass carries values as doubles,
+    # exact for integers up to 2^53 only.
+    _FMI3_ELEMENTS = {"Float64": "float64", "Float32": "float32", "Int8": "int8", "Int16": "int16",
+                      "Int32": "int32", "UInt8": "uint8", "UInt16": "uint16", "UInt32": "uint32", "Boolean": "bool"}
+    _VERSION, _DO_STEP = 3, "fmi3DoStep"
+
+    def _element(self, group: str, name: str) -> str | None:
+        return self._FMI3_ELEMENTS.get(self.fmi3_types[name])
 
     def _groups(self, names: list[str]):
         import fmpy.fmi3 as fmi3
@@ -96,7 +103,7 @@ class Fmu3Component(FmuComponent):
         if status > 1:
             raise self._failed("doStep", status)
         if terminate.value:
-            raise ComponentError(self.name, "doStep", time, "the FMU asked to terminate the simulation", status, self._log)
+            raise self.termination_requested(status)
         self._time = time + step_size
         return status
 

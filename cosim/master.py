@@ -18,7 +18,7 @@ takes its inputs at the start of its step and holds them; one with direct feedth
 controller) is stepped when its step ends, so with Gauss-Seidel it samples its inputs at that
 instant and acts as a zero-delay sampled controller of period m * step.
 
-Speed: a single-rate Gauss-Seidel run of FMI 2 FMUs (the usual case) is stepped by a compiled
+Speed: a single-rate Gauss-Seidel run of FMUs (the usual case) is stepped by a compiled
 pass (:mod:`cosim.native`) that makes the FMI calls from C, many base steps per call from
 Python, with the same values and call order as the Python pass; every other case, and any
 machine without a C compiler, uses the Python pass.
@@ -578,15 +578,15 @@ class Master:
     # -- compiled pass ------------------------------------------------------------------------
     def _compiled_pass(self):
         """The compiled pass for this system, or None where it does not apply (the reasons:
-        Jacobi, multi-rate, a step timeout or discard retries, a component that is not an
-        FMI 2 FMU, no C compiler)."""
+        Jacobi, multi-rate, a step timeout or discard retries, a component without raw FMI
+        entry points or exchanging 64-bit integers, no C compiler)."""
         from . import native
         from .native.gauss_seidel import CompiledPass
 
         if self._fast_pass is None or self.discard_retries:
             return None
         declared = [spec.name for spec in self.system.components]
-        calls = [self._wiring[name].component.fmi2_calls(self._wiring[name].outputs, self._wiring[name].inputs)
+        calls = [self._wiring[name].component.native_calls(self._wiring[name].outputs, self._wiring[name].inputs)
                  for name in declared]
         if any(call is None for call in calls):
             return None
@@ -628,7 +628,7 @@ class Master:
         """Raise what the Python pass raises for the failure ``report`` describes, leaving the
         components and published values as it leaves them: inside step ``self.index``, the
         components before the failing one have stepped and published, the others have not."""
-        from .native.gauss_seidel import CALL_NAMES, FAILED, NON_FINITE
+        from .native.gauss_seidel import CALL_NAMES, FAILED, NON_FINITE, TERMINATE
 
         compiled = self._compiled
         start, end = self.start + self.index * self.step_size, self.time_at(self.index + 1)
@@ -642,13 +642,15 @@ class Master:
                                      else compiled.typed(index, last_row[column:column + width].tolist()))
             column += width
             # The failing component's clock moved on if its doStep itself went through.
-            moved = stepped or (name == failing and (report.code != FAILED or call == "get"))
+            moved = stepped or (name == failing and report.code != TERMINATE and (report.code != FAILED or call == "get"))
             self._wiring[name].component.stepped_natively(end if moved else start)
             if stepped:
                 self._wiring[name].last_end = self.index + 1
         wiring = self._wiring[failing]
         if report.code == FAILED:
             raise wiring.component.call_failed(call, report.status)
+        if report.code == TERMINATE:
+            raise wiring.component.termination_requested(report.status)
         if report.code == NON_FINITE:
             self._fail_non_finite(failing, wiring, start, compiled.published(report.component))
         self._record_warning(failing, wiring, start)  # a warning with stop_on_warning: raises

@@ -188,10 +188,56 @@ def test_the_reproduction_runs_match_bit_for_bit(built_fmus, scenario, controlle
     assert fast.warnings == slow.warnings
 
 
-def test_fmi3_components_keep_the_python_pass(built_fmus):
-    master = Master(prepare_system("soft", "force-c3", step_size=1e-3), build_dir=next(iter(built_fmus.values())).parent)
-    result = master.run()
-    assert master.stepping == "python" and result.complete
+def test_an_fmi3_system_is_compiled_too_and_matches(built_fmus):
+    build = next(iter(built_fmus.values())).parent
+    system = prepare_system("soft", "force-c3", step_size=1e-3)
+    fast, slow = Master(system, build_dir=build), Master(system, build_dir=build, compiled=False)
+    assert identical(fast.run(), slow.run()) and fast.stepping == "compiled"
+
+
+def fmi3_like(**options):
+    """The hopper-like system with FMI 3 entry points and narrow element types: Float32 and
+    Float64 Reals, Int8 and UInt16 integers, C bool Booleans, mixed with an FMI 2 controller."""
+    spec, parts = hopper_like(**options)
+    plant = parts["plant"]
+    plant.version = 3
+    plant.elements = {"x": "float32", "hops": "int8", "contact": "bool", "torque": "float32"}
+    parts["controller"].elements = {"mode": "int32"}
+    return spec, parts
+
+
+def test_fmi3_calling_conventions_and_element_types_match_the_python_pass():
+    (fast, fast_parts, fast_result, _, _), (_, slow_parts, slow_result, _, _) = both(fmi3_like)
+    assert identical(fast_result, slow_result) and fast_result.complete
+    for name in fast_parts:
+        assert fast_parts[name].calls == slow_parts[name].calls
+        assert fast_parts[name].steps == slow_parts[name].steps
+    x = fast_result["plant.x"]
+    assert np.array_equal(x, x.astype(np.float32).astype(np.float64))  # went through a float32
+
+
+def test_an_fmi3_request_to_terminate_stops_the_run_the_same_way():
+    (_, _, fast_result, fast_error, _), (_, _, slow_result, slow_error, _) = both(
+        lambda: fmi3_like(plant={"terminate_at": 0.5}))
+    assert fast_error is not None and slow_error is not None
+    assert (fast_error.instance, fast_error.call, fast_error.time, fast_error.detail) == \
+           (slow_error.instance, slow_error.call, slow_error.time, slow_error.detail)
+    assert "asked to terminate" in str(fast_error)
+    assert identical(fast_result, slow_result) and not fast_result.complete
+
+
+def test_64_bit_integers_keep_the_python_pass(built_fmus):
+    from cosim.component import open_fmu_component
+
+    unit = open_fmu_component("controller", built_fmus["ForceControllerC3"])
+    outputs = [name for name, v in unit.variables.items() if v.causality == "output"]
+    unit.instantiate()
+    try:
+        assert unit.native_calls(outputs, []).version == 3
+        unit.fmi3_types["mode"] = "Int64"  # doubles carry integers exactly up to 2^53 only
+        assert unit.native_calls(outputs, []) is None
+    finally:
+        unit.free()
 
 
 @pytest.mark.parametrize("behaviour", [1, 2, 3], ids=["discard", "fatal", "nan"])

@@ -1,4 +1,4 @@
-/* The master's single-rate Gauss-Seidel pass in C, for FMI 2.0 co-simulation FMUs.
+/* The master's single-rate Gauss-Seidel pass in C, for FMI 2.0 and FMI 3.0 co-simulation FMUs.
  *
  * It does what cosim/master.py does per base step, in the same order and with the same
  * arithmetic: for each component in Gauss-Seidel order, set the inputs from the values
@@ -8,44 +8,49 @@
  * ctypes conversion around each of the FMI calls, which is most of the master's cost per step.
  *
  * The FMU functions are called through the pointers the FMU's own library exports, with the
- * fmi2Component it returned; nothing here knows about Python. A call returning fmi2Discard or
- * worse, a warning, or a non-finite output ends hc_run early with a report; the caller (the
- * Python master) turns it into the same error or warning as its Python pass.
+ * instance it returned; nothing here knows about Python. A call returning Discard or worse, a
+ * warning, an FMI 3 request to terminate, or a non-finite output ends hc_run early with a
+ * report; the caller (the Python master) turns it into the same error or warning as its
+ * Python pass.
  *
  * Compiled at first use by cosim/native/__init__.py; links libc and libm only.
  */
 
 #include <math.h>
+#include <stdbool.h>
 #include <stddef.h>
+#include <stdint.h>
 #include <string.h>
 
 typedef unsigned int hc_vr;
-typedef int (*hc_get_real)(void *, const hc_vr *, size_t, double *);
-typedef int (*hc_get_int)(void *, const hc_vr *, size_t, int *);
-typedef int (*hc_set_real)(void *, const hc_vr *, size_t, const double *);
-typedef int (*hc_set_int)(void *, const hc_vr *, size_t, const int *);
-typedef int (*hc_do_step)(void *, double, double, int);
+/* fmi2Get/Set*: (instance, vrs, nvr, values); fmi3Get/Set*: the same and nValues. */
+typedef int (*hc_access2)(void *, const hc_vr *, size_t, void *);
+typedef int (*hc_access3)(void *, const hc_vr *, size_t, void *, size_t);
+typedef int (*hc_do_step2)(void *, double, double, int);
+typedef int (*hc_do_step3)(void *, double, double, bool, bool *, bool *, bool *, double *);
 
-enum { HC_REAL = 0, HC_INTEGER = 1, HC_BOOLEAN = 2 };
-enum { HC_DONE = 0, HC_FAILED = 1, HC_WARNING = 2, HC_NON_FINITE = 3 };
+/* Element types of the FMU-side buffers. */
+enum { HC_F64 = 0, HC_F32, HC_I8, HC_I16, HC_I32, HC_U8, HC_U16, HC_U32, HC_BOOL_INT, HC_BOOL_C };
+enum { HC_DONE = 0, HC_FAILED = 1, HC_WARNING = 2, HC_NON_FINITE = 3, HC_TERMINATE = 4 };
 enum { HC_CALL_SET = 0, HC_CALL_DO_STEP = 1, HC_CALL_GET = 2 };
 
-/* One fmi2Get or fmi2Set call: values of one type, scattered to or gathered from positions
+/* One get or set call: values of one element type, scattered to or gathered from positions
  * of the component's output (get) or input (set) vector. */
 typedef struct {
-    int kind;
+    int type; /* HC_F64 ... HC_BOOL_C */
     void *function;
     const hc_vr *vrs;
     size_t count;
     const int *positions;
-    void *buffer; /* count doubles (Real) or ints (Integer, Boolean) */
+    void *buffer; /* count elements of the type */
 } hc_group;
 
 typedef struct {
+    int version; /* 2 or 3: the FMI calling convention */
     void *instance;
     void *do_step;
     int n_outputs;
-    double *outputs; /* published outputs; Integer and Boolean as exact doubles */
+    double *outputs; /* published outputs; integers and Booleans as exact doubles */
     int n_inputs;
     double *inputs;  /* this step's input values */
     const int *source_component;
@@ -62,12 +67,55 @@ typedef struct {
 } hc_component;
 
 typedef struct {
-    int code;      /* HC_DONE, HC_FAILED, HC_WARNING, HC_NON_FINITE */
+    int code;      /* HC_DONE, HC_FAILED, HC_WARNING, HC_NON_FINITE, HC_TERMINATE */
     int component; /* index in the components array */
     int call;      /* HC_CALL_* */
     int status;    /* the FMI status returned */
     long steps;    /* base steps completed and recorded */
 } hc_report;
+
+static int exchange(const hc_component *c, const hc_group *group)
+{
+    if (c->version == 3)
+        return ((hc_access3)group->function)(c->instance, group->vrs, group->count, group->buffer, group->count);
+    return ((hc_access2)group->function)(c->instance, group->vrs, group->count, group->buffer);
+}
+
+/* Integers go through long long first: out of range they wrap, as ctypes does. */
+static void store(const hc_group *group, size_t j, double value)
+{
+    void *b = group->buffer;
+    switch (group->type) {
+    case HC_F64: ((double *)b)[j] = value; break;
+    case HC_F32: ((float *)b)[j] = (float)value; break;
+    case HC_I8: ((int8_t *)b)[j] = (int8_t)(long long)value; break;
+    case HC_I16: ((int16_t *)b)[j] = (int16_t)(long long)value; break;
+    case HC_I32: ((int32_t *)b)[j] = (int32_t)(long long)value; break;
+    case HC_U8: ((uint8_t *)b)[j] = (uint8_t)(long long)value; break;
+    case HC_U16: ((uint16_t *)b)[j] = (uint16_t)(long long)value; break;
+    case HC_U32: ((uint32_t *)b)[j] = (uint32_t)(long long)value; break;
+    case HC_BOOL_INT: ((int *)b)[j] = value != 0.0; break;
+    case HC_BOOL_C: ((bool *)b)[j] = value != 0.0; break;
+    }
+}
+
+static double load(const hc_group *group, size_t j)
+{
+    const void *b = group->buffer;
+    switch (group->type) {
+    case HC_F64: return ((const double *)b)[j];
+    case HC_F32: return ((const float *)b)[j];
+    case HC_I8: return ((const int8_t *)b)[j];
+    case HC_I16: return ((const int16_t *)b)[j];
+    case HC_I32: return ((const int32_t *)b)[j];
+    case HC_U8: return ((const uint8_t *)b)[j];
+    case HC_U16: return ((const uint16_t *)b)[j];
+    case HC_U32: return ((const uint32_t *)b)[j];
+    case HC_BOOL_INT: return ((const int *)b)[j] != 0;
+    case HC_BOOL_C: return ((const bool *)b)[j] != 0;
+    }
+    return NAN;
+}
 
 static int set_inputs(const hc_component *c, const hc_component *all)
 {
@@ -77,20 +125,9 @@ static int set_inputs(const hc_component *c, const hc_component *all)
     }
     for (int g = 0; g < c->n_set; g++) {
         const hc_group *group = &c->set[g];
-        int status;
-        if (group->kind == HC_REAL) {
-            double *buffer = group->buffer;
-            for (size_t j = 0; j < group->count; j++)
-                buffer[j] = c->inputs[group->positions[j]];
-            status = ((hc_set_real)group->function)(c->instance, group->vrs, group->count, buffer);
-        } else {
-            int *buffer = group->buffer;
-            for (size_t j = 0; j < group->count; j++) {
-                double value = c->inputs[group->positions[j]];
-                buffer[j] = group->kind == HC_BOOLEAN ? value != 0.0 : (int)value;
-            }
-            status = ((hc_set_int)group->function)(c->instance, group->vrs, group->count, buffer);
-        }
+        for (size_t j = 0; j < group->count; j++)
+            store(group, j, c->inputs[group->positions[j]]);
+        int status = exchange(c, group);
         if (status > 1)
             return status;
     }
@@ -101,24 +138,25 @@ static int get_outputs(const hc_component *c)
 {
     for (int g = 0; g < c->n_get; g++) {
         const hc_group *group = &c->get[g];
-        int status;
-        if (group->kind == HC_REAL) {
-            double *buffer = group->buffer;
-            status = ((hc_get_real)group->function)(c->instance, group->vrs, group->count, buffer);
-            if (status > 1)
-                return status;
-            for (size_t j = 0; j < group->count; j++)
-                c->outputs[group->positions[j]] = buffer[j];
-        } else {
-            int *buffer = group->buffer;
-            status = ((hc_get_int)group->function)(c->instance, group->vrs, group->count, buffer);
-            if (status > 1)
-                return status;
-            for (size_t j = 0; j < group->count; j++)
-                c->outputs[group->positions[j]] = group->kind == HC_BOOLEAN ? (buffer[j] != 0) : (double)buffer[j];
-        }
+        int status = exchange(c, group);
+        if (status > 1)
+            return status;
+        for (size_t j = 0; j < group->count; j++)
+            c->outputs[group->positions[j]] = load(group, j);
     }
     return 0;
+}
+
+/* doStep; *terminate is set when an FMI 3 FMU asks to end the simulation. */
+static int do_step(const hc_component *c, double time, double length, bool *terminate)
+{
+    *terminate = false;
+    if (c->version == 3) {
+        bool event = false, early = false;
+        double last = 0.0;
+        return ((hc_do_step3)c->do_step)(c->instance, time, length, true, &event, terminate, &early, &last);
+    }
+    return ((hc_do_step2)c->do_step)(c->instance, time, length, 1);
 }
 
 static int all_finite(const hc_component *c)
@@ -158,9 +196,14 @@ int hc_run(hc_component *components, int n_components, const int *order, double 
                 report->code = HC_FAILED, report->component = index, report->call = HC_CALL_SET, report->status = status;
                 return report->code;
             }
-            status = ((hc_do_step)c->do_step)(c->instance, time, length, 1);
+            bool terminate;
+            status = do_step(c, time, length, &terminate);
             if (status > 1) {
                 report->code = HC_FAILED, report->component = index, report->call = HC_CALL_DO_STEP, report->status = status;
+                return report->code;
+            }
+            if (terminate) {
+                report->code = HC_TERMINATE, report->component = index, report->call = HC_CALL_DO_STEP, report->status = status;
                 return report->code;
             }
             if (status == 1) {

@@ -12,28 +12,40 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CALL_NAMES", "DONE", "FAILED", "KIND_CODES", "NON_FINITE", "WARNING", "CompiledPass", "Fmi2Calls", "StepReport"]
+__all__ = ["CALL_NAMES", "DONE", "ELEMENT_TYPES", "FAILED", "NON_FINITE", "TERMINATE", "WARNING", "CompiledPass",
+           "NativeCalls", "StepReport"]
 
-KIND_CODES = {"Real": 0, "Integer": 1, "Boolean": 2}
-DONE, FAILED, WARNING, NON_FINITE = 0, 1, 2, 3
+# Element types of the FMU-side value buffers, as gauss_seidel.c numbers them, with their ctypes.
+ELEMENT_TYPES = {
+    "float64": (0, ctypes.c_double), "float32": (1, ctypes.c_float),
+    "int8": (2, ctypes.c_int8), "int16": (3, ctypes.c_int16), "int32": (4, ctypes.c_int32),
+    "uint8": (5, ctypes.c_uint8), "uint16": (6, ctypes.c_uint16), "uint32": (7, ctypes.c_uint32),
+    "fmi2Boolean": (8, ctypes.c_int), "bool": (9, ctypes.c_bool),
+}
+DONE, FAILED, WARNING, NON_FINITE, TERMINATE = 0, 1, 2, 3, 4
 CALL_NAMES = ("set", "doStep", "get")
 
 
 @dataclass(frozen=True)
-class Fmi2Calls:
-    """What the compiled pass needs of one FMI 2 instance.
+class NativeCalls:
+    """What the compiled pass needs of one FMU instance.
 
     Attributes
     ----------
+    version : int
+        2 or 3: the FMI calling convention (FMI 3 value calls take the number of values, and
+        its doStep reports a request to terminate).
     instance : int
-        The ``fmi2Component`` address.
+        The instance address (``fmi2Component``, ``fmi3Instance``).
     do_step : int
-        Address of the FMU's ``fmi2DoStep``.
-    get, set : list of (kind, function address, value references, positions)
-        One entry per FMI call: ``kind`` is ``Real``, ``Integer`` or ``Boolean``; ``positions``
-        say where each value sits among the outputs read (get) or the inputs written (set).
+        Address of the FMU's ``fmi2DoStep`` or ``fmi3DoStep``.
+    get, set : list of (element type, function address, value references, positions)
+        One entry per FMI call: the element type is a key of :data:`ELEMENT_TYPES`;
+        ``positions`` say where each value sits among the outputs read (get) or the inputs
+        written (set).
     """
 
+    version: int
     instance: int
     do_step: int
     get: list[tuple[str, int, list[int], list[int]]]
@@ -41,12 +53,12 @@ class Fmi2Calls:
 
 
 class _Group(ctypes.Structure):
-    _fields_ = [("kind", ctypes.c_int), ("function", ctypes.c_void_p), ("vrs", ctypes.POINTER(ctypes.c_uint)),
+    _fields_ = [("type", ctypes.c_int), ("function", ctypes.c_void_p), ("vrs", ctypes.POINTER(ctypes.c_uint)),
                 ("count", ctypes.c_size_t), ("positions", ctypes.POINTER(ctypes.c_int)), ("buffer", ctypes.c_void_p)]
 
 
 class _Component(ctypes.Structure):
-    _fields_ = [("instance", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
+    _fields_ = [("version", ctypes.c_int), ("instance", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
                 ("n_outputs", ctypes.c_int), ("outputs", ctypes.POINTER(ctypes.c_double)),
                 ("n_inputs", ctypes.c_int), ("inputs", ctypes.POINTER(ctypes.c_double)),
                 ("source_component", ctypes.POINTER(ctypes.c_int)), ("source_output", ctypes.POINTER(ctypes.c_int)),
@@ -58,7 +70,7 @@ class _Component(ctypes.Structure):
 
 
 class StepReport(ctypes.Structure):
-    """How a :meth:`CompiledPass.run` ended: ``code`` (DONE, FAILED, WARNING, NON_FINITE), the
+    """How a :meth:`CompiledPass.run` ended: ``code`` (DONE, FAILED, WARNING, NON_FINITE, TERMINATE), the
     ``component`` (declaration index), the ``call`` (index into CALL_NAMES), the FMI ``status``,
     and the number of ``steps`` completed and recorded."""
 
@@ -77,7 +89,7 @@ class CompiledPass:
     ----------
     library : ctypes.CDLL
         The compiled ``gauss_seidel.c``.
-    calls : list of Fmi2Calls
+    calls : list of NativeCalls
         Per component, in declaration order (the order of the recorded columns).
     output_kinds : list of list of str
         Per component, the type of each output (``Real``, ``Integer``, ``Boolean``).
@@ -87,7 +99,7 @@ class CompiledPass:
         The Gauss-Seidel order, as declaration indices.
     """
 
-    def __init__(self, library: ctypes.CDLL, calls: list[Fmi2Calls], output_kinds: list[list[str]],
+    def __init__(self, library: ctypes.CDLL, calls: list[NativeCalls], output_kinds: list[list[str]],
                  sources: list[list[tuple[int, int, float, float, bool]]], order: list[int]) -> None:
         self._run = library.hc_run
         self._run.restype = ctypes.c_int
@@ -104,18 +116,17 @@ class CompiledPass:
 
     def _groups(self, entries) -> tuple[int, ctypes.Array]:
         groups = (_Group * max(len(entries), 1))()
-        for slot, (kind, function, vrs, positions) in enumerate(entries):
+        for slot, (element, function, vrs, positions) in enumerate(entries):
+            code, ctype = ELEMENT_TYPES[element]
             vr_array = _array(ctypes.c_uint, vrs)
             position_array = _array(ctypes.c_int, positions)
-            buffer = (ctypes.c_double if kind == "Real" else ctypes.c_int) * max(len(vrs), 1)
-            buffer = buffer()
+            buffer = (ctype * max(len(vrs), 1))()
             self._keep += [vr_array, position_array, buffer]
-            groups[slot] = _Group(KIND_CODES[kind], function, vr_array, len(vrs), position_array,
-                                  ctypes.cast(buffer, ctypes.c_void_p))
+            groups[slot] = _Group(code, function, vr_array, len(vrs), position_array, ctypes.cast(buffer, ctypes.c_void_p))
         self._keep.append(groups)
         return len(entries), groups
 
-    def _component(self, call: Fmi2Calls, kinds: list[str], feeds, outputs: np.ndarray) -> _Component:
+    def _component(self, call: NativeCalls, kinds: list[str], feeds, outputs: np.ndarray) -> _Component:
         n_get, get = self._groups(call.get)
         n_set, set_ = self._groups(call.set)
         inputs = np.zeros(max(len(feeds), 1))
@@ -127,7 +138,7 @@ class CompiledPass:
         ]
         self._keep += [inputs, *arrays]
         double_pointer = ctypes.POINTER(ctypes.c_double)
-        return _Component(call.instance, call.do_step, len(kinds), outputs.ctypes.data_as(double_pointer),
+        return _Component(call.version, call.instance, call.do_step, len(kinds), outputs.ctypes.data_as(double_pointer),
                           len(feeds), inputs.ctypes.data_as(double_pointer), *arrays[:5], n_get, get, n_set, set_,
                           sum(kind == "Real" for kind in kinds), arrays[5])
 
