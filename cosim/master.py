@@ -331,7 +331,7 @@ class Master:
             if wiring.inputs:
                 wiring.write(self._input_values(wiring, self._published))
                 self._published[name] = wiring.read()
-        self._fast_pass = self._compile_single_rate_pass()
+        self._fast_pass = self._python_single_rate_pass()
         self._compiled = self._compiled_pass() if self._use_compiled else None
         self.stepping = "compiled" if self._compiled is not None else "python"
         width = 1 + sum(len(w.outputs) for w in self._wiring.values())
@@ -469,10 +469,10 @@ class Master:
                 self._published[name] = outputs
                 del self._pending[name]
 
-    def _compile_single_rate_pass(self):
+    def _python_single_rate_pass(self):
         """For single-rate Gauss-Seidel without time limit (the usual run), one closure per base
         step that does exactly what :meth:`_iterate` does, with every lookup hoisted out of the
-        loop: the master's own cost per step drops to a few microseconds."""
+        loop. It is the Python pass of such runs, and the reference the compiled pass matches."""
         if self.coupling != "gauss-seidel" or self.step_timeout or any(w.multiple != 1 for w in self._wiring.values()):
             return None
         published = self._published
