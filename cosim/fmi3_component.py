@@ -11,7 +11,7 @@ from ctypes import byref, c_bool, c_double
 from pathlib import Path
 
 from .component import FmuComponent, VariableInfo, _extracted, _signatures_cached
-from .errors import ComponentError, SystemDescriptionError
+from .errors import SystemDescriptionError
 
 __all__ = ["Fmu3Component", "FMI3_TYPES"]
 
