@@ -55,10 +55,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
         axis.set(xlabel="time [s]", ylabel="height [cm]", title=f"Centre-of-mass trajectories, {_TITLES[scenario]}")
         axis.legend(fontsize=8, loc="best")
         axis.grid(alpha=0.3)
-        figure.tight_layout()
-        save_figure(figure, out_dir / com_name)
-        plt.close(figure)
-        written.append(out_dir / com_name)
+        written.append(save_figure(figure, out_dir / com_name))
 
         figure, axis = plt.subplots(figsize=(9, 4.2))
         axis.plot(t, f_desired, "k--", lw=1, label="desired (ideal passive hopper)")
@@ -68,10 +65,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
         axis.set(xlabel="time [s]", ylabel="toe force [N]", title=f"Toe-force profiles, {_TITLES[scenario]}")
         axis.legend(fontsize=8, loc="best")
         axis.grid(alpha=0.3)
-        figure.tight_layout()
-        save_figure(figure, out_dir / force_name)
-        plt.close(figure)
-        written.append(out_dir / force_name)
+        written.append(save_figure(figure, out_dir / force_name))
 
         panels = [
             ("plant.applied_motor_torque", 1.0, "torque [N.m]"),
@@ -89,10 +83,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
         axes[0].legend(fontsize=8, loc="upper right")
         axes[0].set_title(f"Force-controlled motor, {_TITLES[scenario]}")
         axes[-1].set_xlabel("time [s]")
-        figure.tight_layout()
-        save_figure(figure, out_dir / motor_name)
-        plt.close(figure)
-        written.append(out_dir / motor_name)
+        written.append(save_figure(figure, out_dir / motor_name))
 
     passive = runs["undisturbed", "passive", "cosim"]
     force = runs["undisturbed", "force", "cosim"]
@@ -106,8 +97,5 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
     axes[1].set(xlabel="time [s]", ylabel="motor power [W]")
     for axis in axes:
         axis.grid(alpha=0.3)
-    figure.tight_layout()
-    save_figure(figure, out_dir / FIGURES["undisturbed"][0])
-    plt.close(figure)
-    written.append(out_dir / FIGURES["undisturbed"][0])
+    written.append(save_figure(figure, out_dir / FIGURES["undisturbed"][0]))
     return written

@@ -94,12 +94,19 @@ def write_atomically(path: str | os.PathLike, data: bytes | str) -> Path:
 
 
 def save_figure(figure, path: str | os.PathLike) -> Path:
-    """Save a matplotlib figure as PNG, atomically (see :func:`write_atomically`)."""
+    """Lay out a finished matplotlib figure, save it as PNG atomically (see
+    :func:`write_atomically`) and close it; returns the path written."""
     import io
 
-    buffer = io.BytesIO()
-    figure.savefig(buffer, dpi=110, format="png")
-    return write_atomically(path, buffer.getvalue())
+    import matplotlib.pyplot as plt
+
+    try:
+        figure.tight_layout()
+        buffer = io.BytesIO()
+        figure.savefig(buffer, dpi=110, format="png")
+        return write_atomically(path, buffer.getvalue())
+    finally:
+        plt.close(figure)
 
 
 def _format(value: float) -> str:

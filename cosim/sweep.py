@@ -206,9 +206,7 @@ def write_sensitivity(study: dict, out_dir: Path) -> list[Path]:
              title=f"{study['scenario']}, {study['controller']} controller, {study['coupling']}")
     axis.grid(alpha=0.3, which="both")
     axis.legend(fontsize=8, loc="lower right")
-    figure.tight_layout()
     png = save_figure(figure, out_dir / "sensitivity.png")
-    plt.close(figure)
     return [csv, png]
 
 
@@ -326,7 +324,5 @@ def write_grid(study: dict, out_dir: Path) -> list[Path]:
         axis.set_ylabel("max CoM deviation from the nominal hopper [mm]")
     axis.set_title(f"{len(rows)} runs" + (f", {sum(1 for r in rows if r['error'])} failed" if any(r["error"] for r in rows) else ""))
     axis.grid(alpha=0.3)
-    figure.tight_layout()
     png = save_figure(figure, out_dir / "sweep.png")
-    plt.close(figure)
     return [target, png]

@@ -164,9 +164,7 @@ class CallbackComponent(MockComponent):
             try:
                 return self.do_step(time, step_size)
             except ComponentError as error:
-                if error.detail == TERMINATE_DETAIL:
-                    terminate[0] = True
-                    return error.status
+                terminate[0] = error.detail == TERMINATE_DETAIL
                 return error.status
 
         do_step = DO_STEP3(step3) if self.version == 3 else DO_STEP2(step2)
