@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cosim.component import Component, VariableInfo
+from cosim.fmi.component import Component, VariableInfo
 from cosim.errors import ComponentError
 
 

@@ -13,7 +13,8 @@ from __future__ import annotations
 import ctypes
 
 from cosim.errors import ComponentError
-from cosim.native.gauss_seidel import ELEMENT_TYPES, NativeCalls
+from cosim.engine.stepping.native.gauss_seidel import ELEMENT_TYPES
+from cosim.fmi.native_calls import NativeCalls
 
 from mock_components import MockComponent
 

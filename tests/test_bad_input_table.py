@@ -163,8 +163,8 @@ def test_parameter_refused_by_the_ground_fmu_is_bad_input(tmp_path, capsys):
 
 def test_python_api_arguments_are_checked():
     from cosim.errors import SystemDescriptionError
-    from cosim.master import Master
-    from cosim.runs import prepare_system
+    from cosim.engine.master import Master
+    from cosim.system.presets import prepare_system
     from plant import HopperPlant, PlantParameters
 
     with pytest.raises(SystemDescriptionError, match="step_timeout"):

@@ -8,8 +8,8 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from cosim.cli import main
-from cosim.master import Master
-from cosim.runs import prepare_system
+from cosim.engine.master import Master
+from cosim.system.presets import prepare_system
 
 
 @pytest.fixture

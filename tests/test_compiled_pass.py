@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from native_mocks import CallbackComponent
 
-from cosim import native
+from cosim.engine.stepping import native
 from cosim.errors import StepFailedError
-from cosim.master import Master
-from cosim.runs import prepare_system
-from cosim.system import ComponentSpec, ConnectionSpec, Experiment, SystemSpec
+from cosim.engine.master import Master
+from cosim.system.presets import prepare_system
+from cosim.system.spec import ComponentSpec, ConnectionSpec, Experiment, SystemSpec
 
 pytestmark = pytest.mark.skipif(native.load() is None, reason=f"compiled pass unavailable: {native.unavailable_reason()}")
 
@@ -162,7 +162,7 @@ def test_without_a_compiler_the_master_falls_back(monkeypatch, tmp_path):
     monkeypatch.setattr(native, "_loaded", {})
     monkeypatch.setenv("HOPPER_COSIM_BUILD_DIR", str(tmp_path))
     monkeypatch.setenv("CC", "/bin/false")
-    monkeypatch.setattr("fmus.build_c.c_compiler", lambda: "/bin/false")
+    monkeypatch.setattr("fmus.build.compiler.c_compiler", lambda: "/bin/false")
     assert native.load() is None and "compiling gauss_seidel.c failed" in native.unavailable_reason()
     assert not list((tmp_path / "native").glob("*"))  # no half-written library left behind
     spec, parts = hopper_like()
@@ -227,7 +227,7 @@ def test_an_fmi3_request_to_terminate_stops_the_run_the_same_way():
 
 
 def test_64_bit_integers_keep_the_python_pass(built_fmus):
-    from cosim.component import open_fmu_component
+    from cosim.fmi import open_fmu_component
 
     unit = open_fmu_component("controller", built_fmus["ForceControllerC3"])
     outputs = [name for name, v in unit.variables.items() if v.causality == "output"]

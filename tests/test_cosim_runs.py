@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from controller import NominalHopper
-from cosim.cases import reference_case
-from cosim.master import Master
-from cosim.metrics import compute_metrics
-from cosim.reference import simulate_reference
-from cosim.runs import prepare_system
+from cosim.analysis.cases import reference_case
+from cosim.engine.master import Master
+from cosim.analysis.metrics import compute_metrics
+from cosim.analysis.reference.simulate import simulate_reference
+from cosim.system.presets import prepare_system
 
 NOMINAL = NominalHopper()
 T = NOMINAL.period

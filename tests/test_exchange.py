@@ -8,10 +8,10 @@ import pytest
 
 from cosim.cli import main
 from cosim.errors import SystemDescriptionError
-from cosim.master import Master
-from cosim.runs import prepare_system
-from cosim.ssp import NAMESPACES, export_ssp, load_ssp
-from cosim.system import ComponentSpec, ConnectionSpec, SystemSpec
+from cosim.engine.master import Master
+from cosim.system.presets import prepare_system
+from cosim.system.ssp import NAMESPACES, export_ssp, load_ssp
+from cosim.system.spec import ComponentSpec, ConnectionSpec, SystemSpec
 
 
 

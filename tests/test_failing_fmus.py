@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from cosim.archive import check_archive, extract_archive
+from cosim.fmi.archive import check_archive, extract_archive
 from cosim.errors import StepFailedError, SystemDescriptionError
-from cosim.master import Master
-from cosim.system import ComponentSpec, Experiment, SystemSpec
+from cosim.engine.master import Master
+from cosim.system.spec import ComponentSpec, Experiment, SystemSpec
 
 
 def run(fmu, behaviour, **options):

@@ -6,8 +6,8 @@ from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
 from controller import ForceController
-from cosim.master import Master
-from cosim.runs import prepare_system
+from cosim.engine.master import Master
+from cosim.system.presets import prepare_system
 
 
 @pytest.fixture

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from cosim.errors import ConnectionCheckError, StepFailedError, SystemDescriptionError
-from cosim.master import Master
-from cosim.system import ComponentSpec, ConnectionSpec, Experiment, SystemSpec
+from cosim.engine.master import Master
+from cosim.system.spec import ComponentSpec, ConnectionSpec, Experiment, SystemSpec
 from mock_components import MockComponent, clock, gain, integrator
 
 

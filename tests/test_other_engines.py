@@ -13,9 +13,9 @@ seen (5e-15 m in ecos, 6e-16 m in libcosim).
 import numpy as np
 import pytest
 
-from cosim.master import Master
-from cosim.ssp import PARAMETER_SET, export_ssp, load_ssp
-from cosim.runs import prepare_system
+from cosim.engine.master import Master
+from cosim.system.ssp import PARAMETER_SET, export_ssp, load_ssp
+from cosim.system.presets import prepare_system
 
 STEP = 1e-3
 STEPS = 1098  # ecos's float clock cannot land on 3T; compare the whole steps both engines take

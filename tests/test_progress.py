@@ -2,7 +2,7 @@
 
 import io
 
-from cosim.progress import ProgressBar
+from cosim.cli.progress import ProgressBar
 
 
 class Terminal(io.StringIO):

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from controller import ForceControllerParameters, NominalHopper
-from cosim.cases import reference_case
-from cosim.metrics import compute_metrics
-from cosim.reference import simulate_reference
+from cosim.analysis.cases import reference_case
+from cosim.analysis.metrics import compute_metrics
+from cosim.analysis.reference.simulate import simulate_reference
 from ground import scenario
 from plant import PlantParameters
 

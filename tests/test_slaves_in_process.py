@@ -10,9 +10,9 @@ import pytest
 
 from controller import ForceController as Law
 from controller import ForceControllerParameters
-from fmus.force_controller_fmu import ForceController
-from fmus.ground_fmu import Ground
-from fmus.hopper_plant_fmu import HopperPlant
+from fmus.adapters.force_controller_fmu import ForceController
+from fmus.adapters.ground_fmu import Ground
+from fmus.adapters.hopper_plant_fmu import HopperPlant
 from ground import GroundModel, scenario
 from plant import HopperPlant as Plant
 from plant import PlantParameters

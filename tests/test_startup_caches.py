@@ -4,20 +4,21 @@ import os
 import shutil
 import sys
 
-from cosim import component
-from cosim.component import FmuComponent, _read_description
-from cosim.master import Master
-from cosim.runs import prepare_system
+from cosim.fmi import caches
+from cosim.fmi import FmuComponent
+from cosim.fmi.caches import read_description
+from cosim.engine.master import Master
+from cosim.system.presets import prepare_system
 
 
 def test_a_model_description_is_parsed_once_per_fmu_file_version(built_fmus, tmp_path):
     copy = tmp_path / "Ground.fmu"
     shutil.copy2(built_fmus["Ground"], copy)
-    first = _read_description(copy)
-    assert _read_description(copy) is first
+    first = read_description(copy)
+    assert read_description(copy) is first
     shutil.copy2(built_fmus["ForceController"], copy)  # another FMU under the same name
     os.utime(copy, ns=(1, 1))
-    assert _read_description(copy).modelName == "ForceController"
+    assert read_description(copy).modelName == "ForceController"
 
 
 def test_repeated_runs_do_not_grow_the_import_path(built_fmus):
@@ -33,8 +34,8 @@ def test_repeated_runs_do_not_grow_the_import_path(built_fmus):
 def test_bound_functions_come_from_one_table_and_still_work(built_fmus):
     from fmpy.fmi2 import FMU2Slave
 
-    fast = component._signatures_cached(FMU2Slave)
-    assert component._signatures_cached(FMU2Slave) is fast and issubclass(fast, FMU2Slave)
+    fast = caches.signatures_cached(FMU2Slave)
+    assert caches.signatures_cached(FMU2Slave) is fast and issubclass(fast, FMU2Slave)
     unit = FmuComponent("c", built_fmus["ForceControllerC"])
     unit.instantiate()
     try:

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from cosim.cli import main
-from cosim.executors import LocalExecutor, bundle_fmus
-from cosim.sweep import grid_study, observed_order, sensitivity_study
+from cosim.studies.executors import LocalExecutor, bundle_fmus
+from cosim.studies.sensitivity import grid_study, observed_order, sensitivity_study
 
 HALVINGS = [4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4]
 

@@ -1,0 +1,88 @@
+"""The argument parser of ``hopper-cosim``: every command, its options and their help."""
+
+from __future__ import annotations
+
+import argparse
+
+from cosim.cli import fmu_commands, run_commands, study_commands
+from cosim.cli.common import add_system_options, non_negative_int, positive_float
+
+__all__ = ["build_parser"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hopper-cosim",
+        description="FMI co-simulation of a force-controlled series-elastic hopper (Koepl 2009): build the FMUs, "
+                    "run scenarios, sweep step sizes and parameters, reproduce the thesis.",
+        epilog="Exit codes: 0 success, 1 a simulation failed, 2 bad input, 130 interrupted.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    reference = commands.add_parser("reference", help="monolithic reference run (one stiff ODE) to CSV")
+    reference.add_argument("scenario", help="undisturbed, drop or soft")
+    reference.add_argument("--controller", default="force", help="passive (locked motor) or force (default)")
+    reference.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
+    reference.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")
+    reference.add_argument("--output", required=True, help="CSV file to write")
+    reference.set_defaults(run=run_commands.reference_command)
+
+    run = commands.add_parser("run", help="co-simulate a scenario through the FMUs, to CSV")
+    run.add_argument("scenario", nargs="?", help="undisturbed, drop, soft or random (sets ground.scenario)")
+    run.add_argument("--controller", default="force",
+                     help="passive, force (Python controller FMU), force-c (C, FMI 2) or force-c3 (C, FMI 3)")
+    run.add_argument("--system", help="a system file (TOML) or an SSP 1.0 archive instead of the shipped system")
+    add_system_options(run)
+    run.add_argument("--step-timeout", type=positive_float, help="per-step time limit of a component [s]")
+    run.add_argument("--discard-retries", type=non_negative_int, default=0,
+                     help="on fmi2Discard, retry the step as 2, 4, ... sub-steps, up to N halvings")
+    run.add_argument("--stop-on-warning", action="store_true", help="stop when an FMU returns fmi2Warning")
+    run.add_argument("--output", required=True, help="CSV file to write")
+    run.set_defaults(run=run_commands.run_command)
+
+    export = commands.add_parser("export-ssp", help="write a system (with its FMUs) as an SSP 1.0 archive")
+    export.add_argument("system", nargs="?", help="system file (TOML or SSP); default: the shipped one of --controller")
+    export.add_argument("--scenario", help="sets ground.scenario (undisturbed, drop, soft, random)")
+    export.add_argument("--controller", default="force", help="passive, force or force-c (when no system file is given)")
+    add_system_options(export)
+    export.add_argument("--output", required=True, help="SSP file to write")
+    export.set_defaults(run=fmu_commands.export_ssp_command)
+
+    sweep = commands.add_parser("sweep", help="step-size sensitivity, or a grid of parameters and terrains")
+    sweep.add_argument("scenario", help="undisturbed, drop, soft or random")
+    sweep.add_argument("--controller", default="force", help="passive, force or force-c")
+    sweep.add_argument("--step-sizes", type=positive_float, nargs="+", metavar="H",
+                       help="communication steps [s]; two or more alone make a sensitivity study")
+    sweep.add_argument("--coupling", choices=["gauss-seidel", "jacobi"], default="gauss-seidel")
+    sweep.add_argument("--grid", action="append", metavar="INST.VAR=V1,V2,...", help="a swept parameter (repeatable)")
+    sweep.add_argument("--terrain-seeds", metavar="FIRST..LAST", help="random terrains with these seeds (scenario random)")
+    sweep.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value for every run")
+    sweep.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2)")
+    sweep.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
+    sweep.add_argument("--out", required=True, help="output folder")
+    sweep.set_defaults(run=study_commands.sweep_command)
+
+    host = commands.add_parser("host-check", help="can a native (C/C++) engine load these FMUs? prints what it needs")
+    host.add_argument("fmu", nargs="+", help="FMU files")
+    host.set_defaults(run=fmu_commands.host_check_command)
+
+    reproduce = commands.add_parser("reproduce", help="the thesis's figures, metrics and claims (the main job)")
+    reproduce.add_argument("--out", default="reproduction", help="output folder (default: ./reproduction)")
+    reproduce.add_argument("--step-size", type=positive_float, default=1e-3, help="communication step [s]")
+    reproduce.add_argument("--no-sweep", action="store_true", help="skip the gain and inertia sweeps")
+    reproduce.add_argument("--full-sweep", action="store_true", help="also search the best force bandwidth at each inertia")
+    reproduce.set_defaults(run=study_commands.reproduce_command)
+
+    scenarios = commands.add_parser("scenarios", help="the six reference runs and their key numbers")
+    scenarios.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")
+    scenarios.set_defaults(run=run_commands.scenarios_command)
+
+    build = commands.add_parser("build", help="build the plant, ground and controller FMUs from the sources")
+    build.add_argument("--out", help="destination folder (default: build/fmus in a checkout, else a user cache)")
+    build.add_argument("--force", action="store_true", help="rebuild even FMUs that are up to date")
+    build.set_defaults(run=fmu_commands.build_command)
+
+    validate = commands.add_parser("validate", help="check FMUs against the FMI standard (fmpy.validation)")
+    validate.add_argument("fmu", nargs="+", help="FMU files")
+    validate.set_defaults(run=fmu_commands.validate_command)
+    return parser

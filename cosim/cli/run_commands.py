@@ -1,0 +1,122 @@
+"""``run``, ``reference`` and ``scenarios``: one system or one reference case, to CSV or a summary."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+
+from cosim.cli.common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, BadInput
+
+__all__ = ["run_command", "reference_command", "scenarios_command"]
+
+_INITIALIZATION_CALLS = ("instantiate", "set", "setString", "setupExperiment", "enterInitializationMode",
+                         "exitInitializationMode")
+
+
+def reference_command(args: argparse.Namespace) -> int:
+    from cosim.analysis.cases import reference_case
+    from cosim.analysis.reference.simulate import simulate_reference
+    from cosim.cli.summaries import format_summary
+
+    try:
+        case = reference_case(args.scenario, args.controller, args.set or [])
+    except ValueError as error:
+        raise BadInput(str(error)) from error
+    stop = args.stop_time if args.stop_time is not None else 3.0 * case.nominal.period
+    started = time.perf_counter()
+    result = simulate_reference(case.plant, case.schedule, case.controller, stop)
+    elapsed = time.perf_counter() - started
+    path = result.to_csv(args.output)
+    print(f"wrote {path} ({len(result.time)} rows, {elapsed:.2f} s)")
+    print(format_summary([(f"{case.scenario}/{case.controller_kind}", case, result)]))
+    return EXIT_OK
+
+
+def run_command(args: argparse.Namespace) -> int:
+    from cosim.errors import StepFailedError, SystemDescriptionError
+    from cosim.engine.master import Master
+    from cosim.analysis.physical import physical_warnings
+    from cosim.cli.progress import ProgressBar
+    from cosim.system.presets import prepare_system
+
+    try:
+        system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
+                                args.coupling, args.set or [], args.fmu or [])
+        master = Master(system, step_timeout=args.step_timeout, discard_retries=args.discard_retries,
+                        stop_on_warning=args.stop_on_warning)
+    except SystemDescriptionError as error:
+        raise BadInput("\n".join(error.problems)) from error
+    for warning in master.warnings:
+        print(f"hopper-cosim: warning: {warning}", file=sys.stderr)
+    output = Path(args.output)
+    incomplete = output.with_name(output.stem + ".incomplete.csv")
+    bar = ProgressBar(f"{args.scenario or 'run'}")
+    started = time.perf_counter()
+    # Ctrl-C only raises a flag; the run stops between two steps. Raised inside an FMU's own
+    # Python code the interrupt would turn into an fmi2Fatal of that FMU instead.
+    interrupted = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
+
+    def progress(fraction: float) -> None:
+        if interrupted:
+            raise KeyboardInterrupt
+        bar(fraction)
+
+    try:
+        result = master.run(progress=progress)
+    except StepFailedError as error:
+        bar.close()
+        if error.call == "load binary":
+            # No binary for this platform, or one that does not load here: an unusable FMU.
+            raise BadInput(f"{error.instance}: {error.detail}") from error
+        if error.call in _INITIALIZATION_CALLS:
+            # The FMU refused its parameters or start values: bad input, not a failed simulation.
+            # The FMU's own reason is its last error-level message (pythonfmu adds a generic fatal one).
+            reasons = [line for line in error.log if line.startswith("[error]")] or error.log
+            log = f": {reasons[-1]}" if reasons else ""
+            raise BadInput(f"{error.instance} refused its start values in {error.call}{log}") from error
+        _keep_partial(error.result, incomplete)
+        print(f"hopper-cosim: simulation failed: {error}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        bar.close()
+        _keep_partial(master.result(), incomplete)
+        print("hopper-cosim: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    bar.close()
+    elapsed = time.perf_counter() - started
+    path = result.to_csv(output)
+    simulated = master.stop - master.start
+    print(f"wrote {path} ({len(result.time)} rows, {simulated / elapsed:.1f} x real time, {elapsed:.2f} s)")
+    for warning in result.metadata.get("warnings", []) + physical_warnings(result):
+        print(f"hopper-cosim: warning: {warning}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _keep_partial(result, path: Path) -> None:
+    """Write the samples of a run that stopped early, marked incomplete, beside the output."""
+    if len(result.time):
+        result.complete = False
+        result.to_csv(path)
+        print(f"hopper-cosim: samples up to t = {result.time[-1]!r} s kept in {path} (marked incomplete)", file=sys.stderr)
+
+
+def scenarios_command(args: argparse.Namespace) -> int:
+    from cosim.analysis.cases import CONTROLLERS, reference_case
+    from cosim.analysis.reference.simulate import simulate_reference
+    from cosim.cli.summaries import format_summary
+    from ground import SCENARIOS
+
+    rows = []
+    for name in SCENARIOS:
+        for kind in CONTROLLERS:
+            case = reference_case(name, kind, args.set or [])
+            result = simulate_reference(case.plant, case.schedule, case.controller, 3.0 * case.nominal.period)
+            rows.append((f"{name}/{kind}", case, result))
+    print(format_summary(rows))
+    return EXIT_OK

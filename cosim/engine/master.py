@@ -1,0 +1,320 @@
+"""The co-simulation master: life cycle, clock, get/set; it picks the pass that steps the run.
+
+The checks and the order come from :mod:`cosim.system.wiring`, the passes from
+:mod:`cosim.engine.stepping`, the result table from :mod:`cosim.engine.recorder`.
+
+Time is an integer clock: sample n is at ``start + n * step``; the last sample is the stop time
+itself (when the step does not divide the interval, the last step is shortened to land on it).
+
+Coupling:
+
+- **Gauss-Seidel**, in an order derived from direct feedthrough (a component whose outputs
+  depend on an input it receives comes after that input's source) or given explicitly. Within
+  one base step each component sees the newest values: along a chain plant -> controller the
+  controller's output at t + h is computed from the plant's state at t + h, with no delay.
+- **Jacobi**: every component takes its inputs from the values at t, so each connection adds
+  one step of delay.
+
+Multi-rate: a component with ``step_multiple = m`` steps every m base steps and its outputs
+become visible at the end of its own step. A component without direct feedthrough (a plant)
+takes its inputs at the start of its step and holds them; one with direct feedthrough (a
+controller) is stepped when its step ends, so with Gauss-Seidel it samples its inputs at that
+instant and acts as a zero-delay sampled controller of period m * step.
+
+Speed: a single-rate Gauss-Seidel run of FMUs (the usual case) is stepped by a compiled
+pass (:mod:`cosim.engine.stepping.compiled`) that makes the FMI calls from C, many base steps per call from
+Python, with the same values and call order as the Python pass; every other case, and any
+machine without a C compiler, uses the Python pass.
+
+Every instance is freed whatever happens; a failed run raises :class:`StepFailedError`
+carrying the samples up to the last good communication point.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from pathlib import Path
+from typing import Callable
+
+from cosim.engine.recorder import Recorder
+from cosim.engine.stepping.compiled import COMPILED_BLOCK, compiled_pass, run_compiled
+from cosim.engine.stepping.general import iterate
+from cosim.engine.stepping.ports import Port, input_values, wire
+from cosim.engine.stepping.retries import step_with_retries
+from cosim.engine.stepping.single_rate import hoisted_pass
+from cosim.errors import ComponentError, StepFailedError, SystemDescriptionError, did_you_mean
+from cosim.fmi import Component
+from cosim.result import SimulationResult
+from cosim.system.spec import SystemSpec
+from cosim.system.wiring import TYPE_GROUPS, check_system, open_components
+
+__all__ = ["Master", "time_grid_length"]
+
+
+def time_grid_length(start: float, stop: float, step: float) -> int:
+    """Number of steps N so that ``start + N * step`` reaches ``stop`` (the last may be shorter)."""
+    ratio = (stop - start) / step
+    steps = math.ceil(ratio - 1e-9 * max(1.0, ratio))
+    return max(steps, 1)
+
+
+class Master:
+    """Drive a system of components over a time grid.
+
+    Parameters
+    ----------
+    system : SystemSpec
+        Components, connections, experiment. ``experiment.stop`` must be set.
+    components : dict of str to Component, optional
+        Ready-made components by instance name (tests use mocks); by default each FMU of the
+        system is opened (``builtin:`` references are built when missing or stale).
+    build_dir : Path, optional
+        Where ``builtin:`` FMUs live.
+    step_timeout : float, optional
+        Per-step time limit [s] of one component's ``doStep``; past it the run stops. It
+        interrupts Python code (pythonfmu FMUs, mocks); a native FMU stuck in C code cannot be
+        interrupted inside the process.
+    discard_retries : int
+        On a Discard, restore every component and retry the step as 2, 4, ... sub-steps, up to
+        this many halvings (needs canGetAndSetFMUstate everywhere and a single-rate system).
+        0 (default) stops at the first Discard.
+    stop_on_warning : bool
+        Treat an FMI Warning as a failure. By default it is recorded in ``warnings`` and the
+        run goes on.
+    compiled : bool
+        Step with the compiled pass where it applies (default). False keeps the Python pass,
+        which gives the same numbers; ``stepping`` says which one runs.
+
+    Raises
+    ------
+    SystemDescriptionError
+        For unreadable FMUs or invalid start values.
+    ConnectionCheckError
+        For connections that do not type-check; every problem is listed.
+
+    Examples
+    --------
+    >>> master = Master(load_system("cosim/system/shipped/force.toml").with_experiment(stop=1.0))  # doctest: +SKIP
+    >>> result = master.run()  # doctest: +SKIP
+    """
+
+    def __init__(self, system: SystemSpec, components: dict[str, Component] | None = None,
+                 build_dir: Path | None = None, step_timeout: float | None = None, discard_retries: int = 0,
+                 stop_on_warning: bool = False, compiled: bool = True) -> None:
+        if step_timeout is not None and not (isinstance(step_timeout, (int, float)) and step_timeout > 0 and math.isfinite(step_timeout)):
+            raise SystemDescriptionError(f"step_timeout = {step_timeout!r}: must be a finite number of seconds > 0")
+        if isinstance(discard_retries, bool) or not isinstance(discard_retries, int) or discard_retries < 0:
+            raise SystemDescriptionError(f"discard_retries = {discard_retries!r}: must be an integer >= 0")
+        self.step_timeout, self.discard_retries, self.stop_on_warning = step_timeout, discard_retries, stop_on_warning
+        if system.experiment.stop is None:
+            raise SystemDescriptionError(f"{system.source}: no stop time (set [experiment] stop or pass one)")
+        self.system = system
+        self.components = components if components is not None else open_components(system, build_dir)
+        self.order, self.warnings = check_system(system, self.components)
+        experiment = system.experiment
+        self.start, self.stop, self.step_size = float(experiment.start), float(experiment.stop), float(experiment.step)
+        self.coupling = experiment.coupling
+        self.steps = time_grid_length(self.start, self.stop, self.step_size)
+        self.index = 0
+        self._initialized = False
+        self._closed = False
+        self._instantiated: list[Component] = []
+        # Run state the passes share (cosim.engine.stepping): ports by instance, the newest
+        # published outputs, outputs of multi-rate steps not yet visible, the result table.
+        self.ports: dict[str, Port] = {}
+        self.published: dict[str, list] = {}
+        self.pending: dict[str, tuple[int, list]] = {}
+        self.recorder: Recorder | None = None
+        self.hoisted: Callable[[float, float], None] | None = None
+        self.compiled = None
+        self._use_compiled = compiled
+        self.stepping = "python"
+        """``compiled`` or ``python``: which pass steps the run (known after :meth:`initialize`)."""
+        if discard_retries:
+            problems = [f"{c.name} cannot save its state (canGetAndSetFMUstate)" for c in self.components.values() if not c.can_save_state]
+            problems += [f"{c.name} has step_multiple {c.step_multiple}" for c in system.components if c.step_multiple != 1]
+            if problems:
+                raise SystemDescriptionError(["discard retries need every component to save its state in a single-rate system: "
+                                              + "; ".join(problems)])
+
+    # -- time -------------------------------------------------------------------------------
+    def time_at(self, index: int) -> float:
+        """Time of sample ``index`` [s]: ``start + index * step``, the stop time at the end."""
+        return self.stop if index >= self.steps else self.start + index * self.step_size
+
+    @property
+    def time(self) -> float:
+        """Current time [s]."""
+        return self.time_at(self.index)
+
+    # -- life cycle -------------------------------------------------------------------------
+    def initialize(self) -> None:
+        """Instantiate, set start values, initialize, and settle the values at the start time."""
+        if self._initialized:
+            raise RuntimeError("Master.initialize called twice")
+        try:
+            self._initialize()
+        except BaseException:
+            self.close()
+            raise
+
+    def _initialize(self) -> None:
+        for spec in self.system.components:
+            component = self.components[spec.name]
+            component.instantiate()
+            self._instantiated.append(component)
+        for spec in self.system.components:
+            component = self.components[spec.name]
+            numeric = {k: v for k, v in spec.start.items() if TYPE_GROUPS[component.variables[k].type] != "String"}
+            if numeric:
+                component.writer(list(numeric))(list(numeric.values()))
+            for name, value in spec.start.items():
+                if name not in numeric:
+                    component.set_string(name, value)
+        for component in self.components.values():
+            component.setup(self.start, self.stop)
+        for component in self.components.values():
+            component.exit_initialization()
+        self.ports = wire(self.system, self.components)
+        for name, port in self.ports.items():
+            self.published[name] = port.read()
+        # Settle the start values along the order, so feedthrough outputs see their inputs.
+        for name in self.order:
+            port = self.ports[name]
+            if port.inputs:
+                port.write(input_values(port, self.published))
+                self.published[name] = port.read()
+        self.hoisted = hoisted_pass(self)
+        self.compiled = compiled_pass(self) if self._use_compiled else None
+        self.stepping = "compiled" if self.compiled is not None else "python"
+        self.recorder = Recorder(self.column_names(), self.steps + 1)
+        self._initialized = True
+        self._record()
+
+    def step(self) -> float:
+        """Advance one base step; returns the new time [s]."""
+        if not self._initialized or self._closed:
+            raise RuntimeError("Master.step needs an initialized, open master")
+        if self.index >= self.steps:
+            raise RuntimeError(f"Master.step: already at the stop time {self.stop!r} s")
+        if self.compiled is not None:
+            run_compiled(self, 1)
+            return self.time
+        if self.discard_retries:
+            step_with_retries(self)
+        elif self.hoisted is not None:
+            start = self.start + self.index * self.step_size
+            self.hoisted(start, self.time_at(self.index + 1) - start)
+        else:
+            iterate(self, self.index)
+        self.index += 1
+        self._record()
+        return self.time
+
+    def run_until(self, time: float, progress: Callable[[float], None] | None = None) -> float:
+        """Step while the next sample is at or before ``time`` [s]; returns the time reached.
+
+        ``progress`` is called with the fraction done after each step (after each block of
+        512 steps with the compiled pass); an exception it raises stops the run between two
+        steps.
+        """
+        limit = time + 1e-12 * max(1.0, abs(time))
+        if self.compiled is not None and not self._closed:
+            # The last sample at or before the limit (time_at is increasing in the index).
+            last = bisect.bisect_right(range(self.index + 1, self.steps + 1), limit, key=self.time_at) + self.index
+            while self.index < last:
+                run_compiled(self, min(COMPILED_BLOCK, last - self.index))
+                if progress is not None:
+                    progress(self.index / self.steps)
+            return self.time
+        while self.index < self.steps and self.time_at(self.index + 1) <= limit:
+            self.step()
+            if progress is not None:
+                progress(self.index / self.steps)
+        return self.time
+
+    def run(self, progress: Callable[[float], None] | None = None) -> SimulationResult:
+        """Initialize, step to the stop time, terminate and free; returns the whole result.
+
+        Raises
+        ------
+        StepFailedError
+            When a component fails; its ``result`` holds the samples up to the failure, marked
+            incomplete. All instances are freed either way.
+        """
+        try:
+            if not self._initialized:
+                self.initialize()
+            self.run_until(self.stop, progress)
+            self.terminate()
+        except ComponentError as error:
+            raise StepFailedError(error, self.result()) from error
+        finally:
+            self.close()
+        return self.result()
+
+    def terminate(self) -> None:
+        """Terminate every instance (before :meth:`close`)."""
+        for component in self._instantiated:
+            component.terminate()
+
+    def close(self) -> None:
+        """Free every instance; safe to call more than once and after any failure."""
+        if self._closed:
+            return
+        self._closed = True
+        errors = []
+        for component in self._instantiated:
+            try:
+                component.free()
+            except Exception as error:  # keep freeing the others
+                errors.append(f"{component.name}: {error}")
+        self._instantiated = []
+        if errors:
+            self.warnings.append("freeing instances: " + "; ".join(errors))
+
+    def __enter__(self) -> "Master":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- values -----------------------------------------------------------------------------
+    def _split(self, reference: str) -> tuple[Component, str]:
+        instance, _, variable = reference.partition(".")
+        component = self.components.get(instance)
+        if component is None:
+            raise SystemDescriptionError(f"{reference!r}: unknown instance {instance!r}{did_you_mean(instance, self.components)}")
+        if variable not in component.variables:
+            raise SystemDescriptionError(f"{reference!r}: {instance} has no variable {variable!r}{did_you_mean(variable, component.variables)}")
+        return component, variable
+
+    def get(self, reference: str):
+        """Current value of ``instance.variable`` read from the component."""
+        component, variable = self._split(reference)
+        return component.reader([variable])()[0]
+
+    def set(self, reference: str, value) -> None:
+        """Set ``instance.variable`` on the component now (a connection overwrites it at the next step)."""
+        component, variable = self._split(reference)
+        component.writer([variable])([value])
+
+    # -- results ----------------------------------------------------------------------------
+    def _record(self) -> None:
+        row = [self.time]
+        for spec in self.system.components:
+            row.extend(self.published[spec.name])
+        self.recorder.record(row)
+
+    def column_names(self) -> list[str]:
+        """``instance.variable`` for every recorded output, in column order."""
+        return [f"{spec.name}.{name}" for spec in self.system.components for name in self.ports[spec.name].outputs]
+
+    def result(self) -> SimulationResult:
+        """The samples so far; ``complete`` once the stop time is reached."""
+        if self.recorder is None:
+            return Recorder([], 0).result(False, {})
+        metadata = {"coupling": self.coupling, "step_size": self.step_size, "order": list(self.order),
+                    "warnings": list(self.warnings), "stepping": self.stepping}
+        return self.recorder.result(self.index >= self.steps, metadata)

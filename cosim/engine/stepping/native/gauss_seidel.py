@@ -1,0 +1,150 @@
+"""The ctypes side of ``gauss_seidel.c``: the compiled single-rate Gauss-Seidel pass.
+
+:class:`CompiledPass` lays the master's wiring out as C structures once (value references,
+positions, connection sources and buffers), then runs any number of base steps in one call.
+It keeps every array it hands to C alive for as long as it lives.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from cosim.fmi.native_calls import NativeCalls
+
+__all__ = ["CALL_NAMES", "DONE", "ELEMENT_TYPES", "FAILED", "NON_FINITE", "TERMINATE", "WARNING", "CompiledPass",
+           "StepReport"]
+
+# Element types of the FMU-side value buffers, as gauss_seidel.c numbers them, with their ctypes.
+ELEMENT_TYPES = {
+    "float64": (0, ctypes.c_double), "float32": (1, ctypes.c_float),
+    "int8": (2, ctypes.c_int8), "int16": (3, ctypes.c_int16), "int32": (4, ctypes.c_int32),
+    "uint8": (5, ctypes.c_uint8), "uint16": (6, ctypes.c_uint16), "uint32": (7, ctypes.c_uint32),
+    "fmi2Boolean": (8, ctypes.c_int), "bool": (9, ctypes.c_bool),
+}
+DONE, FAILED, WARNING, NON_FINITE, TERMINATE = 0, 1, 2, 3, 4
+CALL_NAMES = ("set", "doStep", "get")
+
+
+class _Group(ctypes.Structure):
+    _fields_ = [("type", ctypes.c_int), ("function", ctypes.c_void_p), ("vrs", ctypes.POINTER(ctypes.c_uint)),
+                ("count", ctypes.c_size_t), ("positions", ctypes.POINTER(ctypes.c_int)), ("buffer", ctypes.c_void_p)]
+
+
+class _Component(ctypes.Structure):
+    _fields_ = [("version", ctypes.c_int), ("instance", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
+                ("n_outputs", ctypes.c_int), ("outputs", ctypes.POINTER(ctypes.c_double)),
+                ("n_inputs", ctypes.c_int), ("inputs", ctypes.POINTER(ctypes.c_double)),
+                ("source_component", ctypes.POINTER(ctypes.c_int)), ("source_output", ctypes.POINTER(ctypes.c_int)),
+                ("factor", ctypes.POINTER(ctypes.c_double)), ("offset", ctypes.POINTER(ctypes.c_double)),
+                ("scaled", ctypes.POINTER(ctypes.c_int)),
+                ("n_get", ctypes.c_int), ("get", ctypes.POINTER(_Group)),
+                ("n_set", ctypes.c_int), ("set", ctypes.POINTER(_Group)),
+                ("n_reals", ctypes.c_int), ("reals", ctypes.POINTER(ctypes.c_int))]
+
+
+class StepReport(ctypes.Structure):
+    """How a :meth:`CompiledPass.run` ended: ``code`` (DONE, FAILED, WARNING, NON_FINITE, TERMINATE), the
+    ``component`` (declaration index), the ``call`` (index into CALL_NAMES), the FMI ``status``,
+    and the number of ``steps`` completed and recorded."""
+
+    _fields_ = [("code", ctypes.c_int), ("component", ctypes.c_int), ("call", ctypes.c_int),
+                ("status", ctypes.c_int), ("steps", ctypes.c_long)]
+
+
+def _array(ctype, values):
+    return (ctype * max(len(values), 1))(*values)
+
+
+class CompiledPass:
+    """The wiring of a single-rate Gauss-Seidel system, ready for ``hc_run``.
+
+    Parameters
+    ----------
+    library : ctypes.CDLL
+        The compiled ``gauss_seidel.c``.
+    calls : list of NativeCalls
+        Per component, in declaration order (the order of the recorded columns).
+    output_kinds : list of list of str
+        Per component, the type of each output (``Real``, ``Integer``, ``Boolean``).
+    sources : list of list of (component index, output index, factor, offset, scaled)
+        Per component, the source of each input, in the order of its writer.
+    order : list of int
+        The Gauss-Seidel order, as declaration indices.
+    """
+
+    def __init__(self, library: ctypes.CDLL, calls: list[NativeCalls], output_kinds: list[list[str]],
+                 sources: list[list[tuple[int, int, float, float, bool]]], order: list[int]) -> None:
+        self._run = library.hc_run
+        self._run.restype = ctypes.c_int
+        self._keep: list = []
+        self.output_kinds = output_kinds
+        self.width = 1 + sum(len(kinds) for kinds in output_kinds)
+        self._outputs = [np.zeros(max(len(kinds), 1)) for kinds in output_kinds]
+        self._components = (_Component * len(calls))()
+        for index, (call, kinds, feeds) in enumerate(zip(calls, output_kinds, sources)):
+            self._components[index] = self._component(call, kinds, feeds, self._outputs[index])
+        self._order = _array(ctypes.c_int, order)
+        self._warned = _array(ctypes.c_int, [0] * len(calls))
+        self.report = StepReport()
+
+    def _groups(self, entries) -> tuple[int, ctypes.Array]:
+        groups = (_Group * max(len(entries), 1))()
+        for slot, (element, function, vrs, positions) in enumerate(entries):
+            code, ctype = ELEMENT_TYPES[element]
+            vr_array = _array(ctypes.c_uint, vrs)
+            position_array = _array(ctypes.c_int, positions)
+            buffer = (ctype * max(len(vrs), 1))()
+            self._keep += [vr_array, position_array, buffer]
+            groups[slot] = _Group(code, function, vr_array, len(vrs), position_array, ctypes.cast(buffer, ctypes.c_void_p))
+        self._keep.append(groups)
+        return len(entries), groups
+
+    def _component(self, call: NativeCalls, kinds: list[str], feeds, outputs: np.ndarray) -> _Component:
+        n_get, get = self._groups(call.get)
+        n_set, set_ = self._groups(call.set)
+        inputs = np.zeros(max(len(feeds), 1))
+        arrays = [
+            _array(ctypes.c_int, [f[0] for f in feeds]), _array(ctypes.c_int, [f[1] for f in feeds]),
+            _array(ctypes.c_double, [f[2] for f in feeds]), _array(ctypes.c_double, [f[3] for f in feeds]),
+            _array(ctypes.c_int, [int(f[4]) for f in feeds]),
+            _array(ctypes.c_int, [i for i, kind in enumerate(kinds) if kind == "Real"]),
+        ]
+        self._keep += [inputs, *arrays]
+        double_pointer = ctypes.POINTER(ctypes.c_double)
+        return _Component(call.version, call.instance, call.do_step, len(kinds), outputs.ctypes.data_as(double_pointer),
+                          len(feeds), inputs.ctypes.data_as(double_pointer), *arrays[:5], n_get, get, n_set, set_,
+                          sum(kind == "Real" for kind in kinds), arrays[5])
+
+    def publish(self, index: int, values: list) -> None:
+        """Set component ``index``'s published outputs (before a run: its values so far)."""
+        self._outputs[index][:len(values)] = values
+
+    def published(self, index: int) -> list:
+        """Component ``index``'s published outputs as Python values (float, int, bool by type)."""
+        return self.typed(index, self._outputs[index].tolist())
+
+    def typed(self, index: int, values: list[float]) -> list:
+        """``values`` (doubles, one per output of component ``index``) as float, int or bool by type."""
+        return [value if kind == "Real" else (value != 0.0) if kind == "Boolean" else int(value)
+                for value, kind in zip(values, self.output_kinds[index])]
+
+    def warned(self) -> list[int]:
+        """Declaration indices of the components whose doStep warned in the last step run."""
+        return [i for i in range(len(self.output_kinds)) if self._warned[i]]
+
+    def run(self, start: float, step: float, stop: float, total: int, first: int, count: int,
+            stop_on_warning: bool, rows: np.ndarray) -> StepReport:
+        """Run base steps ``first .. first + count - 1``, recording into ``rows`` (count x width).
+
+        Returns the report; its ``steps`` rows of ``rows`` are filled.
+        """
+        if rows.shape != (count, self.width) or rows.dtype != np.float64 or not rows.flags.c_contiguous:
+            raise ValueError(f"rows must be a C-contiguous float64 array of shape ({count}, {self.width})")
+        self._run(self._components, ctypes.c_int(len(self.output_kinds)), self._order, ctypes.c_double(start),
+                  ctypes.c_double(step), ctypes.c_double(stop), ctypes.c_long(total), ctypes.c_long(first),
+                  ctypes.c_long(count), ctypes.c_int(int(stop_on_warning)),
+                  rows.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), ctypes.c_int(self.width), self._warned,
+                  ctypes.byref(self.report))
+        return self.report

@@ -1,0 +1,120 @@
+"""Per-process caches for opening FMUs: extractions, parsed model descriptions, fmpy bindings.
+
+A sweep or a reproduction opens the same FMUs run after run; each of these is done once per FMU
+file and process. Everything cached here is only read after it is made.
+"""
+
+from __future__ import annotations
+
+import atexit
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+from cosim.errors import SystemDescriptionError
+from cosim.fmi.archive import check_archive, extract_archive
+
+__all__ = ["extracted", "read_description", "signatures_cached", "drop_repeated_path_entries", "remove_extracted"]
+
+# One extraction per FMU file and process: instances of the same FMU share its (read-only)
+# folder, as FMI allows; a sweep or a reproduction then unpacks each FMU once, not once a run.
+# The folders are removed when the process ends.
+_EXTRACTED: dict[tuple, Path] = {}
+
+
+def extracted(path: Path) -> Path:
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+    folder = _EXTRACTED.get(key)
+    if folder is None or not (folder / "modelDescription.xml").exists():
+        folder = extract_archive(path, prefix="hopper-cosim-fmu-")
+        if not _EXTRACTED:
+            atexit.register(remove_extracted)
+        _EXTRACTED[key] = folder
+    return folder
+
+
+def remove_extracted() -> None:
+    for folder in _EXTRACTED.values():
+        shutil.rmtree(folder, ignore_errors=True)
+    _EXTRACTED.clear()
+
+
+_FAST_SLAVES: dict[type, type] = {}
+
+
+def signatures_cached(slave_class: type) -> type:
+    """``slave_class`` (fmpy's FMU2Slave or FMU3Slave) made to bind its C functions from a
+    per-class table. fmpy derives each function's argument types with ``inspect.signature`` on
+    every instance, about 1 ms an FMU; the table is taken from the first instance and reused.
+    Should fmpy's internals differ, the subclass falls back to fmpy's own binding."""
+    fast = _FAST_SLAVES.get(slave_class)
+    if fast is not None:
+        return fast
+    signatures: dict[str, tuple] = {}
+
+    def _loadFunctions(self) -> None:
+        if signatures:
+            try:
+                for name, (argnames, argtypes, restype) in signatures.items():
+                    function = getattr(self.dll, name)
+                    function.argnames, function.argtypes, function.restype = argnames, argtypes, restype
+                    self._functions[name] = function
+                return
+            except AttributeError:  # a library without one of the functions: let fmpy say so
+                self._functions.clear()
+        slave_class._loadFunctions(self)
+        if not signatures:
+            signatures.update({name: (getattr(f, "argnames", None), f.argtypes, f.restype)
+                               for name, f in self._functions.items()})
+
+    fast = _FAST_SLAVES[slave_class] = type(slave_class.__name__, (slave_class,), {"_loadFunctions": _loadFunctions})
+    return fast
+
+
+def drop_repeated_path_entries() -> None:
+    """pythonfmu puts the FMU's resources folder at the front of ``sys.path`` at every
+    instantiation; without this, a sweep's worker would grow it by one entry per FMU and run.
+    The first occurrence of each entry is the one imports use, so dropping repeats changes
+    nothing else."""
+    if len(sys.path) != len(set(sys.path)):
+        sys.path[:] = list(dict.fromkeys(sys.path))
+
+
+# Parsed model descriptions by FMU file (path, size, modification time): a sweep or a
+# reproduction opens the same FMUs run after run. Descriptions are only read, never changed.
+_DESCRIPTIONS: dict[tuple, Any] = {}
+
+
+def read_description(path: Path):
+    try:
+        stat = path.stat()
+    except OSError:
+        stat = None
+    key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns) if stat else None
+    if key in _DESCRIPTIONS:
+        return _DESCRIPTIONS[key]
+    description = _parse_description(path)
+    if key is not None:
+        _DESCRIPTIONS[key] = description
+    return description
+
+
+def _parse_description(path: Path):
+    from fmpy import read_model_description
+
+    if not path.is_file():
+        raise SystemDescriptionError(f"{path}: no such FMU file")
+    names = [entry.filename for entry in check_archive(path)]
+    if "modelDescription.xml" not in names:
+        raise SystemDescriptionError(f"{path}: not an FMU: the archive has no modelDescription.xml")
+    try:
+        description = read_model_description(str(path), validate=False)
+    except Exception as error:  # fmpy raises assorted errors on malformed descriptions
+        raise SystemDescriptionError(f"{path}: cannot read the model description: {error}") from None
+    if description.fmiVersion not in ("2.0", "3.0"):
+        raise SystemDescriptionError(f"{path}: FMI {description.fmiVersion} is not supported (FMI 2.0 and 3.0 co-simulation)")
+    if description.coSimulation is None:
+        raise SystemDescriptionError(f"{path}: the FMU has no co-simulation interface (model exchange only)")
+    return description

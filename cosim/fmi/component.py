@@ -1,0 +1,131 @@
+"""The interface the master drives: one simulation unit with the FMI co-simulation life cycle.
+
+The master talks to a component through :class:`Component` only, so it runs any FMU (Python
+or not) and, in tests, mock components. Values move through *readers* and *writers* made once
+per set of variables, so the hot loop does no name lookups and builds no ctypes arrays.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from cosim.errors import ComponentError
+
+__all__ = ["VariableInfo", "Component"]
+
+
+@dataclass(frozen=True)
+class VariableInfo:
+    """What the master needs to know of one variable.
+
+    Attributes
+    ----------
+    name : str
+    value_reference : int
+    type : str
+        ``Real``, ``Integer``, ``Boolean``, ``String`` or ``Enumeration``.
+    causality : str
+        ``parameter``, ``calculatedParameter``, ``input``, ``output``, ``local``, ``independent``.
+    variability : str
+    unit : str or None
+    start : Any
+    """
+
+    name: str
+    value_reference: int
+    type: str
+    causality: str
+    variability: str
+    unit: str | None = None
+    start: Any = None
+
+
+class Component(ABC):
+    """One simulation unit, with the FMI co-simulation life cycle.
+
+    Attributes
+    ----------
+    name : str
+        Instance name.
+    variables : dict of str to VariableInfo
+        Every variable, by name.
+    """
+
+    name: str
+    variables: dict[str, VariableInfo]
+
+    @abstractmethod
+    def output_dependencies(self) -> dict[str, set[str] | None]:
+        """For each output, the inputs it depends on directly (None: unknown, assume all)."""
+
+    @abstractmethod
+    def instantiate(self) -> None: ...
+
+    @abstractmethod
+    def setup(self, start_time: float, stop_time: float) -> None:
+        """Set up the experiment and enter initialization mode."""
+
+    @abstractmethod
+    def exit_initialization(self) -> None: ...
+
+    @abstractmethod
+    def reader(self, names: list[str]) -> Callable[[], list]:
+        """A function returning the current values of ``names``, in that order."""
+
+    @abstractmethod
+    def writer(self, names: list[str]) -> Callable[[list], None]:
+        """A function setting ``names`` to the values it is given, in that order."""
+
+    @abstractmethod
+    def do_step(self, time: float, step_size: float) -> int:
+        """Advance from ``time`` by ``step_size``; returns the FMI status (0 ok, 1 warning)."""
+
+    @abstractmethod
+    def terminate(self) -> None: ...
+
+    @abstractmethod
+    def free(self) -> None:
+        """Release everything; safe to call twice and after any failure."""
+
+    def log_messages(self) -> list[str]:
+        """The component's own log, most recent last."""
+        return []
+
+    @property
+    def can_save_state(self) -> bool:
+        """Whether :meth:`save_state` and :meth:`restore_state` work (FMI canGetAndSetFMUstate)."""
+        return False
+
+    def save_state(self):
+        """A snapshot of the whole state, for :meth:`restore_state`."""
+        raise NotImplementedError(f"{self.name} cannot save its state")
+
+    def restore_state(self, state) -> None:
+        """Go back to a :meth:`save_state` snapshot."""
+        raise NotImplementedError(f"{self.name} cannot restore its state")
+
+    def discard_state(self, state) -> None:
+        """Release a snapshot."""
+
+    # -- compiled stepping ------------------------------------------------------------------------
+    def native_calls(self, outputs: list[str], inputs: list[str]):
+        """The raw FMI entry points reading ``outputs`` and writing ``inputs``, as a
+        :class:`cosim.fmi.native_calls.NativeCalls`, for the master's compiled pass; None
+        when the component has none (then the master steps it from Python)."""
+        return None
+
+    def stepped_natively(self, time: float) -> None:
+        """The compiled pass advanced (or stopped) this component at ``time`` [s]."""
+        self._native_time = time
+
+    def call_failed(self, call: str, status: int) -> ComponentError:
+        """The error of an FMI ``call`` the compiled pass made, which returned ``status``."""
+        return ComponentError(self.name, call, getattr(self, "_native_time", None), f"status {status}", status,
+                              self.log_messages())
+
+    def termination_requested(self, status: int) -> ComponentError:
+        """The error for a doStep after which the FMU asked to terminate the simulation (FMI 3)."""
+        return ComponentError(self.name, "doStep", getattr(self, "_native_time", None),
+                              "the FMU asked to terminate the simulation", status, self.log_messages())

@@ -1,0 +1,120 @@
+"""FMI 3.0 co-simulation FMUs for the master, through fmpy's FMU3Slave and raw calls.
+
+The master sees the same :class:`~cosim.fmi.component.Component` interface as for FMI 2; FMI 3
+types map onto the master's groups (Float64 and Float32 are Real, the integer types Integer).
+Event mode, clocks, arrays and intermediate updates are not used.
+"""
+
+from __future__ import annotations
+
+from ctypes import byref, c_bool, c_double
+from pathlib import Path
+
+from cosim.fmi.caches import extracted, signatures_cached
+from cosim.fmi.component import VariableInfo
+from cosim.fmi.fmi2 import LOG_LIMIT, FmuComponent
+from cosim.errors import SystemDescriptionError
+
+__all__ = ["Fmu3Component", "FMI3_TYPES"]
+
+# FMI 3 type -> (the master's group, fmpy ctypes type name, getter, setter)
+FMI3_TYPES = {
+    "Float64": ("Real", "fmi3Float64", "fmi3GetFloat64", "fmi3SetFloat64"),
+    "Float32": ("Real", "fmi3Float32", "fmi3GetFloat32", "fmi3SetFloat32"),
+    "Int32": ("Integer", "fmi3Int32", "fmi3GetInt32", "fmi3SetInt32"),
+    "Int16": ("Integer", "fmi3Int16", "fmi3GetInt16", "fmi3SetInt16"),
+    "Int8": ("Integer", "fmi3Int8", "fmi3GetInt8", "fmi3SetInt8"),
+    "UInt32": ("Integer", "fmi3UInt32", "fmi3GetUInt32", "fmi3SetUInt32"),
+    "UInt16": ("Integer", "fmi3UInt16", "fmi3GetUInt16", "fmi3SetUInt16"),
+    "UInt8": ("Integer", "fmi3UInt8", "fmi3GetUInt8", "fmi3SetUInt8"),
+    "Int64": ("Integer", "fmi3Int64", "fmi3GetInt64", "fmi3SetInt64"),
+    "UInt64": ("Integer", "fmi3UInt64", "fmi3GetUInt64", "fmi3SetUInt64"),
+    "Enumeration": ("Integer", "fmi3Int64", "fmi3GetInt64", "fmi3SetInt64"),
+    "Boolean": ("Boolean", "fmi3Boolean", "fmi3GetBoolean", "fmi3SetBoolean"),
+}
+
+
+class Fmu3Component(FmuComponent):
+    """An FMI 3.0 co-simulation FMU."""
+
+    def __init__(self, name: str, path: Path, description=None) -> None:
+        super().__init__(name, path, description)
+        # Report FMI 3 types in the master's terms, so connections check across FMI versions.
+        self.fmi3_types = {v.name: v.type for v in self.description.modelVariables}
+        self.variables = {
+            name: VariableInfo(info.name, info.value_reference, FMI3_TYPES.get(info.type, (info.type,))[0],
+                               info.causality, info.variability, info.unit, info.start)
+            for name, info in self.variables.items()
+        }
+        self._step_flags = (c_bool(), c_bool(), c_bool(), c_double())
+
+    def instantiate(self) -> None:
+        from fmpy.fmi3 import FMU3Slave
+
+        self._directory = str(extracted(self.path))
+        fmu = self._load(signatures_cached(FMU3Slave))
+
+        def log_message(environment, status, category, message):
+            labels = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal"}
+            self._log.append(f"[{labels.get(status, status)}] {message.decode(errors='replace') if message else ''}")
+            del self._log[:-LOG_LIMIT]
+
+        self._call("instantiate", lambda: fmu.instantiate(loggingOn=True, logMessage=log_message))
+        self._fmu = fmu
+
+    def setup(self, start_time: float, stop_time: float) -> None:
+        self._time = start_time
+        self._call("enterInitializationMode",
+                   lambda: self._fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time))
+
+    _passes_value_count = True
+
+    # The compiled pass's buffer types by FMI 3 type. 64-bit integers (and enumerations, which
+    # are Int64) are left to the Python pass: the compiled pass carries values as doubles,
+    # exact for integers up to 2^53 only.
+    _FMI3_ELEMENTS = {"Float64": "float64", "Float32": "float32", "Int8": "int8", "Int16": "int16",
+                      "Int32": "int32", "UInt8": "uint8", "UInt16": "uint16", "UInt32": "uint32", "Boolean": "bool"}
+    _VERSION, _DO_STEP = 3, "fmi3DoStep"
+
+    def _element(self, group: str, name: str) -> str | None:
+        return self._FMI3_ELEMENTS.get(self.fmi3_types[name])
+
+    def _groups(self, names: list[str]):
+        import fmpy.fmi3 as fmi3
+
+        groups: dict[str, list[int]] = {}
+        for position, name in enumerate(names):
+            kind = self.fmi3_types[name]
+            if kind not in FMI3_TYPES:
+                raise SystemDescriptionError(f"{self.name}.{name}: FMI 3 {kind} variables cannot be exchanged")
+            groups.setdefault(kind, []).append(position)
+        prepared = []
+        for kind, positions in groups.items():
+            group, ctype, getter, setter = FMI3_TYPES[kind]
+            vrs = (fmi3.fmi3ValueReference * len(positions))(*(self.variables[names[p]].value_reference for p in positions))
+            prepared.append((group, positions, vrs, (getattr(fmi3, ctype) * len(positions))(), getter, setter))
+        return prepared
+
+    def do_step(self, time: float, step_size: float) -> int:
+        self._time = time
+        if self._do_step is None:
+            self._do_step = self._raw("fmi3DoStep")
+        event, terminate, early, last = self._step_flags
+        status = self._do_step(self._fmu.component, time, step_size, True, byref(event), byref(terminate),
+                               byref(early), byref(last))
+        if status > 1:
+            raise self._failed("doStep", status)
+        if terminate.value:
+            raise self.termination_requested(status)
+        self._time = time + step_size
+        return status
+
+    def save_state(self):
+        return self._call("getFMUState", self._fmu.getFMUState)
+
+    def restore_state(self, state) -> None:
+        self._call("setFMUState", lambda: self._fmu.setFMUState(state))
+
+    def discard_state(self, state) -> None:
+        if self._fmu is not None:
+            self._call("freeFMUState", lambda: self._fmu.freeFMUState(state))

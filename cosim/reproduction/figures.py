@@ -1,0 +1,101 @@
+"""The thesis's figures 6.1 to 6.6 (and an undisturbed overview) from a reproduction's runs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+from cosim.result import save_figure
+
+__all__ = ["write_figures", "FIGURES"]
+
+FIGURES = {
+    "drop": ("fig6_1_drop_com.png", "fig6_2_drop_toe_force.png", "fig6_3_drop_motor.png"),
+    "soft": ("fig6_4_soft_com.png", "fig6_5_soft_toe_force.png", "fig6_6_soft_motor.png"),
+    "undisturbed": ("fig_undisturbed.png",),
+}
+_TITLES = {"drop": "unexpected 5 cm drop of the ground", "soft": "unexpected soft ground (10 kN/m)"}
+
+
+def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[Path]:
+    """Write the PNG figures into ``out_dir``; returns their paths.
+
+    Parameters
+    ----------
+    runs : dict
+        ``(scenario, controller, source) -> SimulationResult`` with source ``cosim`` or ``reference``.
+    nominal : controller.NominalHopper
+        For the undisturbed nominal trajectory and the desired force.
+    step_size : float
+        Communication step of the co-simulation runs, for the legends [s].
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    label = f"co-sim, h = {1e3 * step_size:g} ms"
+    for scenario in ("drop", "soft"):
+        com_name, force_name, motor_name = FIGURES[scenario]
+        passive = runs[scenario, "passive", "cosim"]
+        force = runs[scenario, "force", "cosim"]
+        reference = runs[scenario, "force", "reference"]
+        t = force.time
+        y_nominal = nominal.body_height_array(t)
+        f_desired = nominal.desired_force_array(t)
+
+        figure, axis = plt.subplots(figsize=(9, 4.2))
+        axis.plot(t, 1e2 * y_nominal, "k--", lw=1, label="undisturbed nominal")
+        axis.plot(passive.time, 1e2 * passive["plant.body_height"], color="tab:blue", label="passive spring-mass")
+        axis.plot(t, 1e2 * force["plant.body_height"], color="tab:red", label=f"force-controlled ({label})")
+        axis.plot(reference.time, 1e2 * reference["plant.body_height"], color="0.35", lw=0.8, ls=":",
+                  label="force-controlled (monolithic reference)")
+        axis.plot(t, 1e2 * force["ground.ground_height"], color="tab:brown", lw=1, label="ground height")
+        axis.set(xlabel="time [s]", ylabel="height [cm]", title=f"Centre-of-mass trajectories, {_TITLES[scenario]}")
+        axis.legend(fontsize=8, loc="best")
+        axis.grid(alpha=0.3)
+        written.append(save_figure(figure, out_dir / com_name))
+
+        figure, axis = plt.subplots(figsize=(9, 4.2))
+        axis.plot(t, f_desired, "k--", lw=1, label="desired (ideal passive hopper)")
+        axis.plot(passive.time, passive["plant.spring_force"], color="tab:blue", label="passive spring-mass")
+        axis.plot(t, force["plant.spring_force"], color="tab:red", label=f"force-controlled ({label})")
+        axis.plot(reference.time, reference["plant.spring_force"], color="0.35", lw=0.8, ls=":", label="force-controlled (reference)")
+        axis.set(xlabel="time [s]", ylabel="toe force [N]", title=f"Toe-force profiles, {_TITLES[scenario]}")
+        axis.legend(fontsize=8, loc="best")
+        axis.grid(alpha=0.3)
+        written.append(save_figure(figure, out_dir / force_name))
+
+        panels = [
+            ("plant.applied_motor_torque", 1.0, "torque [N.m]"),
+            ("plant.motor_angle", 1.0, "angle [rad]"),
+            ("plant.motor_velocity", 1.0, "velocity [rad/s]"),
+            ("plant.motor_power", 1.0, "motor power [W]"),
+            ("plant.spring_power", 1.0, "spring power [W]"),
+        ]
+        figure, axes = plt.subplots(len(panels), 1, figsize=(9, 9), sharex=True)
+        for axis, (column, scale, ylabel) in zip(axes, panels):
+            axis.plot(t, scale * force[column], color="tab:red", lw=1, label=label)
+            axis.plot(reference.time, scale * reference[column], color="0.35", lw=0.8, ls=":", label="reference")
+            axis.set_ylabel(ylabel, fontsize=8)
+            axis.grid(alpha=0.3)
+        axes[0].legend(fontsize=8, loc="upper right")
+        axes[0].set_title(f"Force-controlled motor, {_TITLES[scenario]}")
+        axes[-1].set_xlabel("time [s]")
+        written.append(save_figure(figure, out_dir / motor_name))
+
+    passive = runs["undisturbed", "passive", "cosim"]
+    force = runs["undisturbed", "force", "cosim"]
+    figure, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    axes[0].plot(passive.time, 1e2 * passive["plant.body_height"], color="tab:blue", label="passive")
+    axes[0].plot(force.time, 1e2 * force["plant.body_height"], color="tab:red", ls="--", label=f"force-controlled ({label})")
+    axes[0].set_ylabel("height [cm]")
+    axes[0].legend(fontsize=8)
+    axes[0].set_title("Undisturbed: force-controlled vs passive hopper")
+    axes[1].plot(force.time, force["plant.motor_power"], color="tab:red", lw=1)
+    axes[1].set(xlabel="time [s]", ylabel="motor power [W]")
+    for axis in axes:
+        axis.grid(alpha=0.3)
+    written.append(save_figure(figure, out_dir / FIGURES["undisturbed"][0]))
+    return written

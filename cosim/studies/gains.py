@@ -1,0 +1,123 @@
+"""Reference-model sweeps used by the reproduction: controller gains and reflected inertia.
+
+Each point runs the drop and soft scenarios in the monolithic reference (the continuous system
+the thesis simulated) at a tolerance loose enough to be fast and tight enough that the metrics
+agree with rtol 1e-10 to the digits reported (checked: max CoM error and RMS force error equal
+to 0.01 mm and 0.01 N). Points run in parallel worker processes.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import Executor, ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+from cosim.analysis.cases import reference_case
+from cosim.analysis.claims import gain_dependent_claims, soft_stance_motor_angles
+from cosim.analysis.metrics import RunMetrics, compute_metrics
+from cosim.analysis.reference.simulate import ReferenceOptions, simulate_reference
+
+__all__ = ["ReferenceJob", "run_reference_job", "run_jobs", "default_processes", "SweepPoint", "gain_sweep", "inertia_sweep", "SWEEP_OPTIONS"]
+
+SWEEP_OPTIONS = ReferenceOptions(rtol=1e-6, atol=1e-8, sample_interval=5e-4)
+
+
+@dataclass(frozen=True)
+class ReferenceJob:
+    """One reference run: scenario, controller kind, overrides, optional bandwidths [Hz]."""
+
+    scenario: str
+    controller: str
+    assignments: tuple[str, ...] = ()
+    bandwidths: tuple[float, float] | None = None
+    options: ReferenceOptions = ReferenceOptions()
+    keep_result: bool = True
+
+
+def run_reference_job(job: ReferenceJob):
+    """Run one job; returns ``(result or None, metrics, controller, soft-stance motor angles)``."""
+    case = reference_case(job.scenario, job.controller, list(job.assignments))
+    controller = case.controller
+    if controller is not None and job.bandwidths is not None:
+        controller = controller.with_bandwidths(*job.bandwidths)
+    result = simulate_reference(case.plant, case.schedule, controller, 3.0 * case.nominal.period, job.options)
+    metrics = compute_metrics(result, case.nominal, case.plant.motor_torque_limit)
+    angles = soft_stance_motor_angles(metrics, result) if job.scenario == "soft" else None
+    return (result if job.keep_result else None), metrics, controller, angles
+
+
+def default_processes() -> int:
+    """Worker processes to use: the cores there are, at most 2 (this project's machines)."""
+    return min(2, os.cpu_count() or 1)
+
+
+def run_jobs(jobs: list[ReferenceJob], executor: Executor | None = None) -> list:
+    """Run jobs on ``executor`` (None: a pool of :func:`default_processes`, or here if 1); in job order."""
+    if executor is not None:
+        return list(executor.map(run_reference_job, jobs))
+    if default_processes() <= 1 or len(jobs) <= 1:
+        return [run_reference_job(job) for job in jobs]
+    with ProcessPoolExecutor(max_workers=default_processes()) as pool:
+        return list(pool.map(run_reference_job, jobs))
+
+
+@dataclass
+class SweepPoint:
+    """Drop and soft outcome of one gain setting (or inertia)."""
+
+    force_hz: float
+    retract_hz: float
+    reflected_inertia: float
+    drop: RunMetrics
+    soft: RunMetrics
+    drop_ratio: float
+    soft_ratio: float
+    claims: dict = field(default_factory=dict)
+
+    @property
+    def score(self) -> float:
+        """The criterion: the worse of the two CoM deviations relative to the passive hopper's."""
+        return max(self.drop_ratio, self.soft_ratio)
+
+    @property
+    def motor_work(self) -> float:
+        """Positive motor work of both runs [J], the tie-break."""
+        return self.drop.motor_positive_work + self.soft.motor_positive_work
+
+
+def _points(settings: list[tuple[float, float, float]], executor: Executor | None) -> list[SweepPoint]:
+    jobs = []
+    for scenario in ("drop", "soft"):
+        jobs.append(ReferenceJob(scenario, "passive", options=SWEEP_OPTIONS, keep_result=False))
+    for force_hz, retract_hz, inertia in settings:
+        assignments = (f"plant.reflected_inertia={inertia}", f"controller.reflected_inertia={inertia}")
+        for scenario in ("drop", "soft"):
+            jobs.append(ReferenceJob(scenario, "force", assignments, (force_hz, retract_hz), SWEEP_OPTIONS, False))
+    outcomes = run_jobs(jobs, executor)
+    passive = {"drop": outcomes[0][1], "soft": outcomes[1][1]}  # a locked motor does not see the inertia
+    nominal = reference_case("drop", "passive").nominal
+    points = []
+    for i, (force_hz, retract_hz, inertia) in enumerate(settings):
+        drop, soft = outcomes[2 + 2 * i][1], outcomes[3 + 2 * i][1]
+        claims = gain_dependent_claims(drop, soft, outcomes[3 + 2 * i][3], passive["drop"], passive["soft"],
+                                       nominal.peak_force, nominal.initial_body_height)
+        points.append(SweepPoint(force_hz, retract_hz, inertia, drop, soft,
+                                 drop.max_body_error_mm / passive["drop"].max_body_error_mm,
+                                 soft.max_body_error_mm / passive["soft"].max_body_error_mm, claims))
+    return points
+
+
+def gain_sweep(force_bandwidths: list[float], retract_bandwidths: list[float], inertia: float = 1.0,
+               executor: Executor | None = None) -> tuple[list[SweepPoint], SweepPoint]:
+    """Critically damped gains over a grid of bandwidths [Hz]; returns all points and the best
+    (lowest score, then least positive motor work)."""
+    settings = [(f, r, inertia) for f in force_bandwidths for r in retract_bandwidths]
+    points = _points(settings, executor)
+    best = min(points, key=lambda p: (round(p.score, 6), p.motor_work))
+    return points, best
+
+
+def inertia_sweep(inertias: list[float], force_hz: float, retract_hz: float, executor: Executor | None = None) -> list[SweepPoint]:
+    """Drop and soft at each reflected inertia [kg.m2], gains critically damped on its J at the
+    given bandwidths (so the loop dynamics are the same and only the motor's mass changes)."""
+    return _points([(force_hz, retract_hz, inertia) for inertia in inertias], executor)

@@ -1,0 +1,289 @@
+"""System descriptions: components, connections and the experiment, from TOML.
+
+A system file names each component (instance name, FMU, start values, step multiple), the
+connections (``from = "plant.spring_deflection"``, ``to = "controller.spring_deflection"``,
+optionally ``factor`` and ``offset`` for a unit change: target = factor * source + offset) and
+the experiment (start, stop, step, coupling, optional order). FMU paths are relative to the
+system file; ``builtin:NAME`` means this project's FMU of that name, built when missing or stale.
+
+Everything is checked on load and every problem is reported at once, with the file and the
+key that holds it.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from cosim.errors import SystemDescriptionError, did_you_mean
+
+__all__ = ["ComponentSpec", "ConnectionSpec", "Experiment", "SystemSpec", "load_system", "COUPLINGS", "SHIPPED_SYSTEMS"]
+
+COUPLINGS = ("gauss-seidel", "jacobi")
+SHIPPED_SYSTEMS = {name: Path(__file__).with_name("shipped") / f"{name}.toml" for name in ("passive", "force")}
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_REFERENCE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\.([A-Za-z_][A-Za-z0-9_.\[\]]*)$")
+
+
+@dataclass(frozen=True)
+class ComponentSpec:
+    """One component: an FMU instance.
+
+    Attributes
+    ----------
+    name : str
+        Instance name, used as the column prefix (``plant.body_height``).
+    fmu : str
+        Path to the FMU (absolute, or relative to the system file) or ``builtin:NAME``.
+    start : dict
+        Start values of parameters and inputs, by variable name.
+    step_multiple : int
+        The component steps every ``step_multiple`` base steps.
+    """
+
+    name: str
+    fmu: str
+    start: dict = field(default_factory=dict)
+    step_multiple: int = 1
+
+
+@dataclass(frozen=True)
+class ConnectionSpec:
+    """An output feeding an input: ``target = factor * source + offset``."""
+
+    source: str
+    target: str
+    factor: float = 1.0
+    offset: float = 0.0
+
+    @property
+    def source_instance(self) -> str:
+        return self.source.split(".", 1)[0]
+
+    @property
+    def source_variable(self) -> str:
+        return self.source.split(".", 1)[1]
+
+    @property
+    def target_instance(self) -> str:
+        return self.target.split(".", 1)[0]
+
+    @property
+    def target_variable(self) -> str:
+        return self.target.split(".", 1)[1]
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """Time grid and coupling.
+
+    Attributes
+    ----------
+    start : float
+        Start time [s].
+    stop : float or None
+        Stop time [s]; None leaves it to the caller (the CLI uses three nominal periods).
+    step : float
+        Base communication step [s], > 0.
+    coupling : str
+        ``gauss-seidel`` or ``jacobi``.
+    order : tuple of str or None
+        Explicit Gauss-Seidel order; None derives it from the FMUs' direct feedthrough.
+    """
+
+    start: float = 0.0
+    stop: float | None = None
+    step: float = 1e-3
+    coupling: str = "gauss-seidel"
+    order: tuple[str, ...] | None = None
+
+
+@dataclass(frozen=True)
+class SystemSpec:
+    """A whole system. ``base_dir`` resolves relative FMU paths; ``source`` names the file."""
+
+    components: tuple[ComponentSpec, ...]
+    connections: tuple[ConnectionSpec, ...]
+    experiment: Experiment = Experiment()
+    base_dir: Path = Path(".")
+    source: str = "<system>"
+    # Keeps a folder alive as long as the system (an extracted SSP's FMUs live there).
+    workspace: object = field(default=None, compare=False, repr=False)
+
+    def component(self, name: str) -> ComponentSpec:
+        """The component called ``name`` (KeyError if there is none)."""
+        for component in self.components:
+            if component.name == name:
+                return component
+        raise KeyError(name)
+
+    def with_fmu(self, instance: str, fmu: str) -> "SystemSpec":
+        """A copy with the FMU of ``instance`` replaced (the one-option controller swap)."""
+        self.component(instance)
+        return replace(self, components=tuple(replace(c, fmu=fmu) if c.name == instance else c for c in self.components))
+
+    def with_start_values(self, values: dict[str, object]) -> "SystemSpec":
+        """A copy with start values ``{"inst.var": value}`` added or overridden."""
+        problems = []
+        updated = {c.name: dict(c.start) for c in self.components}
+        for key, value in values.items():
+            instance, _, variable = key.partition(".")
+            if instance not in updated or not variable:
+                problems.append(f"start value {key!r}: unknown instance {instance!r}{did_you_mean(instance, updated)}; "
+                                f"instances: {', '.join(updated)}")
+                continue
+            updated[instance][variable] = value
+        if problems:
+            raise SystemDescriptionError(problems)
+        return replace(self, components=tuple(replace(c, start=updated[c.name]) for c in self.components))
+
+    def with_experiment(self, **changes) -> "SystemSpec":
+        """A copy with experiment fields changed (None values are ignored)."""
+        changes = {k: v for k, v in changes.items() if v is not None}
+        experiment = replace(self.experiment, **changes)
+        _check_experiment(experiment, f"{self.source}: [experiment]", problems := [])
+        if problems:
+            raise SystemDescriptionError(problems)
+        return replace(self, experiment=experiment)
+
+    def resolve_fmu(self, component: ComponentSpec) -> str:
+        """The FMU path of ``component`` (``builtin:`` kept as is for the caller to build)."""
+        if component.fmu.startswith("builtin:"):
+            return component.fmu
+        path = Path(component.fmu).expanduser()
+        return str(path if path.is_absolute() else (self.base_dir / path))
+
+
+def _number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_experiment(experiment: Experiment, where: str, problems: list[str]) -> None:
+    if not _number(experiment.start):
+        problems.append(f"{where} start = {experiment.start!r}: must be a finite number")
+    if experiment.stop is not None and not _number(experiment.stop):
+        problems.append(f"{where} stop = {experiment.stop!r}: must be a finite number")
+    elif experiment.stop is not None and _number(experiment.start) and not experiment.stop > experiment.start:
+        problems.append(f"{where} stop = {experiment.stop!r}: must be after start = {experiment.start!r}")
+    if not _number(experiment.step) or not experiment.step > 0:
+        problems.append(f"{where} step = {experiment.step!r}: must be a finite number > 0")
+    if experiment.coupling not in COUPLINGS:
+        problems.append(f"{where} coupling = {experiment.coupling!r}: must be one of {', '.join(COUPLINGS)}")
+    if experiment.order is not None and (
+        not isinstance(experiment.order, (list, tuple)) or not all(isinstance(n, str) for n in experiment.order)
+    ):
+        problems.append(f"{where} order = {experiment.order!r}: must be a list of instance names")
+
+
+def _unknown_keys(table: dict, allowed: set[str], where: str, problems: list[str]) -> None:
+    for key in table:
+        if key not in allowed:
+            problems.append(f"{where}: unknown key {key!r}; allowed: {', '.join(sorted(allowed))}")
+
+
+def parse_system(data: dict, base_dir: Path, source: str) -> SystemSpec:
+    """Build and check a :class:`SystemSpec` from parsed TOML data."""
+    problems: list[str] = []
+    _unknown_keys(data, {"components", "connections", "experiment"}, source, problems)
+    components = []
+    raw_components = data.get("components", [])
+    if not isinstance(raw_components, list) or not raw_components:
+        problems.append(f"{source}: needs at least one [[components]] table")
+        raw_components = []
+    names: set[str] = set()
+    for i, raw in enumerate(raw_components):
+        where = f"{source}: components[{i}]"
+        if not isinstance(raw, dict):
+            problems.append(f"{where}: must be a table")
+            continue
+        _unknown_keys(raw, {"name", "fmu", "start", "step_multiple"}, where, problems)
+        name, fmu = raw.get("name"), raw.get("fmu")
+        if not isinstance(name, str) or not _NAME.match(name):
+            problems.append(f"{where}: name = {name!r} must be an identifier (letters, digits, _)")
+            continue
+        where = f"{source}: component {name!r}"
+        if name in names:
+            problems.append(f"{where}: the name is used twice")
+        names.add(name)
+        if not isinstance(fmu, str) or not fmu:
+            problems.append(f"{where}: fmu = {fmu!r} must be a path or builtin:NAME")
+        start = raw.get("start", {})
+        if not isinstance(start, dict):
+            problems.append(f"{where}: start must be a table of variable = value")
+            start = {}
+        for variable, value in start.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                problems.append(f"{where}: start value {variable} = {value!r} is not finite")
+            elif not isinstance(value, (int, float, bool, str)):
+                problems.append(f"{where}: start value {variable} = {value!r} must be a number, boolean or string")
+        multiple = raw.get("step_multiple", 1)
+        if isinstance(multiple, bool) or not isinstance(multiple, int) or multiple < 1:
+            problems.append(f"{where}: step_multiple = {multiple!r} must be an integer >= 1")
+        components.append(ComponentSpec(name, fmu if isinstance(fmu, str) else "", dict(start), multiple))
+
+    connections = []
+    raw_connections = data.get("connections", [])
+    if not isinstance(raw_connections, list):
+        problems.append(f"{source}: connections must be an array of tables")
+        raw_connections = []
+    for i, raw in enumerate(raw_connections):
+        where = f"{source}: connections[{i}]"
+        if not isinstance(raw, dict):
+            problems.append(f"{where}: must be a table with from and to")
+            continue
+        _unknown_keys(raw, {"from", "to", "factor", "offset"}, where, problems)
+        ends = []
+        for key in ("from", "to"):
+            value = raw.get(key)
+            if not isinstance(value, str) or not _REFERENCE.match(value):
+                problems.append(f"{where}: {key} = {value!r} must be instance.variable")
+            ends.append(value)
+        factor, offset = raw.get("factor", 1.0), raw.get("offset", 0.0)
+        for key, value in (("factor", factor), ("offset", offset)):
+            if not _number(value):
+                problems.append(f"{where}: {key} = {value!r} must be a finite number")
+        if all(isinstance(e, str) for e in ends):
+            connections.append(ConnectionSpec(ends[0], ends[1], float(factor) if _number(factor) else 1.0,
+                                              float(offset) if _number(offset) else 0.0))
+
+    raw_experiment = data.get("experiment", {})
+    if not isinstance(raw_experiment, dict):
+        problems.append(f"{source}: [experiment] must be a table")
+        raw_experiment = {}
+    _unknown_keys(raw_experiment, {"start", "stop", "step", "coupling", "order"}, f"{source}: [experiment]", problems)
+    order = raw_experiment.get("order")
+    experiment = Experiment(
+        start=raw_experiment.get("start", 0.0),
+        stop=raw_experiment.get("stop"),
+        step=raw_experiment.get("step", 1e-3),
+        coupling=raw_experiment.get("coupling", "gauss-seidel"),
+        order=tuple(order) if isinstance(order, list) else order,
+    )
+    _check_experiment(experiment, f"{source}: [experiment]", problems)
+    if problems:
+        raise SystemDescriptionError(problems)
+    return SystemSpec(tuple(components), tuple(connections), experiment, base_dir, source)
+
+
+def load_system(path: str | Path) -> SystemSpec:
+    """Read and check a TOML system file (see the module docstring for the format).
+
+    Raises
+    ------
+    SystemDescriptionError
+        For an unreadable file, a TOML syntax error (with its line and column) or any invalid
+        entry (all of them).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise SystemDescriptionError(f"{path}: cannot read the system file: {error.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise SystemDescriptionError(f"{path}: not valid TOML: {error}") from None
+    return parse_system(data, path.resolve().parent, str(path))

@@ -1,0 +1,197 @@
+"""Open a system's components and check the system against their model descriptions.
+
+Pure checks over the system description and the components' declared variables (nothing is
+instantiated): start values, connections, and the Gauss-Seidel order. The master runs them
+before anything is instantiated, and :func:`cosim.system.ssp.export_ssp` runs the same ones
+before it writes an archive, so a system that exports is a system that runs.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from cosim.errors import ConnectionCheckError, SystemDescriptionError, did_you_mean
+from cosim.fmi import Component, open_fmu_component
+from cosim.fmi.builtin import BUILTIN_PREFIX, resolve_builtin
+from cosim.system.spec import ConnectionSpec, SystemSpec
+
+__all__ = ["TYPE_GROUPS", "SETTABLE", "open_components", "check_start_values", "check_connections", "derive_order",
+           "resolve_order", "check_system"]
+
+# The master's exchange groups, by FMI 2 type (FMI 3 components report their types in these terms).
+TYPE_GROUPS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
+SETTABLE = {"parameter", "input"}
+
+
+def open_components(system: SystemSpec, build_dir: Path | None = None) -> dict[str, Component]:
+    """Every component of ``system``, its FMU opened (``builtin:`` FMUs built when missing or stale).
+
+    Raises
+    ------
+    SystemDescriptionError
+        Listing every FMU that cannot be opened, with its component.
+    """
+    components, problems = {}, []
+    for spec in system.components:
+        reference = system.resolve_fmu(spec)
+        try:
+            path = resolve_builtin(reference, build_dir) if reference.startswith(BUILTIN_PREFIX) else Path(reference)
+            components[spec.name] = open_fmu_component(spec.name, path)
+        except SystemDescriptionError as error:
+            problems += [f"{system.source}: component {spec.name!r}: {p}" for p in error.problems]
+    if problems:
+        raise SystemDescriptionError(problems)
+    return components
+
+
+def check_start_values(system: SystemSpec, components: dict[str, Component]) -> None:
+    """Every start value names a parameter or input of its component and fits its type.
+
+    Raises
+    ------
+    SystemDescriptionError
+        Listing every problem.
+    """
+    problems = []
+    for spec in system.components:
+        variables = components[spec.name].variables
+        for name, value in spec.start.items():
+            where = f"{system.source}: start value {spec.name}.{name} = {value!r}"
+            info = variables.get(name)
+            if info is None:
+                problems.append(f"{where}: {spec.name} has no variable {name!r}{did_you_mean(name, variables)}")
+                continue
+            if info.causality not in SETTABLE:
+                problems.append(f"{where}: {name} is an {info.causality}, only parameters and inputs take start values")
+                continue
+            kind = TYPE_GROUPS.get(info.type)
+            ok = (
+                (kind == "Real" and isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value))
+                or (kind == "Integer" and isinstance(value, int) and not isinstance(value, bool))
+                or (kind == "Boolean" and isinstance(value, bool))
+                or (kind == "String" and isinstance(value, str))
+            )
+            if not ok:
+                problems.append(f"{where}: {name} is {info.type}; the value does not fit")
+    if problems:
+        raise SystemDescriptionError(problems)
+
+
+def check_connections(system: SystemSpec, components: dict[str, Component]) -> list[str]:
+    """Both ends exist, output to input, same type group, one source per input, units equal or
+    converted by factor/offset.
+
+    Returns
+    -------
+    list of str
+        Warnings: the inputs that no connection feeds.
+
+    Raises
+    ------
+    ConnectionCheckError
+        Listing every problem.
+    """
+    problems, fed, warnings = [], {}, []
+    source = system.source
+    for connection in system.connections:
+        where = f"{source}: connection {connection.source} -> {connection.target}"
+        ends = []
+        for role, instance, variable, causality in (
+            ("from", connection.source_instance, connection.source_variable, "output"),
+            ("to", connection.target_instance, connection.target_variable, "input"),
+        ):
+            component = components.get(instance)
+            if component is None:
+                problems.append(f"{where}: unknown instance {instance!r}{did_you_mean(instance, components)}")
+                ends.append(None)
+                continue
+            info = component.variables.get(variable)
+            if info is None:
+                problems.append(f"{where}: {instance} has no variable {variable!r}{did_you_mean(variable, component.variables)}")
+                ends.append(None)
+                continue
+            if info.causality != causality:
+                problems.append(f"{where}: {instance}.{variable} is an {info.causality}, a connection goes {role} an {causality}")
+            ends.append(info)
+        out, into = ends
+        if out is not None and into is not None:
+            kinds = (TYPE_GROUPS.get(out.type), TYPE_GROUPS.get(into.type))
+            if kinds[0] != kinds[1]:
+                problems.append(f"{where}: type {out.type} does not match {into.type}")
+            elif kinds[0] == "String":
+                problems.append(f"{where}: String variables cannot be connected")
+            scaled = connection.factor != 1.0 or connection.offset != 0.0
+            if scaled and kinds[0] != "Real":
+                problems.append(f"{where}: factor and offset apply to Real connections only, not {out.type}")
+            if out.unit and into.unit and out.unit != into.unit and not scaled:
+                problems.append(f"{where}: unit {out.unit} does not match {into.unit}; give factor/offset to convert")
+        if connection.target in fed:
+            problems.append(f"{where}: {connection.target} already has a source, {fed[connection.target]}")
+        fed.setdefault(connection.target, connection.source)
+    for name, component in components.items():
+        for info in component.variables.values():
+            if info.causality == "input" and f"{name}.{info.name}" not in fed:
+                warnings.append(f"{source}: input {name}.{info.name} is not connected; it keeps its start value")
+    if problems:
+        raise ConnectionCheckError(problems)
+    return warnings
+
+
+def derive_order(components: dict[str, Component], connections: tuple[ConnectionSpec, ...], declared: list[str]) -> list[str]:
+    """Gauss-Seidel order: a source comes before every component whose outputs depend on the
+    input it feeds. Ties keep the declaration order.
+
+    Raises
+    ------
+    SystemDescriptionError
+        When direct feedthrough closes a loop (an algebraic loop; give the order explicitly).
+    """
+    after: dict[str, set[str]] = {name: set() for name in declared}
+    for connection in connections:
+        source, target = connection.source_instance, connection.target_instance
+        if source == target:
+            continue
+        dependencies = components[target].output_dependencies()
+        if any(deps is None or connection.target_variable in deps for deps in dependencies.values()):
+            after[target].add(source)
+    order: list[str] = []
+    remaining = list(declared)
+    while remaining:
+        ready = [name for name in remaining if after[name] <= set(order)]
+        if not ready:
+            raise SystemDescriptionError(
+                f"algebraic loop: {', '.join(remaining)} feed each other through direct feedthrough; "
+                "give [experiment] order explicitly"
+            )
+        order.append(ready[0])
+        remaining.remove(ready[0])
+    return order
+
+
+def resolve_order(system: SystemSpec, components: dict[str, Component]) -> list[str]:
+    """``[experiment] order`` when given (each instance once), else :func:`derive_order`."""
+    declared = [c.name for c in system.components]
+    if system.experiment.order is None:
+        return derive_order(components, system.connections, declared)
+    order = list(system.experiment.order)
+    if sorted(order) != sorted(declared):
+        raise SystemDescriptionError(
+            f"{system.source}: [experiment] order {order!r} must list each instance once: {', '.join(declared)}"
+        )
+    return order
+
+
+def check_system(system: SystemSpec, components: dict[str, Component]) -> tuple[list[str], list[str]]:
+    """All the checks, in the order a run makes them.
+
+    Returns
+    -------
+    order : list of str
+        The Gauss-Seidel order.
+    warnings : list of str
+        Unconnected inputs.
+    """
+    check_start_values(system, components)
+    warnings = check_connections(system, components)
+    return resolve_order(system, components), warnings

@@ -1,0 +1,68 @@
+"""Build a pythonfmu FMU: the adapter with the physics package it wraps, self-contained.
+
+pythonfmu packs each adapter with the physics package it wraps (and the shared support
+module) into ``resources/``, so an FMU runs in any Python process that has numpy and the
+pythonfmu runtime, from any working directory. Its model description is then completed
+(:mod:`fmus.build.descriptions`) and the source digest added.
+"""
+
+from __future__ import annotations
+
+import importlib
+import io
+import os
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path
+
+from fmus.build.descriptions import complete_model_description
+from fmus.build.specs import ADAPTERS_DIR, DIGEST_ENTRY, ROOT, FmuSpec, source_digest
+
+__all__ = ["build_python_fmu"]
+
+
+def _rewrite(fmu: Path, target: Path, description: bytes, digest: str) -> None:
+    """Copy ``fmu`` to ``target`` with a new model description and the digest, atomically."""
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as result:
+        for item in source.infolist():
+            if item.filename == "modelDescription.xml":
+                continue
+            result.writestr(item.filename, source.read(item.filename))
+        result.writestr("modelDescription.xml", description)
+        result.writestr(DIGEST_ENTRY, digest + "\n")
+    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(buffer.getvalue())
+        os.replace(temporary, target)
+    except BaseException:
+        os.unlink(temporary)
+        raise
+
+
+def build_python_fmu(spec: FmuSpec, out_dir: Path) -> Path:
+    """Build the pythonfmu FMU ``spec`` into ``out_dir`` and return its path."""
+    from pythonfmu import FmuBuilder
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    adapter = importlib.import_module(f"fmus.adapters.{spec.module}")
+    support = ADAPTERS_DIR / "hopper_fmu_support.py"
+    with tempfile.TemporaryDirectory(prefix="hopper-fmu-") as scratch:
+        staging = Path(scratch)
+        # Stage a clean copy of the sources (no caches) for pythonfmu to pack.
+        script = staging / spec.script.name
+        shutil.copy2(spec.script, script)
+        shutil.copy2(support, staging / support.name)
+        shutil.copytree(ROOT / spec.package, staging / spec.package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        raw = FmuBuilder.build_FMU(
+            script, dest=staging / "raw",
+            project_files=[staging / support.name, staging / spec.package],
+            canGetAndSetFMUstate=True, canSerializeFMUstate=True,
+        )
+        with zipfile.ZipFile(raw) as archive:
+            description = complete_model_description(archive.read("modelDescription.xml"), adapter.DIRECT_FEEDTHROUGH)
+        target = out_dir / f"{spec.model_name}.fmu"
+        _rewrite(Path(raw), target, description, source_digest(spec))
+    return target
