@@ -12,7 +12,7 @@ from _common import machine
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from cosim.builtin import resolve_builtin
+from cosim.fmi.builtin import resolve_builtin
 from plant import HopperPlant, PlantParameters
 
 REPEATS = 20000

@@ -15,10 +15,10 @@ import time
 
 from _common import best_of, machine
 
-from cosim.cases import reference_case
-from cosim.master import Master
-from cosim.reference import simulate_reference
-from cosim.runs import prepare_system
+from cosim.analysis.cases import reference_case
+from cosim.engine.master import Master
+from cosim.analysis.reference import simulate_reference
+from cosim.system.presets import prepare_system
 
 SCENARIOS = ("undisturbed", "drop", "soft")
 CONTROLLERS = ("passive", "force")

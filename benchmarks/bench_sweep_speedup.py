@@ -9,9 +9,9 @@ import time
 
 from _common import machine
 
-from cosim.builtin import resolve_builtin
-from cosim.executors import LocalExecutor, bundle_fmus
-from cosim.sweep import grid_study
+from cosim.fmi.builtin import resolve_builtin
+from cosim.studies.executors import LocalExecutor, bundle_fmus
+from cosim.studies.grid import grid_study
 
 GRID = {"plant.reflected_inertia": [0.03, 0.1, 0.3, 1.0], "ground.drop_depth": [0.02, 0.03, 0.04, 0.05]}
 

@@ -1,16 +1,16 @@
-"""A simulation result: sampled columns, the events seen, and an atomic CSV writer."""
+"""A simulation result: sampled columns, the events seen, written as CSV."""
 
 from __future__ import annotations
 
-import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ResultEvent", "SimulationResult", "write_csv_atomically", "write_atomically", "save_figure"]
+from cosim.files import write_csv_atomically
+
+__all__ = ["ResultEvent", "SimulationResult"]
 
 
 @dataclass(frozen=True)
@@ -75,81 +75,3 @@ class SimulationResult:
         data = [self.time, *self.columns.values()]
         header = None if self.complete else "# INCOMPLETE: the run stopped early; rows end at the last good sample"
         return write_csv_atomically(path, names, data, header)
-
-
-def write_atomically(path: str | os.PathLike, data: bytes | str) -> Path:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename:
-    an interrupted write never leaves a truncated file under the final name."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data.encode() if isinstance(data, str) else data)
-        os.replace(temporary, target)
-    except BaseException:
-        os.unlink(temporary)
-        raise
-    return target
-
-
-def save_figure(figure, path: str | os.PathLike) -> Path:
-    """Lay out a finished matplotlib figure, save it as PNG atomically (see
-    :func:`write_atomically`) and close it; returns the path written."""
-    import io
-
-    import matplotlib.pyplot as plt
-
-    try:
-        figure.tight_layout()
-        buffer = io.BytesIO()
-        figure.savefig(buffer, dpi=110, format="png")
-        return write_atomically(path, buffer.getvalue())
-    finally:
-        plt.close(figure)
-
-
-def _format(value: float) -> str:
-    # repr round-trips a float exactly and is deterministic: the same run gives the same bytes.
-    if math.isfinite(value) and value == int(value) and abs(value) < 1e15:
-        return str(int(value))
-    return repr(float(value))
-
-
-def write_csv_atomically(
-    path: str | os.PathLike, names: list[str], columns: list[np.ndarray], comment: str | None = None
-) -> Path:
-    """Write columns to a CSV file through a temporary file and a rename.
-
-    An interrupted write never leaves a truncated file under ``path``.
-
-    Parameters
-    ----------
-    path : path-like
-        Destination.
-    names : list of str
-        Header row.
-    columns : list of numpy.ndarray
-        Equal-length columns; booleans are written as 0/1.
-    comment : str, optional
-        A first line, written as is (it should start with ``#``).
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    arrays = [np.asarray(c, dtype=float) for c in columns]
-    lengths = {len(a) for a in arrays}
-    if len(lengths) > 1:
-        raise ValueError(f"columns of unequal length {sorted(lengths)} for {target}")
-    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
-    try:
-        with os.fdopen(handle, "w", newline="") as stream:
-            if comment:
-                stream.write(comment + "\n")
-            stream.write(",".join(names) + "\n")
-            for row in zip(*(a.tolist() for a in arrays)):
-                stream.write(",".join(_format(v) for v in row) + "\n")
-        os.replace(temporary, target)
-    except BaseException:
-        os.unlink(temporary)
-        raise
-    return target

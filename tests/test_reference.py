@@ -13,7 +13,7 @@ import pytest
 from controller import ForceControllerParameters, NominalHopper
 from cosim.analysis.cases import reference_case
 from cosim.analysis.metrics import compute_metrics
-from cosim.analysis.reference.simulate import simulate_reference
+from cosim.analysis.reference import simulate_reference
 from ground import scenario
 from plant import PlantParameters
 

@@ -64,7 +64,7 @@ def test_an_interrupted_run_keeps_its_samples_marked_incomplete(tmp_path, env):
 def test_csv_writer_replaces_atomically(tmp_path, monkeypatch):
     import numpy as np
 
-    import cosim.result as result_module
+    import cosim.files as result_module
 
     target = tmp_path / "r.csv"
     target.write_text("old, whole content\n")

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from controller import ForceControllerParameters, NominalHopper
-from cosim.analysis.reference.simulate import simulate_reference
+from cosim.analysis.reference import simulate_reference
 from ground import scenario
 from physics_loop import run_sampled
 from plant import PlantParameters

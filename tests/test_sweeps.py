@@ -12,7 +12,8 @@ import pytest
 
 from cosim.cli import main
 from cosim.studies.executors import LocalExecutor, bundle_fmus
-from cosim.studies.sensitivity import grid_study, observed_order, sensitivity_study
+from cosim.studies.grid import grid_study
+from cosim.studies.sensitivity import observed_order, sensitivity_study
 
 HALVINGS = [4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4]
 

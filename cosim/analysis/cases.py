@@ -7,7 +7,6 @@ objects. Overrides are ``instance.variable=value`` with instance ``plant``, ``gr
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields, replace
 
 from controller import ForceControllerParameters, NominalHopper
@@ -15,9 +14,11 @@ from ground import SCENARIOS, GroundSchedule, scenario
 from plant import PlantParameters
 
 from cosim.errors import did_you_mean
+from cosim.system.presets import parse_value, split_assignment
 
-__all__ = ["CONTROLLERS", "ReferenceCase", "parse_assignment", "reference_case", "nominal_from_start_values"]
+__all__ = ["CONTROLLERS", "ReferenceCase", "parse_assignment", "reference_case"]
 
+# The reference's kinds of controller: locked motor, or the continuous thesis law.
 CONTROLLERS = ("passive", "force")
 _GROUND_OPTIONS = {"drop": ("drop_depth",), "soft": ("soft_compliance",), "undisturbed": ()}
 # Nominal-model parameters the controller shares with the plant: a plant override applies to
@@ -45,27 +46,19 @@ class ReferenceCase:
 
 
 def parse_assignment(text: str) -> tuple[str, str, float | bool]:
-    """Split ``instance.variable=value`` into its parts; the value is a float or a bool.
+    """Split ``instance.variable=value`` with the one ``--set`` parser; the value must be a
+    finite number or a bool (the reference's parameters are all Real or Boolean).
 
     Raises
     ------
     ValueError
         Naming the assignment when it is malformed or the value is not a finite number.
     """
-    target, sep, raw = text.partition("=")
-    instance, dot, variable = target.strip().partition(".")
-    if not sep or not dot or not instance or not variable:
-        raise ValueError(f"--set {text!r}: expected instance.variable=value, for example controller.force_kp=100")
-    raw = raw.strip()
-    if raw.lower() in ("true", "false"):
-        return instance, variable, raw.lower() == "true"
-    try:
-        value = float(raw)
-    except ValueError:
-        raise ValueError(f"--set {text!r}: value {raw!r} is not a number") from None
-    if not math.isfinite(value):
-        raise ValueError(f"--set {text!r}: value {raw!r} is not finite")
-    return instance, variable, value
+    instance, variable, raw = split_assignment(text)
+    value = parse_value(raw, f"{instance}.{variable}")
+    if isinstance(value, str):
+        raise ValueError(f"--set {text!r}: value {raw!r} is not a number")
+    return instance, variable, value if isinstance(value, bool) else float(value)
 
 
 def reference_case(scenario_name: str, controller_kind: str, assignments: list[str] = ()) -> ReferenceCase:
@@ -111,15 +104,3 @@ def reference_case(scenario_name: str, controller_kind: str, assignments: list[s
         shared = {name: getattr(plant, name) for name in _SHARED}
         controller = replace(ForceControllerParameters(), **{**shared, **values["controller"]})
     return ReferenceCase(scenario_name, controller_kind, plant, schedule, controller)
-
-
-def nominal_from_start_values(plant_start: dict) -> NominalHopper:
-    """The nominal hopper that a plant's start values describe (MODEL.md defaults elsewhere).
-
-    Used by the command line to put the default stop time at three nominal periods; invalid
-    values raise ``ValueError`` naming the parameter.
-    """
-    names = set(PlantParameters.field_names())
-    plant = PlantParameters(**{k: v for k, v in plant_start.items() if k in names})
-    return NominalHopper(plant.body_mass, plant.gravity, plant.spring_stiffness, plant.leg_rest_length,
-                         plant.initial_body_height)

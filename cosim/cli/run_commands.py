@@ -18,7 +18,7 @@ _INITIALIZATION_CALLS = ("instantiate", "set", "setString", "setupExperiment", "
 
 def reference_command(args: argparse.Namespace) -> int:
     from cosim.analysis.cases import reference_case
-    from cosim.analysis.reference.simulate import simulate_reference
+    from cosim.analysis.reference import simulate_reference
     from cosim.cli.summaries import format_summary
 
     try:
@@ -108,7 +108,7 @@ def _keep_partial(result, path: Path) -> None:
 
 def scenarios_command(args: argparse.Namespace) -> int:
     from cosim.analysis.cases import CONTROLLERS, reference_case
-    from cosim.analysis.reference.simulate import simulate_reference
+    from cosim.analysis.reference import simulate_reference
     from cosim.cli.summaries import format_summary
     from ground import SCENARIOS
 

@@ -28,7 +28,8 @@ def sweep_command(args: argparse.Namespace) -> int:
     from cosim.fmi.builtin import resolve_builtin
     from cosim.errors import SystemDescriptionError
     from cosim.studies.executors import bundle_fmus, make_executor
-    from cosim.studies.sensitivity import grid_study, parse_grid, parse_seeds, sensitivity_study, write_grid, write_sensitivity
+    from cosim.studies.grid import grid_study, parse_grid, parse_seeds, write_grid
+    from cosim.studies.sensitivity import sensitivity_study, write_sensitivity
 
     try:
         grid = parse_grid(args.grid or [])

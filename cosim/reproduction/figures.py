@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 
-from cosim.result import save_figure
+from cosim.files import save_figure
 
 __all__ = ["write_figures", "FIGURES"]
 

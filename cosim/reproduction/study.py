@@ -15,26 +15,33 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
-import numpy as np
 
 from cosim.analysis.claims import Claim, evaluate_claims
+from cosim.analysis.comparison import event_errors, trajectory_errors
 from cosim.reproduction.figures import write_figures
 from cosim.engine.master import Master
 from cosim.analysis.metrics import compute_metrics
 from cosim.analysis.physical import physical_warnings
-from cosim.analysis.reference.simulate import ReferenceOptions
-from cosim.result import write_atomically
-from cosim.system.presets import prepare_system
+from cosim.analysis.reference import ReferenceOptions
+from cosim.files import write_atomically
+from cosim.analysis.cases import CONTROLLERS
+from cosim.system.presets import DISTURBANCES, prepare_system
 from cosim.studies.gains import ReferenceJob, gain_sweep, inertia_sweep
 
 __all__ = ["reproduce", "FORCE_BANDWIDTHS", "RETRACT_BANDWIDTHS", "INERTIAS"]
 
-SCENARIOS = ("undisturbed", "drop", "soft")
-CONTROLLERS = ("passive", "force")
+SCENARIOS = DISTURBANCES
 FORCE_BANDWIDTHS = (6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 20.0, 30.0, 40.0)
 RETRACT_BANDWIDTHS = (10.0, 20.0, 40.0)
 INERTIAS = (0.03, 0.1, 0.3, 1.0)
 REFERENCE_OPTIONS = ReferenceOptions(rtol=1e-9, atol=1e-11)
+
+
+def _event_errors(cosim_metrics, reference_metrics) -> dict:
+    """The report's event errors (touchdown, liftoff, hop counts) of one run."""
+    errors = event_errors(cosim_metrics, reference_metrics)
+    del errors["max_peak_force_error_N"]
+    return errors
 
 
 def _clean(value):
@@ -46,31 +53,6 @@ def _clean(value):
     if isinstance(value, (list, tuple)):
         return [_clean(v) for v in value]
     return value
-
-
-def _cosim_vs_reference(cosim, reference) -> dict:
-    """Errors of a co-simulation against the reference on the co-simulation's grid."""
-    t = cosim.time
-    y_ref = np.interp(t, reference.time, reference["plant.body_height"])
-    f_ref = np.interp(t, reference.time, reference["plant.spring_force"])
-    dy = cosim["plant.body_height"] - y_ref
-    duration = t[-1] - t[0]
-    return {
-        "max_body_error_mm": 1e3 * float(np.abs(dy).max()),
-        "rms_body_error_mm": 1e3 * float(np.sqrt(np.trapezoid(dy**2, t) / duration)),
-        "rms_force_error_N": float(np.sqrt(np.trapezoid((cosim["plant.spring_force"] - f_ref) ** 2, t) / duration)),
-    }
-
-
-def _event_errors(cosim_metrics, reference_metrics) -> dict:
-    pairs = list(zip(cosim_metrics.hops, reference_metrics.hops))
-    touchdown = [abs(a.touchdown_time - b.touchdown_time) for a, b in pairs]
-    liftoff = [abs(a.liftoff_time - b.liftoff_time) for a, b in pairs if math.isfinite(a.liftoff_time) and math.isfinite(b.liftoff_time)]
-    return {
-        "max_touchdown_time_error_ms": 1e3 * max(touchdown) if touchdown else float("nan"),
-        "max_liftoff_time_error_ms": 1e3 * max(liftoff) if liftoff else float("nan"),
-        "hop_count": [len(cosim_metrics.hops), len(reference_metrics.hops)],
-    }
 
 
 def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = None, processes: int | None = None,
@@ -135,7 +117,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     figures = write_figures(out_dir, {**{(s, c, "cosim"): r for (s, c), r in cosim.items()},
                                       **{(s, c, "reference"): r for (s, c), r in reference.items()}}, nominal, step_size)
     comparison = {
-        f"{s}/{c}": {**_cosim_vs_reference(cosim[s, c], reference[s, c]), **_event_errors(cosim_metrics[s, c], reference_metrics[s, c])}
+        f"{s}/{c}": {**trajectory_errors(cosim[s, c], reference[s, c]), **_event_errors(cosim_metrics[s, c], reference_metrics[s, c])}
         for s in SCENARIOS for c in CONTROLLERS
     }
     data = {

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from cosim.analysis.cases import reference_case
 from cosim.analysis.claims import gain_dependent_claims, soft_stance_motor_angles
 from cosim.analysis.metrics import RunMetrics, compute_metrics
-from cosim.analysis.reference.simulate import ReferenceOptions, simulate_reference
+from cosim.analysis.reference import ReferenceOptions, simulate_reference
 
 __all__ = ["ReferenceJob", "run_reference_job", "run_jobs", "default_processes", "SweepPoint", "gain_sweep", "inertia_sweep", "SWEEP_OPTIONS"]
 

@@ -1,24 +1,90 @@
-"""From command-line words to a ready system: scenario, controller, overrides, time grid."""
+"""From command-line words to a ready system: the one table of scenarios, controllers and
+couplings, the one ``--set`` parser, and :func:`prepare_system`.
+
+Every command (``run``, ``sweep``, ``export-ssp``, ``reproduce``, ``reference``) takes its
+names and their help from here, so a controller added here is offered everywhere.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
+from controller import NominalHopper
+from ground import SCENARIOS as GROUND_SCENARIOS
 from cosim.errors import SystemDescriptionError, did_you_mean
-from cosim.system.spec import SHIPPED_SYSTEMS, SystemSpec, load_system
+from plant import PlantParameters
+from cosim.system.spec import COUPLINGS, SHIPPED_SYSTEMS, SystemSpec, load_system
 
-__all__ = ["CONTROLLER_SYSTEMS", "parse_value", "prepare_system", "SCENARIO_NAMES"]
-
-CONTROLLER_SYSTEMS = {"passive": SHIPPED_SYSTEMS["passive"], "force": SHIPPED_SYSTEMS["force"],
-                      "force-c": SHIPPED_SYSTEMS["force"], "force-c3": SHIPPED_SYSTEMS["force"]}
-# Controllers that are the force system with another controller FMU: one path, nothing else.
-CONTROLLER_FMUS = {"force-c": "builtin:ForceControllerC", "force-c3": "builtin:ForceControllerC3"}
-SCENARIO_NAMES = ("undisturbed", "drop", "soft", "random")
+__all__ = ["ControllerPreset", "CONTROLLERS", "CONTROLLER_SYSTEMS", "COUPLINGS", "SCENARIO_NAMES", "DISTURBANCES",
+           "controller_help", "split_assignment", "parse_value", "prepare_system", "nominal_from_start_values"]
 
 
-def parse_value(text: str):
-    """A ``--set`` value: ``true``/``false``, an integer, a finite float, else the string itself."""
+@dataclass(frozen=True)
+class ControllerPreset:
+    """A ``--controller`` name: which shipped system it runs and, for the force system, which
+    controller FMU.
+
+    Attributes
+    ----------
+    name : str
+    system : str
+        ``passive`` or ``force``: the shipped system file, and the reference's kind of controller.
+    fmu : str or None
+        The controller FMU when it is not the system file's own.
+    help : str
+        One phrase for ``--help``.
+    """
+
+    name: str
+    system: str
+    fmu: str | None
+    help: str
+
+
+CONTROLLERS = {preset.name: preset for preset in (
+    ControllerPreset("passive", "passive", None, "locked motor"),
+    ControllerPreset("force", "force", None, "thesis law, Python FMU"),
+    ControllerPreset("force-c", "force", "builtin:ForceControllerC", "thesis law, C, FMI 2"),
+    ControllerPreset("force-c3", "force", "builtin:ForceControllerC3", "thesis law, C, FMI 3"),
+)}
+CONTROLLER_SYSTEMS = {name: SHIPPED_SYSTEMS[preset.system] for name, preset in CONTROLLERS.items()}
+# The disturbance scenarios of MODEL.md (the reference and the reproduction run these) and the
+# seeded random terrain, which only the co-simulation's ground FMU has.
+DISTURBANCES = tuple(GROUND_SCENARIOS)
+SCENARIO_NAMES = (*DISTURBANCES, "random")
+
+
+def controller_help(default: str | None = "force") -> str:
+    """``--controller`` help listing every controller."""
+    names = ", ".join(f"{name} ({preset.help})" for name, preset in CONTROLLERS.items())
+    return names + (f"; default {default}" if default else "")
+
+
+def split_assignment(text: str, option: str = "--set", form: str = "VALUE") -> tuple[str, str, str]:
+    """Split ``instance.variable=VALUE`` (``--set``, ``--grid``) into its three parts, stripped.
+
+    Raises
+    ------
+    SystemDescriptionError
+        Naming the option and the text when it is malformed.
+    """
+    target, sep, raw = text.partition("=")
+    instance, dot, variable = target.strip().partition(".")
+    if not sep or not dot or not instance or not variable:
+        raise SystemDescriptionError(f"{option} {text!r}: expected instance.variable={form}")
+    return instance, variable.strip(), raw.strip()
+
+
+def parse_value(text: str, name: str | None = None):
+    """A ``--set`` value: ``true``/``false``, an integer, a finite float, else the string itself.
+
+    Raises
+    ------
+    SystemDescriptionError
+        For a non-finite number, naming ``name`` when given.
+    """
     lowered = text.strip().lower()
     if lowered in ("true", "false"):
         return lowered == "true"
@@ -31,16 +97,24 @@ def parse_value(text: str):
     except ValueError:
         return text
     if not math.isfinite(value):
-        raise SystemDescriptionError(f"value {text!r} is not finite")
+        raise SystemDescriptionError(f"{name + ': ' if name else ''}value {text!r} is not finite")
     return value
 
 
 def _assignments(pairs: list[str], option: str) -> dict[str, str]:
     result, problems = {}, []
     for text in pairs:
+        if option == "--set":
+            try:
+                instance, variable, value = split_assignment(text, option)
+            except SystemDescriptionError as error:
+                problems += error.problems
+                continue
+            result[f"{instance}.{variable}"] = value
+            continue
         key, sep, value = text.partition("=")
-        if not sep or "." not in key and option == "--set":
-            problems.append(f"{option} {text!r}: expected {'instance.variable' if option == '--set' else 'instance'}=VALUE")
+        if not sep:
+            problems.append(f"{option} {text!r}: expected instance=VALUE")
             continue
         result[key.strip()] = value.strip()
     if problems:
@@ -65,8 +139,8 @@ def prepare_system(
     scenario : str or None
         Sets ``ground.scenario`` (undisturbed, drop, soft, random); None keeps the file's.
     controller : str
-        ``passive``, ``force`` or ``force-c`` (the force system with the C controller FMU): which
-        shipped system to use when ``system_path`` is None.
+        A key of :data:`CONTROLLERS`: which shipped system (and controller FMU) to use when
+        ``system_path`` is None.
     system_path : path, optional
         A system file of one's own.
     step_size, stop_time : float, optional
@@ -85,9 +159,9 @@ def prepare_system(
         With every problem found in the options.
     """
     if system_path is None:
-        if controller not in CONTROLLER_SYSTEMS:
-            raise SystemDescriptionError(f"--controller {controller!r}: unknown{did_you_mean(controller, CONTROLLER_SYSTEMS)}; "
-                                         f"known: {', '.join(CONTROLLER_SYSTEMS)}")
+        if controller not in CONTROLLERS:
+            raise SystemDescriptionError(f"--controller {controller!r}: unknown{did_you_mean(controller, CONTROLLERS)}; "
+                                         f"known: {', '.join(CONTROLLERS)}")
         system_path = CONTROLLER_SYSTEMS[controller]
     if str(system_path).lower().endswith(".ssp"):
         from cosim.system.ssp import load_ssp
@@ -95,9 +169,10 @@ def prepare_system(
         system = load_ssp(system_path)
     else:
         system = load_system(system_path)
-    if controller in CONTROLLER_FMUS and system_path == CONTROLLER_SYSTEMS[controller]:
-        system = system.with_fmu("controller", CONTROLLER_FMUS[controller])
-    starts = {key: parse_value(value) for key, value in _assignments(list(assignments), "--set").items()}
+    preset = CONTROLLERS.get(controller)
+    if preset is not None and preset.fmu is not None and system_path == CONTROLLER_SYSTEMS[controller]:
+        system = system.with_fmu("controller", preset.fmu)
+    starts = {key: parse_value(value, key) for key, value in _assignments(list(assignments), "--set").items()}
     if scenario is not None:
         if scenario not in SCENARIO_NAMES:
             raise SystemDescriptionError(f"unknown scenario {scenario!r}{did_you_mean(scenario, SCENARIO_NAMES)}; "
@@ -116,11 +191,21 @@ def prepare_system(
                 f"--fmu {instance}={path}: no component {instance!r}; components: {', '.join(c.name for c in system.components)}"
             ) from None
     if stop_time is None and system.experiment.stop is None:
-        from cosim.analysis.cases import nominal_from_start_values
-
         plant = next((c for c in system.components if c.name == "plant"), None)
         try:
             stop_time = 3.0 * nominal_from_start_values(dict(plant.start) if plant else {}).period
         except ValueError as error:
             raise SystemDescriptionError(str(error)) from None
     return system.with_experiment(step=step_size, stop=stop_time, coupling=coupling)
+
+
+def nominal_from_start_values(plant_start: dict) -> NominalHopper:
+    """The nominal hopper that a plant's start values describe (MODEL.md defaults elsewhere).
+
+    Used by the command line to put the default stop time at three nominal periods; invalid
+    values raise ``ValueError`` naming the parameter.
+    """
+    names = set(PlantParameters.field_names())
+    plant = PlantParameters(**{k: v for k, v in plant_start.items() if k in names})
+    return NominalHopper(plant.body_mass, plant.gravity, plant.spring_stiffness, plant.leg_rest_length,
+                         plant.initial_body_height)

@@ -1,0 +1,165 @@
+"""The reference's right-hand side: MODEL.md's plant, ground contact and continuous controller
+written out as one ODE in the state (y, y', theta, theta', motor work), mode by mode.
+
+A :class:`Mode` is what stays fixed over one integration segment (contact, control branch,
+saturation, the ground surface, the stance window); within a segment the right-hand side is
+smooth, and :class:`HopperOde` gives it with its analytic Jacobian.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controller import FLIGHT_MODE, FORCE_MODE, ForceController, ForceControllerParameters
+from plant import PlantParameters
+
+__all__ = ["LOOK_AHEAD", "Mode", "HopperOde"]
+
+# [s] How far past an instant a mode decision looks (see ``Segments.mode_after``): far above the
+# solver's event-location error (about 1e-15 s), far below any time scale of the model.
+LOOK_AHEAD = 1e-10
+
+
+class Mode:
+    """What stays fixed over one integration segment."""
+
+    __slots__ = ("contact", "control", "saturation", "height", "compliance", "window_start")
+
+    def __init__(
+        self, contact: bool, control: int, saturation: int, height: float, compliance: float,
+        window_start: float | None = None,
+    ) -> None:
+        self.contact, self.control, self.saturation = contact, control, saturation
+        self.height, self.compliance = height, compliance
+        # Nominal touchdown time of the stance window the segment lies in, None outside one.
+        self.window_start = window_start
+
+
+class HopperOde:
+    """The hopper's equations for the reference.
+
+    Parameters
+    ----------
+    plant : PlantParameters
+    controller : ForceControllerParameters or None
+        None for the passive (locked-motor) hopper.
+    """
+
+    def __init__(self, plant: PlantParameters, controller: ForceControllerParameters | None) -> None:
+        self.plant = plant
+        self.m, self.g, self.k = plant.body_mass, plant.gravity, plant.spring_stiffness
+        self.rho, self.inertia = plant.transmission, plant.rotor_inertia
+        self.rest = plant.actuator_rest_length + plant.spring_rest_length
+        self.locked = plant.motor_locked
+        self.limit = plant.motor_torque_limit
+        self.law = ForceController(controller) if controller is not None else None
+
+    def toe_height(self, s: np.ndarray) -> float:
+        """Height of the unloaded toe [m] (only meaningful in flight)."""
+        return s[0] - self.rest - self.rho * s[2]
+
+    def overlap(self, mode: Mode, s: np.ndarray) -> float:
+        """Leg overlap d [m]: how far the unloaded toe would sit below the surface."""
+        return mode.height + self.rest - s[0] + self.rho * s[2]
+
+    def stiffness(self, mode: Mode) -> float:
+        """Series stiffness of spring and ground [N/m]."""
+        return 1.0 / (1.0 / self.k + mode.compliance)
+
+    def measurements(self, mode: Mode, s: np.ndarray) -> tuple[float, float]:
+        """Spring deflection x [m] and rate x' [m/s]."""
+        if not mode.contact:
+            return 0.0, 0.0
+        ratio = self.stiffness(mode) / self.k
+        return ratio * self.overlap(mode, s), ratio * (-s[1] + self.rho * s[3])
+
+    def raw_torque(self, mode: Mode, t: float, s: np.ndarray) -> float:
+        """The continuous law's torque before saturation [N.m]."""
+        x, xdot = self.measurements(mode, s)
+        desired, desired_rate = self.desired_force(mode, t)
+        return self.law.torque_law(mode.control, desired, desired_rate, x, xdot, s[2], s[3])
+
+    def applied_torque(self, mode: Mode, t: float, s: np.ndarray) -> float:
+        """The torque the motor applies in this segment [N.m] (0 with no controller)."""
+        if self.law is None:
+            return 0.0
+        if mode.saturation:
+            return mode.saturation * self.limit
+        return self.raw_torque(mode, t, s)
+
+    def rhs(self, t: float, s: np.ndarray, mode: Mode) -> list[float]:
+        """d(state)/dt in this segment."""
+        force = self.stiffness(mode) * self.overlap(mode, s) if mode.contact else 0.0
+        if self.locked:
+            return [s[1], force / self.m - self.g, 0.0, 0.0, 0.0]
+        tau = self.applied_torque(mode, t, s)
+        return [s[1], force / self.m - self.g, s[3], (tau - self.rho * force) / self.inertia, tau * s[3]]
+
+    def jacobian(self, t: float, s: np.ndarray, mode: Mode) -> np.ndarray:
+        """Analytic d(rhs)/d(state): cheaper and better conditioned than finite differences."""
+        k_e = self.stiffness(mode) if mode.contact else 0.0
+        jac = np.zeros((5, 5))
+        jac[0, 1] = 1.0
+        jac[1, 0], jac[1, 2] = -k_e / self.m, self.rho * k_e / self.m
+        if self.locked:
+            return jac
+        # d tau / d (y, v, theta, omega) of the law in this segment's branch.
+        grad = np.zeros(4)
+        if self.law is not None and not mode.saturation:
+            p = self.law.parameters
+            if mode.control == FORCE_MODE:
+                per_force = 1.0 / (self.rho * p.spring_stiffness)
+                grad[0] = (-self.rho + p.force_kp * per_force) * k_e
+                grad[2] = -self.rho * grad[0]
+                grad[1] = p.force_kd * per_force * k_e
+                grad[3] = -self.rho * grad[1]
+            else:
+                grad[2], grad[3] = -p.retract_kp, -p.retract_kd
+        tau = self.applied_torque(mode, t, s)
+        jac[2, 3] = 1.0
+        jac[3, :4] = grad / self.inertia
+        jac[3, 0] += self.rho * k_e / self.inertia
+        jac[3, 2] -= self.rho * self.rho * k_e / self.inertia
+        jac[4, :4] = s[3] * grad
+        jac[4, 3] += tau
+        return jac
+
+    def window_of(self, t_mid: float) -> float | None:
+        """Nominal touchdown time of the stance window holding ``t_mid`` [s], None outside one."""
+        if self.law is None:
+            return None
+        nominal = self.law.nominal
+        start = nominal.touchdown_time(int(t_mid // nominal.period) + 1)
+        return start if start < t_mid < start + nominal.stance_duration else None
+
+    def control_mode(self, contact: bool, window_start: float | None) -> int:
+        """The law's branch: force mode in contact or inside a nominal stance window."""
+        if self.law is None:
+            return FLIGHT_MODE
+        return FORCE_MODE if contact or window_start is not None else FLIGHT_MODE
+
+    def desired_force(self, mode: Mode, t: float) -> tuple[float, float]:
+        """Nominal toe force [N] and its rate [N/s] at ``t``."""
+        if mode.window_start is None:
+            return 0.0, 0.0
+        s = t - mode.window_start
+        return self.law.nominal.stance_force(s), self.law.nominal.stance_force_rate(s)
+
+    def ahead(self, mode: Mode, t: float, s: np.ndarray) -> np.ndarray:
+        """The state a hair (:data:`LOOK_AHEAD`) later along the right-hand side: mode decisions are
+        taken there, so a state sitting exactly on a switching surface, as after every located
+        event, is put on the side it is about to enter."""
+        return s + LOOK_AHEAD * np.asarray(self.rhs(t, s, mode))
+
+    def contact_after(self, t: float, s: np.ndarray, height: float, compliance: float) -> bool:
+        """Whether the toe is loaded just after ``t`` on the given surface."""
+        probe = Mode(False, FLIGHT_MODE, 0, height, compliance)
+        return self.overlap(probe, s) + LOOK_AHEAD * (-s[1] + self.rho * s[3]) > 0.0
+
+    def saturation_after(self, mode: Mode, t: float, s: np.ndarray) -> int:
+        """-1, 0 or 1: the saturation the torque is in just after ``t``."""
+        if self.law is None:
+            return 0
+        tau = self.raw_torque(mode, t + LOOK_AHEAD, self.ahead(mode, t, s))
+        return 1 if tau > self.limit else (-1 if tau < -self.limit else 0)
+

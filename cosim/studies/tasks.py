@@ -1,0 +1,67 @@
+"""One co-simulation run of a sweep, as a picklable task any worker runs with the FMUs it was sent."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from cosim.analysis.metrics import compute_metrics
+from cosim.engine.master import Master
+from cosim.errors import CosimError
+from cosim.system.presets import nominal_from_start_values, prepare_system
+
+__all__ = ["CosimTask", "CosimOutcome", "run_cosim_task", "KEPT_COLUMNS"]
+
+# The plant columns a trajectory keeps when a task asks for it (what the metrics read).
+KEPT_COLUMNS = ("plant.body_height", "plant.spring_force", "plant.motor_angle", "plant.in_contact", "plant.motor_power",
+         "plant.applied_motor_torque", "plant.spring_power", "plant.spring_deflection", "plant.body_velocity",
+         "plant.stance_peak_force", "plant.touchdown_count", "plant.last_touchdown_time", "plant.liftoff_count",
+         "plant.last_liftoff_time", "plant.apex_count", "plant.last_apex_time", "plant.last_apex_height")
+
+
+@dataclass(frozen=True)
+class CosimTask:
+    """One co-simulation run of a sweep (picklable, so it can go to any worker)."""
+
+    scenario: str
+    controller: str
+    step_size: float
+    coupling: str = "gauss-seidel"
+    assignments: tuple[str, ...] = ()
+    stop_time: float | None = None
+    keep_trajectory: bool = False
+    label: tuple = ()
+
+
+@dataclass
+class CosimOutcome:
+    """What a worker sends back: metrics, wall time, optionally the plant's trajectory."""
+
+    task: CosimTask
+    metrics: dict = field(default_factory=dict)
+    wall_time: float = float("nan")
+    trajectory: dict | None = None
+    error: str | None = None
+
+
+def run_cosim_task(task: CosimTask, fmu_folder: Path) -> CosimOutcome:
+    """Run one task with the FMUs in ``fmu_folder`` (no build, no shared directory)."""
+    try:
+        system = prepare_system(task.scenario, task.controller, step_size=task.step_size, stop_time=task.stop_time,
+                                coupling=task.coupling, assignments=list(task.assignments))
+        for component in system.components:
+            if component.fmu.startswith("builtin:"):
+                system = system.with_fmu(component.name, str(Path(fmu_folder) / f"{component.fmu[8:]}.fmu"))
+        started = time.perf_counter()
+        result = Master(system).run()
+        wall = time.perf_counter() - started
+        plant = next(c for c in system.components if c.name == "plant")
+        nominal = nominal_from_start_values(dict(plant.start))
+        metrics = compute_metrics(result, nominal, float(plant.start.get("motor_torque_limit", 25.0)))
+    except (CosimError, ValueError) as error:
+        return CosimOutcome(task, error=str(error).splitlines()[0])
+    trajectory = None
+    if task.keep_trajectory:
+        trajectory = {"time": result.time, **{name: result[name] for name in KEPT_COLUMNS if name in result.columns}}
+    return CosimOutcome(task, metrics.as_dict() | {"hops": [vars(h) for h in metrics.hops]}, wall, trajectory)
