@@ -16,8 +16,8 @@ from _common import best_of, machine
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from cosim.fmi.builtin import resolve_builtin
 from cosim.engine.master import Master
+from cosim.fmi.builtin import resolve_builtin
 from cosim.system.presets import prepare_system
 
 STEP, STOP = 1e-3, 1.0989935259408077

@@ -16,8 +16,8 @@ import time
 from _common import best_of, machine
 
 from cosim.analysis.cases import reference_case
-from cosim.engine.master import Master
 from cosim.analysis.reference import simulate_reference
+from cosim.engine.master import Master
 from cosim.system.presets import prepare_system
 
 SCENARIOS = ("undisturbed", "drop", "soft")

@@ -1,5 +1,46 @@
-"""Co-simulation side of hopper-cosim: reference, metrics, results and the command line.
+"""hopper-cosim's co-simulation side: the public API.
 
-The master (later) works from FMU model descriptions only; the monolithic reference and the
-metrics are analysis and may use the physics packages.
+Layers, each importing only those below it (checked by ``lint-imports``):
+
+- :mod:`cosim.cli`: the ``hopper-cosim`` command line;
+- :mod:`cosim.reproduction`: the thesis's runs, report and figures;
+- :mod:`cosim.studies`: step-size and parameter sweeps, gain and inertia sweeps, the executors;
+- :mod:`cosim.analysis` (the monolithic reference, metrics, claims) and :mod:`cosim.engine`
+  (the master and its stepping passes);
+- :mod:`cosim.system`: system files, SSP, presets, the wiring checks;
+- :mod:`cosim.fmi`: opening FMI 2 and FMI 3 FMUs;
+- :mod:`cosim.result`, :mod:`cosim.files`, :mod:`cosim.errors`, :mod:`cosim.scratch`.
+
+The names below are loaded on first use, so ``import cosim`` stays cheap for worker processes.
+
+Examples
+--------
+>>> from cosim import Master, prepare_system
+>>> result = Master(prepare_system("drop", "force", step_size=1e-3)).run()  # doctest: +SKIP
 """
+
+from __future__ import annotations
+
+import importlib
+
+__all__ = ["Master", "SimulationResult", "SystemSpec", "load_system", "load_ssp", "export_ssp", "prepare_system",
+           "simulate_reference", "CosimError", "SystemDescriptionError", "ConnectionCheckError", "ComponentError",
+           "StepFailedError"]
+
+_WHERE = {
+    "Master": "cosim.engine.master", "SimulationResult": "cosim.result", "SystemSpec": "cosim.system.spec",
+    "load_system": "cosim.system.spec", "load_ssp": "cosim.system.ssp", "export_ssp": "cosim.system.ssp",
+    "prepare_system": "cosim.system.presets", "simulate_reference": "cosim.analysis.reference",
+    "CosimError": "cosim.errors", "SystemDescriptionError": "cosim.errors", "ConnectionCheckError": "cosim.errors",
+    "ComponentError": "cosim.errors", "StepFailedError": "cosim.errors",
+}
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        return getattr(importlib.import_module(_WHERE[name]), name)
+    raise AttributeError(f"module 'cosim' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -16,22 +16,22 @@ def built_fmus(tmp_path_factory) -> dict[str, Path]:
 
 @pytest.fixture(scope="session")
 def misbehaving_fmu(tmp_path_factory) -> Path:
-    """A pythonfmu FMU that fails on purpose (see tests/fmu_sources/misbehaving_slave.py)."""
+    """A pythonfmu FMU that fails on purpose (see tests/support/fmu_sources/misbehaving_slave.py)."""
     from pythonfmu import FmuBuilder
 
     out = tmp_path_factory.mktemp("misbehaving")
-    return Path(FmuBuilder.build_FMU(Path(__file__).parent / "fmu_sources" / "misbehaving_slave.py", dest=out))
+    return Path(FmuBuilder.build_FMU(Path(__file__).parent / "support" / "fmu_sources" / "misbehaving_slave.py", dest=out))
 
 
 @pytest.fixture(scope="session")
 def foreign_controller_fmu(tmp_path_factory) -> Path:
-    """A controller with other variable names and units (tests/fmu_sources/foreign_controller.py)."""
+    """A controller with other variable names and units (tests/support/fmu_sources/foreign_controller.py)."""
     from pythonfmu import FmuBuilder
 
     out = tmp_path_factory.mktemp("foreign")
     import controller
 
-    return Path(FmuBuilder.build_FMU(Path(__file__).parent / "fmu_sources" / "foreign_controller.py", dest=out,
+    return Path(FmuBuilder.build_FMU(Path(__file__).parent / "support" / "fmu_sources" / "foreign_controller.py", dest=out,
                                      project_files=[Path(controller.__file__).parent]))
 
 
@@ -40,8 +40,13 @@ class FmuHandle:
 
     def __init__(self, path: Path, name: str = "unit", guid: str | None = None):
         from fmpy import calloc, extract, free, read_model_description
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi2 import (
+            FMU2Slave,
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
 
         self.description = read_model_description(str(path))
         self.directory = extract(str(path))

@@ -10,11 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 
 from controller import ForceControllerParameters, NominalHopper
-from ground import SCENARIOS, GroundSchedule, scenario
-from plant import PlantParameters
-
 from cosim.errors import did_you_mean
 from cosim.system.presets import parse_value, split_assignment
+from ground import SCENARIOS, GroundSchedule, scenario
+from plant import PlantParameters
 
 __all__ = ["CONTROLLERS", "ReferenceCase", "parse_assignment", "reference_case"]
 

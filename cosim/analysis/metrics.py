@@ -13,7 +13,6 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from controller import NominalHopper
-
 from cosim.result import SimulationResult
 
 __all__ = ["HopMetrics", "RunMetrics", "compute_metrics", "OVERSHOOT_WINDOW"]

@@ -36,10 +36,10 @@ def reference_command(args: argparse.Namespace) -> int:
 
 
 def run_command(args: argparse.Namespace) -> int:
-    from cosim.errors import StepFailedError, SystemDescriptionError
-    from cosim.engine.master import Master
     from cosim.analysis.physical import physical_warnings
     from cosim.cli.progress import ProgressBar
+    from cosim.engine.master import Master
+    from cosim.errors import StepFailedError, SystemDescriptionError
     from cosim.system.presets import prepare_system
 
     try:

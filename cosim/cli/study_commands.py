@@ -25,8 +25,8 @@ def reproduce_command(args: argparse.Namespace) -> int:
 
 
 def sweep_command(args: argparse.Namespace) -> int:
-    from cosim.fmi.builtin import resolve_builtin
     from cosim.errors import SystemDescriptionError
+    from cosim.fmi.builtin import resolve_builtin
     from cosim.studies.executors import bundle_fmus, make_executor
     from cosim.studies.grid import grid_study, parse_grid, parse_seeds, write_grid
     from cosim.studies.sensitivity import sensitivity_study, write_sensitivity
@@ -40,8 +40,9 @@ def sweep_command(args: argparse.Namespace) -> int:
         prepare_system(args.scenario, args.controller, step_size=steps[0], assignments=args.set or [])  # check early
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
-    fmus = [resolve_builtin(f"builtin:{name}")
-            for name in ("HopperPlant", "Ground", "ForceController", "ForceControllerC", "ForceControllerC3")]
+    from fmus.build import FMUS
+
+    fmus = [resolve_builtin(f"builtin:{spec.model_name}") for spec in FMUS]
     out = Path(args.out)
     started = time.perf_counter()
     with make_executor(bundle_fmus(fmus), args.scheduler, args.processes) as executor:

@@ -62,8 +62,9 @@ def check_archive(path: Path, max_entries: int = MAX_ENTRIES, max_bytes: int = M
 
 
 def extract_archive(path: Path, prefix: str = "hopper-cosim-", max_entries: int = MAX_ENTRIES,
-                    max_bytes: int = MAX_BYTES) -> Path:
-    """Check and extract ``path`` into a new temporary folder; returns it (the caller removes it).
+                    max_bytes: int = MAX_BYTES, folder: Path | None = None) -> Path:
+    """Check and extract ``path`` into ``folder`` (an empty one) or a new temporary folder;
+    returns it (the caller removes it).
 
     Raises
     ------
@@ -72,7 +73,7 @@ def extract_archive(path: Path, prefix: str = "hopper-cosim-", max_entries: int 
         folder is removed first.
     """
     entries = check_archive(path, max_entries, max_bytes)
-    folder = Path(tempfile.mkdtemp(prefix=prefix))
+    folder = Path(folder) if folder is not None else Path(tempfile.mkdtemp(prefix=prefix))
     try:
         with zipfile.ZipFile(path) as archive:
             for entry in entries:

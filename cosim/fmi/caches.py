@@ -6,7 +6,6 @@ file and process. Everything cached here is only read after it is made.
 
 from __future__ import annotations
 
-import atexit
 import shutil
 import sys
 from pathlib import Path
@@ -14,28 +13,29 @@ from typing import Any
 
 from cosim.errors import SystemDescriptionError
 from cosim.fmi.archive import check_archive, extract_archive
+from cosim.scratch import scratch_folder
 
 __all__ = ["extracted", "read_description", "signatures_cached", "drop_repeated_path_entries", "remove_extracted"]
 
 # One extraction per FMU file and process: instances of the same FMU share its (read-only)
 # folder, as FMI allows; a sweep or a reproduction then unpacks each FMU once, not once a run.
-# The folders are removed when the process ends.
 _EXTRACTED: dict[tuple, Path] = {}
 
 
 def extracted(path: Path) -> Path:
+    """The folder ``path`` is extracted into, once per FMU file (path, size, modification time)
+    and process; a scratch folder removed when the process ends (:mod:`cosim.scratch`)."""
     stat = path.stat()
     key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
     folder = _EXTRACTED.get(key)
     if folder is None or not (folder / "modelDescription.xml").exists():
-        folder = extract_archive(path, prefix="hopper-cosim-fmu-")
-        if not _EXTRACTED:
-            atexit.register(remove_extracted)
+        folder = extract_archive(path, folder=scratch_folder("fmu"))
         _EXTRACTED[key] = folder
     return folder
 
 
 def remove_extracted() -> None:
+    """Remove every extraction of this process now (they are removed at exit anyway)."""
     for folder in _EXTRACTED.values():
         shutil.rmtree(folder, ignore_errors=True)
     _EXTRACTED.clear()

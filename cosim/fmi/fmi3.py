@@ -10,10 +10,10 @@ from __future__ import annotations
 from ctypes import byref, c_bool, c_double
 from pathlib import Path
 
+from cosim.errors import SystemDescriptionError
 from cosim.fmi.caches import extracted, signatures_cached
 from cosim.fmi.component import VariableInfo
 from cosim.fmi.fmi2 import LOG_LIMIT, FmuComponent
-from cosim.errors import SystemDescriptionError
 
 __all__ = ["Fmu3Component", "FMI3_TYPES"]
 

@@ -99,8 +99,8 @@ def check_native_host(fmu: Path) -> HostCheck:
     """
     from fmpy import platform, sharedLibraryExtension
 
-    from fmus.build.compiler import c_compiler
     from cosim.fmi.archive import extract_archive
+    from fmus.build.compiler import c_compiler
 
     compiler = c_compiler()
     if compiler is None:

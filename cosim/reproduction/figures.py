@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-
 from cosim.files import save_figure
 
 __all__ = ["write_figures", "FIGURES"]

@@ -1,27 +1,38 @@
-"""Where sweep runs execute: worker processes on this machine, or a Dask cluster.
+"""Where the runs of a study execute: worker processes on this machine, or a Dask cluster.
 
-One interface (:class:`SweepExecutor`: ``map(function, tasks)``), two implementations. Both
-ship the FMUs themselves to the workers, as bytes, once per worker: a worker writes them into
-its own temporary folder and never needs the client's checkout, build folder or working
-directory. The same tasks give the same numbers on either.
+One interface (:class:`SweepExecutor`), two implementations, used by every study (step-size
+and grid sweeps, the reproduction's reference runs and gain sweeps). A task function is called
+as ``function(task, fmu_folder)``. With a bundle, the FMUs themselves are shipped to the
+workers as bytes, once per worker: a worker writes them into its own scratch folder (removed
+when it exits, :mod:`cosim.scratch`) and never needs the client's checkout, build folder or
+working directory; without one, ``fmu_folder`` is None. The same tasks give the same numbers
+on either.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 from abc import ABC, abstractmethod
 from concurrent.futures import ProcessPoolExecutor
+from functools import partial
 from pathlib import Path
 from typing import Callable
 
-__all__ = ["FmuBundle", "SweepExecutor", "LocalExecutor", "DaskExecutor", "bundle_fmus", "install_bundle", "make_executor"]
+from cosim.scratch import scratch_folder
+
+__all__ = ["FmuBundle", "SweepExecutor", "LocalExecutor", "DaskExecutor", "bundle_fmus", "install_bundle",
+           "make_executor", "default_processes"]
 
 FmuBundle = dict  # {"digest": str, "files": {file name: bytes}}
 
 _INSTALLED: dict[str, Path] = {}
 _BUNDLE: FmuBundle | None = None
+
+
+def default_processes() -> int:
+    """Worker processes to use: the cores there are, at most 2 (this project's machines)."""
+    return min(2, os.cpu_count() or 1)
 
 
 def bundle_fmus(paths: list[Path]) -> FmuBundle:
@@ -31,18 +42,21 @@ def bundle_fmus(paths: list[Path]) -> FmuBundle:
     return {"digest": digest, "files": files}
 
 
-def install_bundle(bundle: FmuBundle) -> Path:
-    """Write a bundle into this process's temporary folder (once per digest); returns the folder."""
+def install_bundle(bundle: FmuBundle | None) -> Path | None:
+    """Write a bundle into this process's scratch folder (once per digest); returns the folder
+    (None for no bundle)."""
+    if bundle is None:
+        return None
     folder = _INSTALLED.get(bundle["digest"])
     if folder is None or not folder.exists():
-        folder = Path(tempfile.mkdtemp(prefix=f"hopper-cosim-worker-{os.getpid()}-"))
+        folder = scratch_folder("worker")
         for name, data in bundle["files"].items():
             (folder / name).write_bytes(data)
         _INSTALLED[bundle["digest"]] = folder
     return folder
 
 
-def _initialize_worker(bundle: FmuBundle) -> None:
+def _initialize_worker(bundle: FmuBundle | None) -> None:
     global _BUNDLE
     _BUNDLE = bundle
 
@@ -51,15 +65,33 @@ def _call_with_installed_bundle(function: Callable, task):
     return function(task, install_bundle(_BUNDLE))
 
 
-def _call_with_bundle(task, function: Callable, bundle: FmuBundle):
+def _call_with_bundle(task, function: Callable, bundle: FmuBundle | None):
     return function(task, install_bundle(bundle))
 
 
+class _Deferred:
+    """A task run in this process when its result is first asked for (``submit`` without workers)."""
+
+    def __init__(self, call: Callable) -> None:
+        self._call, self._done, self._value = call, False, None
+
+    def result(self, timeout: float | None = None):
+        if not self._done:
+            self._value, self._done = self._call(), True
+        return self._value
+
+
 class SweepExecutor(ABC):
-    """Runs ``function(task, fmu_folder)`` for every task; results in task order."""
+    """Runs ``function(task, fmu_folder)`` for tasks; results in task order."""
 
     @abstractmethod
-    def map(self, function: Callable, tasks: list) -> list: ...
+    def map(self, function: Callable, tasks: list) -> list:
+        """Every task, results in task order."""
+
+    @abstractmethod
+    def submit(self, function: Callable, task):
+        """One task, started now (at once on workers, else when its result is asked for);
+        returns an object whose ``result()`` gives what ``function`` returned."""
 
     def close(self) -> None:
         """Release workers."""
@@ -72,11 +104,19 @@ class SweepExecutor(ABC):
 
 
 class LocalExecutor(SweepExecutor):
-    """Worker processes on this machine (``processes`` <= 1 runs everything in this process)."""
+    """Worker processes on this machine (``processes`` <= 1 runs everything in this process).
 
-    def __init__(self, bundle: FmuBundle, processes: int | None = None) -> None:
+    Parameters
+    ----------
+    bundle : FmuBundle or None
+        The FMUs the tasks need, or None for tasks that need none.
+    processes : int, optional
+        Default :func:`default_processes`.
+    """
+
+    def __init__(self, bundle: FmuBundle | None = None, processes: int | None = None) -> None:
         self.bundle = bundle
-        self.processes = processes if processes is not None else min(2, os.cpu_count() or 1)
+        self.processes = processes if processes is not None else default_processes()
         self._pool = (ProcessPoolExecutor(max_workers=self.processes, initializer=_initialize_worker, initargs=(bundle,))
                       if self.processes > 1 else None)
 
@@ -84,9 +124,12 @@ class LocalExecutor(SweepExecutor):
         if self._pool is None:
             folder = install_bundle(self.bundle)
             return [function(task, folder) for task in tasks]
-        from functools import partial
-
         return list(self._pool.map(partial(_call_with_installed_bundle, function), tasks))
+
+    def submit(self, function: Callable, task):
+        if self._pool is not None:
+            return self._pool.submit(_call_with_installed_bundle, function, task)
+        return _Deferred(lambda: function(task, install_bundle(self.bundle)))
 
     def close(self) -> None:
         if self._pool is not None:
@@ -98,22 +141,25 @@ class DaskExecutor(SweepExecutor):
     """A dask.distributed cluster at ``address`` (``tcp://HOST:PORT``); the bundle is scattered
     to every worker once. Workers need this package installed (``pip install hopper-cosim[dask]``)."""
 
-    def __init__(self, bundle: FmuBundle, address: str) -> None:
+    def __init__(self, bundle: FmuBundle | None, address: str) -> None:
         try:
             from distributed import Client
         except ImportError:
             raise RuntimeError("--scheduler needs dask.distributed: pip install 'hopper-cosim[dask]'") from None
         self.client = Client(address, timeout="20s")
-        self._bundle = self.client.scatter(bundle, broadcast=True)
+        self._bundle = self.client.scatter(bundle, broadcast=True) if bundle is not None else None
 
     def map(self, function: Callable, tasks: list) -> list:
         futures = self.client.map(_call_with_bundle, tasks, function=function, bundle=self._bundle, pure=False)
         return self.client.gather(futures)
 
+    def submit(self, function: Callable, task):
+        return self.client.submit(_call_with_bundle, task, function=function, bundle=self._bundle, pure=False)
+
     def close(self) -> None:
         self.client.close()
 
 
-def make_executor(bundle: FmuBundle, scheduler: str | None = None, processes: int | None = None) -> SweepExecutor:
+def make_executor(bundle: FmuBundle | None, scheduler: str | None = None, processes: int | None = None) -> SweepExecutor:
     """A Dask executor when ``scheduler`` is given, else local worker processes."""
     return DaskExecutor(bundle, scheduler) if scheduler else LocalExecutor(bundle, processes)

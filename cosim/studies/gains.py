@@ -8,16 +8,15 @@ to 0.01 mm and 0.01 N). Points run in parallel worker processes.
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 from cosim.analysis.cases import reference_case
 from cosim.analysis.claims import gain_dependent_claims, soft_stance_motor_angles
 from cosim.analysis.metrics import RunMetrics, compute_metrics
 from cosim.analysis.reference import ReferenceOptions, simulate_reference
+from cosim.studies.executors import LocalExecutor, SweepExecutor, default_processes
 
-__all__ = ["ReferenceJob", "run_reference_job", "run_jobs", "default_processes", "SweepPoint", "gain_sweep", "inertia_sweep", "SWEEP_OPTIONS"]
+__all__ = ["ReferenceJob", "run_reference_job", "run_jobs", "SweepPoint", "gain_sweep", "inertia_sweep", "SWEEP_OPTIONS"]
 
 SWEEP_OPTIONS = ReferenceOptions(rtol=1e-6, atol=1e-8, sample_interval=5e-4)
 
@@ -34,8 +33,9 @@ class ReferenceJob:
     keep_result: bool = True
 
 
-def run_reference_job(job: ReferenceJob):
-    """Run one job; returns ``(result or None, metrics, controller, soft-stance motor angles)``."""
+def run_reference_job(job: ReferenceJob, fmu_folder=None):
+    """Run one job (no FMUs: ``fmu_folder`` is ignored); returns ``(result or None, metrics,
+    controller, soft-stance motor angles)``."""
     case = reference_case(job.scenario, job.controller, list(job.assignments))
     controller = case.controller
     if controller is not None and job.bandwidths is not None:
@@ -46,19 +46,14 @@ def run_reference_job(job: ReferenceJob):
     return (result if job.keep_result else None), metrics, controller, angles
 
 
-def default_processes() -> int:
-    """Worker processes to use: the cores there are, at most 2 (this project's machines)."""
-    return min(2, os.cpu_count() or 1)
-
-
-def run_jobs(jobs: list[ReferenceJob], executor: Executor | None = None) -> list:
-    """Run jobs on ``executor`` (None: a pool of :func:`default_processes`, or here if 1); in job order."""
+def run_jobs(jobs: list[ReferenceJob], executor: SweepExecutor | None = None) -> list:
+    """Run jobs on ``executor`` (None: local workers, :func:`default_processes`, or here if 1); in job order."""
     if executor is not None:
-        return list(executor.map(run_reference_job, jobs))
+        return executor.map(run_reference_job, jobs)
     if default_processes() <= 1 or len(jobs) <= 1:
         return [run_reference_job(job) for job in jobs]
-    with ProcessPoolExecutor(max_workers=default_processes()) as pool:
-        return list(pool.map(run_reference_job, jobs))
+    with LocalExecutor(None, default_processes()) as local:
+        return local.map(run_reference_job, jobs)
 
 
 @dataclass
@@ -85,7 +80,7 @@ class SweepPoint:
         return self.drop.motor_positive_work + self.soft.motor_positive_work
 
 
-def _points(settings: list[tuple[float, float, float]], executor: Executor | None) -> list[SweepPoint]:
+def _points(settings: list[tuple[float, float, float]], executor: SweepExecutor | None) -> list[SweepPoint]:
     jobs = []
     for scenario in ("drop", "soft"):
         jobs.append(ReferenceJob(scenario, "passive", options=SWEEP_OPTIONS, keep_result=False))
@@ -108,7 +103,7 @@ def _points(settings: list[tuple[float, float, float]], executor: Executor | Non
 
 
 def gain_sweep(force_bandwidths: list[float], retract_bandwidths: list[float], inertia: float = 1.0,
-               executor: Executor | None = None) -> tuple[list[SweepPoint], SweepPoint]:
+               executor: SweepExecutor | None = None) -> tuple[list[SweepPoint], SweepPoint]:
     """Critically damped gains over a grid of bandwidths [Hz]; returns all points and the best
     (lowest score, then least positive motor work)."""
     settings = [(f, r, inertia) for f in force_bandwidths for r in retract_bandwidths]
@@ -117,7 +112,7 @@ def gain_sweep(force_bandwidths: list[float], retract_bandwidths: list[float], i
     return points, best
 
 
-def inertia_sweep(inertias: list[float], force_hz: float, retract_hz: float, executor: Executor | None = None) -> list[SweepPoint]:
+def inertia_sweep(inertias: list[float], force_hz: float, retract_hz: float, executor: SweepExecutor | None = None) -> list[SweepPoint]:
     """Drop and soft at each reflected inertia [kg.m2], gains critically damped on its J at the
     given bandwidths (so the loop dynamics are the same and only the motor's mass changes)."""
     return _points([(force_hz, retract_hz, inertia) for inertia in inertias], executor)

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from controller import NominalHopper
-from ground import SCENARIOS as GROUND_SCENARIOS
 from cosim.errors import SystemDescriptionError, did_you_mean
-from plant import PlantParameters
 from cosim.system.spec import COUPLINGS, SHIPPED_SYSTEMS, SystemSpec, load_system
+from ground import SCENARIOS as GROUND_SCENARIOS
+from plant import PlantParameters
 
 __all__ = ["ControllerPreset", "CONTROLLERS", "CONTROLLER_SYSTEMS", "COUPLINGS", "SCENARIO_NAMES", "DISTURBANCES",
            "controller_help", "split_assignment", "parse_value", "prepare_system", "nominal_from_start_values"]

@@ -17,8 +17,8 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-from cosim.fmi.archive import extract_archive
 from cosim.errors import SystemDescriptionError
+from cosim.fmi.archive import extract_archive
 from cosim.system.spec import SystemSpec, parse_system
 
 __all__ = ["export_ssp", "load_ssp", "PARAMETER_SET", "NAMESPACES"]

@@ -11,8 +11,8 @@ import math
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
-from controller import ForceController as ControlLaw
 from controller import ControlOutput, ForceControllerParameters
+from controller import ForceController as ControlLaw
 
 try:
     from . import hopper_fmu_support as support

@@ -127,8 +127,7 @@ def test_errors_are_logged_with_component_time_and_values(built_fmus):
     fmu = FMU2Slave(guid=description.guid, unzipDirectory=directory,
                     modelIdentifier=description.coSimulation.modelIdentifier, instanceName="plant")
     from fmpy import calloc, free
-    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                           fmi2CallbackLoggerTYPE)
+    from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
     def logger(env, name, status, category, message):
         messages.append((name.decode(), status, message.decode()))

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from cosim.engine.master import Master
-from cosim.system.ssp import PARAMETER_SET, export_ssp, load_ssp
 from cosim.system.presets import prepare_system
+from cosim.system.ssp import PARAMETER_SET, export_ssp, load_ssp
 
 STEP = 1e-3
 STEPS = 1098  # ecos's float clock cannot land on 3T; compare the whole steps both engines take

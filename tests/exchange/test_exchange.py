@@ -1,18 +1,17 @@
 """Exchanging components and systems with other tools: foreign controllers, SSP, ecos, libcosim."""
 
-import zipfile
 import xml.etree.ElementTree as ET
+import zipfile
 
 import numpy as np
 import pytest
 
 from cosim.cli import main
-from cosim.errors import SystemDescriptionError
 from cosim.engine.master import Master
+from cosim.errors import SystemDescriptionError
 from cosim.system.presets import prepare_system
-from cosim.system.ssp import NAMESPACES, export_ssp, load_ssp
 from cosim.system.spec import ComponentSpec, ConnectionSpec, SystemSpec
-
+from cosim.system.ssp import NAMESPACES, export_ssp, load_ssp
 
 
 @pytest.fixture

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from cosim.fmi.archive import check_archive, extract_archive
-from cosim.errors import StepFailedError, SystemDescriptionError
 from cosim.engine.master import Master
+from cosim.errors import StepFailedError, SystemDescriptionError
+from cosim.fmi.archive import check_archive, extract_archive
 from cosim.system.spec import ComponentSpec, Experiment, SystemSpec
 
 

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import ctypes
 
-from cosim.errors import ComponentError
-from cosim.engine.stepping.native.gauss_seidel import ELEMENT_TYPES
-from cosim.fmi.native_calls import NativeCalls
+from support.mock_components import MockComponent
 
-from mock_components import MockComponent
+from cosim.engine.stepping.native.gauss_seidel import ELEMENT_TYPES
+from cosim.errors import ComponentError
+from cosim.fmi.native_calls import NativeCalls
 
 _VR = ctypes.POINTER(ctypes.c_uint)
 _DEFAULT_ELEMENTS = {"Real": "float64", "Integer": "int32", "Boolean": "fmi2Boolean"}

@@ -4,10 +4,9 @@ import os
 import shutil
 import sys
 
-from cosim.fmi import caches
-from cosim.fmi import FmuComponent
-from cosim.fmi.caches import read_description
 from cosim.engine.master import Master
+from cosim.fmi import FmuComponent, caches
+from cosim.fmi.caches import read_description
 from cosim.system.presets import prepare_system
 
 

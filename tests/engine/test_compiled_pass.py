@@ -7,11 +7,11 @@ import math
 
 import numpy as np
 import pytest
-from native_mocks import CallbackComponent
+from support.native_mocks import CallbackComponent
 
+from cosim.engine.master import Master
 from cosim.engine.stepping import native
 from cosim.errors import StepFailedError
-from cosim.engine.master import Master
 from cosim.system.presets import prepare_system
 from cosim.system.spec import ComponentSpec, ConnectionSpec, Experiment, SystemSpec
 
@@ -71,7 +71,8 @@ def test_the_hopper_like_system_is_stepped_compiled_and_matches_bit_for_bit():
 
 
 def test_warnings_are_recorded_the_same_way_or_stop_the_run():
-    make = lambda: hopper_like(plant={"status_at": {0.3: 1, 0.4: 0}}, controller={"status_at": {0.35: 1, 0.36: 0}})
+    def make():
+        return hopper_like(plant={"status_at": {0.3: 1, 0.4: 0}}, controller={"status_at": {0.35: 1, 0.36: 0}})
     (fast, _, fast_result, _, _), (slow, _, slow_result, _, _) = both(make)
     assert identical(fast_result, slow_result) and fast_result.complete
     assert fast.warnings == slow.warnings and len(fast.warnings) == 8  # 7 of the plant, 1 of the controller

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from cosim.fmi.component import Component, VariableInfo
 from cosim.errors import ComponentError
+from cosim.fmi.component import Component, VariableInfo
 
 
 class MockComponent(Component):

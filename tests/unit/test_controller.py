@@ -5,8 +5,13 @@ import math
 import pytest
 
 from controller import (
-    FLIGHT_MODE, FORCE_MODE, ForceController, ForceControllerParameters, NominalHopper,
-    bandwidth_of_gains, critically_damped_gains,
+    FLIGHT_MODE,
+    FORCE_MODE,
+    ForceController,
+    ForceControllerParameters,
+    NominalHopper,
+    bandwidth_of_gains,
+    critically_damped_gains,
 )
 
 NOMINAL = NominalHopper()

@@ -8,11 +8,11 @@ zero-order hold in stance; both vanish with the step.
 
 import numpy as np
 import pytest
+from support.physics_loop import run_sampled
 
 from controller import ForceControllerParameters, NominalHopper
 from cosim.analysis.reference import simulate_reference
 from ground import scenario
-from physics_loop import run_sampled
 from plant import PlantParameters
 
 NOMINAL = NominalHopper()

@@ -12,9 +12,9 @@ import pytest
 
 from controller import NominalHopper
 from cosim.analysis.cases import reference_case
-from cosim.engine.master import Master
 from cosim.analysis.metrics import compute_metrics
 from cosim.analysis.reference import simulate_reference
+from cosim.engine.master import Master
 from cosim.system.presets import prepare_system
 
 NOMINAL = NominalHopper()

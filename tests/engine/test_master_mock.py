@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from support.mock_components import MockComponent, clock, gain, integrator
 
-from cosim.errors import ConnectionCheckError, StepFailedError, SystemDescriptionError
 from cosim.engine.master import Master
+from cosim.errors import ConnectionCheckError, StepFailedError, SystemDescriptionError
 from cosim.system.spec import ComponentSpec, ConnectionSpec, Experiment, SystemSpec
-from mock_components import MockComponent, clock, gain, integrator
 
 
 def system(components, connections, stop=1.0, step=0.1, coupling="gauss-seidel", multiples=None, order=None):

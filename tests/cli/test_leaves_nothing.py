@@ -1,0 +1,59 @@
+"""Runs leave nothing in the temporary folder: sweeps (with worker processes), runs and failing
+runs, each in its own process with TMPDIR pointed at an empty folder; and the folders of a
+process killed with SIGKILL are removed by the next process."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+
+def console() -> str:
+    beside = Path(sys.executable).with_name("hopper-cosim")
+    return str(beside) if beside.exists() else "hopper-cosim"
+
+
+@pytest.fixture
+def scratch_env(tmp_path, built_fmus):
+    temporary = tmp_path / "tmp"
+    temporary.mkdir()
+    env = {**os.environ, "TMPDIR": str(temporary), "HOPPER_COSIM_BUILD_DIR": str(next(iter(built_fmus.values())).parent)}
+    return temporary, env
+
+
+def run(arguments: list[str], cwd: Path, env: dict) -> subprocess.CompletedProcess:
+    return subprocess.run([console(), *arguments], cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
+
+
+def test_sweep_run_and_failing_run_leave_the_temporary_folder_empty(tmp_path, scratch_env, misbehaving_fmu):
+    temporary, env = scratch_env
+    sweep = run(["sweep", "soft", "--step-sizes", "4e-3", "2e-3", "--processes", "2", "--out", "sens"], tmp_path, env)
+    assert sweep.returncode == 0, sweep.stderr
+    grid = run(["sweep", "drop", "--grid", "plant.body_mass=9,10", "--out", "grid"], tmp_path, env)
+    assert grid.returncode == 0, grid.stderr
+    single = run(["run", "drop", "--output", "drop.csv"], tmp_path, env)
+    assert single.returncode == 0, single.stderr
+    system = tmp_path / "failing.toml"
+    system.write_text(f'[experiment]\nstep = 0.1\nstop = 1.0\n\n[[components]]\nname = "bad"\nfmu = "{misbehaving_fmu}"\n'
+                      'start = { behaviour = 2, fail_time = 0.5 }\n')
+    failing = run(["run", "--system", str(system), "--output", "bad.csv"], tmp_path, env)
+    assert failing.returncode == 1, failing.stderr
+    assert sorted(p.name for p in temporary.iterdir()) == []
+
+
+def test_folders_of_a_killed_process_are_removed_by_the_next_one(tmp_path, scratch_env):
+    temporary, env = scratch_env
+    # A process that makes scratch folders as a run does, then dies without any cleanup.
+    code = ("import os, signal; from cosim.scratch import scratch_folder; "
+            "scratch_folder('fmu'); scratch_folder('worker'); os.kill(os.getpid(), signal.SIGKILL)")
+    killed = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    assert killed.returncode == -9
+    left = sorted(p.name for p in temporary.iterdir())
+    assert len(left) == 2 and all(name.startswith("hopper-cosim-") for name in left)
+    single = run(["run", "drop", "--output", "drop.csv"], tmp_path, env)
+    assert single.returncode == 0, single.stderr
+    assert sorted(p.name for p in temporary.iterdir()) == []
