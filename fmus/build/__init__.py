@@ -1,0 +1,52 @@
+"""Build this project's FMUs: the list, the build of each kind, and freshness by source digest.
+
+``build_fmus`` is the entry point; :mod:`fmus.build.specs` lists the FMUs and their sources,
+:mod:`fmus.build.python_fmu` builds the pythonfmu ones, :mod:`fmus.build.c_fmu` the C ones,
+:mod:`fmus.build.descriptions` completes model descriptions, :mod:`fmus.build.compiler` finds
+the C compiler.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fmus.build.specs import FMUS, FmuSpec, default_build_dir, is_fresh, source_digest
+
+__all__ = ["FMUS", "FmuSpec", "build_fmu", "build_fmus", "default_build_dir", "is_fresh", "source_digest"]
+
+
+def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
+    """Build one FMU into ``out_dir`` and return its path."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if spec.kind == "c":
+        from fmus.build.c_fmu import build_c_fmu
+
+        return build_c_fmu(out_dir, source_digest(spec))
+    if spec.kind == "c3":
+        from fmus.build.c_fmu import build_c3_fmu
+
+        return build_c3_fmu(out_dir, source_digest(spec))
+    from fmus.build.python_fmu import build_python_fmu
+
+    return build_python_fmu(spec, out_dir)
+
+
+def build_fmus(out_dir: Path | None = None, only_stale: bool = False) -> list[Path]:
+    """Build all FMUs into ``out_dir`` (default :func:`default_build_dir`).
+
+    Parameters
+    ----------
+    out_dir : Path, optional
+        Destination folder.
+    only_stale : bool
+        Skip FMUs that are already built from the current sources.
+    """
+    out_dir = Path(out_dir) if out_dir is not None else default_build_dir()
+    paths = []
+    for spec in FMUS:
+        target = out_dir / f"{spec.model_name}.fmu"
+        if only_stale and is_fresh(target, spec):
+            paths.append(target)
+            continue
+        paths.append(build_fmu(spec, out_dir))
+    return paths

@@ -1,0 +1,79 @@
+"""Complete pythonfmu's FMI 2 model descriptions at build time, instead of switching validation off.
+
+- ``UnitDefinitions`` and a ``unit`` on every Real, read from the unit at the end of the
+  variable's description ("Toe force [N]");
+- ``ModelStructure``: ``Outputs`` with their real input dependencies (none for the plant, all
+  inputs for the ground and the controller) and ``InitialUnknowns`` for every output.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+__all__ = ["complete_model_description"]
+
+
+def _unit(description: str) -> str | None:
+    from fmus.adapters.hopper_fmu_support import unit_of
+
+    return unit_of(description)
+
+
+def complete_model_description(xml: bytes, direct_feedthrough: bool) -> bytes:
+    """Add unit definitions, units and a complete ModelStructure to a pythonfmu description.
+
+    Parameters
+    ----------
+    xml : bytes
+        ``modelDescription.xml`` as pythonfmu wrote it.
+    direct_feedthrough : bool
+        Whether the outputs depend on the inputs of the same communication point.
+
+    Raises
+    ------
+    ValueError
+        If a Real variable's description names a unit that :mod:`fmus.build.units` does not define.
+    """
+    from fmus.build.units import BASE_UNITS
+
+    root = ET.fromstring(xml)
+    variables = root.find("ModelVariables").findall("ScalarVariable")
+    used: list[str] = []
+    for variable in variables:
+        real = variable.find("Real")
+        if real is None:
+            continue
+        unit = _unit(variable.get("description", ""))
+        if unit is None:
+            continue
+        if unit not in BASE_UNITS:
+            raise ValueError(f"variable {variable.get('name')!r}: unit {unit!r} has no definition in fmus/build/units.py")
+        real.set("unit", unit)
+        if unit not in used:
+            used.append(unit)
+
+    # UnitDefinitions come right after CoSimulation in the FMI 2.0 schema.
+    definitions = ET.Element("UnitDefinitions")
+    for unit in used:
+        element = ET.SubElement(definitions, "Unit", name=unit)
+        ET.SubElement(element, "BaseUnit", {key: str(value) for key, value in BASE_UNITS[unit].items()})
+    children = list(root)
+    position = next(i for i, child in enumerate(children) if child.tag == "CoSimulation") + 1
+    root.insert(position, definitions)
+
+    structure = root.find("ModelStructure")
+    for child in list(structure):
+        structure.remove(child)
+    index = {variable.get("name"): i + 1 for i, variable in enumerate(variables)}
+    inputs = [index[v.get("name")] for v in variables if v.get("causality") == "input"]
+    outputs = [index[v.get("name")] for v in variables if v.get("causality") == "output"]
+    dependencies = " ".join(map(str, inputs)) if direct_feedthrough else ""
+    kinds = " ".join("dependent" for _ in inputs) if direct_feedthrough else ""
+    outputs_node = ET.SubElement(structure, "Outputs")
+    initial_node = ET.SubElement(structure, "InitialUnknowns")
+    for output in outputs:
+        ET.SubElement(outputs_node, "Unknown", index=str(output), dependencies=dependencies, dependenciesKind=kinds)
+        # Without a dependencies attribute an initial unknown may depend on every known.
+        ET.SubElement(initial_node, "Unknown", index=str(output))
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")

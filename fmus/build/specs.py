@@ -1,0 +1,99 @@
+"""The FMUs this project builds, the files each is made from, and their source digest.
+
+Each FMU carries the digest of the sources it was built from (``resources/source-digest.txt``),
+so a stale FMU can be told from a fresh one without rebuilding.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["FmuSpec", "FMUS", "ROOT", "FMUS_DIR", "ADAPTERS_DIR", "C_DIR", "DIGEST_ENTRY", "c_sources",
+           "default_build_dir", "source_digest", "is_fresh"]
+
+BUILD_DIR = Path(__file__).resolve().parent
+FMUS_DIR = BUILD_DIR.parent
+ROOT = FMUS_DIR.parent
+ADAPTERS_DIR = FMUS_DIR / "adapters"
+C_DIR = FMUS_DIR / "c"
+DIGEST_ENTRY = "resources/source-digest.txt"
+# Files every FMU's digest covers: the build itself (a change to how an FMU is made is a change
+# to the FMU) and the adapters' shared support module.
+_COMMON_SOURCES = ("build/specs.py", "build/descriptions.py", "build/units.py", "adapters/hopper_fmu_support.py")
+
+
+def c_sources() -> list[Path]:
+    """The C files, the variable table they are generated from and their build (the digest covers them)."""
+    return (sorted(C_DIR.glob("*.[ch]")) + [ADAPTERS_DIR / "force_controller_fmu.py", BUILD_DIR / "c_fmu.py",
+                                              BUILD_DIR / "compiler.py"])
+
+
+@dataclass(frozen=True)
+class FmuSpec:
+    """One FMU: a pythonfmu adapter module (in ``fmus/``) with the physics package it carries,
+    or (``kind == "c"``) the C controller."""
+
+    model_name: str
+    module: str
+    package: str
+    kind: str = "python"
+
+    @property
+    def script(self) -> Path:
+        """The pythonfmu adapter module."""
+        return ADAPTERS_DIR / f"{self.module}.py"
+
+    @property
+    def sources(self) -> list[Path]:
+        """Every file whose content goes into the FMU (the digest covers them all)."""
+        files = [FMUS_DIR / name for name in _COMMON_SOURCES]
+        if self.kind in ("c", "c3"):
+            return files + c_sources()
+        package = ROOT / self.package
+        files += [self.script, BUILD_DIR / "python_fmu.py"]
+        files += sorted(p for p in package.rglob("*.py") if "__pycache__" not in p.parts)
+        return files
+
+
+FMUS = (
+    FmuSpec("HopperPlant", "hopper_plant_fmu", "plant"),
+    FmuSpec("Ground", "ground_fmu", "ground"),
+    FmuSpec("ForceController", "force_controller_fmu", "controller"),
+    FmuSpec("ForceControllerC", "force_controller_fmu", "controller", kind="c"),
+    FmuSpec("ForceControllerC3", "force_controller_fmu", "controller", kind="c3"),
+)
+
+
+def default_build_dir() -> Path:
+    """Where FMUs go by default: ``$HOPPER_COSIM_BUILD_DIR``, else ``build/fmus`` in a source
+    checkout, else a per-user cache folder."""
+    configured = os.environ.get("HOPPER_COSIM_BUILD_DIR")
+    if configured:
+        return Path(configured).expanduser()
+    if (ROOT / "pyproject.toml").exists() and (ROOT / ".git").exists():
+        return ROOT / "build" / "fmus"
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return cache / "hopper-cosim" / "fmus"
+
+
+def source_digest(spec: FmuSpec) -> str:
+    """SHA-256 over the sources of one FMU and the pythonfmu version."""
+    import pythonfmu
+
+    digest = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
+    for path in spec.sources:
+        digest.update(path.relative_to(ROOT).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def is_fresh(fmu: Path, spec: FmuSpec) -> bool:
+    """True if ``fmu`` exists and was built from the current sources."""
+    try:
+        with zipfile.ZipFile(fmu) as archive:
+            return archive.read(DIGEST_ENTRY).decode().strip() == source_digest(spec)
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return False
