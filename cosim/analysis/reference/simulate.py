@@ -133,13 +133,6 @@ def simulate_reference(
         Columns ``plant.*``, ``ground.*`` and (with a controller) ``controller.*``, sampled on
         ``k * sample_interval`` plus every event instant (values just after the event).
     """
-    if not (isinstance(stop_time, (int, float)) and math.isfinite(stop_time) and stop_time > 0):
-        raise ValueError(f"simulate_reference: stop_time must be a finite number > 0, got {stop_time!r}")
-    if controller is not None and plant.motor_locked:
-        raise ValueError("simulate_reference: a locked motor takes no controller (pass controller=None)")
-    if controller is None and not plant.motor_locked:
-        raise ValueError("simulate_reference: without a controller the motor must be locked (motor_locked=True)")
-
     _check_arguments(plant, controller, stop_time)
     ode = HopperOde(plant, controller)
     boundaries = _boundaries(ode, schedule, stop_time)
