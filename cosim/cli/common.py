@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from cosim.system.presets import COUPLINGS
+
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "BadInput", "positive_float",
            "non_negative_int", "add_system_options"]
 
@@ -38,6 +40,6 @@ def add_system_options(parser: argparse.ArgumentParser) -> None:
     """The options that shape a system, shared by run and export-ssp."""
     parser.add_argument("--step-size", type=positive_float, help="communication step [s] (default: the system's)")
     parser.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
-    parser.add_argument("--coupling", choices=["gauss-seidel", "jacobi"], help="coupling scheme")
+    parser.add_argument("--coupling", choices=COUPLINGS, help="coupling scheme (default: the system's)")
     parser.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value (repeatable)")
     parser.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU (repeatable)")

@@ -6,6 +6,7 @@ import argparse
 
 from cosim.cli import fmu_commands, run_commands, study_commands
 from cosim.cli.common import add_system_options, non_negative_int, positive_float
+from cosim.system.presets import COUPLINGS, controller_help
 
 __all__ = ["build_parser"]
 
@@ -29,8 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = commands.add_parser("run", help="co-simulate a scenario through the FMUs, to CSV")
     run.add_argument("scenario", nargs="?", help="undisturbed, drop, soft or random (sets ground.scenario)")
-    run.add_argument("--controller", default="force",
-                     help="passive, force (Python controller FMU), force-c (C, FMI 2) or force-c3 (C, FMI 3)")
+    run.add_argument("--controller", default="force", help=controller_help())
     run.add_argument("--system", help="a system file (TOML) or an SSP 1.0 archive instead of the shipped system")
     add_system_options(run)
     run.add_argument("--step-timeout", type=positive_float, help="per-step time limit of a component [s]")
@@ -43,17 +43,17 @@ def build_parser() -> argparse.ArgumentParser:
     export = commands.add_parser("export-ssp", help="write a system (with its FMUs) as an SSP 1.0 archive")
     export.add_argument("system", nargs="?", help="system file (TOML or SSP); default: the shipped one of --controller")
     export.add_argument("--scenario", help="sets ground.scenario (undisturbed, drop, soft, random)")
-    export.add_argument("--controller", default="force", help="passive, force or force-c (when no system file is given)")
+    export.add_argument("--controller", default="force", help=controller_help() + " (when no system file is given)")
     add_system_options(export)
     export.add_argument("--output", required=True, help="SSP file to write")
     export.set_defaults(run=fmu_commands.export_ssp_command)
 
     sweep = commands.add_parser("sweep", help="step-size sensitivity, or a grid of parameters and terrains")
     sweep.add_argument("scenario", help="undisturbed, drop, soft or random")
-    sweep.add_argument("--controller", default="force", help="passive, force or force-c")
+    sweep.add_argument("--controller", default="force", help=controller_help())
     sweep.add_argument("--step-sizes", type=positive_float, nargs="+", metavar="H",
                        help="communication steps [s]; two or more alone make a sensitivity study")
-    sweep.add_argument("--coupling", choices=["gauss-seidel", "jacobi"], default="gauss-seidel")
+    sweep.add_argument("--coupling", choices=COUPLINGS, default="gauss-seidel", help="coupling scheme (default gauss-seidel)")
     sweep.add_argument("--grid", action="append", metavar="INST.VAR=V1,V2,...", help="a swept parameter (repeatable)")
     sweep.add_argument("--terrain-seeds", metavar="FIRST..LAST", help="random terrains with these seeds (scenario random)")
     sweep.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value for every run")
