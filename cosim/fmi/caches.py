@@ -6,7 +6,6 @@ file and process. Everything cached here is only read after it is made.
 
 from __future__ import annotations
 
-import shutil
 import sys
 from pathlib import Path
 from typing import Any
@@ -15,7 +14,7 @@ from cosim.errors import SystemDescriptionError
 from cosim.fmi.archive import check_archive, extract_archive
 from cosim.scratch import scratch_folder
 
-__all__ = ["extracted", "read_description", "signatures_cached", "drop_repeated_path_entries", "remove_extracted"]
+__all__ = ["extracted", "read_description", "signatures_cached", "drop_repeated_path_entries"]
 
 # One extraction per FMU file and process: instances of the same FMU share its (read-only)
 # folder, as FMI allows; a sweep or a reproduction then unpacks each FMU once, not once a run.
@@ -32,13 +31,6 @@ def extracted(path: Path) -> Path:
         folder = extract_archive(path, folder=scratch_folder("fmu"))
         _EXTRACTED[key] = folder
     return folder
-
-
-def remove_extracted() -> None:
-    """Remove every extraction of this process now (they are removed at exit anyway)."""
-    for folder in _EXTRACTED.values():
-        shutil.rmtree(folder, ignore_errors=True)
-    _EXTRACTED.clear()
 
 
 _FAST_SLAVES: dict[type, type] = {}

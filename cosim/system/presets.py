@@ -101,20 +101,28 @@ def parse_value(text: str, name: str | None = None):
     return value
 
 
-def _assignments(pairs: list[str], option: str) -> dict[str, str]:
+def _start_values(pairs: list[str]) -> dict[str, str]:
+    """``--set`` texts as ``{"instance.variable": raw value}``; every malformed one reported at once."""
     result, problems = {}, []
     for text in pairs:
-        if option == "--set":
-            try:
-                instance, variable, value = split_assignment(text, option)
-            except SystemDescriptionError as error:
-                problems += error.problems
-                continue
-            result[f"{instance}.{variable}"] = value
+        try:
+            instance, variable, value = split_assignment(text)
+        except SystemDescriptionError as error:
+            problems += error.problems
             continue
+        result[f"{instance}.{variable}"] = value
+    if problems:
+        raise SystemDescriptionError(problems)
+    return result
+
+
+def _fmu_swaps(pairs: list[str]) -> dict[str, str]:
+    """``--fmu`` texts as ``{instance: path}``; every malformed one reported at once."""
+    result, problems = {}, []
+    for text in pairs:
         key, sep, value = text.partition("=")
         if not sep:
-            problems.append(f"{option} {text!r}: expected instance=VALUE")
+            problems.append(f"--fmu {text!r}: expected instance=VALUE")
             continue
         result[key.strip()] = value.strip()
     if problems:
@@ -172,7 +180,7 @@ def prepare_system(
     preset = CONTROLLERS.get(controller)
     if preset is not None and preset.fmu is not None and system_path == CONTROLLER_SYSTEMS[controller]:
         system = system.with_fmu("controller", preset.fmu)
-    starts = {key: parse_value(value, key) for key, value in _assignments(list(assignments), "--set").items()}
+    starts = {key: parse_value(value, key) for key, value in _start_values(list(assignments)).items()}
     if scenario is not None:
         if scenario not in SCENARIO_NAMES:
             raise SystemDescriptionError(f"unknown scenario {scenario!r}{did_you_mean(scenario, SCENARIO_NAMES)}; "
@@ -183,7 +191,7 @@ def prepare_system(
         starts = {"ground.scenario": scenario, **starts}
     if starts:
         system = system.with_start_values(starts)
-    for instance, path in _assignments(list(fmu_overrides), "--fmu").items():
+    for instance, path in _fmu_swaps(list(fmu_overrides)).items():
         try:
             system = system.with_fmu(instance, str(Path(path).expanduser().resolve()) if not path.startswith("builtin:") else path)
         except KeyError:

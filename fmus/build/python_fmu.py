@@ -43,10 +43,9 @@ def _rewrite(fmu: Path, target: Path, description: bytes, digest: str) -> None:
 
 
 def build_python_fmu(spec: FmuSpec, out_dir: Path) -> Path:
-    """Build the pythonfmu FMU ``spec`` into ``out_dir`` and return its path."""
+    """Build the pythonfmu FMU ``spec`` into ``out_dir`` (an existing folder) and return its path."""
     from pythonfmu import FmuBuilder
 
-    out_dir.mkdir(parents=True, exist_ok=True)
     adapter = importlib.import_module(f"fmus.adapters.{spec.module}")
     support = ADAPTERS_DIR / "hopper_fmu_support.py"
     with tempfile.TemporaryDirectory(prefix="hopper-fmu-") as scratch:

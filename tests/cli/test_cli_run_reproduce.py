@@ -3,21 +3,15 @@
 import json
 import os
 import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from support.commands import console
 
 from controller import NominalHopper
 from cosim.cli import main
 
 T = NominalHopper().period
-
-
-def console(name="hopper-cosim"):
-    beside = Path(sys.executable).with_name(name)
-    return str(beside) if beside.exists() else name
 
 
 @pytest.fixture

@@ -10,11 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
-
-
-def console() -> str:
-    beside = Path(sys.executable).with_name("hopper-cosim")
-    return str(beside) if beside.exists() else "hopper-cosim"
+from support.commands import console
 
 
 @pytest.fixture

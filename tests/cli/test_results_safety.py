@@ -3,18 +3,12 @@
 import os
 import signal
 import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
+from support.commands import console
 
 from cosim.cli import main
-
-
-def console():
-    beside = Path(sys.executable).with_name("hopper-cosim")
-    return str(beside) if beside.exists() else "hopper-cosim"
 
 
 @pytest.fixture

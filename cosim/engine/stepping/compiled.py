@@ -8,7 +8,8 @@ and how its reports become the Python pass's warnings, errors and state.
 
 from __future__ import annotations
 
-from cosim.engine.stepping.native.gauss_seidel import CALL_NAMES, DONE, FAILED, NON_FINITE, TERMINATE, WARNING
+from cosim.engine.stepping import native
+from cosim.engine.stepping.native.gauss_seidel import CALL_NAMES, DONE, FAILED, NON_FINITE, TERMINATE, WARNING, CompiledPass
 from cosim.engine.stepping.outcomes import fail_non_finite, record_warning
 from cosim.system.wiring import TYPE_GROUPS
 
@@ -24,9 +25,6 @@ def compiled_pass(master):
     """The compiled pass for ``master``'s system, or None where it does not apply (the reasons:
     Jacobi, multi-rate, a step timeout or discard retries, a component without raw FMI entry
     points or exchanging 64-bit integers, no C compiler)."""
-    from cosim.engine.stepping import native
-    from cosim.engine.stepping.native.gauss_seidel import CompiledPass
-
     if master.hoisted is None or master.discard_retries:
         return None
     declared = [spec.name for spec in master.system.components]
