@@ -108,3 +108,47 @@ ControlOutput control_law(const Parameters *p, const Nominal *n, double time, do
     out.desired_force = desired;
     return out;
 }
+
+/* ---- the variable table, by index ----------------------------------------------------------- */
+
+int model_initialize(Model *model, const double stored[], char *message, int size) {
+    Parameters *p = &model->parameters;
+    p->body_mass = stored[IX_body_mass]; p->gravity = stored[IX_gravity]; p->spring_stiffness = stored[IX_spring_stiffness];
+    p->spring_rest_length = stored[IX_spring_rest_length]; p->actuator_rest_length = stored[IX_actuator_rest_length];
+    p->initial_body_height = stored[IX_initial_body_height]; p->initial_motor_angle = stored[IX_initial_motor_angle];
+    p->output_radius = stored[IX_output_radius]; p->gear_ratio = stored[IX_gear_ratio];
+    p->reflected_inertia = stored[IX_reflected_inertia]; p->motor_torque_limit = stored[IX_motor_torque_limit];
+    p->force_kp = stored[IX_force_kp]; p->force_kd = stored[IX_force_kd]; p->retract_kp = stored[IX_retract_kp];
+    p->retract_kd = stored[IX_retract_kd];
+    if (!parameters_valid(p, message, size)) return 0;
+    model->nominal = nominal_from(p);
+    return 1;
+}
+
+ControlOutput model_outputs(const Model *model, const double stored[], double time) {
+    ControlOutput out;
+    int i;
+    for (i = FIRST_INPUT; i < FIRST_INPUT + NUMBER_OF_INPUTS; i++) {
+        if (!isfinite(stored[i])) {
+            out.motor_torque = NAN;
+            out.desired_force = 0.0;
+            out.mode = 0;
+            return out;
+        }
+    }
+    return control_law(&model->parameters, &model->nominal, time, stored[IX_spring_deflection],
+                       stored[IX_spring_deflection_rate], stored[IX_motor_angle], stored[IX_motor_velocity]);
+}
+
+int model_real_output(const ControlOutput *outputs, int index, double *value) {
+    if (index == IX_motor_torque) *value = outputs->motor_torque;
+    else if (index == IX_desired_force) *value = outputs->desired_force;
+    else return 0;
+    return 1;
+}
+
+int model_integer_output(const ControlOutput *outputs, int index, int *value) {
+    if (index != IX_mode) return 0;
+    *value = outputs->mode;
+    return 1;
+}

@@ -1,5 +1,6 @@
 """ForceControllerC.fmu: the force controller in C, interchangeable with the Python one."""
 
+import re
 import zipfile
 
 import numpy as np
@@ -15,6 +16,21 @@ from cosim.system.presets import prepare_system
 @pytest.fixture
 def c_fmu(built_fmus):
     return built_fmus["ForceControllerC"]
+
+
+def test_only_the_model_knows_the_variables_by_name():
+    """The C glue is generic: instance.c and the FMI 2 and FMI 3 glue name no variable of the
+    controller, so another model can stand behind them (only model.c reads the table)."""
+    from fmus.adapters import force_controller_fmu as table
+    from fmus.build.specs import C_DIR
+
+    names = [var.name for var in table.PARAMETERS + table.INPUTS + table.OUTPUTS]
+    for generic in ("instance.h", "instance.c", "fmi2_glue.c", "fmi3_glue.c"):
+        # The code without its comments and string literals ("event mode" is not the output mode).
+        code = re.sub(r'/\*.*?\*/|"(?:\\.|[^"\\])*"', " ", (C_DIR / generic).read_text(), flags=re.S)
+        assert [name for name in names if re.search(rf"\b(IX_|VR_)?{name}\b", code)] == [], generic
+    model = (C_DIR / "model.c").read_text()
+    assert [name for name in names if f"IX_{name}" not in model] == []
 
 
 def test_it_is_a_valid_fmu_without_python(c_fmu):

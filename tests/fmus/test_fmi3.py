@@ -62,6 +62,15 @@ def test_the_fmi3_call_sequence_is_enforced(built_fmus):
         fmu.exitInitializationMode()
         fmu.doStep(0.0, 1e-3)
         assert fmu.getFloat64([0]) == [pytest.approx(1e-3)]  # the independent variable, time
+        with pytest.raises(FMICallException):
+            fmu.getFloat64([999])
+        assert any("fmi3GetFloat64: no Float64 variable with value reference 999" in m for m in messages)
+        velocity = next(v.valueReference for v in description.modelVariables if v.name == "motor_velocity")
+        fmu.setFloat64([velocity], [float("inf")])
+        with pytest.raises(FMICallException) as refused:
+            fmu.doStep(1e-3, 1e-3)
+        assert refused.value.status == 2  # fmi3Discard: the same step may be retried
+        assert any("invalid input, step refused: motor_velocity = inf" in m for m in messages)
     finally:
         fmu.terminate()
         fmu.freeInstance()
