@@ -4,37 +4,47 @@ the final name."""
 
 from __future__ import annotations
 
+import io
 import math
 import os
-import tempfile
+import uuid
 from pathlib import Path
+from typing import BinaryIO, Callable
 
 import numpy as np
 
-__all__ = ["write_atomically", "write_csv_atomically", "save_figure"]
+__all__ = ["write_atomically", "write_csv_atomically", "save_figure", "replace_atomically"]
+
+
+def replace_atomically(path: str | os.PathLike, write: Callable[[BinaryIO], None]) -> Path:
+    """Call ``write`` with a binary stream on a temporary file beside ``path``, then rename it
+    to ``path``; on any exception the temporary file is removed and ``path`` is untouched.
+
+    The temporary file is created with ``open(..., "xb")`` rather than ``mkstemp``, so the
+    result gets the mode of any new file (0666 less the umask), not mkstemp's 0600.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    temporary = target.with_name(f".{target.name}.{os.getpid()}-{uuid.uuid4().hex[:12]}.part")
+    try:
+        with open(temporary, "xb") as stream:
+            write(stream)
+        os.replace(temporary, target)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    return target
 
 
 def write_atomically(path: str | os.PathLike, data: bytes | str) -> Path:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename:
-    an interrupted write never leaves a truncated file under the final name."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data.encode() if isinstance(data, str) else data)
-        os.replace(temporary, target)
-    except BaseException:
-        os.unlink(temporary)
-        raise
-    return target
+    """Write ``data`` to ``path`` whole or not at all (see :func:`replace_atomically`)."""
+    payload = data.encode() if isinstance(data, str) else data
+    return replace_atomically(path, lambda stream: stream.write(payload))
 
 
 def save_figure(figure, path: str | os.PathLike) -> Path:
     """Lay out a finished matplotlib figure, save it as PNG atomically (see
     :func:`write_atomically`) and close it; returns the path written."""
-    import io
-
     import matplotlib.pyplot as plt
 
     try:
@@ -71,22 +81,19 @@ def write_csv_atomically(
     comment : str, optional
         A first line, written as is (it should start with ``#``).
     """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
     arrays = [np.asarray(c, dtype=float) for c in columns]
     lengths = {len(a) for a in arrays}
     if len(lengths) > 1:
-        raise ValueError(f"columns of unequal length {sorted(lengths)} for {target}")
-    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
-    try:
-        with os.fdopen(handle, "w", newline="") as stream:
-            if comment:
-                stream.write(comment + "\n")
-            stream.write(",".join(names) + "\n")
-            for row in zip(*(a.tolist() for a in arrays)):
-                stream.write(",".join(_format(v) for v in row) + "\n")
-        os.replace(temporary, target)
-    except BaseException:
-        os.unlink(temporary)
-        raise
-    return target
+        raise ValueError(f"columns of unequal length {sorted(lengths)} for {path}")
+
+    def write(binary: BinaryIO) -> None:
+        stream = io.TextIOWrapper(binary, newline="")
+        if comment:
+            stream.write(comment + "\n")
+        stream.write(",".join(names) + "\n")
+        for row in zip(*(a.tolist() for a in arrays)):
+            stream.write(",".join(_format(v) for v in row) + "\n")
+        stream.flush()
+        stream.detach()  # the binary stream is closed by replace_atomically
+
+    return replace_atomically(path, write)

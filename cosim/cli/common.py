@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import os
+from pathlib import Path
 
 from cosim.system.presets import COUPLINGS
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "BadInput", "positive_float",
-           "non_negative_int", "add_system_options"]
+           "non_negative_int", "add_system_options", "output_folder", "output_file"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -43,3 +45,32 @@ def add_system_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--coupling", choices=COUPLINGS, help="coupling scheme (default: the system's)")
     parser.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value (repeatable)")
     parser.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU (repeatable)")
+
+
+def output_folder(name: str | os.PathLike, option: str, given: str | None = None) -> Path:
+    """The folder ``name`` of ``option``, made now (with its parents) so a path that cannot be
+    made is bad input before any work starts, not a failure at the end.
+
+    Raises
+    ------
+    BadInput
+        When the folder cannot be made or written to.
+    """
+    folder = Path(name)
+    said = f"{option} {given or repr(str(name))}"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise BadInput(f"{said}: cannot make the folder {str(folder)!r}: {error.strerror or error}") from error
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise BadInput(f"{said}: the folder {str(folder)!r} is not writable")
+    return folder
+
+
+def output_file(name: str | os.PathLike, option: str = "--output") -> Path:
+    """The file ``name`` of ``option``, its folder made now (see :func:`output_folder`)."""
+    path = Path(name)
+    if path.is_dir():
+        raise BadInput(f"{option} {str(name)!r}: is a folder, expected a file name")
+    output_folder(path.parent, option, repr(str(name)))
+    return path

@@ -3,31 +3,44 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
-from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput
+from cosim.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput, output_file, output_folder
 
 __all__ = ["build_command", "validate_command", "host_check_command", "export_ssp_command"]
 
 
 def build_command(args: argparse.Namespace) -> int:
-    from fmus.build import build_fmus, default_build_dir
+    from fmus.build import build_fmus
 
-    out = Path(args.out) if args.out else default_build_dir()
+    out = output_folder(args.out, "--out-dir").resolve()
     started = time.perf_counter()
     paths = build_fmus(out, only_stale=not args.force)
+    if args.print_dir:
+        print(out)
+        return EXIT_OK
     for path in paths:
         print(path)
     print(f"{len(paths)} FMUs in {out} ({time.perf_counter() - started:.2f} s)")
     return EXIT_OK
 
 
+def _existing_files(names: list[str]) -> list[str]:
+    """The names that are missing, each reported on standard error."""
+    missing = [name for name in names if not Path(name).is_file()]
+    for name in missing:
+        print(f"hopper-cosim: error: {name}: no such file", file=sys.stderr)
+    return missing
+
+
 def validate_command(args: argparse.Namespace) -> int:
     from cosim.fmi.conformance import validate_fmu_file
 
     failed = False
-    for name in args.fmu:
+    missing = _existing_files(args.fmu)
+    for name in (name for name in args.fmu if name not in missing):
         problems = validate_fmu_file(Path(name))
         if problems:
             failed = True
@@ -35,7 +48,7 @@ def validate_command(args: argparse.Namespace) -> int:
                 print(f"{name}: {problem}")
         else:
             print(f"{name}: no problems")
-    return EXIT_FAILED if failed else EXIT_OK
+    return EXIT_BAD_INPUT if missing else EXIT_FAILED if failed else EXIT_OK
 
 
 def export_ssp_command(args: argparse.Namespace) -> int:
@@ -43,10 +56,11 @@ def export_ssp_command(args: argparse.Namespace) -> int:
     from cosim.system.presets import prepare_system
     from cosim.system.ssp import export_ssp
 
+    output = output_file(args.output)
     try:
         system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [])
-        path = export_ssp(system, args.output)
+        path = export_ssp(system, output)
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
     print(f"wrote {path}")
@@ -59,7 +73,8 @@ def host_check_command(args: argparse.Namespace) -> int:
 
     status = EXIT_OK
     hint = False
-    for name in args.fmu:
+    missing = _existing_files(args.fmu)
+    for name in (name for name in args.fmu if name not in missing):
         try:
             check = check_native_host(Path(name))
         except (RuntimeError, SystemDescriptionError) as error:
@@ -77,4 +92,4 @@ def host_check_command(args: argparse.Namespace) -> int:
             status = EXIT_FAILED
     if hint:
         print(f"hint: {native_host_hint()}")
-    return status
+    return EXIT_BAD_INPUT if missing else status

@@ -10,6 +10,29 @@ from cosim.system.presets import COUPLINGS, controller_help
 
 __all__ = ["build_parser"]
 
+# One vocabulary: --output names a file, --out-dir a folder (--out is kept as its alias).
+_FILE_HELP = "file to write"
+_FOLDER_HELP = "folder to write into (alias: --out)"
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("hopper-cosim")
+    except PackageNotFoundError:  # run from a checkout that is not installed
+        return "(not installed)"
+
+
+def _add_output_file(parser: argparse.ArgumentParser, kind: str) -> None:
+    parser.add_argument("--output", required=True, metavar="FILE", help=f"{kind} {_FILE_HELP}")
+
+
+def _add_output_folder(parser: argparse.ArgumentParser, default: str | None, what: str) -> None:
+    suffix = f"; default: ./{default}" if default else ""
+    parser.add_argument("--out-dir", "--out", dest="out", metavar="DIR", required=default is None, default=default,
+                        help=f"{_FOLDER_HELP}: {what}{suffix}")
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -18,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "run scenarios, sweep step sizes and parameters, reproduce the thesis.",
         epilog="Exit codes: 0 success, 1 a simulation failed, 2 bad input, 130 interrupted.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     commands = parser.add_subparsers(dest="command", required=True)
 
     reference = commands.add_parser("reference", help="monolithic reference run (one stiff ODE) to CSV")
@@ -25,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     reference.add_argument("--controller", default="force", help="passive (locked motor) or force (default)")
     reference.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
     reference.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")
-    reference.add_argument("--output", required=True, help="CSV file to write")
+    _add_output_file(reference, "CSV")
     reference.set_defaults(run=run_commands.reference_command)
 
     run = commands.add_parser("run", help="co-simulate a scenario through the FMUs, to CSV")
@@ -37,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--discard-retries", type=non_negative_int, default=0,
                      help="on fmi2Discard, retry the step as 2, 4, ... sub-steps, up to N halvings")
     run.add_argument("--stop-on-warning", action="store_true", help="stop when an FMU returns fmi2Warning")
-    run.add_argument("--output", required=True, help="CSV file to write")
+    _add_output_file(run, "CSV")
     run.set_defaults(run=run_commands.run_command)
 
     export = commands.add_parser("export-ssp", help="write a system (with its FMUs) as an SSP 1.0 archive")
@@ -45,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--scenario", help="sets ground.scenario (undisturbed, drop, soft, random)")
     export.add_argument("--controller", default="force", help=controller_help() + " (when no system file is given)")
     add_system_options(export)
-    export.add_argument("--output", required=True, help="SSP file to write")
+    _add_output_file(export, "SSP")
     export.set_defaults(run=fmu_commands.export_ssp_command)
 
     sweep = commands.add_parser("sweep", help="step-size sensitivity, or a grid of parameters and terrains")
@@ -59,15 +83,15 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value for every run")
     sweep.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2)")
     sweep.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
-    sweep.add_argument("--out", required=True, help="output folder")
+    _add_output_folder(sweep, None, "sensitivity.csv/.png or sweep.csv/.png")
     sweep.set_defaults(run=study_commands.sweep_command)
 
     host = commands.add_parser("host-check", help="can a native (C/C++) engine load these FMUs? prints what it needs")
-    host.add_argument("fmu", nargs="+", help="FMU files")
+    host.add_argument("fmu", nargs="+", help="FMU files (hopper-cosim build writes ours to ./build/fmus)")
     host.set_defaults(run=fmu_commands.host_check_command)
 
     reproduce = commands.add_parser("reproduce", help="the thesis's figures, metrics and claims (the main job)")
-    reproduce.add_argument("--out", default="reproduction", help="output folder (default: ./reproduction)")
+    _add_output_folder(reproduce, "reproduction", "figures, metrics.json, report.md")
     reproduce.add_argument("--step-size", type=positive_float, default=1e-3, help="communication step [s]")
     reproduce.add_argument("--no-sweep", action="store_true", help="skip the gain and inertia sweeps")
     reproduce.add_argument("--full-sweep", action="store_true", help="also search the best force bandwidth at each inertia")
@@ -78,11 +102,13 @@ def build_parser() -> argparse.ArgumentParser:
     scenarios.set_defaults(run=run_commands.scenarios_command)
 
     build = commands.add_parser("build", help="build the plant, ground and controller FMUs from the sources")
-    build.add_argument("--out", help="destination folder (default: build/fmus in a checkout, else a user cache)")
+    _add_output_folder(build, "build/fmus", "the FMUs, to take to other tools (runs keep their own in a user cache)")
+    build.add_argument("--print-dir", action="store_true",
+                       help="print only the folder's absolute path, for scripts: fmpy info \"$(hopper-cosim build --print-dir)\"/HopperPlant.fmu")
     build.add_argument("--force", action="store_true", help="rebuild even FMUs that are up to date")
     build.set_defaults(run=fmu_commands.build_command)
 
     validate = commands.add_parser("validate", help="check FMUs against the FMI standard (fmpy.validation)")
-    validate.add_argument("fmu", nargs="+", help="FMU files")
+    validate.add_argument("fmu", nargs="+", help="FMU files (hopper-cosim build writes ours to ./build/fmus)")
     validate.set_defaults(run=fmu_commands.validate_command)
     return parser

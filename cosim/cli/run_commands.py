@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from cosim.cli.common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, BadInput
+from cosim.cli.common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, BadInput, output_file
 
 __all__ = ["run_command", "reference_command", "scenarios_command"]
 
@@ -21,6 +21,7 @@ def reference_command(args: argparse.Namespace) -> int:
     from cosim.analysis.reference import simulate_reference
     from cosim.cli.summaries import format_summary
 
+    output = output_file(args.output)
     try:
         case = reference_case(args.scenario, args.controller, args.set or [])
     except ValueError as error:
@@ -29,7 +30,7 @@ def reference_command(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     result = simulate_reference(case.plant, case.schedule, case.controller, stop)
     elapsed = time.perf_counter() - started
-    path = result.to_csv(args.output)
+    path = result.to_csv(output)
     print(f"wrote {path} ({len(result.time)} rows, {elapsed:.2f} s)")
     print(format_summary([(f"{case.scenario}/{case.controller_kind}", case, result)]))
     return EXIT_OK
@@ -42,6 +43,7 @@ def run_command(args: argparse.Namespace) -> int:
     from cosim.errors import StepFailedError, SystemDescriptionError
     from cosim.system.presets import prepare_system
 
+    output = output_file(args.output)
     try:
         system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [])
@@ -51,7 +53,7 @@ def run_command(args: argparse.Namespace) -> int:
         raise BadInput("\n".join(error.problems)) from error
     for warning in master.warnings:
         print(f"hopper-cosim: warning: {warning}", file=sys.stderr)
-    output = Path(args.output)
+    printed = len(master.warnings)
     incomplete = output.with_name(output.stem + ".incomplete.csv")
     bar = ProgressBar(f"{args.scenario or 'run'}")
     started = time.perf_counter()
@@ -93,7 +95,8 @@ def run_command(args: argparse.Namespace) -> int:
     path = result.to_csv(output)
     simulated = master.stop - master.start
     print(f"wrote {path} ({len(result.time)} rows, {simulated / elapsed:.1f} x real time, {elapsed:.2f} s)")
-    for warning in result.metadata.get("warnings", []) + physical_warnings(result):
+    # The system's own warnings were printed before the run; these are the run's.
+    for warning in result.metadata.get("warnings", [])[printed:] + physical_warnings(result):
         print(f"hopper-cosim: warning: {warning}", file=sys.stderr)
     return EXIT_OK
 

@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
-from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput
+from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput, output_folder
 
 __all__ = ["sweep_command", "reproduce_command"]
 
@@ -15,7 +14,7 @@ __all__ = ["sweep_command", "reproduce_command"]
 def reproduce_command(args: argparse.Namespace) -> int:
     from cosim.reproduction.study import reproduce
 
-    out = Path(args.out)
+    out = output_folder(args.out, "--out-dir")
     data = reproduce(out, args.step_size, sweep=not args.no_sweep, full_sweep=args.full_sweep)
     claims = data["claims"]["reference"]
     for claim in claims:
@@ -31,6 +30,7 @@ def sweep_command(args: argparse.Namespace) -> int:
     from cosim.studies.grid import grid_study, parse_grid, parse_seeds, write_grid
     from cosim.studies.sensitivity import sensitivity_study, write_sensitivity
 
+    out = output_folder(args.out, "--out-dir")
     try:
         grid = parse_grid(args.grid or [])
         seeds = parse_seeds(args.terrain_seeds) if args.terrain_seeds else None
@@ -43,7 +43,6 @@ def sweep_command(args: argparse.Namespace) -> int:
     from fmus.build import FMUS
 
     fmus = [resolve_builtin(f"builtin:{spec.model_name}") for spec in FMUS]
-    out = Path(args.out)
     started = time.perf_counter()
     with make_executor(bundle_fmus(fmus), args.scheduler, args.processes) as executor:
         where = args.scheduler or f"{getattr(executor, 'processes', 1)} local process(es)"

@@ -19,15 +19,15 @@ def resolve_builtin(reference: str, build_dir: Path | None = None) -> Path:
     reference : str
         ``builtin:HopperPlant``, ``builtin:Ground`` or ``builtin:ForceController``.
     build_dir : Path, optional
-        Where the FMUs live (default: :func:`fmus.build.default_build_dir`).
+        Where the FMUs live (default: :func:`fmus.build.fmu_cache_dir`).
     """
-    from fmus.build import FMUS, build_fmus, default_build_dir, is_fresh
+    from fmus.build import FMUS, build_fmus, fmu_cache_dir, is_fresh
 
     name = reference[len(BUILTIN_PREFIX):]
     specs = {spec.model_name: spec for spec in FMUS}
     if name not in specs:
         raise SystemDescriptionError(f"{reference!r}: no such built-in FMU; known: {', '.join(specs)}")
-    out = Path(build_dir) if build_dir is not None else default_build_dir()
+    out = Path(build_dir) if build_dir is not None else fmu_cache_dir()
     target = out / f"{name}.fmu"
     if not is_fresh(target, specs[name]):
         build_fmus(out, only_stale=True)

@@ -130,8 +130,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
         },
         "cosim_vs_reference": comparison,
         "physical_warnings": {
-            f"{s}/{c}": {"cosim": physical_warnings(cosim[s, c])
-                         + [w for w in cosim[s, c].metadata.get("warnings", []) if "is not connected" not in w],
+            f"{s}/{c}": {"cosim": physical_warnings(cosim[s, c]) + list(cosim[s, c].metadata.get("warnings", [])),
                          "reference": physical_warnings(reference[s, c])}
             for s in SCENARIOS for c in CONTROLLERS
         },

@@ -130,6 +130,19 @@ def _fmu_swaps(pairs: list[str]) -> dict[str, str]:
     return result
 
 
+def _check_scenario_value(system: SystemSpec, starts: dict, origins: dict) -> None:
+    """A ``--set ground.scenario=...`` for our Ground FMU is checked here, with the nearest name,
+    rather than refused by the FMU at initialization with the list only."""
+    value = starts.get("ground.scenario")
+    try:
+        ours = system.component("ground").fmu == "builtin:Ground"
+    except KeyError:
+        return
+    if ours and isinstance(value, str) and value not in SCENARIO_NAMES:
+        raise SystemDescriptionError(f"{origins.get('ground.scenario', 'ground.scenario')}: unknown scenario {value!r}"
+                                     f"{did_you_mean(value, SCENARIO_NAMES)}; known: {', '.join(SCENARIO_NAMES)}")
+
+
 def prepare_system(
     scenario: str | None,
     controller: str = "force",
@@ -179,8 +192,10 @@ def prepare_system(
         system = load_system(system_path)
     preset = CONTROLLERS.get(controller)
     if preset is not None and preset.fmu is not None and system_path == CONTROLLER_SYSTEMS[controller]:
-        system = system.with_fmu("controller", preset.fmu)
-    starts = {key: parse_value(value, key) for key, value in _start_values(list(assignments)).items()}
+        system = system.with_fmu("controller", preset.fmu, f"--controller {controller}")
+    texts = _start_values(list(assignments))
+    starts = {key: parse_value(value, key) for key, value in texts.items()}
+    origins = {key: f"--set {key}={value}" for key, value in texts.items()}
     if scenario is not None:
         if scenario not in SCENARIO_NAMES:
             raise SystemDescriptionError(f"unknown scenario {scenario!r}{did_you_mean(scenario, SCENARIO_NAMES)}; "
@@ -189,22 +204,33 @@ def prepare_system(
         if "ground" not in names:
             raise SystemDescriptionError(f"{system.source}: no 'ground' component to take the scenario {scenario!r}")
         starts = {"ground.scenario": scenario, **starts}
+        origins.setdefault("ground.scenario", f"scenario {scenario!r}")
+    _check_scenario_value(system, starts, origins)
     if starts:
-        system = system.with_start_values(starts)
+        system = system.with_start_values(starts, origins)
     for instance, path in _fmu_swaps(list(fmu_overrides)).items():
         try:
-            system = system.with_fmu(instance, str(Path(path).expanduser().resolve()) if not path.startswith("builtin:") else path)
+            system = system.with_fmu(instance, str(Path(path).expanduser().resolve()) if not path.startswith("builtin:") else path,
+                                     f"--fmu {instance}={path}")
         except KeyError:
             raise SystemDescriptionError(
                 f"--fmu {instance}={path}: no component {instance!r}; components: {', '.join(c.name for c in system.components)}"
             ) from None
+    plant = next((c for c in system.components if c.name == "plant"), None)
+    try:
+        period = nominal_from_start_values(dict(plant.start) if plant else {}).period
+    except ValueError as error:
+        raise SystemDescriptionError(str(error)) from None
     if stop_time is None and system.experiment.stop is None:
-        plant = next((c for c in system.components if c.name == "plant"), None)
-        try:
-            stop_time = 3.0 * nominal_from_start_values(dict(plant.start) if plant else {}).period
-        except ValueError as error:
-            raise SystemDescriptionError(str(error)) from None
-    return system.with_experiment(step=step_size, stop=stop_time, coupling=coupling)
+        stop_time = 3.0 * period
+    system = system.with_experiment(step=step_size, stop=stop_time, coupling=coupling)
+    if plant is not None and system.experiment.step > period:
+        # Not wrong for FMI, but a step longer than a whole hop skips touchdowns and liftoffs
+        # alike: almost surely a typo (5 for 5e-3), so it is refused rather than run.
+        said = f"--step-size {step_size:g}" if step_size is not None else f"{system.source}: [experiment] step"
+        raise SystemDescriptionError(f"{said}: a communication step of {system.experiment.step:g} s is longer than a whole "
+                                     f"hop (the nominal period is {period:.4g} s); the controller would act once a hop at most")
+    return system
 
 
 def nominal_from_start_values(plant_start: dict) -> NominalHopper:

@@ -112,6 +112,14 @@ class SystemSpec:
     source: str = "<system>"
     # Keeps a folder alive as long as the system (an extracted SSP's FMUs live there).
     workspace: object = field(default=None, compare=False, repr=False)
+    # What the user typed to set a value that the file did not ("start:plant.body_mass" ->
+    # "--set plant.body_mass=12", "fmu:controller" -> "--fmu controller=C.fmu"), so a problem
+    # with it names the option rather than a file the user never opened.
+    origins: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def origin(self, key: str, default: str) -> str:
+        """Where the value ``key`` (``start:inst.var`` or ``fmu:inst``) came from, else ``default``."""
+        return self.origins.get(key, default)
 
     def component(self, name: str) -> ComponentSpec:
         """The component called ``name`` (KeyError if there is none)."""
@@ -120,13 +128,17 @@ class SystemSpec:
                 return component
         raise KeyError(name)
 
-    def with_fmu(self, instance: str, fmu: str) -> "SystemSpec":
-        """A copy with the FMU of ``instance`` replaced (the one-option controller swap)."""
+    def with_fmu(self, instance: str, fmu: str, origin: str | None = None) -> "SystemSpec":
+        """A copy with the FMU of ``instance`` replaced (the one-option controller swap);
+        ``origin`` is what the user typed, for messages."""
         self.component(instance)
-        return replace(self, components=tuple(replace(c, fmu=fmu) if c.name == instance else c for c in self.components))
+        origins = {**self.origins, f"fmu:{instance}": origin} if origin else self.origins
+        return replace(self, components=tuple(replace(c, fmu=fmu) if c.name == instance else c for c in self.components),
+                       origins=origins)
 
-    def with_start_values(self, values: dict[str, object]) -> "SystemSpec":
-        """A copy with start values ``{"inst.var": value}`` added or overridden."""
+    def with_start_values(self, values: dict[str, object], origins: dict[str, str] | None = None) -> "SystemSpec":
+        """A copy with start values ``{"inst.var": value}`` added or overridden; ``origins``
+        (``{"inst.var": "--set inst.var=TEXT"}``) say what the user typed, for messages."""
         problems = []
         updated = {c.name: dict(c.start) for c in self.components}
         for key, value in values.items():
@@ -138,7 +150,8 @@ class SystemSpec:
             updated[instance][variable] = value
         if problems:
             raise SystemDescriptionError(problems)
-        return replace(self, components=tuple(replace(c, start=updated[c.name]) for c in self.components))
+        said = {**self.origins, **{f"start:{key}": text for key, text in (origins or {}).items()}}
+        return replace(self, components=tuple(replace(c, start=updated[c.name]) for c in self.components), origins=said)
 
     def with_experiment(self, **changes) -> "SystemSpec":
         """A copy with experiment fields changed (None values are ignored)."""

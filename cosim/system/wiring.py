@@ -39,7 +39,8 @@ def open_components(system: SystemSpec, build_dir: Path | None = None) -> dict[s
             path = resolve_builtin(reference, build_dir) if reference.startswith(BUILTIN_PREFIX) else Path(reference)
             components[spec.name] = open_fmu_component(spec.name, path)
         except SystemDescriptionError as error:
-            problems += [f"{system.source}: component {spec.name!r}: {p}" for p in error.problems]
+            where = system.origin(f"fmu:{spec.name}", f"{system.source}: component {spec.name!r}")
+            problems += [f"{where}: {p}" for p in error.problems]
     if problems:
         raise SystemDescriptionError(problems)
     return components
@@ -57,7 +58,7 @@ def check_start_values(system: SystemSpec, components: dict[str, Component]) -> 
     for spec in system.components:
         variables = components[spec.name].variables
         for name, value in spec.start.items():
-            where = f"{system.source}: start value {spec.name}.{name} = {value!r}"
+            where = system.origin(f"start:{spec.name}.{name}", f"{system.source}: start value {spec.name}.{name} = {value!r}")
             info = variables.get(name)
             if info is None:
                 problems.append(f"{where}: {spec.name} has no variable {name!r}{did_you_mean(name, variables)}")
@@ -129,10 +130,15 @@ def check_connections(system: SystemSpec, components: dict[str, Component]) -> l
         if connection.target in fed:
             problems.append(f"{where}: {connection.target} already has a source, {fed[connection.target]}")
         fed.setdefault(connection.target, connection.source)
+    given = {f"{spec.name}.{variable}" for spec in system.components for variable in spec.start}
     for name, component in components.items():
         for info in component.variables.values():
-            if info.causality == "input" and f"{name}.{info.name}" not in fed:
-                warnings.append(f"{source}: input {name}.{info.name} is not connected; it keeps its start value")
+            # An input given a start value in the system is held there on purpose (the locked
+            # motor's torque in passive.toml); only one left to the FMU's default is suspicious.
+            key = f"{name}.{info.name}"
+            if info.causality == "input" and key not in fed and key not in given:
+                warnings.append(f"{source}: input {key} is not connected and has no start value in the system; "
+                                f"it keeps the FMU's default")
     if problems:
         raise ConnectionCheckError(problems)
     return warnings

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fmus.build.specs import FMUS, FmuSpec, default_build_dir, is_fresh, source_digest
+from fmus.build.specs import FMUS, FmuSpec, fmu_cache_dir, is_fresh, source_digest
 
-__all__ = ["FMUS", "FmuSpec", "build_fmu", "build_fmus", "default_build_dir", "is_fresh", "source_digest"]
+__all__ = ["FMUS", "FmuSpec", "build_fmu", "build_fmus", "fmu_cache_dir", "is_fresh", "source_digest"]
 
 
 def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
@@ -32,7 +32,7 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
 
 
 def build_fmus(out_dir: Path | None = None, only_stale: bool = False) -> list[Path]:
-    """Build all FMUs into ``out_dir`` (default :func:`default_build_dir`).
+    """Build all FMUs into ``out_dir`` (default :func:`fmu_cache_dir`).
 
     Parameters
     ----------
@@ -41,7 +41,7 @@ def build_fmus(out_dir: Path | None = None, only_stale: bool = False) -> list[Pa
     only_stale : bool
         Skip FMUs that are already built from the current sources.
     """
-    out_dir = Path(out_dir) if out_dir is not None else default_build_dir()
+    out_dir = Path(out_dir) if out_dir is not None else fmu_cache_dir()
     paths = []
     for spec in FMUS:
         target = out_dir / f"{spec.model_name}.fmu"

@@ -25,6 +25,7 @@ from pathlib import Path
 
 from fmus.build.compiler import c_compiler, fmi_platform
 from fmus.build.descriptions import complete_model_description
+from fmus.build.placing import place_atomically
 from fmus.build.specs import C_DIR
 
 __all__ = ["C_MODEL_NAME", "C3_MODEL_NAME", "build_c_fmu", "build_c3_fmu"]
@@ -140,12 +141,7 @@ def _compile_and_pack(model_name: str, out_dir: Path, digest: str, glue: str, ge
             for source in [*(C_DIR / name for name in _SHARED_SOURCES), C_DIR / glue] + [work / name for name in generated]:
                 archive.write(source, f"sources/{source.name}")
             archive.writestr("resources/source-digest.txt", digest + "\n")
-        out_dir.mkdir(parents=True, exist_ok=True)
-        target = out_dir / fmu.name
-        temporary = out_dir / f".{fmu.name}.part"
-        shutil.copy2(fmu, temporary)
-        os.replace(temporary, target)
-    return target
+        return place_atomically(fmu.read_bytes(), out_dir / fmu.name)
 
 
 def _guid(model_name: str, digest: str) -> str:

@@ -17,6 +17,7 @@ import zipfile
 from pathlib import Path
 
 from fmus.build.descriptions import complete_model_description
+from fmus.build.placing import place_atomically
 from fmus.build.specs import ADAPTERS_DIR, DIGEST_ENTRY, ROOT, FmuSpec, source_digest
 
 __all__ = ["build_python_fmu"]
@@ -32,14 +33,7 @@ def _rewrite(fmu: Path, target: Path, description: bytes, digest: str) -> None:
             result.writestr(item.filename, source.read(item.filename))
         result.writestr("modelDescription.xml", description)
         result.writestr(DIGEST_ENTRY, digest + "\n")
-    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(buffer.getvalue())
-        os.replace(temporary, target)
-    except BaseException:
-        os.unlink(temporary)
-        raise
+    place_atomically(buffer.getvalue(), target)
 
 
 def build_python_fmu(spec: FmuSpec, out_dir: Path) -> Path:

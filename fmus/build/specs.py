@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["FmuSpec", "FMUS", "ROOT", "FMUS_DIR", "ADAPTERS_DIR", "C_DIR", "DIGEST_ENTRY", "c_sources",
-           "default_build_dir", "source_digest", "is_fresh"]
+           "fmu_cache_dir", "source_digest", "is_fresh"]
 
 BUILD_DIR = Path(__file__).resolve().parent
 FMUS_DIR = BUILD_DIR.parent
@@ -68,15 +68,18 @@ FMUS = (
 )
 
 
-def default_build_dir() -> Path:
-    """Where FMUs go by default: ``$HOPPER_COSIM_BUILD_DIR``, else ``build/fmus`` in a source
-    checkout, else a per-user cache folder."""
+def fmu_cache_dir() -> Path:
+    """Where the runs keep the FMUs they build: ``$HOPPER_COSIM_BUILD_DIR``, else
+    ``$XDG_CACHE_HOME/hopper-cosim/fmus`` (``~/.cache/...``).
+
+    The same for every kind of install (a checkout, an editable or a plain install), so a
+    command never depends on where the package happens to sit. ``hopper-cosim build`` writes
+    FMUs for other tools to a folder of the user's instead (``./build/fmus`` by default).
+    """
     configured = os.environ.get("HOPPER_COSIM_BUILD_DIR")
     if configured:
         return Path(configured).expanduser()
-    if (ROOT / "pyproject.toml").exists() and (ROOT / ".git").exists():
-        return ROOT / "build" / "fmus"
-    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return cache / "hopper-cosim" / "fmus"
 
 

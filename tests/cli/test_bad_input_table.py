@@ -71,9 +71,15 @@ def rows(tmp_path):
         "unknown scenario": (["run", "dorp"], 2, "unknown scenario 'dorp' (did you mean 'drop'?)"),
         "unknown controller": (["run", "drop", "--controller", "forse"], 2, "did you mean 'force'?"),
         "unknown instance": (["run", "drop", "--set", "plnt.body_mass=12"], 2, "unknown instance 'plnt' (did you mean 'plant'?)"),
-        "unknown variable": (["run", "drop", "--set", "plant.body_mas=12"], 2, "no variable 'body_mas' (did you mean 'body_mass'?)"),
+        "unknown variable": (["run", "drop", "--set", "plant.body_mas=12"], 2,
+                             "error: --set plant.body_mas=12: plant has no variable 'body_mas' (did you mean 'body_mass'?)"),
+        "unknown scenario value": (["run", "drop", "--set", "ground.scenario=dorp"], 2,
+                                   "error: --set ground.scenario=dorp: unknown scenario 'dorp' (did you mean 'drop'?)"),
         "wrong type": (["run", "drop", "--set", "ground.scenario=3"], 2, "scenario is String; the value does not fit"),
         "not finite": (["run", "drop", "--set", "plant.body_mass=nan"], 2, "value 'nan' is not finite"),
+        "infinite, named": (["run", "drop", "--set", "plant.gear_ratio=inf"], 2, "plant.gear_ratio: value 'inf' is not finite"),
+        "step longer than a hop": (["run", "drop", "--step-size", "5"], 2,
+                                   "--step-size 5: a communication step of 5 s is longer than a whole hop (the nominal period is 0.3663 s)"),
         "malformed --set": (["run", "drop", "--set", "body_mass"], 2, "expected instance.variable=VALUE"),
         "out of physical range": (["run", "drop", "--set", "plant.body_mass=-1"], 2, "body_mass must be > 0, got -1.0"),
         "non-positive step": (["run", "drop", "--step-size", "0"], 2, "must be a finite number > 0"),
@@ -89,7 +95,8 @@ def rows(tmp_path):
                         2, "already has a source"),
         "unit mismatch": (["run", "--system", system_file(tmp_path, extra=CONNECT.format(a="plant.spring_force", b="controller.motor_angle"))],
                           2, "unit N does not match rad"),
-        "missing FMU": (["run", "drop", "--fmu", f"controller={tmp_path / 'nothere.fmu'}"], 2, "no such FMU file"),
+        "missing FMU": (["run", "drop", "--fmu", f"controller={tmp_path / 'nothere.fmu'}"], 2,
+                        f"error: --fmu controller={tmp_path / 'nothere.fmu'}: {tmp_path / 'nothere.fmu'}: no such FMU file"),
         "not an FMU": (["run", "drop", "--fmu", f"controller={not_zip}"], 2, "not a valid zip archive"),
         "unsafe archive": (["run", "drop", "--fmu", f"controller={slip}"], 2, "would land outside the extraction folder"),
         "unknown component for --fmu": (["run", "drop", "--fmu", "controler=x.fmu"], 2, "no component 'controler'"),
@@ -97,7 +104,8 @@ def rows(tmp_path):
 
 
 @pytest.mark.parametrize("row", [
-    "unknown scenario", "unknown controller", "unknown instance", "unknown variable", "wrong type", "not finite",
+    "unknown scenario", "unknown controller", "unknown instance", "unknown variable", "unknown scenario value", "wrong type",
+    "not finite", "infinite, named", "step longer than a hop",
     "malformed --set", "out of physical range", "non-positive step", "stop before start", "TOML syntax", "unknown key",
     "wrong causality", "type mismatch", "two sources", "unit mismatch", "missing FMU", "not an FMU", "unsafe archive",
     "unknown component for --fmu", "no binary for this platform",
@@ -123,12 +131,32 @@ class _no_exit:
         return False
 
 
+@pytest.mark.parametrize("argv, fragment", [
+    (["reproduce", "--out-dir", "/proc/nope"], "--out-dir '/proc/nope': cannot make the folder '/proc/nope'"),
+    (["sweep", "drop", "--step-sizes", "2e-3", "1e-3", "--out", "/proc/nope/sens"], "--out-dir '/proc/nope/sens': cannot make"),
+    (["run", "drop", "--output", "/proc/nope/x.csv"], "--output '/proc/nope/x.csv': cannot make the folder '/proc/nope'"),
+    (["validate", "nope.fmu"], "nope.fmu: no such file"),
+    (["host-check", "nope.fmu"], "nope.fmu: no such file"),
+])
+def test_outputs_and_inputs_that_cannot_be_used_are_bad_input(argv, fragment, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert fragment in err and "Traceback" not in err
+
+
 def test_unconnected_input_is_a_warning_not_an_error(tmp_path, capsys):
     output = tmp_path / "out.csv"
     assert main(["run", "--system", system_file(tmp_path), "--output", str(output)]) == 0
     err = capsys.readouterr().err
     assert "input plant.motor_torque is not connected" in err
+    assert err.count("input plant.motor_torque is not connected") == 1  # once, not again at the end of the run
     assert output.exists()
+
+
+@pytest.mark.parametrize("controller", ["passive", "force", "force-c", "force-c3"])
+def test_the_shipped_systems_give_no_warning(controller, capsys, tmp_path):
+    assert main(["run", "drop", "--controller", controller, "--stop-time", "0.05", "--output", str(tmp_path / "o.csv")]) == 0
+    assert "warning" not in capsys.readouterr().err
 
 
 def test_failing_simulation_exits_1_and_keeps_an_incomplete_file(tmp_path, capsys, misbehaving_fmu):

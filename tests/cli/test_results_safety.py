@@ -75,3 +75,16 @@ def test_csv_writer_replaces_atomically(tmp_path, monkeypatch):
         result_module.write_csv_atomically(target, ["a"], [np.arange(100.0)])
     assert target.read_text() == "old, whole content\n"  # the old file is untouched
     assert not list(tmp_path.glob("*.part")) and not list(tmp_path.glob(".r.csv.*"))
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_result_files_get_the_users_umask(tmp_path, env, umask):
+    """Written through a temporary file, a result still gets 0666 less the umask (not 0600)."""
+    previous = os.umask(umask)
+    try:
+        assert main(["run", "drop", "--stop-time", "0.05", "--output", str(tmp_path / "r.csv")]) == 0
+        assert main(["reference", "drop", "--stop-time", "0.05", "--output", str(tmp_path / "ref.csv")]) == 0
+    finally:
+        os.umask(previous)
+    for name in ("r.csv", "ref.csv"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~umask, name

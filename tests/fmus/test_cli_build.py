@@ -25,6 +25,29 @@ def test_validate_reports_bad_files(tmp_path, capsys):
     empty = tmp_path / "empty.fmu"
     with zipfile.ZipFile(empty, "w"):
         pass
-    assert main(["validate", str(text), str(empty), str(tmp_path / "missing.fmu")]) == 1
+    assert main(["validate", str(text), str(empty)]) == 1
     out = capsys.readouterr().out
-    assert "not a zip archive" in out and "no modelDescription.xml" in out and "no such file" in out
+    assert "not a zip archive" in out and "no modelDescription.xml" in out
+    # A file that is not there is bad input (exit 2); the others are still checked.
+    assert main(["validate", str(text), str(tmp_path / "missing.fmu")]) == 2
+    captured = capsys.readouterr()
+    assert "not a zip archive" in captured.out and "missing.fmu: no such file" in captured.err
+
+
+def test_build_writes_to_build_fmus_of_the_working_folder_with_the_umask(tmp_path, monkeypatch, capsys):
+    import os
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("HOPPER_COSIM_BUILD_DIR", str(tmp_path / "cache"))  # the runs' cache is not where build writes
+    previous = os.umask(0o027)
+    try:
+        assert main(["build"]) == 0
+    finally:
+        os.umask(previous)
+    out = capsys.readouterr().out
+    assert f"5 FMUs in {tmp_path / 'build' / 'fmus'}" in out
+    fmus = sorted((tmp_path / "build" / "fmus").glob("*.fmu"))
+    assert len(fmus) == 5 and not (tmp_path / "cache").exists()
+    assert {oct(p.stat().st_mode & 0o777) for p in fmus} == {oct(0o640)}  # 0666 less the umask, not 0600
+    assert main(["build", "--print-dir"]) == 0
+    assert capsys.readouterr().out == f"{tmp_path / 'build' / 'fmus'}\n"

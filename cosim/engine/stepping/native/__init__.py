@@ -27,11 +27,11 @@ _reasons: dict[str, str] = {}
 
 
 def _library_path() -> Path:
-    from fmus.build import default_build_dir
+    from fmus.build import fmu_cache_dir
 
     digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16]
     # The machine type in the name: a home folder shared by different machines keeps one each.
-    return default_build_dir() / "native" / f"{SOURCE.stem}-{platform.system()}-{platform.machine()}-{digest}.so"
+    return fmu_cache_dir() / "native" / f"{SOURCE.stem}-{platform.system()}-{platform.machine()}-{digest}.so"
 
 
 def _compile(target: Path) -> None:
