@@ -65,6 +65,19 @@ class ComponentError(CosimError, RuntimeError):
             message += "\n  FMU log: " + "\n  FMU log: ".join(self.log[-5:])
         super().__init__(message)
 
+    def refusal(self) -> str | None:
+        """When the run never started because an FMU could not be used or refused its start
+        values (bad input, not a failed simulation): what to tell the user; else None."""
+        if self.call == "load binary":
+            # No binary for this platform, or one that does not load here: an unusable FMU.
+            return f"{self.instance}: {self.detail}"
+        if self.call in _INITIALIZATION_CALLS:
+            # The FMU's own reason is its last error-level message (pythonfmu adds a generic fatal one).
+            reasons = [line for line in self.log if line.startswith("[error]")] or self.log
+            log = f": {reasons[-1]}" if reasons else ""
+            return f"{self.instance} refused its start values in {self.call}{log}"
+        return None
+
 
 class StepFailedError(ComponentError):
     """A run stopped early; ``result`` holds the samples up to the last good communication point."""
@@ -72,3 +85,7 @@ class StepFailedError(ComponentError):
     def __init__(self, cause: ComponentError, result) -> None:
         super().__init__(cause.instance, cause.call, cause.time, cause.detail, cause.status, cause.log)
         self.result = result
+
+
+_INITIALIZATION_CALLS = ("instantiate", "set", "setString", "setupExperiment", "enterInitializationMode",
+                         "exitInitializationMode")

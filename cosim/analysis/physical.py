@@ -6,7 +6,7 @@ import numpy as np
 
 from cosim.result import SimulationResult
 
-__all__ = ["physical_warnings"]
+__all__ = ["physical_warnings", "invalid_durations", "CHECK_NAMES"]
 
 # (flag column, what it means, columns whose values the message shows)
 _CHECKS = (
@@ -17,6 +17,39 @@ _CHECKS = (
     ("plant.body_below_ground", "the body went below the ground surface",
      ("plant.body_height", "ground.ground_height")),
 )
+
+
+# Short names of the checks, as columns of a sweep's table (``spring_bottomed_s``, ...).
+CHECK_NAMES = tuple(flag.split(".", 1)[1] for flag, _, _ in _CHECKS)
+
+
+def _episodes(result: SimulationResult, flag: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """The flag as booleans, the sample indices where each episode starts, and the time spent
+    flagged [s]."""
+    on = result[flag] > 0.5
+    starts = np.flatnonzero(on & ~np.concatenate(([False], on[:-1])))
+    duration = float(np.sum(np.diff(result.time)[on[:-1]])) if len(result.time) > 1 else 0.0
+    return on, starts, duration
+
+
+def invalid_durations(result: SimulationResult) -> dict[str, float]:
+    """Seconds spent in each physically invalid state, by :data:`CHECK_NAMES` (0 when never;
+    NaN when the result lacks the flag column).
+
+    A one-sample episode counts as its sample interval, so a nonzero value always means the
+    flag was raised.
+    """
+    durations = {}
+    for (flag, _, _), name in zip(_CHECKS, CHECK_NAMES):
+        if flag not in result.columns:
+            durations[name] = float("nan")
+            continue
+        _, starts, duration = _episodes(result, flag)
+        if len(starts):
+            interval = float(np.min(np.diff(result.time))) if len(result.time) > 1 else 0.0
+            duration = max(duration, interval)
+        durations[name] = duration
+    return durations
 
 
 def physical_warnings(result: SimulationResult) -> list[str]:
@@ -31,13 +64,11 @@ def physical_warnings(result: SimulationResult) -> list[str]:
     for flag, meaning, shown in _CHECKS:
         if flag not in result.columns:
             continue
-        on = result[flag] > 0.5
-        if not on.any():
+        on, starts, duration = _episodes(result, flag)
+        if not len(starts):
             continue
-        starts = np.flatnonzero(on & ~np.concatenate(([False], on[:-1])))
         first = int(starts[0])
         values = ", ".join(f"{name} = {result[name][first]:.6g}" for name in shown if name in result.columns)
-        duration = float(np.sum(np.diff(result.time)[on[:-1]])) if len(result.time) > 1 else 0.0
         messages.append(
             f"{meaning} at t = {result.time[first]:.6g} s ({values}); {len(starts)} episode(s), {duration:.4g} s in all"
         )

@@ -49,3 +49,56 @@ class ProgressBar:
         if self._shown:
             self.stream.write("\n")
             self.stream.flush()
+
+
+class TaskProgress:
+    """Progress of many runs: done of total, elapsed, time left, failures so far.
+
+    Redrawn in place on a terminal (at most ten times a second); when the stream is not a
+    terminal (a log file, CI), a plain line at most every ``every`` seconds and at the end,
+    so a long sweep shows it is alive without flooding the log. Call it as an executor's
+    ``progress``: ``(done, total, result)``; a result with a true ``error`` counts as failed.
+
+    Parameters
+    ----------
+    label : str
+        What the runs are ("sweep", "gain sweep").
+    stream : TextIO
+        Where to write (standard error by default).
+    every : float
+        Seconds between plain lines when the stream is not a terminal [s].
+    """
+
+    def __init__(self, label: str, stream: TextIO | None = None, every: float = 10.0) -> None:
+        self.label = label
+        self.stream = stream if stream is not None else sys.stderr
+        self.terminal = self.stream.isatty()
+        self.every = every
+        self.failed = 0
+        self._started = self._ended = time.monotonic()
+        self._previous = 0
+        self._last = float("-inf")
+
+    def __call__(self, done: int, total: int, result=None) -> None:
+        now = time.monotonic()
+        starting = self._previous == 0  # a map begins (the reproduction maps several times)
+        if starting:
+            self._started, self.failed = self._ended, 0
+        self._previous = done
+        if getattr(result, "error", None):
+            self.failed += 1
+        finished = done >= total
+        if finished:
+            self._ended, self._previous = now, 0
+        if not (finished or starting) and now - self._last < (0.1 if self.terminal else self.every):
+            return
+        self._last = now
+        elapsed = now - self._started
+        left = elapsed / done * (total - done) if done else float("nan")
+        line = (f"{self.label}: {done}/{total} runs, {elapsed:.1f} s"
+                + ("" if finished else f", about {left:.0f} s left") + f", {self.failed} failed")
+        if self.terminal:
+            self.stream.write(f"\r{line}\033[K" + ("\n" if finished else ""))
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()

@@ -12,10 +12,6 @@ from cosim.cli.common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, BadInput, o
 
 __all__ = ["run_command", "reference_command", "scenarios_command"]
 
-_INITIALIZATION_CALLS = ("instantiate", "set", "setString", "setupExperiment", "enterInitializationMode",
-                         "exitInitializationMode")
-
-
 def reference_command(args: argparse.Namespace) -> int:
     from cosim.analysis.cases import reference_case
     from cosim.analysis.reference import simulate_reference
@@ -71,15 +67,8 @@ def run_command(args: argparse.Namespace) -> int:
         result = master.run(progress=progress)
     except StepFailedError as error:
         bar.close()
-        if error.call == "load binary":
-            # No binary for this platform, or one that does not load here: an unusable FMU.
-            raise BadInput(f"{error.instance}: {error.detail}") from error
-        if error.call in _INITIALIZATION_CALLS:
-            # The FMU refused its parameters or start values: bad input, not a failed simulation.
-            # The FMU's own reason is its last error-level message (pythonfmu adds a generic fatal one).
-            reasons = [line for line in error.log if line.startswith("[error]")] or error.log
-            log = f": {reasons[-1]}" if reasons else ""
-            raise BadInput(f"{error.instance} refused its start values in {error.call}{log}") from error
+        if error.refusal() is not None:
+            raise BadInput(error.refusal()) from error
         _keep_partial(error.result, incomplete)
         print(f"hopper-cosim: simulation failed: {error}", file=sys.stderr)
         return EXIT_FAILED

@@ -16,6 +16,16 @@ FIGURES = {
 _TITLES = {"drop": "unexpected 5 cm drop of the ground", "soft": "unexpected soft ground (10 kN/m)"}
 
 
+def _legend_below(axis, handles_from=None) -> None:
+    """The legend under ``axis`` (the bottom one of a figure), outside the data: inside, every
+    corner of these figures hides a curve somewhere (the dropped ground, a third peak)."""
+    source = handles_from if handles_from is not None else axis
+    handles, labels = source.get_legend_handles_labels()
+    # Half an inch under the axis, below the tick labels and the axis label, whatever its height.
+    below = -0.55 / (axis.get_position().height * axis.figure.get_figheight())
+    axis.legend(handles, labels, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, below), ncol=3, frameon=False)
+
+
 def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[Path]:
     """Write the PNG figures into ``out_dir``; returns their paths.
 
@@ -52,7 +62,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
                   label="force-controlled (monolithic reference)")
         axis.plot(t, 1e2 * force["ground.ground_height"], color="tab:brown", lw=1, label="ground height")
         axis.set(xlabel="time [s]", ylabel="height [cm]", title=f"Centre-of-mass trajectories, {_TITLES[scenario]}")
-        axis.legend(fontsize=8, loc="best")
+        _legend_below(axis)
         axis.grid(alpha=0.3)
         written.append(save_figure(figure, out_dir / com_name))
 
@@ -62,7 +72,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
         axis.plot(t, force["plant.spring_force"], color="tab:red", label=f"force-controlled ({label})")
         axis.plot(reference.time, reference["plant.spring_force"], color="0.35", lw=0.8, ls=":", label="force-controlled (reference)")
         axis.set(xlabel="time [s]", ylabel="toe force [N]", title=f"Toe-force profiles, {_TITLES[scenario]}")
-        axis.legend(fontsize=8, loc="best")
+        _legend_below(axis)
         axis.grid(alpha=0.3)
         written.append(save_figure(figure, out_dir / force_name))
 
@@ -79,7 +89,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
             axis.plot(reference.time, scale * reference[column], color="0.35", lw=0.8, ls=":", label="reference")
             axis.set_ylabel(ylabel, fontsize=8)
             axis.grid(alpha=0.3)
-        axes[0].legend(fontsize=8, loc="upper right")
+        _legend_below(axes[-1], axes[0])
         axes[0].set_title(f"Force-controlled motor, {_TITLES[scenario]}")
         axes[-1].set_xlabel("time [s]")
         written.append(save_figure(figure, out_dir / motor_name))
@@ -90,10 +100,10 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
     axes[0].plot(passive.time, 1e2 * passive["plant.body_height"], color="tab:blue", label="passive")
     axes[0].plot(force.time, 1e2 * force["plant.body_height"], color="tab:red", ls="--", label=f"force-controlled ({label})")
     axes[0].set_ylabel("height [cm]")
-    axes[0].legend(fontsize=8)
     axes[0].set_title("Undisturbed: force-controlled vs passive hopper")
     axes[1].plot(force.time, force["plant.motor_power"], color="tab:red", lw=1)
     axes[1].set(xlabel="time [s]", ylabel="motor power [W]")
+    _legend_below(axes[1], axes[0])
     for axis in axes:
         axis.grid(alpha=0.3)
     written.append(save_figure(figure, out_dir / FIGURES["undisturbed"][0]))

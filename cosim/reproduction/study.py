@@ -25,7 +25,7 @@ from cosim.engine.master import Master
 from cosim.files import write_atomically
 from cosim.reproduction.figures import write_figures
 from cosim.reproduction.report import render_report
-from cosim.studies.executors import LocalExecutor
+from cosim.studies.executors import LocalExecutor, Progress
 from cosim.studies.gains import ReferenceJob, gain_sweep, inertia_sweep, run_reference_job
 from cosim.system.presets import DISTURBANCES, prepare_system
 
@@ -57,8 +57,12 @@ def _clean(value):
 
 
 def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = None, processes: int | None = None,
-              sweep: bool = True, full_sweep: bool = False, log=print) -> dict:
-    """Run the reproduction and write its files; returns the data of ``metrics.json``."""
+              sweep: bool = True, full_sweep: bool = False, log=print, progress: Progress | None = None) -> dict:
+    """Run the reproduction and write its files; returns the data of ``metrics.json``.
+
+    ``log`` gets a line at the end of each stage; ``progress`` (an executor's progress
+    callback) follows the runs of the gain and inertia sweeps.
+    """
     started = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -71,6 +75,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     retract_hz = bandwidth_of_gains(defaults.rotor_inertia, defaults.retract_kp)
     jobs = [ReferenceJob(s, c, options=REFERENCE_OPTIONS) for s in SCENARIOS for c in CONTROLLERS]
     pool = LocalExecutor(None, processes)
+    pool.progress = progress
     sweep_data = None
     try:
         pending = [pool.submit(run_reference_job, job) for job in jobs]

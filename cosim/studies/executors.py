@@ -14,14 +14,13 @@ from __future__ import annotations
 import hashlib
 import os
 from abc import ABC, abstractmethod
-from concurrent.futures import ProcessPoolExecutor
-from functools import partial
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Callable
 
 from cosim.scratch import scratch_folder
 
-__all__ = ["FmuBundle", "SweepExecutor", "LocalExecutor", "DaskExecutor", "bundle_fmus", "install_bundle",
+__all__ = ["FmuBundle", "Progress", "SweepExecutor", "LocalExecutor", "DaskExecutor", "bundle_fmus", "install_bundle",
            "make_executor", "default_processes"]
 
 FmuBundle = dict  # {"digest": str, "files": {file name: bytes}}
@@ -81,8 +80,21 @@ class _Deferred:
         return self._value
 
 
+Progress = Callable[[int, int, object], None]  # (tasks done, tasks in this map, the result just done)
+
+
 class SweepExecutor(ABC):
-    """Runs ``function(task, fmu_folder)`` for tasks; results in task order."""
+    """Runs ``function(task, fmu_folder)`` for tasks; results in task order.
+
+    ``progress``, when set, is called by :meth:`map` after each task finishes (in the order
+    they finish) with the number done, the number mapped and that task's result.
+    """
+
+    progress: Progress | None = None
+
+    def _report(self, done: int, total: int, result) -> None:
+        if self.progress is not None:
+            self.progress(done, total, result)
 
     @abstractmethod
     def map(self, function: Callable, tasks: list) -> list:
@@ -123,8 +135,20 @@ class LocalExecutor(SweepExecutor):
     def map(self, function: Callable, tasks: list) -> list:
         if self._pool is None:
             folder = install_bundle(self.bundle)
-            return [function(task, folder) for task in tasks]
-        return list(self._pool.map(partial(_call_with_installed_bundle, function), tasks))
+            results = []
+            for task in tasks:
+                results.append(function(task, folder))
+                self._report(len(results), len(tasks), results[-1])
+            return results
+        futures = [self._pool.submit(_call_with_installed_bundle, function, task) for task in tasks]
+        try:
+            for done, future in enumerate(as_completed(futures), 1):
+                self._report(done, len(tasks), future.result())
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+        return [future.result() for future in futures]
 
     def submit(self, function: Callable, task):
         if self._pool is not None:
@@ -150,7 +174,12 @@ class DaskExecutor(SweepExecutor):
         self._bundle = self.client.scatter(bundle, broadcast=True) if bundle is not None else None
 
     def map(self, function: Callable, tasks: list) -> list:
+        from distributed import as_completed as completed_on_cluster
+
         futures = self.client.map(_call_with_bundle, tasks, function=function, bundle=self._bundle, pure=False)
+        if self.progress is not None:
+            for done, future in enumerate(completed_on_cluster(futures), 1):
+                self._report(done, len(tasks), future.result())
         return self.client.gather(futures)
 
     def submit(self, function: Callable, task):

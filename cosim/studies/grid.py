@@ -6,12 +6,15 @@ from __future__ import annotations
 import itertools
 from pathlib import Path
 
+import numpy as np
+
+from cosim.analysis.physical import CHECK_NAMES
 from cosim.errors import SystemDescriptionError
 from cosim.files import save_figure, write_atomically
 from cosim.studies.tasks import CosimTask, run_cosim_task
 from cosim.system.presets import parse_value, split_assignment
 
-__all__ = ["parse_grid", "parse_seeds", "grid_study", "write_grid", "GRID_METRICS"]
+__all__ = ["parse_grid", "parse_seeds", "grid_study", "write_grid", "GRID_METRICS", "invalid_runs", "is_physically_valid"]
 
 
 def parse_grid(texts: list[str]) -> dict[str, list]:
@@ -64,12 +67,9 @@ def grid_study(scenario: str, controller: str, grid: dict[str, list], seeds: lis
         for seed in seed_list:
             for h in step_sizes:
                 sets = list(assignments) + [f"{k}={v}" for k, v in zip(keys, values)]
-                run_scenario = scenario
                 if seed is not None:
-                    run_scenario = "random"
                     sets.append(f"ground.terrain_seed={seed}")
-                tasks.append(CosimTask(run_scenario, controller, h, coupling, tuple(sets), None, False,
-                                       (values, seed, h)))
+                tasks.append(CosimTask(scenario, controller, h, coupling, tuple(sets), None, False, (values, seed, h)))
     outcomes = executor.map(run_cosim_task, tasks)
     rows = []
     for outcome in outcomes:
@@ -79,21 +79,39 @@ def grid_study(scenario: str, controller: str, grid: dict[str, list], seeds: lis
         for name in GRID_METRICS:
             row[name] = outcome.metrics.get(name, float("nan"))
         row["hops"] = len(outcome.metrics.get("hops", []))
+        invalid = outcome.metrics.get("invalid", {})
+        for check in CHECK_NAMES:
+            row[f"{check}_s"] = invalid.get(check, float("nan"))
+        row["physically_valid"] = "" if outcome.error else int(is_physically_valid(row))
         row["wall_time_s"] = outcome.wall_time
         row["error"] = outcome.error or ""
         rows.append(row)
-    return {"keys": keys, "rows": rows}
+    return {"keys": keys, "rows": rows, "scenario": scenario, "controller": controller}
 
 
-def write_grid(study: dict, out_dir: Path) -> list[Path]:
-    """``sweep.csv`` (tidy: one row per run) and ``sweep.png`` into ``out_dir``."""
+def is_physically_valid(row: dict) -> bool:
+    """True when the run of ``row`` never entered a physically invalid state."""
+    return all(row[f"{check}_s"] == 0 for check in CHECK_NAMES)
+
+
+def invalid_runs(study: dict) -> list[str]:
+    """One line per run that completed in a physically invalid state: its settings and what
+    went wrong for how long, for the terminal."""
+    lines = []
+    for row in study["rows"]:
+        if row["error"] or row["physically_valid"]:
+            continue
+        settings = ", ".join(f"{k}={row[k]}" for k in study["keys"]) or f"seed {row['terrain_seed']}"
+        what = ", ".join(f"{check.replace('_', ' ')} {row[f'{check}_s']:.3g} s" for check in CHECK_NAMES if row[f"{check}_s"])
+        lines.append(f"{settings} (h = {row['step_size']:g} s): {what}")
+    return lines
+
+
+def write_grid(study: dict, out_dir: Path, units: dict[str, str] | None = None) -> list[Path]:
+    """``sweep.csv`` (tidy: one row per run) and ``sweep.png`` into ``out_dir``; ``units`` of
+    the swept variables label the plot's axis."""
     import csv as csv_module
     import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = study["rows"]
@@ -105,28 +123,63 @@ def write_grid(study: dict, out_dir: Path) -> list[Path]:
         writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
     target = write_atomically(out_dir / "sweep.csv", buffer.getvalue())
 
-    figure, axis = plt.subplots(figsize=(7, 4.5))
-    keys = study["keys"]
+    png = save_figure(_grid_figure(study, units or {}), out_dir / "sweep.png")
+    return [target, png]
+
+
+def _label(key: str, units: dict[str, str]) -> str:
+    unit = units.get(key, "")
+    return f"{key} [{unit}]" if unit else key
+
+
+def _grid_figure(study: dict, units: dict[str, str]):
+    """Max CoM deviation against the first swept value, one line per combination of the
+    others; runs in a physically invalid state are marked with a red cross."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows, keys = study["rows"], study["keys"]
     good = [r for r in rows if not r["error"]]
+    invalid = [r for r in good if not r["physically_valid"]]
+    figure, axis = plt.subplots(figsize=(7.5, 4.8))
+    what = f"{study.get('scenario', '?')} scenario, {study.get('controller', '?')} controller"
     if keys:
         x_key = keys[0]
         others = sorted({tuple(r[k] for k in keys[1:]) + (r["step_size"],) for r in good})
         for other in others:
-            chosen = [r for r in good if tuple(r[k] for k in keys[1:]) + (r["step_size"],) == other]
-            chosen.sort(key=lambda r: r[x_key])
-            label = ", ".join(f"{k}={v}" for k, v in zip(keys[1:] + ["h"], other))
+            chosen = sorted((r for r in good if tuple(r[k] for k in keys[1:]) + (r["step_size"],) == other), key=lambda r: r[x_key])
+            label = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in zip(keys[1:] + ["h"], other))
             axis.plot([r[x_key] for r in chosen], [r["max_body_error_mm"] for r in chosen], marker="o", label=label)
-        axis.set_xlabel(x_key)
-        if all(isinstance(r[x_key], (int, float)) and r[x_key] > 0 for r in good):
+        if invalid:
+            axis.plot([r[x_key] for r in invalid], [r["max_body_error_mm"] for r in invalid], "x", color="red", markersize=11,
+                      markeredgewidth=2, linestyle="none", label="physically invalid (see sweep.csv)")
+        numeric = all(isinstance(r[x_key], (int, float)) and not isinstance(r[x_key], bool) for r in good)
+        if numeric and good and all(r[x_key] > 0 for r in good):
             axis.set_xscale("log")
-        axis.legend(fontsize=7)
+        if numeric and good:
+            ticks = sorted({r[x_key] for r in good})
+            axis.set_xticks(ticks, [f"{t:g}" for t in ticks])
+            axis.minorticks_off()
+        axis.set_xlabel(_label(x_key, units))
+        axis.set_ylabel("max CoM deviation from the nominal hopper [mm]")
+        axis.set_title(f"Sweep of {' x '.join(keys)}: {what}", fontsize=10)
+        axis.legend(fontsize=7, loc="best")
     else:
-        axis.hist([r["max_body_error_mm"] for r in good], bins=min(30, max(5, len(good) // 3)), color="tab:blue")
+        valid = [r["max_body_error_mm"] for r in good if r["physically_valid"]]
+        flagged = [r["max_body_error_mm"] for r in invalid]
+        edges = np.histogram_bin_edges(valid + flagged, bins=min(30, max(5, len(good) // 3))) if good else 5
+        axis.hist([valid, flagged], bins=edges, stacked=True, color=["tab:blue", "red"],
+                  label=["physically valid", "physically invalid (see sweep.csv)"])
+        axis.legend(fontsize=7)
+        seeds = [r["terrain_seed"] for r in rows if r["terrain_seed"] != ""]
+        swept = f"terrain seeds {min(seeds)}..{max(seeds)}" if seeds else "step sizes"
+        axis.set_title(f"Sweep of {swept}: {what}", fontsize=10)
         axis.set_xlabel("max CoM deviation from the nominal hopper [mm]")
         axis.set_ylabel("runs")
-    if keys:
-        axis.set_ylabel("max CoM deviation from the nominal hopper [mm]")
-    axis.set_title(f"{len(rows)} runs" + (f", {sum(1 for r in rows if r['error'])} failed" if any(r["error"] for r in rows) else ""))
+    failed = sum(1 for r in rows if r["error"])
+    note = f"{len(rows)} runs" + (f", {failed} failed" if failed else "") + (f", {len(invalid)} physically invalid" if invalid else "")
+    axis.set_title(f"{axis.get_title()}\n{note}", fontsize=10)
     axis.grid(alpha=0.3)
-    png = save_figure(figure, out_dir / "sweep.png")
-    return [target, png]
+    return figure

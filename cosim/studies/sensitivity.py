@@ -106,6 +106,7 @@ def write_sensitivity(study: dict, out_dir: Path) -> list[Path]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = study["rows"]
@@ -131,8 +132,15 @@ def write_sensitivity(study: dict, out_dir: Path) -> list[Path]:
             f"observed order: {study['order_rms']:.2f} (RMS), {study['order_max']:.2f} (max)\nno step rejects the disturbance")
     axis.text(0.03, 0.97, text, transform=axis.transAxes, va="top", fontsize=9,
               bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"})
-    axis.set(xlabel="communication step [ms]", ylabel="CoM error vs monolithic reference [mm]",
-             title=f"{study['scenario']}, {study['controller']} controller, {study['coupling']}")
+    axis.set(xlabel="communication step h [ms]", ylabel="CoM error vs monolithic reference [mm]")
+    axis.set_title(f"Step-size sweep: {study['scenario']} scenario, {study['controller']} controller, {study['coupling']}",
+                   fontsize=10)
+    # Ticks at the swept steps, in plain numbers (a log axis would say 2 x 10^0).
+    steps = sorted({1e3 * r["step_size"] for r in good})
+    axis.set_xticks(steps, [f"{v:g}" for v in steps])
+    axis.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+    axis.yaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.yaxis.set_minor_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
     axis.grid(alpha=0.3, which="both")
     axis.legend(fontsize=8, loc="lower right")
     png = save_figure(figure, out_dir / "sensitivity.png")

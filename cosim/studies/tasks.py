@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from cosim.analysis.metrics import compute_metrics
+from cosim.analysis.physical import invalid_durations
 from cosim.engine.master import Master
 from cosim.errors import CosimError
 from cosim.system.presets import nominal_from_start_values, prepare_system
@@ -64,4 +65,5 @@ def run_cosim_task(task: CosimTask, fmu_folder: Path) -> CosimOutcome:
     trajectory = None
     if task.keep_trajectory:
         trajectory = {"time": result.time, **{name: result[name] for name in KEPT_COLUMNS if name in result.columns}}
-    return CosimOutcome(task, metrics.as_dict() | {"hops": [vars(h) for h in metrics.hops]}, wall, trajectory)
+    summary = metrics.as_dict() | {"hops": [vars(h) for h in metrics.hops], "invalid": invalid_durations(result)}
+    return CosimOutcome(task, summary, wall, trajectory)

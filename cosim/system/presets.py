@@ -17,7 +17,7 @@ from cosim.system.spec import COUPLINGS, SHIPPED_SYSTEMS, SystemSpec, load_syste
 from ground import SCENARIOS as GROUND_SCENARIOS
 from plant import PlantParameters
 
-__all__ = ["ControllerPreset", "CONTROLLERS", "CONTROLLER_SYSTEMS", "COUPLINGS", "SCENARIO_NAMES", "DISTURBANCES",
+__all__ = ["ControllerPreset", "check_scenario_value", "CONTROLLERS", "CONTROLLER_SYSTEMS", "COUPLINGS", "SCENARIO_NAMES", "DISTURBANCES",
            "controller_help", "split_assignment", "parse_value", "prepare_system", "nominal_from_start_values"]
 
 
@@ -130,7 +130,7 @@ def _fmu_swaps(pairs: list[str]) -> dict[str, str]:
     return result
 
 
-def _check_scenario_value(system: SystemSpec, starts: dict, origins: dict) -> None:
+def check_scenario_value(system: SystemSpec, starts: dict, origins: dict) -> None:
     """A ``--set ground.scenario=...`` for our Ground FMU is checked here, with the nearest name,
     rather than refused by the FMU at initialization with the list only."""
     value = starts.get("ground.scenario")
@@ -205,7 +205,7 @@ def prepare_system(
             raise SystemDescriptionError(f"{system.source}: no 'ground' component to take the scenario {scenario!r}")
         starts = {"ground.scenario": scenario, **starts}
         origins.setdefault("ground.scenario", f"scenario {scenario!r}")
-    _check_scenario_value(system, starts, origins)
+    check_scenario_value(system, starts, origins)
     if starts:
         system = system.with_start_values(starts, origins)
     for instance, path in _fmu_swaps(list(fmu_overrides)).items():

@@ -47,9 +47,30 @@ def test_run_refuses_bad_options(tmp_path, build_env, capsys):
     assert not (tmp_path / "x.csv").exists()
 
 
-def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys):
+def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys, monkeypatch):
+    import cosim.reproduction.figures as figures
+
+    overlaps = []
+    real_save = figures.save_figure
+
+    def checked_save(figure, path):
+        # Laid out as save_figure lays it out, no legend may cover any axes' plotting area.
+        figure.tight_layout()
+        renderer = figure.canvas.get_renderer()
+        for legend in (a.get_legend() for a in figure.axes):
+            if legend is not None:
+                box = legend.get_window_extent(renderer)
+                overlaps.extend(path.name for a in figure.axes if box.overlaps(a.get_window_extent(renderer)))
+        return real_save(figure, path)
+
+    monkeypatch.setattr(figures, "save_figure", checked_save)
     out = tmp_path / "reproduction"
-    assert main(["reproduce", "--out", str(out)]) == 0
+    assert main(["reproduce", "--out-dir", str(out)]) == 0
+    assert overlaps == []
+    printed = capsys.readouterr().out
+    # Both verdicts per claim, the reference's and the co-simulation's (claim 1 differs).
+    assert "reference (continuous controller)" in printed and "co-simulation at h = 0.001 s" in printed
+    assert any(line.split()[:4] == ["1", "reproduced", "NOT", "reproduced"] for line in printed.splitlines())
     names = {p.name for p in out.iterdir()}
     for figure in ("fig6_1_drop_com.png", "fig6_2_drop_toe_force.png", "fig6_3_drop_motor.png",
                    "fig6_4_soft_com.png", "fig6_5_soft_toe_force.png", "fig6_6_soft_motor.png"):

@@ -1,33 +1,35 @@
-"""The progress bar: drawn on a terminal after the delay, silent otherwise."""
+"""Progress of many runs, on a terminal and in a log."""
 
 import io
+from types import SimpleNamespace
 
-from cosim.cli.progress import ProgressBar
+from cosim.cli.progress import TaskProgress
 
 
 class Terminal(io.StringIO):
-    def isatty(self):
+    def isatty(self) -> bool:
         return True
 
 
-def test_drawn_on_a_terminal_and_ended_with_a_newline():
+def test_on_a_terminal_the_line_is_redrawn_with_done_left_and_failures():
     stream = Terminal()
-    bar = ProgressBar("soft", stream=stream, delay=0.0)
-    bar(0.5)
-    bar(1.0)
-    bar.close()
+    progress = TaskProgress("sweep", stream)
+    progress(1, 3, SimpleNamespace(error=None))
+    progress._last = float("-inf")  # as if a tenth of a second had passed
+    progress(2, 3, SimpleNamespace(error="plant: doStep failed"))
+    progress(3, 3, SimpleNamespace(error=None))
     text = stream.getvalue()
-    assert "\rsoft [" in text and "100.0 %" in text and text.endswith("\n")
+    assert text.startswith("\rsweep: 1/3 runs") and "s left" in text
+    assert "\rsweep: 2/3 runs" in text and "1 failed" in text
+    assert text.endswith("1 failed\033[K\n") and "3/3 runs" in text and text.count("\n") == 1
 
 
-def test_silent_when_not_a_terminal_or_before_the_delay():
-    pipe = io.StringIO()
-    bar = ProgressBar("soft", stream=pipe, delay=0.0)
-    bar(0.5)
-    bar.close()
-    assert pipe.getvalue() == ""
-    stream = Terminal()
-    bar = ProgressBar("soft", stream=stream, delay=60.0)
-    bar(0.9)
-    bar.close()
-    assert stream.getvalue() == ""
+def test_in_a_log_a_plain_line_now_and_then_and_one_at_the_end():
+    stream = io.StringIO()
+    progress = TaskProgress("sweep", stream, every=3600.0)
+    for done in range(1, 101):
+        progress(done, 100, None)
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 2 and lines[0].startswith("sweep: 1/100 runs") and lines[1].startswith("sweep: 100/100 runs")
+    progress(1, 5, None)  # a second map starts afresh
+    assert stream.getvalue().splitlines()[-1].startswith("sweep: 1/5 runs")

@@ -151,3 +151,47 @@ def test_the_same_sweep_on_a_dask_cluster_started_by_hand(tmp_path, build_env, c
             return [{k: v for k, v in row.items() if k != "wall_time_s"} for row in csv.DictReader(stream)]
 
     assert numbers(tmp_path / "dask") == numbers(tmp_path / "local")
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["drop", "--grid", "plant.body_mas=9,10"], "--grid plant.body_mas=9,10: plant has no variable 'body_mas' (did you mean 'body_mass'?)"),
+    (["drop", "--grid", "plnt.body_mass=9,10"], "unknown instance 'plnt' (did you mean 'plant'?)"),
+    (["drop", "--grid", "plant.body_mass=-1,10"], "--grid plant.body_mass=-1,10: plant refused its start values"),
+    (["drop", "--grid", "ground.scenario=dorp"], "unknown scenario 'dorp' (did you mean 'drop'?)"),
+    (["drop", "--terrain-seeds", "0..3"], "--terrain-seeds needs the scenario 'random'"),
+    (["soft", "--step-sizes", "5", "1e-3"], "longer than a whole hop"),
+    (["drop", "--set", "plant.gear_ratio=inf", "--grid", "plant.body_mass=9,10"], "plant.gear_ratio: value 'inf' is not finite"),
+])
+def test_a_sweep_checks_everything_before_the_first_run(tmp_path, build_env, capsys, monkeypatch, argv, fragment):
+    import cosim.studies.grid as grid
+    import cosim.studies.sensitivity as sensitivity
+
+    started = []
+    monkeypatch.setattr(grid, "run_cosim_task", lambda *a: started.append(a))
+    monkeypatch.setattr(sensitivity, "run_cosim_task", lambda *a: started.append(a))
+    out = tmp_path / "never"
+    assert main(["sweep", *argv, "--out-dir", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert fragment in err and "Traceback" not in err
+    assert err.count("error:") == len(set(line for line in err.splitlines() if "error:" in line))  # no repeats
+    assert started == [] and not out.exists()  # no run, no empty table or plot
+
+
+def test_a_sweep_flags_physically_invalid_runs_in_the_table_and_the_terminal(tmp_path, build_env, capsys):
+    out = tmp_path / "grid"
+    assert main(["sweep", "drop", "--grid", "plant.reflected_inertia=0.03,1", "--out-dir", str(out)]) == 0
+    with open(out / "sweep.csv") as stream:
+        rows = {r["plant.reflected_inertia"]: r for r in csv.DictReader(stream)}
+    # 0.03 kg.m2 with the default gains drives the actuator out of its travel and the body
+    # through the ground (MODEL.md's validity checks); 1 kg.m2 (the thesis's value) stays valid.
+    assert rows["0.03"]["physically_valid"] == "0" and float(rows["0.03"]["body_below_ground_s"]) > 0.1
+    assert rows["1"]["physically_valid"] == "1"
+    assert all(float(rows["1"][f"{c}_s"]) == 0 for c in ("spring_bottomed", "actuator_out_of_travel", "body_below_ground"))
+    err = capsys.readouterr().err
+    assert "1 of 2 runs ended in a physically invalid state" in err and "plant.reflected_inertia=0.03" in err
+
+
+def test_sweep_progress_is_a_plain_line_when_not_on_a_terminal(tmp_path, build_env, capsys):
+    assert main(["sweep", "drop", "--grid", "plant.reflected_inertia=0.3,1", "--out-dir", str(tmp_path / "g")]) == 0
+    err = capsys.readouterr().err
+    assert "sweep: 2/2 runs" in err and "0 failed" in err and "\r" not in err
