@@ -97,7 +97,7 @@ def check_native_host(fmu: Path) -> HostCheck:
     RuntimeError
         Without a C compiler, or if the FMU has no binary for this platform.
     """
-    from fmpy import platform, sharedLibraryExtension
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
 
     from cosim.fmi.archive import extract_archive
     from fmus.build.compiler import c_compiler
@@ -108,9 +108,11 @@ def check_native_host(fmu: Path) -> HostCheck:
     loader = _loader(compiler)
     folder = extract_archive(Path(fmu), prefix="hopper-cosim-host-")
     try:
-        binaries = sorted((folder / "binaries" / platform).glob(f"*{sharedLibraryExtension}"))
+        # FMI 2 names the platform folder linux64, FMI 3 x86_64-linux.
+        binaries = [path for name in (platform, platform_tuple)
+                    for path in sorted((folder / "binaries" / name).glob(f"*{sharedLibraryExtension}"))]
         if not binaries:
-            raise RuntimeError(f"{fmu}: no binary for {platform}")
+            raise RuntimeError(f"{fmu}: no binary for {platform} (FMI 2) or {platform_tuple} (FMI 3)")
         binary = str(binaries[0])
 
         def load(environment: dict) -> str:

@@ -145,8 +145,9 @@ def test_an_archive_without_ssd_is_refused(tmp_path):
 
 
 def test_host_check_explains_what_a_native_engine_needs(built_fmus, capsys):
-    assert main(["host-check", str(built_fmus["HopperPlant"]), str(built_fmus["ForceControllerC"])]) == 0
+    assert main(["host-check", *(str(built_fmus[name]) for name in ("HopperPlant", "ForceControllerC", "ForceControllerC3"))]) == 0
     out = capsys.readouterr().out
+    assert "ForceControllerC3.fmu: loads in a native host" in out  # FMI 3's binaries/x86_64-linux
     assert "HopperPlant.fmu: fails in a native host" in out and "undefined symbol" in out
     assert "with libpython preloaded: loads" in out
     assert "ForceControllerC.fmu: loads in a native host" in out

@@ -1,0 +1,87 @@
+"""Every shell command of the README, run as written, in order, in a fresh folder.
+
+The README's ``sh`` blocks are the commands a new user types; templates with placeholders
+live in ``text`` blocks. The stand-ins the commands name (``MyController.fmu``,
+``my_system.toml``) are made here first. Three lines are not run as they stand:
+
+- the quick start's ``python3 -m venv ... && pip install ... &&`` prefix: this test runs in an
+  installed environment already, so it runs what follows it (``.ci/run`` and the fresh-venv
+  check before each release run the whole line);
+- the test command's ``pytest`` (it would run this test again);
+- the Dask line, unless a scheduler answers at its address.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+README = Path(__file__).resolve().parents[2] / "README.md"
+_INSTALL = re.compile(r"^python3 -m venv \S+ && \. \S+/bin/activate && pip install \S+ && ")
+
+
+def readme_commands(text: str) -> list[str]:
+    """The commands of the README's ``sh`` blocks, continuation lines joined, in order."""
+    commands = []
+    for block in re.findall(r"^```sh\n(.*?)^```", text, flags=re.S | re.M):
+        for line in block.replace("\\\n", " ").splitlines():
+            if line.strip() and not line.lstrip().startswith("#"):
+                commands.append(line.strip())
+    return commands
+
+
+def _scheduler_answers(address: str) -> bool:
+    host, port = address.removeprefix("tcp://").rsplit(":", 1)
+    try:
+        with socket.create_connection((host, int(port)), timeout=1):
+            return True
+    except OSError:
+        return False
+
+
+def runnable(command: str) -> str | None:
+    """The command as this test runs it, or None to skip it (see the module docstring)."""
+    command = _INSTALL.sub("", command)
+    if command == "pytest":
+        return None
+    scheduler = re.search(r"--scheduler (\S+)", command)
+    if scheduler and not _scheduler_answers(scheduler.group(1)):
+        return None
+    return command
+
+
+def test_the_readme_has_the_commands_this_test_expects():
+    commands = readme_commands(README.read_text())
+    assert len(commands) >= 20
+    assert sum(_INSTALL.match(c) is not None for c in commands) == 2  # the two quick-start commands
+    assert not [c for c in commands if "..." in c or "<" in c.split("#")[0]], "placeholders belong in text blocks"
+
+
+def test_every_readme_command_runs_as_written(tmp_path, built_fmus):
+    folder = tmp_path / "user"
+    folder.mkdir()
+    cache = next(iter(built_fmus.values())).parent
+    shutil.copy(cache / "ForceController.fmu", folder / "MyController.fmu")
+    shutil.copy(Path(__file__).resolve().parents[2] / "cosim" / "system" / "shipped" / "force.toml", folder / "my_system.toml")
+    bin_dir = str(Path(sys.executable).parent)
+    environment = {**os.environ, "PATH": bin_dir + os.pathsep + os.environ.get("PATH", ""),
+                   "HOPPER_COSIM_BUILD_DIR": str(cache), "TMPDIR": str(tmp_path)}
+    ran = 0
+    for command in readme_commands(README.read_text()):
+        line = runnable(command)
+        if line is None:
+            continue
+        done = subprocess.run(["bash", "-c", line], cwd=folder, env=environment, capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, f"{command}\n{done.stdout}\n{done.stderr}"
+        assert "Traceback" not in done.stderr, f"{command}\n{done.stderr}"
+        ran += 1
+    assert ran >= 18
+    # What the commands promise is there.
+    for name in ("reproduction/report.md", "build/fmus/HopperPlant.fmu", "sens/sensitivity.csv", "grid/sweep.csv",
+                 "terrain/sweep.csv", "soft.ssp", "drop.csv", "soft.csv", "plant.csv"):
+        assert (folder / name).exists(), name
