@@ -17,6 +17,10 @@ def main(argv: list[str] | None = None) -> int:
     from cosim.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, BadInput
     from cosim.cli.parser import build_parser
 
+    # Line by line even into a pipe or a log, so results and the progress on stderr interleave
+    # in the order they happened.
+    if hasattr(sys.stdout, "reconfigure"):
+        sys.stdout.reconfigure(line_buffering=True)
     parser = build_parser()
     args = parser.parse_args(argv)
     from cosim.errors import ComponentError, SystemDescriptionError

@@ -55,6 +55,14 @@ def runnable(command: str) -> str | None:
     return command
 
 
+# What the README says some commands print (its prose quotes these numbers).
+PROMISED = {
+    "hopper-cosim sweep drop --grid plant.reflected_inertia=0.03,0.1,0.3,1": "3 of 8 runs ended in a physically invalid state",
+    "hopper-cosim reproduce": "wrote 7 figures, metrics.json and report.md",
+    "hopper-cosim build": "5 FMUs in",
+}
+
+
 def test_the_readme_has_the_commands_this_test_expects():
     commands = readme_commands(README.read_text())
     assert len(commands) >= 20
@@ -79,6 +87,9 @@ def test_every_readme_command_runs_as_written(tmp_path, built_fmus):
         done = subprocess.run(["bash", "-c", line], cwd=folder, env=environment, capture_output=True, text=True, timeout=600)
         assert done.returncode == 0, f"{command}\n{done.stdout}\n{done.stderr}"
         assert "Traceback" not in done.stderr, f"{command}\n{done.stderr}"
+        for start, fragment in PROMISED.items():
+            if line.startswith(start):
+                assert fragment in done.stdout + done.stderr, f"{command}\n{done.stdout}\n{done.stderr}"
         ran += 1
     assert ran >= 18
     # What the commands promise is there.
