@@ -9,7 +9,7 @@ from pathlib import Path
 
 from cosim.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput, output_file, output_folder
 
-__all__ = ["build_command", "validate_command", "host_check_command", "export_ssp_command"]
+__all__ = ["build_command", "validate_command", "host_check_command", "export_ssp_command", "export_fmu_command"]
 
 
 def build_command(args: argparse.Namespace) -> int:
@@ -64,6 +64,24 @@ def export_ssp_command(args: argparse.Namespace) -> int:
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
     print(f"wrote {path}")
+    return EXIT_OK
+
+
+def export_fmu_command(args: argparse.Namespace) -> int:
+    from cosim.errors import SystemDescriptionError
+    from cosim.system.fmu_export import export_fmu
+    from cosim.system.presets import prepare_system
+
+    output = output_file(args.output)
+    try:
+        system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
+                                args.coupling, args.set or [], args.fmu or [])
+        path, notes = export_fmu(system, output)
+    except SystemDescriptionError as error:
+        raise BadInput("\n".join(error.problems)) from error
+    for note in notes:
+        print(f"hopper-cosim: note: {note}", file=sys.stderr)
+    print(f"wrote {path} (one FMI 2.0 co-simulation FMU: {', '.join(c.name for c in system.components)} inside)")
     return EXIT_OK
 
 

@@ -72,6 +72,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_output_file(export, "SSP")
     export.set_defaults(run=fmu_commands.export_ssp_command)
 
+    container = commands.add_parser("export-fmu", help="write a system as one co-simulation FMU (a container), for tools "
+                                                       "that import a single FMU")
+    container.add_argument("system", nargs="?", help="system file (TOML or SSP); default: the shipped one of --controller")
+    container.add_argument("--scenario", help="sets ground.scenario (undisturbed, drop, soft, random)")
+    container.add_argument("--controller", default="force", help=controller_help() + " (when no system file is given)")
+    add_system_options(container)
+    _add_output_file(container, "FMU")
+    container.set_defaults(run=fmu_commands.export_fmu_command)
+
     sweep = commands.add_parser("sweep", help="step-size sensitivity, or a grid of parameters and terrains")
     sweep.add_argument("scenario", help="undisturbed, drop, soft or random")
     sweep.add_argument("--controller", default="force", help=controller_help())

@@ -22,6 +22,9 @@ SCENARIO_NAMES = ("undisturbed", "drop", "soft", "random")
 
 PARAMETERS = [
     Var("scenario", "String", "parameter", "Ground schedule: undisturbed, drop, soft or random", "undisturbed"),
+    Var("scenario_number", "Integer", "parameter",
+        "Ground schedule as a number, for tools that set numbers only: 0 undisturbed, 1 drop, 2 soft, 3 random; "
+        "-1 (default) takes scenario", -1),
     Var("drop_depth", "Real", "parameter", "drop: how far the ground is lower for the second hop [m]", 0.05),
     Var("soft_compliance", "Real", "parameter", "soft: compliance after the first liftoff; 1e-4 is 10 kN/m [m/N]", 1.0e-4),
     Var("terrain_seed", "Integer", "parameter", "random: seed of the terrain generator", 0),
@@ -44,9 +47,25 @@ VARIABLES = PARAMETERS + INPUTS + OUTPUTS
 DIRECT_FEEDTHROUGH = True
 
 
+def scenario_name(values: dict) -> str:
+    """The scenario the parameters select: ``scenario_number`` when it is 0 or more, else the
+    String ``scenario``. Both set to different scenarios is an error, never a silent choice
+    (the String at its default counts as not set)."""
+    number, name = int(values.get("scenario_number", -1)), values["scenario"]
+    if number == -1:
+        return name
+    if not 0 <= number < len(SCENARIO_NAMES):
+        raise ValueError(f"scenario_number = {number} is not -1 or one of "
+                         + ", ".join(f"{i} ({n})" for i, n in enumerate(SCENARIO_NAMES)))
+    chosen = SCENARIO_NAMES[number]
+    if name not in (chosen, PARAMETERS[0].start):
+        raise ValueError(f"scenario = {name!r} and scenario_number = {number} ({chosen}) disagree: set one of them")
+    return chosen
+
+
 def schedule_from(values: dict):
     """The :class:`ground.GroundSchedule` that the parameter values describe."""
-    name = values["scenario"]
+    name = scenario_name(values)
     if name == "drop":
         return scenario("drop", drop_depth=values["drop_depth"])
     if name == "soft":

@@ -167,3 +167,15 @@ def test_controller_never_outputs_a_number_from_non_finite_inputs():
     assert math.isnan(outputs(slave, ["motor_torque"])["motor_torque"])
     assert slave.do_step(0.0, 1e-3) is False
     assert "motor_velocity = inf" in slave.log_queue[-1].msg
+
+
+def test_the_ground_scenario_as_a_number_for_tools_that_set_numbers_only():
+    from fmus.adapters.ground_fmu import SCENARIO_NAMES, scenario_name
+
+    assert scenario_name({"scenario": "soft", "scenario_number": -1}) == "soft"  # -1: the String decides
+    assert [scenario_name({"scenario": "undisturbed", "scenario_number": n}) for n in range(4)] == list(SCENARIO_NAMES)
+    assert scenario_name({"scenario": "drop", "scenario_number": 1}) == "drop"  # both, agreeing
+    with pytest.raises(ValueError, match=r"scenario = 'drop' and scenario_number = 2 \(soft\) disagree"):
+        scenario_name({"scenario": "drop", "scenario_number": 2})
+    with pytest.raises(ValueError, match=r"scenario_number = 4 is not -1 or one of 0 \(undisturbed\)"):
+        scenario_name({"scenario": "undisturbed", "scenario_number": 4})
