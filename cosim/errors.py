@@ -6,7 +6,7 @@ Catch ``CosimError`` for everything, or the built-in (``ValueError`` for bad inp
 
 from __future__ import annotations
 
-__all__ = ["did_you_mean", "CosimError", "SystemDescriptionError", "ConnectionCheckError", "ComponentError", "StepFailedError"]
+__all__ = ["TerminationRequested", "did_you_mean", "CosimError", "SystemDescriptionError", "ConnectionCheckError", "ComponentError", "StepFailedError"]
 
 
 def did_you_mean(name: str, known) -> str:
@@ -77,6 +77,15 @@ class ComponentError(CosimError, RuntimeError):
             log = f": {reasons[-1]}" if reasons else ""
             return f"{self.instance} refused its start values in {self.call}{log}"
         return None
+
+
+class TerminationRequested(ComponentError):
+    """An FMU asked to end the simulation (FMI 2: ``fmi2Discard`` with ``fmi2Terminated`` true;
+    FMI 3: ``terminateSimulation``). Not a failure: :meth:`cosim.engine.master.Master.run`
+    ends the run at the last communication point every component completed."""
+
+    def __init__(self, instance: str, time: float, status: int | None = None, log: list[str] | None = None) -> None:
+        super().__init__(instance, "doStep", time, "the FMU asked to end the simulation", status, log)
 
 
 class StepFailedError(ComponentError):

@@ -82,8 +82,12 @@ def run_command(args: argparse.Namespace) -> int:
     bar.close()
     elapsed = time.perf_counter() - started
     path = result.to_csv(output)
-    simulated = master.stop - master.start
+    simulated = master.time - master.start  # to the stop time, or to where an FMU ended the run
     print(f"wrote {path} ({len(result.time)} rows, {simulated / elapsed:.1f} x real time, {elapsed:.2f} s)")
+    ended = result.metadata.get("terminated_by")
+    if ended:
+        print(f"hopper-cosim: note: {ended['instance']} asked to end the simulation; the run ends at "
+              f"t = {ended['time']!r} s, the last point every component completed", file=sys.stderr)
     # The system's own warnings were printed before the run; these are the run's.
     for warning in result.metadata.get("warnings", [])[printed:] + physical_warnings(result):
         print(f"hopper-cosim: warning: {warning}", file=sys.stderr)

@@ -43,7 +43,7 @@ from cosim.engine.stepping.general import iterate
 from cosim.engine.stepping.ports import Port, input_values, wire
 from cosim.engine.stepping.retries import step_with_retries
 from cosim.engine.stepping.single_rate import hoisted_pass
-from cosim.errors import ComponentError, StepFailedError, SystemDescriptionError, did_you_mean
+from cosim.errors import ComponentError, StepFailedError, SystemDescriptionError, TerminationRequested, did_you_mean
 from cosim.fmi import Component
 from cosim.result import SimulationResult
 from cosim.system.spec import SystemSpec
@@ -112,6 +112,11 @@ class Master:
         self.system = system
         self.components = components if components is not None else open_components(system, build_dir)
         self.order, self.warnings = check_system(system, self.components)
+        fixed = [name for name, c in self.components.items() if c.capability("canHandleVariableCommunicationStepSize") is False]
+        if discard_retries and fixed:
+            raise SystemDescriptionError(f"discard_retries = {discard_retries}: retrying a step as sub-steps changes the step "
+                                         f"size, which {', '.join(fixed)} cannot handle "
+                                         f"(canHandleVariableCommunicationStepSize = false)")
         experiment = system.experiment
         self.start, self.stop, self.step_size = float(experiment.start), float(experiment.stop), float(experiment.step)
         self.coupling = experiment.coupling
@@ -119,6 +124,8 @@ class Master:
         self.index = 0
         self._initialized = False
         self._closed = False
+        # Set when an FMU asked to end the simulation: {"instance": name, "time": last complete point [s]}.
+        self.terminated_by: dict | None = None
         self._instantiated: list[Component] = []
         # Run state the passes share (cosim.engine.stepping): ports by instance, the newest
         # published outputs, outputs of multi-rate steps not yet visible, the result table.
@@ -246,7 +253,12 @@ class Master:
         try:
             if not self._initialized:
                 self.initialize()
-            self.run_until(self.stop, progress)
+            try:
+                self.run_until(self.stop, progress)
+            except TerminationRequested as request:
+                # The standard's normal end: the samples up to the last communication point
+                # every component completed are the whole result.
+                self.terminated_by = {"instance": request.instance, "time": self.time}
             self.terminate()
         except ComponentError as error:
             raise StepFailedError(error, self.result()) from error
@@ -317,4 +329,6 @@ class Master:
             return Recorder([], 0).result(False, {})
         metadata = {"coupling": self.coupling, "step_size": self.step_size, "order": list(self.order),
                     "warnings": list(self.warnings), "stepping": self.stepping}
-        return self.recorder.result(self.index >= self.steps, metadata)
+        if self.terminated_by is not None:
+            metadata["terminated_by"] = dict(self.terminated_by)
+        return self.recorder.result(self.index >= self.steps or self.terminated_by is not None, metadata)

@@ -11,7 +11,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from cosim.errors import ComponentError
+from cosim.errors import ComponentError, TerminationRequested
 
 __all__ = ["VariableInfo", "Component"]
 
@@ -93,6 +93,13 @@ class Component(ABC):
         """The component's own log, most recent last."""
         return []
 
+    def capability(self, flag: str):
+        """A co-simulation capability flag of the model description (``needsExecutionTool``,
+        ``canHandleVariableCommunicationStepSize``, ``canBeInstantiatedOnlyOncePerProcess``),
+        or ``identity``, what names the FMU for the once-per-process rule; None when unknown
+        (then nothing is refused)."""
+        return None
+
     @property
     def can_save_state(self) -> bool:
         """Whether :meth:`save_state` and :meth:`restore_state` work (FMI canGetAndSetFMUstate)."""
@@ -126,6 +133,5 @@ class Component(ABC):
                               self.log_messages())
 
     def termination_requested(self, status: int) -> ComponentError:
-        """The error for a doStep after which the FMU asked to terminate the simulation (FMI 3)."""
-        return ComponentError(self.name, "doStep", getattr(self, "_native_time", None),
-                              "the FMU asked to terminate the simulation", status, self.log_messages())
+        """What to raise for a doStep after which the FMU asked to end the simulation."""
+        return TerminationRequested(self.name, getattr(self, "_native_time", None), status, self.log_messages())

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
-from cosim.errors import ComponentError, SystemDescriptionError
+from cosim.errors import ComponentError, SystemDescriptionError, TerminationRequested
 from cosim.fmi.caches import drop_repeated_path_entries, extracted, read_description, signatures_cached
 from cosim.fmi.component import Component, VariableInfo
 
@@ -13,6 +13,9 @@ __all__ = ["FmuComponent", "LOG_LIMIT"]
 
 # Log messages kept per instance (the most recent).
 LOG_LIMIT = 200
+
+# The live instance of each FMU that can be instantiated only once per process, by GUID.
+_ALIVE_ONCE: dict[str, str] = {}
 
 
 class FmuComponent(Component):
@@ -53,6 +56,16 @@ class FmuComponent(Component):
                 result[v.name] = None
         return result
 
+    def capability(self, flag: str):
+        if flag == "identity":
+            return self.description.guid
+        if flag == "needsExecutionTool" and (self.description.generationTool or "").startswith("PythonFMU"):
+            # pythonfmu declares it because its FMUs need a Python interpreter, which this
+            # process is: the one execution tool we provide.
+            return False
+        value = getattr(self.description.coSimulation, flag, None)
+        return None if value is None else bool(value) if not isinstance(value, str) else value.lower() == "true"
+
     # -- life cycle ----------------------------------------------------------------------------
     def _logger(self, env, instance, status, category, message) -> None:
         text = message.decode(errors="replace") if message else ""
@@ -70,6 +83,7 @@ class FmuComponent(Component):
             fmi2CallbackLoggerTYPE,
         )
 
+        self._claim_process()
         self._directory = str(extracted(self.path))
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
@@ -80,6 +94,26 @@ class FmuComponent(Component):
         self._call("instantiate", lambda: fmu.instantiate(callbacks=callbacks, loggingOn=True))
         drop_repeated_path_entries()
         self._fmu = fmu
+
+    def _claim_process(self) -> None:
+        """Refuse a second live instance of an FMU declared ``canBeInstantiatedOnlyOncePerProcess``
+        (it keeps its state in globals: a second instance would corrupt the first)."""
+        if not self.capability("canBeInstantiatedOnlyOncePerProcess"):
+            return
+        guid = self.description.guid
+        if guid in _ALIVE_ONCE:
+            raise ComponentError(self.name, "instantiate", self._time,
+                                 f"the FMU can be instantiated only once per process (canBeInstantiatedOnlyOncePerProcess "
+                                 f"= true) and instance {_ALIVE_ONCE[guid]!r} of it is alive; run the other in another "
+                                 f"process (a sweep's worker processes run one at a time each)")
+        _ALIVE_ONCE[guid] = self.name
+        self._claimed = guid
+
+    def _release_process(self) -> None:
+        guid = getattr(self, "_claimed", None)
+        if guid is not None and _ALIVE_ONCE.get(guid) == self.name:
+            del _ALIVE_ONCE[guid]
+        self._claimed = None
 
     def _load(self, slave_class):
         """An fmpy slave of ``slave_class`` for this FMU, its library loaded.
@@ -153,7 +187,31 @@ class FmuComponent(Component):
     def _failed(self, call: str, status: int) -> ComponentError:
         if status == 4:
             self._fatal = True
+        if call == "doStep" and status == 2 and self._asks_to_terminate():
+            return self.termination_requested(status)
         return ComponentError(self.name, call, self._time, f"status {status}", status, self._log)
+
+    def _asks_to_terminate(self) -> bool:
+        """After a Discard: does the FMU report ``fmi2Terminated`` (it wants the simulation to
+        end, FMI 2.0 section 4.2.3)? An FMU that cannot answer does not.
+
+        pythonfmu 0.7 reports ``fmi2Terminated`` true after every Discard (a ``do_step`` that
+        returns False; measured), so it cannot tell a refused step from a request to end: for
+        FMUs it generated, a Discard stays a Discard.
+        """
+        from ctypes import byref
+
+        tool = self.description.generationTool or ""
+        if tool.startswith("PythonFMU"):
+            return False
+        from fmpy.fmi2 import fmi2Boolean, fmi2Terminated
+
+        value = fmi2Boolean(0)
+        try:
+            status = self._raw("fmi2GetBooleanStatus")(self._fmu.component, fmi2Terminated, byref(value))
+        except Exception:  # not exported, or the FMU's own error
+            return False
+        return status == 0 and bool(value.value)
 
     def reader(self, names: list[str]) -> Callable[[], list]:
         groups = self._groups(names)
@@ -246,7 +304,7 @@ class FmuComponent(Component):
         return self._failed(call, status)
 
     def termination_requested(self, status: int) -> ComponentError:
-        return ComponentError(self.name, "doStep", self._time, "the FMU asked to terminate the simulation", status, self._log)
+        return TerminationRequested(self.name, self._time, status, self._log)
 
     def set_string(self, name: str, value: str) -> None:
         """Set a String parameter or input (start values only; strings are never connected)."""
@@ -269,6 +327,7 @@ class FmuComponent(Component):
 
     def free(self) -> None:
         fmu, self._fmu = self._fmu, None
+        self._release_process()
         try:
             if fmu is not None and not self._fatal:
                 try:

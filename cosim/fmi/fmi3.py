@@ -51,6 +51,7 @@ class Fmu3Component(FmuComponent):
     def instantiate(self) -> None:
         from fmpy.fmi3 import FMU3Slave
 
+        self._claim_process()
         self._directory = str(extracted(self.path))
         fmu = self._load(signatures_cached(FMU3Slave))
 

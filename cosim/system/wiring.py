@@ -17,7 +17,7 @@ from cosim.fmi.builtin import BUILTIN_PREFIX, resolve_builtin
 from cosim.system.spec import ConnectionSpec, SystemSpec
 
 __all__ = ["TYPE_GROUPS", "SETTABLE", "open_components", "check_start_values", "check_connections", "derive_order",
-           "resolve_order", "check_system"]
+           "resolve_order", "check_capabilities", "check_system"]
 
 # The master's exchange groups, by FMI 2 type (FMI 3 components report their types in these terms).
 TYPE_GROUPS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
@@ -200,4 +200,49 @@ def check_system(system: SystemSpec, components: dict[str, Component]) -> tuple[
     """
     check_start_values(system, components)
     warnings = check_connections(system, components)
+    check_capabilities(system, components)
     return resolve_order(system, components), warnings
+
+
+def _whole(ratio: float) -> bool:
+    return abs(ratio - round(ratio)) <= 1e-9 * max(1.0, abs(ratio))
+
+
+def check_capabilities(system: SystemSpec, components: dict[str, Component]) -> None:
+    """What the FMUs' capability flags forbid, refused before anything is instantiated.
+
+    - ``needsExecutionTool``: the FMU needs the tool that made it running beside it.
+    - ``canHandleVariableCommunicationStepSize = false``: every step of that component must have
+      the same length, so its step (the base step times its ``step_multiple``) must divide the
+      interval: the master otherwise shortens the last step to land on the stop time.
+    - ``canBeInstantiatedOnlyOncePerProcess``: two components of such an FMU in one system.
+
+    Raises
+    ------
+    SystemDescriptionError
+        Listing every problem, with what would do instead.
+    """
+    problems, once = [], {}
+    experiment = system.experiment
+    for spec in system.components:
+        component = components[spec.name]
+        where = f"{system.source}: component {spec.name!r}"
+        if component.capability("needsExecutionTool"):
+            problems.append(f"{where}: the FMU needs its execution tool (needsExecutionTool = true), the tool that "
+                            f"made it, running beside it; hopper-cosim cannot provide it")
+        if component.capability("canHandleVariableCommunicationStepSize") is False and experiment.stop is not None:
+            own = experiment.step * spec.step_multiple
+            if not _whole((experiment.stop - experiment.start) / own):
+                whole = experiment.start + math.floor((experiment.stop - experiment.start) / own) * own
+                problems.append(f"{where}: the FMU cannot handle a variable communication step size "
+                                f"(canHandleVariableCommunicationStepSize = false), and a step of {own:g} s does not "
+                                f"divide the interval {experiment.start:g} .. {experiment.stop!r} s (the last step would be "
+                                f"shortened); a stop time of {whole!r} s would do")
+        if component.capability("canBeInstantiatedOnlyOncePerProcess"):
+            key = component.capability("identity")
+            if key in once:
+                problems.append(f"{where}: its FMU can be instantiated only once per process "
+                                f"(canBeInstantiatedOnlyOncePerProcess = true), and {once[key]!r} uses it already")
+            once.setdefault(key, spec.name)
+    if problems:
+        raise SystemDescriptionError(problems)

@@ -217,14 +217,15 @@ def test_fmi3_calling_conventions_and_element_types_match_the_python_pass():
     assert np.array_equal(x, x.astype(np.float32).astype(np.float64))  # went through a float32
 
 
-def test_an_fmi3_request_to_terminate_stops_the_run_the_same_way():
+def test_an_fmi3_request_to_terminate_ends_the_run_cleanly_the_same_way():
     (_, _, fast_result, fast_error, _), (_, _, slow_result, slow_error, _) = both(
         lambda: fmi3_like(plant={"terminate_at": 0.5}))
-    assert fast_error is not None and slow_error is not None
-    assert (fast_error.instance, fast_error.call, fast_error.time, fast_error.detail) == \
-           (slow_error.instance, slow_error.call, slow_error.time, slow_error.detail)
-    assert "asked to terminate" in str(fast_error)
-    assert identical(fast_result, slow_result) and not fast_result.complete
+    assert fast_error is None and slow_error is None  # the standard's normal end, not a failure
+    assert identical(fast_result, slow_result) and fast_result.complete
+    # The plant asks from its step starting at 0.507 s (the first at or after 0.5 s, h = 13 ms):
+    # the run ends at 0.507 s, the last point every component completed.
+    assert fast_result.metadata["terminated_by"] == slow_result.metadata["terminated_by"] == {"instance": "plant", "time": 0.507}
+    assert fast_result.time[-1] == slow_result.time[-1] == 0.507
 
 
 def test_64_bit_integers_keep_the_python_pass(built_fmus):

@@ -15,12 +15,11 @@ import ctypes
 from support.mock_components import MockComponent
 
 from cosim.engine.stepping.native.gauss_seidel import ELEMENT_TYPES
-from cosim.errors import ComponentError
+from cosim.errors import ComponentError, TerminationRequested
 from cosim.fmi.native_calls import NativeCalls
 
 _VR = ctypes.POINTER(ctypes.c_uint)
 _DEFAULT_ELEMENTS = {"Real": "float64", "Integer": "int32", "Boolean": "fmi2Boolean"}
-TERMINATE_DETAIL = "the FMU asked to terminate the simulation"
 
 
 def _access(version: int, ctype):
@@ -114,7 +113,7 @@ class CallbackComponent(MockComponent):
         self.calls.append("doStep")
         status = super().do_step(time, step_size)
         if self.terminate_at is not None and time >= self.terminate_at - 1e-12:
-            raise ComponentError(self.name, "doStep", time, TERMINATE_DETAIL, status, [])
+            raise TerminationRequested(self.name, time, status, [])
         return status
 
     # -- the compiled pass's view ------------------------------------------------------------------
@@ -165,7 +164,7 @@ class CallbackComponent(MockComponent):
             try:
                 return self.do_step(time, step_size)
             except ComponentError as error:
-                terminate[0] = error.detail == TERMINATE_DETAIL
+                terminate[0] = isinstance(error, TerminationRequested)
                 return error.status
 
         do_step = DO_STEP3(step3) if self.version == 3 else DO_STEP2(step2)

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from cosim.engine.stepping.single_rate import single_rate_pass
-from cosim.errors import ComponentError
+from cosim.errors import ComponentError, TerminationRequested
 
 __all__ = ["step_with_retries"]
 
@@ -32,7 +32,8 @@ def step_with_retries(master) -> None:
                     master.warnings.append(f"t = {start!r} s: step retried as {pieces} sub-steps after a Discard")
                 return
             except ComponentError as error:
-                if error.status != 2 or level == master.discard_retries:
+                # A Discard that asks to end the simulation is not retried: the run ends.
+                if error.status != 2 or isinstance(error, TerminationRequested) or level == master.discard_retries:
                     raise
                 for name, component in master.components.items():
                     component.restore_state(saved[name])
