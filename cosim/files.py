@@ -58,9 +58,17 @@ def save_figure(figure, path: str | os.PathLike) -> Path:
 
 def _format(value: float) -> str:
     # repr round-trips a float exactly and is deterministic: the same run gives the same bytes.
-    if math.isfinite(value) and value == int(value) and abs(value) < 1e15:
+    if math.isfinite(value) and value == int(value) and abs(value) <= 2**53:  # integers a double holds exactly
         return str(int(value))
     return repr(float(value))
+
+
+def _quote(text: str) -> str:
+    # RFC 4180: quoted when it holds a comma, a quote or a line break; quotes doubled.
+    text = str(text)
+    if any(c in text for c in ',"\r\n') or text != text.strip():
+        return '"' + text.replace('"', '""') + '"'
+    return text
 
 
 def write_csv_atomically(
@@ -81,7 +89,8 @@ def write_csv_atomically(
     comment : str, optional
         A first line, written as is (it should start with ``#``).
     """
-    arrays = [np.asarray(c, dtype=float) for c in columns]
+    # Text columns (String outputs, FMI 3 Binary as hex) stay text, quoted as CSV requires.
+    arrays = [np.asarray(c) if np.asarray(c).dtype.kind in "OUS" else np.asarray(c, dtype=float) for c in columns]
     lengths = {len(a) for a in arrays}
     if len(lengths) > 1:
         raise ValueError(f"columns of unequal length {sorted(lengths)} for {path}")
@@ -91,8 +100,9 @@ def write_csv_atomically(
         if comment:
             stream.write(comment + "\n")
         stream.write(",".join(names) + "\n")
+        formats = [_quote if a.dtype.kind in "OUS" else _format for a in arrays]
         for row in zip(*(a.tolist() for a in arrays)):
-            stream.write(",".join(_format(v) for v in row) + "\n")
+            stream.write(",".join(f(v) for f, v in zip(formats, row)) + "\n")
         stream.flush()
         stream.detach()  # the binary stream is closed by replace_atomically
 

@@ -37,6 +37,8 @@ import math
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from cosim.engine.recorder import Recorder
 from cosim.engine.stepping.compiled import COMPILED_BLOCK, compiled_pass, run_compiled
 from cosim.engine.stepping.general import iterate
@@ -196,6 +198,9 @@ class Master:
         self.compiled = compiled_pass(self) if self._use_compiled else None
         self.stepping = "compiled" if self.compiled is not None else "python"
         self.recorder = Recorder(self.column_names(), self.steps + 1)
+        # String and Binary outputs: text columns read at every recorded point (the Python pass only).
+        self.text_columns = [f"{spec.name}.{name}" for spec in self.system.components for name in self.ports[spec.name].texts]
+        self.text_rows: list[list[str]] = []
         self._initialized = True
         self._record()
 
@@ -318,6 +323,9 @@ class Master:
         for spec in self.system.components:
             row.extend(self.published[spec.name])
         self.recorder.record(row)
+        if self.text_columns:
+            self.text_rows.append([text for spec in self.system.components if self.ports[spec.name].read_texts
+                                   for text in self.ports[spec.name].read_texts()])
 
     def column_names(self) -> list[str]:
         """``instance.variable`` for every recorded output, in column order."""
@@ -331,4 +339,7 @@ class Master:
                     "warnings": list(self.warnings), "stepping": self.stepping}
         if self.terminated_by is not None:
             metadata["terminated_by"] = dict(self.terminated_by)
-        return self.recorder.result(self.index >= self.steps or self.terminated_by is not None, metadata)
+        result = self.recorder.result(self.index >= self.steps or self.terminated_by is not None, metadata)
+        for position, name in enumerate(self.text_columns):
+            result.columns[name] = np.array([row[position] for row in self.text_rows[:len(result.time)]], dtype=object)
+        return result

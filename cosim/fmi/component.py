@@ -78,6 +78,11 @@ class Component(ABC):
     def writer(self, names: list[str]) -> Callable[[list], None]:
         """A function setting ``names`` to the values it is given, in that order."""
 
+    def text_reader(self, names: list[str]) -> Callable[[], list[str]]:
+        """A function returning the current values of the String (or FMI 3 Binary, as hex)
+        outputs ``names`` as text, in that order; such outputs are recorded, never connected."""
+        raise NotImplementedError(f"{self.name} has no text outputs")
+
     @abstractmethod
     def do_step(self, time: float, step_size: float) -> int:
         """Advance from ``time`` by ``step_size``; returns the FMI status (0 ok, 1 warning)."""

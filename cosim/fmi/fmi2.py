@@ -306,6 +306,15 @@ class FmuComponent(Component):
     def termination_requested(self, status: int) -> ComponentError:
         return TerminationRequested(self.name, self._time, status, self._log)
 
+    def text_reader(self, names: list[str]) -> Callable[[], list[str]]:
+        vrs = [self.variables[name].value_reference for name in names]
+
+        def read() -> list[str]:
+            values = self._call("getString", lambda: self._fmu.getString(vrs))
+            return [v.decode(errors="replace") if isinstance(v, bytes) else ("" if v is None else str(v)) for v in values]
+
+        return read
+
     def set_string(self, name: str, value: str) -> None:
         """Set a String parameter or input (start values only; strings are never connected)."""
         info = self.variables[name]

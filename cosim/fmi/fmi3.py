@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from ctypes import byref, c_bool, c_double
 from pathlib import Path
+from typing import Callable
 
 from cosim.errors import SystemDescriptionError
 from cosim.fmi.caches import extracted, signatures_cached
@@ -95,6 +96,22 @@ class Fmu3Component(FmuComponent):
             vrs = (fmi3.fmi3ValueReference * len(positions))(*(self.variables[names[p]].value_reference for p in positions))
             prepared.append((group, positions, vrs, (getattr(fmi3, ctype) * len(positions))(), getter, setter))
         return prepared
+
+    def text_reader(self, names: list[str]) -> Callable[[], list[str]]:
+        strings = [(i, self.variables[n].value_reference) for i, n in enumerate(names) if self.fmi3_types[n] == "String"]
+        binaries = [(i, self.variables[n].value_reference) for i, n in enumerate(names) if self.fmi3_types[n] == "Binary"]
+
+        def read() -> list[str]:
+            values = [""] * len(names)
+            if strings:
+                for (i, _), value in zip(strings, self._call("getString", lambda: self._fmu.getString([vr for _, vr in strings]))):
+                    values[i] = value
+            if binaries:
+                for (i, _), value in zip(binaries, self._call("getBinary", lambda: self._fmu.getBinary([vr for _, vr in binaries]))):
+                    values[i] = "" if value is None else value.hex()
+            return values
+
+        return read
 
     def do_step(self, time: float, step_size: float) -> int:
         self._time = time

@@ -23,10 +23,10 @@ COMPILED_BLOCK = 512
 
 def compiled_pass(master):
     """The compiled pass for ``master``'s system, or None where it does not apply (the reasons:
-    Jacobi, multi-rate, a step timeout or discard retries, a component without raw FMI entry
-    points or exchanging 64-bit integers, no C compiler)."""
-    if master.hoisted is None or master.discard_retries:
-        return None
+    Jacobi, multi-rate, a step timeout or discard retries, String or Binary outputs, a component
+    without raw FMI entry points or exchanging 64-bit integers, no C compiler)."""
+    if master.hoisted is None or master.discard_retries or any(port.texts for port in master.ports.values()):
+        return None  # text outputs are read from Python at every point
     declared = [spec.name for spec in master.system.components]
     ports = master.ports
     calls = [ports[name].component.native_calls(ports[name].outputs, ports[name].inputs) for name in declared]

@@ -12,11 +12,15 @@ from typing import Callable
 from cosim.fmi import Component
 from cosim.system.spec import SystemSpec
 
-__all__ = ["Port", "wire", "input_values"]
+__all__ = ["Port", "wire", "input_values", "TEXT_TYPES"]
 
 # Outputs are grouped by type (Real, Integer, Boolean), declaration order within: a read is
 # then one slice copy per FMI call.
-_RANK = {"Real": 0, "Integer": 1, "Enumeration": 1, "Boolean": 2, "String": 3}
+_RANK = {"Real": 0, "Integer": 1, "Enumeration": 1, "Boolean": 2}
+# Outputs that are recorded as text, never exchanged: String, and FMI 3 Binary (as hex).
+TEXT_TYPES = {"String", "Binary"}
+# Outputs that are neither exchanged nor recorded (FMI 3 clocks tick in event mode, not used).
+_UNRECORDED = {"Clock"}
 
 
 @dataclass
@@ -40,6 +44,10 @@ class Port:
         Positions of the Real outputs, for the finite check.
     read, write : callable
         The component's reader of ``outputs`` and writer of ``inputs`` (None without inputs).
+    texts : list of str
+        String and Binary outputs: recorded at every communication point, never connected.
+    read_texts : callable or None
+        Their reader (None without such outputs).
     last_end : int
         Base step at which its last step ended.
     """
@@ -54,6 +62,8 @@ class Port:
     read: Callable[[], list] | None = None
     write: Callable[[list], None] | None = None
     last_end: int = 0
+    texts: list[str] = field(default_factory=list)
+    read_texts: Callable[[], list[str]] | None = None
 
 
 def wire(system: SystemSpec, components: dict[str, Component]) -> dict[str, Port]:
@@ -63,7 +73,8 @@ def wire(system: SystemSpec, components: dict[str, Component]) -> dict[str, Port
     for connection in system.connections:
         by_target.setdefault(connection.target_instance, []).append(connection)
     outputs = {
-        name: sorted((v.name for v in c.variables.values() if v.causality == "output"),
+        name: sorted((v.name for v in c.variables.values()
+                      if v.causality == "output" and v.type not in TEXT_TYPES | _UNRECORDED),
                      key=lambda n, c=c: _RANK.get(c.variables[n].type, 4))
         for name, c in components.items()
     }
@@ -82,6 +93,8 @@ def wire(system: SystemSpec, components: dict[str, Component]) -> dict[str, Port
         port.real_positions = [i for i, name in enumerate(port.outputs) if component.variables[name].type == "Real"]
         port.read = component.reader(port.outputs)
         port.write = component.writer(port.inputs) if port.inputs else None
+        port.texts = [v.name for v in component.variables.values() if v.causality == "output" and v.type in TEXT_TYPES]
+        port.read_texts = component.text_reader(port.texts) if port.texts else None
         ports[spec.name] = port
     return ports
 

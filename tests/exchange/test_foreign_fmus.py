@@ -1,0 +1,122 @@
+"""FMUs made elsewhere: every FMI type, termination and no units, against fmpy's own simulate.
+
+The test FMUs are C, written here as another tool would make them (tests/support/c_test_fmus.py).
+For each, ``hopper-cosim run --system one.toml`` must give the samples of
+``fmpy.simulate_fmu(path, fmi_type="CoSimulation", step_size=h, output_interval=h)`` on every
+output both record (fmpy does not record String and Binary outputs; they are checked against
+the values the FMU's C code computes).
+"""
+
+import csv
+
+import numpy as np
+import pytest
+from support.c_test_fmus import build_pass_through_fmu, build_types_fmu
+
+from cosim.cli import main
+from cosim.engine.master import Master
+from cosim.system.presets import prepare_system
+
+STEP = 0.1
+# Start values of every settable type (Binary is set from its start value in the description).
+SETS = {"gain": 3.0, "label": "L", "Float64_in": 0.75, "Int32_in": 41, "Boolean_in": False, "Enumeration_in": 3,
+        "String_in": 'a,"b"'}
+SETS3 = {**SETS, "Float32_in": 0.5, "Int8_in": -5, "UInt8_in": 250, "Int16_in": -1000, "UInt16_in": 60000,
+         "UInt32_in": 4000000000, "Int64_in": -(2**50), "UInt64_in": 2**52}
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("foreign")
+    return {2: build_types_fmu(2, folder / "v2"), 3: build_types_fmu(3, folder / "v3"),
+            "pass": build_pass_through_fmu(folder / "pass")}
+
+
+def one_component_system(fmu, folder, stop=1.0):
+    path = folder / "one.toml"
+    path.write_text(f'[experiment]\nstep = {STEP}\nstop = {stop}\n\n[[components]]\nname = "m"\nfmu = "{fmu}"\n')
+    return path
+
+
+def _set_text(name, value):
+    return f"m.{name}={str(value).lower() if isinstance(value, bool) else value}"
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_one_component_run_gives_fmpys_samples_on_every_output(fmus, version, tmp_path, capsys):
+    from fmpy import simulate_fmu
+
+    sets = SETS3 if version == 3 else SETS
+    system = one_component_system(fmus[version], tmp_path)
+    output = tmp_path / "ours.csv"
+    argv = ["run", "--system", str(system), "--output", str(output)]
+    for name, value in sets.items():
+        argv += ["--set", _set_text(name, value)]
+    assert main(argv) == 0
+    with open(output, newline="") as stream:
+        rows = list(csv.DictReader(stream))
+    theirs = simulate_fmu(str(fmus[version]), fmi_type="CoSimulation", step_size=STEP, output_interval=STEP,
+                          stop_time=1.0, start_values=dict(sets))
+    assert len(rows) == len(theirs) == 11
+    compared = [name for name in theirs.dtype.names if name != "time"]
+    assert len(compared) == (14 if version == 3 else 6)
+    for name in compared:
+        ours = np.array([float(row[f"m.{name}"]) for row in rows])
+        if theirs[name].dtype.kind == "f":
+            # fmpy sums its steps into the time, we count them (t = n h): the last bit differs.
+            assert np.allclose(ours, theirs[name], rtol=1e-15, atol=1e-15), name
+        else:
+            assert np.array_equal(ours.astype(np.float64), theirs[name].astype(np.float64)), name
+    # Text outputs, which fmpy does not record: as the C code computes them, quoted as CSV says.
+    assert [row["m.String_out"] for row in rows[:2]] == ['L/a,"b"#0', 'L/a,"b"#1']
+    if version == 3:
+        assert {row["m.Binary_out"] for row in rows} == {"0c0b0a"}  # 0a0b0c reversed, as hex
+        assert rows[-1]["m.UInt64_out"] == str(2**52 + 10) and rows[-1]["m.Int8_out"] == "5"
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_request_to_end_the_simulation_ends_the_run_cleanly(fmus, version, tmp_path, capsys):
+    from fmpy import simulate_fmu
+
+    system = one_component_system(fmus[version], tmp_path)
+    output = tmp_path / "ended.csv"
+    assert main(["run", "--system", str(system), "--set", "m.stop_after=0.5", "--output", str(output)]) == 0
+    assert "m asked to end the simulation; the run ends at t = 0.5 s" in capsys.readouterr().err
+    text = output.read_text()
+    assert not text.startswith("# INCOMPLETE") and not (tmp_path / "ended.incomplete.csv").exists()
+    with open(output, newline="") as stream:
+        rows = list(csv.DictReader(stream))
+    assert [float(r["time"]) for r in rows][-1] == 0.5 and len(rows) == 6
+    theirs = simulate_fmu(str(fmus[version]), step_size=STEP, output_interval=STEP, stop_time=1.0,
+                          start_values={"stop_after": 0.5})
+    if version == 2:
+        assert theirs["time"][-1] == 0.5  # fmpy stops at fmi2LastSuccessfulTime too
+    else:
+        # fmpy 0.3.32 samples once more at the end of the step that asked to terminate, though the
+        # FMU reported lastSuccessfulTime = 0.5 s and did not advance: a repeat of the 0.5 s values.
+        assert theirs["time"][-1] == pytest.approx(0.6) and theirs["steps"][-1] == theirs["steps"][-2] == 5
+    spec = prepare_system(None, system_path=system, assignments=["m.stop_after=0.5"])
+    result = Master(spec).run()
+    assert result.complete and result.metadata["terminated_by"] == {"instance": "m", "time": 0.5}
+
+
+def test_a_pass_through_fmu_between_controller_and_plant_changes_nothing(fmus, tmp_path, built_fmus):
+    from pathlib import Path
+
+    shipped = (Path(__file__).resolve().parents[2] / "cosim" / "system" / "shipped" / "force.toml").read_text()
+    direct_line = 'from = "controller.motor_torque"\nto = "plant.motor_torque"'
+    assert direct_line in shipped
+    through = shipped.replace(direct_line, 'from = "controller.motor_torque"\nto = "relay.u"\n\n[[connections]]\n'
+                                           'from = "relay.y"\nto = "plant.motor_torque"')
+    through += f'\n[[components]]\nname = "relay"\nfmu = "{fmus["pass"]}"\n'
+    (tmp_path / "through.toml").write_text(through)
+    build = next(iter(built_fmus.values())).parent
+    direct = Master(prepare_system("drop", "force"), build_dir=build).run()
+    relayed_master = Master(prepare_system("drop", system_path=tmp_path / "through.toml"), build_dir=build)
+    # The relay has direct feedthrough (no units either): the order puts it after the controller.
+    assert relayed_master.order.index("relay") > relayed_master.order.index("controller")
+    relayed = relayed_master.run()
+    assert relayed.metadata["stepping"] == direct.metadata["stepping"] == "compiled"
+    for name in direct.columns:
+        assert np.array_equal(direct[name], relayed[name]), name
+    assert np.array_equal(relayed["relay.y"], direct["controller.motor_torque"])

@@ -1,0 +1,524 @@
+"""Test FMUs written in C, as another tool would make them: every FMI variable type, no units.
+
+``build_types_fmu(version, folder)`` writes the C source of an FMU from the variable table
+below, compiles it with the system's C compiler against fmpy's FMI headers and packs it with a
+hand-written model description. It uses what the standard allows and our own FMUs do not:
+
+- FMI 3: Float32, Float64, Int8 to UInt64, Boolean, String, Binary and an Enumeration with its
+  type definition; FMI 2: Real, Integer, Boolean, String and an Enumeration.
+- No units anywhere (a controller from a tool that gives none).
+- A request to end the simulation: from the step starting at ``stop_after`` on, FMI 3's
+  doStep sets ``terminateSimulation``, FMI 2's returns ``fmi2Discard`` with
+  ``fmi2Terminated`` true.
+
+Each output is a function of its input of the same type, computed in doStep from the inputs
+set before it (no direct feedthrough): ``Float64_out = gain * Float64_in + time``, integers
+``in + steps``, ``Boolean_out = not Boolean_in``, the enumeration cycles 1, 2, 3,
+``String_out = label/String_in#steps``, ``Binary_out`` is ``Binary_in`` reversed. ``steps``
+counts the steps and ``clock`` is the time reached.
+
+``build_pass_through_fmu(folder)``: an FMI 2 FMU whose output ``y`` is its input ``u``, with
+direct feedthrough, to put between two components.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import textwrap
+import uuid
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+# (FMI 3 type, C storage type, FMI 3 C type, FMI 2 type or None)
+_TYPES = [
+    ("Float64", "double", "fmi3Float64", "Real"),
+    ("Float32", "float", "fmi3Float32", None),
+    ("Int8", "int8_t", "fmi3Int8", None),
+    ("UInt8", "uint8_t", "fmi3UInt8", None),
+    ("Int16", "int16_t", "fmi3Int16", None),
+    ("UInt16", "uint16_t", "fmi3UInt16", None),
+    ("Int32", "int32_t", "fmi3Int32", "Integer"),
+    ("UInt32", "uint32_t", "fmi3UInt32", None),
+    ("Int64", "int64_t", "fmi3Int64", None),
+    ("UInt64", "uint64_t", "fmi3UInt64", None),
+    ("Boolean", "bool", "fmi3Boolean", "Boolean"),
+    ("Enumeration", "int64_t", "fmi3Int64", "Enumeration"),
+    ("String", "string", "fmi3String", "String"),
+    ("Binary", "binary", "fmi3Binary", None),
+]
+INPUT_STARTS = {"Float64": 1.5, "Float32": 0.25, "Int8": -3, "UInt8": 7, "Int16": -300, "UInt16": 600, "Int32": -70000,
+                "UInt32": 70000, "Int64": -(2**40), "UInt64": 2**40, "Boolean": True, "Enumeration": 2,
+                "String": "in, \"quoted\"", "Binary": "0a0b0c"}
+
+
+def _variables(version: int) -> list[tuple[str, str, str, object]]:
+    """(name, type, causality, start) in value-reference order (FMI 3: 0 is time)."""
+    table = [("time", "Float64", "independent", None)] if version == 3 else []
+    table += [("gain", "Float64", "parameter", 2.0), ("stop_after", "Float64", "parameter", 1e300),
+              ("label", "String", "parameter", "label")]
+    for kind, _, _, fmi2 in _TYPES:
+        if version == 3 or fmi2:
+            table += [(f"{kind}_in", kind, "input", INPUT_STARTS[kind]), (f"{kind}_out", kind, "output", None)]
+    table += [("steps", "Int32", "output", None), ("clock", "Float64", "output", None)]
+    return table
+
+
+def _storage(kind: str) -> str:
+    return next(storage for k, storage, _, _ in _TYPES if k == kind)
+
+
+def _c_literal(kind: str, value) -> str:
+    if kind == "Boolean":
+        return "1" if value else "0"
+    if kind in ("Int64",):
+        return f"INT64_C({value})"
+    if kind in ("UInt64",):
+        return f"UINT64_C({value})"
+    return repr(float(value)) if kind in ("Float64", "Float32") else str(int(value))
+
+
+def _model_c(version: int, token: str) -> str:
+    """The model: variables as struct fields, start values, the doStep computation, and the
+    get/set dispatch by value reference."""
+    table = _variables(version)
+    fields, starts, computations = [], [], []
+    for name, kind, causality, start in table:
+        storage = _storage(kind)
+        if storage == "string":
+            fields.append(f"char {name}[256];")
+            if start is not None:
+                text = str(start).replace("\\", "\\\\").replace('"', '\\"')
+                starts.append(f'snprintf(m->{name}, sizeof m->{name}, "%s", "{text}");')
+        elif storage == "binary":
+            fields.append(f"unsigned char {name}[64]; size_t {name}_size;")
+            if start is not None:
+                data = bytes.fromhex(start)
+                starts += [f"m->{name}[{i}] = {b};" for i, b in enumerate(data)] + [f"m->{name}_size = {len(data)};"]
+        else:
+            fields.append(f"{storage} {name};")
+            if start is not None:
+                starts.append(f"m->{name} = {_c_literal(kind, start)};")
+    for kind, storage, _, fmi2 in _TYPES:
+        if version == 2 and not fmi2:
+            continue
+        i, o = f"m->{kind}_in", f"m->{kind}_out"
+        if kind in ("Float64",):
+            computations.append(f"{o} = m->gain * {i} + t;")
+        elif kind == "Float32":
+            computations.append(f"{o} = (float)(m->gain * {i});")
+        elif kind == "Boolean":
+            computations.append(f"{o} = !{i};")
+        elif kind == "Enumeration":
+            computations.append(f"{o} = {i} % 3 + 1;")
+        elif kind == "String":
+            computations.append(f'snprintf({o}, sizeof {o}, "%s/%s#%d", m->label, {i}, (int)m->steps);')
+        elif kind == "Binary":
+            computations.append(f"for (size_t k = 0; k < {i}_size; k++) {o}[k] = {i}[{i}_size - 1 - k]; {o}_size = {i}_size;")
+        else:
+            computations.append(f"{o} = ({storage})({i} + m->steps);")
+    first = 1 if version == 3 else 0  # FMI 3: value reference 0 is the time, stored in clock
+    cases: dict[str, list[str]] = {}
+    for vr, (name, kind, causality, _) in enumerate(table):
+        if name == "time":
+            cases.setdefault("Float64", []).append((vr, "clock", causality))
+            continue
+        group = "Int64" if kind == "Enumeration" and version == 3 else ("Integer" if kind == "Enumeration" else kind)
+        cases.setdefault(group, []).append((vr, name, causality))
+    del first
+    return textwrap.dedent("""\
+        /* Generated by tests/support/c_test_fmus.py: a test FMU of every type. */
+        #include <stdbool.h>
+        #include <stdint.h>
+        #include <stdio.h>
+        #include <string.h>
+
+        #define TOKEN "{token}"
+        typedef struct {{
+            {fields}
+        }} Model;
+
+        static void model_start(Model *m) {{
+            memset(m, 0, sizeof *m);
+            {starts}
+        }}
+
+        static void model_compute(Model *m, double t) {{
+            {computations}
+        }}
+        """).format(token=token, fields="\n    ".join(fields), starts="\n    ".join(starts),
+                    computations="\n    ".join(computations)), cases
+
+
+def _cases_c(cases: dict, kind: str, getter: bool, version: int) -> str:
+    """The switch over value references of one type's getter or setter."""
+    lines = []
+    for vr, name, causality in cases.get(kind, []):
+        storage = "string" if kind == "String" else "binary" if kind == "Binary" else "value"
+        if getter:
+            if storage == "string":
+                lines.append(f"case {vr}: values[i] = m->{name}; break;")
+            elif storage == "binary":
+                lines.append(f"case {vr}: values[i] = m->{name}; sizes[i] = m->{name}_size; break;")
+            else:
+                lines.append(f"case {vr}: values[i] = m->{name}; break;")
+        elif causality in ("parameter", "input"):
+            if storage == "string":
+                lines.append(f'case {vr}: snprintf(m->{name}, sizeof m->{name}, "%s", values[i] ? values[i] : ""); break;')
+            elif storage == "binary":
+                lines.append(f"case {vr}: if (sizes[i] > sizeof m->{name}) return BAD; memcpy(m->{name}, values[i], sizes[i]); "
+                             f"m->{name}_size = sizes[i]; break;")
+            else:
+                lines.append(f"case {vr}: m->{name} = values[i]; break;")
+    return "\n            ".join(lines)
+
+
+_FMI3_API = """
+typedef struct {{ Model m; fmi3InstanceEnvironment env; fmi3LogMessageCallback log; int state; double time; }} Instance;
+#define BAD fmi3Error
+static void say(Instance *c, const char *what) {{ if (c->log) c->log(c->env, fmi3Error, "logStatusError", what); }}
+
+const char *fmi3GetVersion(void) {{ return fmi3Version; }}
+fmi3Status fmi3SetDebugLogging(fmi3Instance i, fmi3Boolean on, size_t n, const fmi3String c[]) {{ return fmi3OK; }}
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String resources, fmi3Boolean visible,
+        fmi3Boolean logging, fmi3Boolean event_mode, fmi3Boolean early_return, const fmi3ValueReference required[],
+        size_t n_required, fmi3InstanceEnvironment env, fmi3LogMessageCallback log, fmi3IntermediateUpdateCallback update) {{
+    Instance *c;
+    if (!token || strcmp(token, TOKEN) != 0 || event_mode) return NULL;
+    c = (Instance *)calloc(1, sizeof *c);
+    if (!c) return NULL;
+    c->env = env; c->log = log;
+    model_start(&c->m);
+    return c;
+}}
+fmi3Instance fmi3InstantiateModelExchange(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
+        fmi3InstanceEnvironment f, fmi3LogMessageCallback g) {{ return NULL; }}
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
+        fmi3InstanceEnvironment f, fmi3LogMessageCallback g, fmi3ClockUpdateCallback h, fmi3LockPreemptionCallback k,
+        fmi3UnlockPreemptionCallback l) {{ return NULL; }}
+void fmi3FreeInstance(fmi3Instance i) {{ free(i); }}
+fmi3Status fmi3EnterInitializationMode(fmi3Instance i, fmi3Boolean td, fmi3Float64 tol, fmi3Float64 start, fmi3Boolean sd,
+        fmi3Float64 stop) {{ Instance *c = i; c->time = start; c->m.clock = start; return fmi3OK; }}
+fmi3Status fmi3ExitInitializationMode(fmi3Instance i) {{ Instance *c = i; model_compute(&c->m, c->time); return fmi3OK; }}
+fmi3Status fmi3Terminate(fmi3Instance i) {{ return fmi3OK; }}
+fmi3Status fmi3Reset(fmi3Instance i) {{ Instance *c = i; model_start(&c->m); c->time = 0; return fmi3OK; }}
+fmi3Status fmi3DoStep(fmi3Instance i, fmi3Float64 t, fmi3Float64 h, fmi3Boolean no_prior, fmi3Boolean *event,
+        fmi3Boolean *terminate, fmi3Boolean *early, fmi3Float64 *last) {{
+    Instance *c = i;
+    *event = fmi3False; *early = fmi3False; *terminate = fmi3False;
+    if (t >= c->m.stop_after - 1e-12) {{ *terminate = fmi3True; *last = t; return fmi3OK; }}
+    c->time = t + h; c->m.clock = c->time; c->m.steps += 1;
+    model_compute(&c->m, c->time);
+    *last = c->time;
+    return fmi3OK;
+}}
+{getters}
+{setters}
+"""
+
+_FMI3_GETTER = """
+fmi3Status fmi3Get{kind}(fmi3Instance inst, const fmi3ValueReference vr[], size_t n, {ctype} values[], size_t nv{extra}) {{
+    Instance *c = inst; Model *m = &c->m;
+    if (nv < n) {{ say(c, "fmi3Get{kind}: fewer values than value references"); return fmi3Error; }}
+    for (size_t i = 0; i < n; i++) {{
+        switch (vr[i]) {{
+            {cases}
+            default: say(c, "fmi3Get{kind}: unknown value reference"); return fmi3Error;
+        }}
+    }}
+    return fmi3OK;
+}}
+"""
+
+_FMI3_SETTER = """
+fmi3Status fmi3Set{kind}(fmi3Instance inst, const fmi3ValueReference vr[], size_t n, {extra}const {ctype} values[], size_t nv) {{
+    Instance *c = inst; Model *m = &c->m;
+    if (nv < n) {{ say(c, "fmi3Set{kind}: fewer values than value references"); return fmi3Error; }}
+    for (size_t i = 0; i < n; i++) {{
+        switch (vr[i]) {{
+            {cases}
+            default: say(c, "fmi3Set{kind}: not a parameter or an input"); return fmi3Error;
+        }}
+    }}
+    return fmi3OK;
+}}
+"""
+
+_FMI2_API = """
+typedef struct {{ Model m; fmi2CallbackFunctions cb; double time; int terminated; }} Instance;
+#define BAD fmi2Error
+static void say(Instance *c, const char *what) {{ if (c->cb.logger) c->cb.logger(c->cb.componentEnvironment, "t", fmi2Error, "logStatusError", what); }}
+
+const char *fmi2GetTypesPlatform(void) {{ return fmi2TypesPlatform; }}
+const char *fmi2GetVersion(void) {{ return fmi2Version; }}
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String k[]) {{ return fmi2OK; }}
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
+        const fmi2CallbackFunctions *f, fmi2Boolean visible, fmi2Boolean logging) {{
+    Instance *c;
+    if (!guid || strcmp(guid, TOKEN) != 0 || type != fmi2CoSimulation) return NULL;
+    c = (Instance *)calloc(1, sizeof *c);
+    if (!c) return NULL;
+    c->cb = *f;
+    model_start(&c->m);
+    return c;
+}}
+void fmi2FreeInstance(fmi2Component c) {{ free(c); }}
+fmi2Status fmi2SetupExperiment(fmi2Component i, fmi2Boolean td, fmi2Real tol, fmi2Real start, fmi2Boolean sd, fmi2Real stop) {{
+    Instance *c = i; c->time = start; c->m.clock = start; return fmi2OK; }}
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {{ return fmi2OK; }}
+fmi2Status fmi2ExitInitializationMode(fmi2Component i) {{ Instance *c = i; model_compute(&c->m, c->time); return fmi2OK; }}
+fmi2Status fmi2Terminate(fmi2Component c) {{ return fmi2OK; }}
+fmi2Status fmi2Reset(fmi2Component i) {{ Instance *c = i; model_start(&c->m); c->time = 0; c->terminated = 0; return fmi2OK; }}
+fmi2Status fmi2DoStep(fmi2Component i, fmi2Real t, fmi2Real h, fmi2Boolean no_prior) {{
+    Instance *c = i;
+    if (t >= c->m.stop_after - 1e-12) {{ c->terminated = 1; return fmi2Discard; }}
+    c->time = t + h; c->m.clock = c->time; c->m.steps += 1;
+    model_compute(&c->m, c->time);
+    return fmi2OK;
+}}
+fmi2Status fmi2CancelStep(fmi2Component c) {{ return fmi2Error; }}
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *v) {{ return fmi2Error; }}
+fmi2Status fmi2GetRealStatus(fmi2Component i, const fmi2StatusKind s, fmi2Real *v) {{
+    Instance *c = i; if (s != fmi2LastSuccessfulTime) return fmi2Error; *v = c->time; return fmi2OK; }}
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *v) {{ return fmi2Error; }}
+fmi2Status fmi2GetBooleanStatus(fmi2Component i, const fmi2StatusKind s, fmi2Boolean *v) {{
+    Instance *c = i; if (s != fmi2Terminated) return fmi2Error; *v = c->terminated; return fmi2OK; }}
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *v) {{ return fmi2Error; }}
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[],
+        const fmi2Real v[]) {{ return fmi2Error; }}
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[],
+        fmi2Real v[]) {{ return fmi2Error; }}
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[],
+        size_t nz, const fmi2Real du[], fmi2Real dz[]) {{ return fmi2Error; }}
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) {{ return fmi2Error; }}
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) {{ return fmi2Error; }}
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) {{ return fmi2Error; }}
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) {{ return fmi2Error; }}
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) {{ return fmi2Error; }}
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) {{ return fmi2Error; }}
+{getters}
+{setters}
+"""
+
+_FMI2_GETTER = """
+fmi2Status fmi2Get{kind}(fmi2Component inst, const fmi2ValueReference vr[], size_t n, {ctype} values[]) {{
+    Instance *c = inst; Model *m = &c->m;
+    for (size_t i = 0; i < n; i++) {{
+        switch (vr[i]) {{
+            {cases}
+            default: say(c, "fmi2Get{kind}: unknown value reference"); return fmi2Error;
+        }}
+    }}
+    return fmi2OK;
+}}
+"""
+
+_FMI2_SETTER = """
+fmi2Status fmi2Set{kind}(fmi2Component inst, const fmi2ValueReference vr[], size_t n, const {ctype} values[]) {{
+    Instance *c = inst; Model *m = &c->m;
+    for (size_t i = 0; i < n; i++) {{
+        switch (vr[i]) {{
+            {cases}
+            default: say(c, "fmi2Set{kind}: not a parameter or an input"); return fmi2Error;
+        }}
+    }}
+    return fmi2OK;
+}}
+"""
+
+
+def _unsupported_fmi3(header: Path, implemented: set[str]) -> str:
+    import re
+
+    lines = []
+    for name, parameters in re.findall(r"typedef\s+fmi3Status\s+(fmi3\w+)TYPE\s*\((.*?)\);", header.read_text(), re.S):
+        if name not in implemented:
+            lines.append(f"fmi3Status {name}({' '.join(parameters.split())}) {{ return fmi3Error; }}")
+    return "\n".join(lines)
+
+
+def _source(version: int, token: str) -> str:
+    import fmpy
+
+    model, cases = _model_c(version, token)
+    if version == 3:
+        kinds = [(k, ctype) for k, _, ctype, _ in _TYPES if k != "Enumeration"]
+        getters = "".join(_FMI3_GETTER.format(kind=k, ctype=ctype, cases=_cases_c(cases, k, True, 3),
+                                              extra="") if k != "Binary" else
+                          _FMI3_GETTER.format(kind=k, ctype=ctype, cases=_cases_c(cases, k, True, 3), extra="")
+                          .replace("size_t n, fmi3Binary values[], size_t nv)", "size_t n, size_t sizes[], fmi3Binary values[], size_t nv)")
+                          for k, ctype in kinds)
+        setters = "".join(_FMI3_SETTER.format(kind=k, ctype=ctype, cases=_cases_c(cases, k, False, 3),
+                                              extra="const size_t sizes[], " if k == "Binary" else "")
+                          for k, ctype in kinds)
+        implemented = {"fmi3SetDebugLogging", "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate",
+                       "fmi3Reset", "fmi3DoStep"} | {f"fmi3Get{k}" for k, _ in kinds} | {f"fmi3Set{k}" for k, _ in kinds}
+        header = Path(fmpy.__file__).parent / "c-code" / "fmi3FunctionTypes.h"
+        api = _FMI3_API.format(getters=getters, setters=setters) + _unsupported_fmi3(header, implemented)
+        return '#include <stdlib.h>\n#include "fmi3Functions.h"\n' + model + api
+    kinds = [("Real", "fmi2Real"), ("Integer", "fmi2Integer"), ("Boolean", "fmi2Boolean"), ("String", "fmi2String")]
+    getters = "".join(_FMI2_GETTER.format(kind=k, ctype=ctype, cases=_cases_c(_fmi2_cases(cases), k, True, 2)) for k, ctype in kinds)
+    setters = "".join(_FMI2_SETTER.format(kind=k, ctype=ctype, cases=_cases_c(_fmi2_cases(cases), k, False, 2)) for k, ctype in kinds)
+    return '#include <stdlib.h>\n#include "fmi2Functions.h"\n' + model + _FMI2_API.format(getters=getters, setters=setters)
+
+
+def _fmi2_cases(cases: dict) -> dict:
+    """FMI 3 type groups as FMI 2's: Float64 is Real, Int32 and the enumeration Integer."""
+    return {"Real": cases.get("Float64", []), "Integer": cases.get("Int32", []) + cases.get("Integer", []),
+            "Boolean": cases.get("Boolean", []), "String": cases.get("String", [])}
+
+
+def _description(version: int, name: str, token: str) -> bytes:
+    table = _variables(version)
+    if version == 3:
+        root = ET.Element("fmiModelDescription", {"fmiVersion": "3.0", "modelName": name, "instantiationToken": token})
+        ET.SubElement(root, "CoSimulation", {"modelIdentifier": name, "canHandleVariableCommunicationStepSize": "true"})
+    else:
+        root = ET.Element("fmiModelDescription", {"fmiVersion": "2.0", "modelName": name, "guid": token,
+                                                  "variableNamingConvention": "flat"})
+        ET.SubElement(root, "CoSimulation", {"modelIdentifier": name, "canHandleVariableCommunicationStepSize": "true"})
+    types = ET.SubElement(root, "TypeDefinitions")
+    if version == 3:
+        enum = ET.SubElement(types, "EnumerationType", name="Mode")
+    else:
+        enum = ET.SubElement(ET.SubElement(types, "SimpleType", name="Mode"), "Enumeration")
+    for value, item in enumerate(("one", "two", "three"), 1):
+        ET.SubElement(enum, "Item", name=item, value=str(value))
+    ET.SubElement(root, "DefaultExperiment", startTime="0", stopTime="1", stepSize="0.1")
+    variables = ET.SubElement(root, "ModelVariables")
+    outputs = []
+    for vr, (var, kind, causality, start) in enumerate(table):
+        variability = ("fixed" if causality == "parameter" else
+                       "continuous" if kind in ("Float64", "Float32") else "discrete")
+        attributes = {"name": var, "valueReference": str(vr), "causality": causality, "variability": variability}
+        if causality == "output":
+            outputs.append(vr)
+        if version == 3:
+            element = ET.SubElement(variables, kind, attributes)
+            if kind == "Enumeration":
+                element.set("declaredType", "Mode")
+            if start is not None:
+                if kind in ("String", "Binary"):
+                    ET.SubElement(element, "Start", value=str(start))
+                else:
+                    element.set("start", ("true" if start else "false") if kind == "Boolean" else repr(start))
+        else:
+            element = ET.SubElement(variables, "ScalarVariable", attributes)
+            fmi2 = {"Float64": "Real", "Int32": "Integer"}.get(kind, kind)
+            typed = ET.SubElement(element, fmi2)
+            if kind == "Enumeration":
+                typed.set("declaredType", "Mode")
+            if start is not None:
+                typed.set("start", ("true" if start else "false") if kind == "Boolean" else str(start))
+    structure = ET.SubElement(root, "ModelStructure")
+    if version == 3:
+        for vr in outputs:
+            ET.SubElement(structure, "Output", valueReference=str(vr), dependencies="")
+        for vr in outputs:
+            ET.SubElement(structure, "InitialUnknown", valueReference=str(vr), dependencies="")
+    else:
+        for group in ("Outputs", "InitialUnknowns"):
+            listed = ET.SubElement(structure, group)
+            for vr in outputs:
+                ET.SubElement(listed, "Unknown", index=str(vr + 1), dependencies="")
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
+def _compile_and_pack(name: str, version: int, source: str, description: bytes, folder: Path) -> Path:
+    import fmpy
+
+    from fmus.build.compiler import c_compiler
+
+    folder.mkdir(parents=True, exist_ok=True)
+    c_file = folder / f"{name}.c"
+    c_file.write_text(source)
+    library = folder / f"{name}.so"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    compiled = subprocess.run([c_compiler(), "-shared", "-fPIC", "-O1", "-std=c99", f"-I{headers}", str(c_file), "-o", str(library)],
+                              capture_output=True, text=True)
+    if compiled.returncode != 0:
+        raise RuntimeError(f"compiling {c_file} failed:\n{compiled.stderr}")
+    platform = fmpy.platform_tuple if version == 3 else fmpy.platform
+    fmu = folder / f"{name}.fmu"
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("modelDescription.xml", description)
+        archive.write(library, f"binaries/{platform}/{name}.so")
+        archive.write(c_file, f"sources/{name}.c")
+    return fmu
+
+
+def build_types_fmu(version: int, folder: Path) -> Path:
+    """``AllTypes2.fmu`` (FMI 2) or ``AllTypes3.fmu`` (FMI 3) in ``folder``."""
+    name = f"AllTypes{version}"
+    token = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"hopper-cosim/tests/{name}")) + "}"
+    return _compile_and_pack(name, version, _source(version, token), _description(version, name, token), folder)
+
+
+_PASS_THROUGH = """
+#include <stdlib.h>
+#include <string.h>
+#include "fmi2Functions.h"
+typedef struct { double u; } Instance;
+#define TOKEN "{6a1f2b38-5c1e-4d7f-9e2a-0c3b4d5e6f70}"
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String k[]) { return fmi2OK; }
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
+        const fmi2CallbackFunctions *f, fmi2Boolean visible, fmi2Boolean logging) {
+    return guid && strcmp(guid, TOKEN) == 0 ? calloc(1, sizeof(Instance)) : NULL; }
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean a, fmi2Real b, fmi2Real d, fmi2Boolean e, fmi2Real f) { return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { ((Instance *)c)->u = 0; return fmi2OK; }
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean p) { return fmi2OK; }
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] > 1) return fmi2Error; v[i] = ((Instance *)c)->u; } return fmi2OK; }
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 0) return fmi2Error; ((Instance *)c)->u = v[i]; } return fmi2OK; }
+#define NONE(F, ...) fmi2Status F(__VA_ARGS__) { return fmi2Error; }
+NONE(fmi2GetInteger, fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[])
+NONE(fmi2GetBoolean, fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
+NONE(fmi2GetString, fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
+NONE(fmi2SetInteger, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
+NONE(fmi2SetBoolean, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
+NONE(fmi2SetString, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
+NONE(fmi2CancelStep, fmi2Component c)
+NONE(fmi2GetStatus, fmi2Component c, const fmi2StatusKind s, fmi2Status *v)
+NONE(fmi2GetRealStatus, fmi2Component c, const fmi2StatusKind s, fmi2Real *v)
+NONE(fmi2GetIntegerStatus, fmi2Component c, const fmi2StatusKind s, fmi2Integer *v)
+NONE(fmi2GetBooleanStatus, fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v)
+NONE(fmi2GetStringStatus, fmi2Component c, const fmi2StatusKind s, fmi2String *v)
+NONE(fmi2SetRealInputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[])
+NONE(fmi2GetRealOutputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[])
+NONE(fmi2GetDirectionalDerivative, fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[],
+     size_t nz, const fmi2Real du[], fmi2Real dz[])
+NONE(fmi2GetFMUstate, fmi2Component c, fmi2FMUstate *s)
+NONE(fmi2SetFMUstate, fmi2Component c, fmi2FMUstate s)
+NONE(fmi2FreeFMUstate, fmi2Component c, fmi2FMUstate *s)
+NONE(fmi2SerializedFMUstateSize, fmi2Component c, fmi2FMUstate s, size_t *n)
+NONE(fmi2SerializeFMUstate, fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
+NONE(fmi2DeSerializeFMUstate, fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s)
+"""
+
+_PASS_THROUGH_XML = b"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="PassThrough" guid="{6a1f2b38-5c1e-4d7f-9e2a-0c3b4d5e6f70}"
+    variableNamingConvention="flat">
+  <CoSimulation modelIdentifier="PassThrough" canHandleVariableCommunicationStepSize="true"/>
+  <ModelVariables>
+    <ScalarVariable name="u" valueReference="0" causality="input" variability="continuous"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="y" valueReference="1" causality="output" variability="continuous"><Real/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs><Unknown index="2" dependencies="1" dependenciesKind="fixed"/></Outputs>
+    <InitialUnknowns><Unknown index="2" dependencies="1"/></InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_pass_through_fmu(folder: Path) -> Path:
+    """``PassThrough.fmu``: FMI 2, ``y = u`` with direct feedthrough, no units."""
+    return _compile_and_pack("PassThrough", 2, _PASS_THROUGH, _PASS_THROUGH_XML, folder)
