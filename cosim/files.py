@@ -99,7 +99,7 @@ def write_csv_atomically(
         stream = io.TextIOWrapper(binary, newline="")
         if comment:
             stream.write(comment + "\n")
-        stream.write(",".join(names) + "\n")
+        stream.write(",".join(_quote(name) for name in names) + "\n")  # matrix[1,2] needs quotes
         formats = [_quote if a.dtype.kind in "OUS" else _format for a in arrays]
         for row in zip(*(a.tolist() for a in arrays)):
             stream.write(",".join(f(v) for f, v in zip(formats, row)) + "\n")

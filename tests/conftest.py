@@ -4,6 +4,23 @@ from pathlib import Path
 
 import pytest
 
+_EXIT_STATUS = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT_STATUS["code"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """Leave the test process as the CLI leaves (see cosim.cli.exit_skipping_library_destructors):
+    pythonfmu 0.7's exit-time destructor can corrupt the heap of a process that loaded its FMUs,
+    which then aborts after every result was reported."""
+    if "code" in _EXIT_STATUS:
+        from cosim.cli import exit_skipping_library_destructors
+
+        exit_skipping_library_destructors(_EXIT_STATUS["code"])
+
 
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory) -> dict[str, Path]:

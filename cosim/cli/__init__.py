@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 
-__all__ = ["main"]
+__all__ = ["main", "console_main", "exit_skipping_library_destructors"]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -40,5 +40,39 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_FAILED
 
 
+def exit_skipping_library_destructors(code: int) -> None:
+    """End the process with ``code`` after Python's own exit handlers, but without the C
+    library destructors that ``exit()`` would run.
+
+    pythonfmu 0.7's binary registers a destructor, ``finalizePythonInterpreter``, that reads
+    memory a C++ exit handler has already freed (valgrind: "Invalid read ... inside a block of
+    size 128 free'd"); depending on the heap's layout the process then aborts at exit with
+    "corrupted double-linked list" (exit code 134) after everything was written. pythonfmu
+    PR #213 reworked that unload path; until a release has it, a process that loaded a
+    pythonfmu FMU leaves this way. Our exit handlers (scratch folders) still run.
+    """
+    import atexit
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    atexit._run_exitfuncs()
+    os._exit(code)
+
+
+def console_main() -> None:
+    """The ``hopper-cosim`` console script: :func:`main`, then a clean exit with its code."""
+    try:
+        code = main()
+    except SystemExit as stop:  # argparse: --help, --version, usage errors
+        code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 2)
+        if not isinstance(stop.code, int) and stop.code is not None:
+            print(stop.code, file=sys.stderr)
+    exit_skipping_library_destructors(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console_main()

@@ -49,7 +49,7 @@ from cosim.errors import ComponentError, StepFailedError, SystemDescriptionError
 from cosim.fmi import Component
 from cosim.result import SimulationResult
 from cosim.system.spec import SystemSpec
-from cosim.system.wiring import TYPE_GROUPS, check_system, open_components
+from cosim.system.wiring import TYPE_GROUPS, check_system, expand_array_connections, expanded_start, open_components
 
 __all__ = ["Master", "time_grid_length"]
 
@@ -111,8 +111,8 @@ class Master:
         self.step_timeout, self.discard_retries, self.stop_on_warning = step_timeout, discard_retries, stop_on_warning
         if system.experiment.stop is None:
             raise SystemDescriptionError(f"{system.source}: no stop time (set [experiment] stop or pass one)")
-        self.system = system
         self.components = components if components is not None else open_components(system, build_dir)
+        self.system = system = expand_array_connections(system, self.components)
         self.order, self.warnings = check_system(system, self.components)
         fixed = [name for name, c in self.components.items() if c.capability("canHandleVariableCommunicationStepSize") is False]
         if discard_retries and fixed:
@@ -175,10 +175,11 @@ class Master:
             self._instantiated.append(component)
         for spec in self.system.components:
             component = self.components[spec.name]
-            numeric = {k: v for k, v in spec.start.items() if TYPE_GROUPS[component.variables[k].type] != "String"}
+            start = expanded_start(spec.start, component)
+            numeric = {k: v for k, v in start.items() if TYPE_GROUPS[component.variables[k].type] != "String"}
             if numeric:
                 component.writer(list(numeric))(list(numeric.values()))
-            for name, value in spec.start.items():
+            for name, value in start.items():
                 if name not in numeric:
                     component.set_string(name, value)
         for component in self.components.values():

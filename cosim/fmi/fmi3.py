@@ -2,11 +2,15 @@
 
 The master sees the same :class:`~cosim.fmi.component.Component` interface as for FMI 2; FMI 3
 types map onto the master's groups (Float64 and Float32 are Real, the integer types Integer).
-Event mode, clocks, arrays and intermediate updates are not used.
+Arrays with fixed dimensions are seen element by element, ``vector[1]``, ``matrix[2,1]``
+(1-based, row-major as FMI 3 stores them): each element is a variable that can be recorded,
+connected and given a start value, while the FMU is always read and set whole arrays at a
+time. Event mode, clocks and intermediate updates are not used.
 """
 
 from __future__ import annotations
 
+import itertools
 from ctypes import byref, c_bool, c_double
 from pathlib import Path
 from typing import Callable
@@ -35,6 +39,28 @@ FMI3_TYPES = {
 }
 
 
+def _array_start(start, size: int) -> list:
+    """An array's start attribute (values separated by blanks) as one value per element
+    (None for every element when there is none; one value repeated when one is given)."""
+    if start is None:
+        return [None] * size
+    parts = str(start).split()
+    if len(parts) == 1:
+        parts *= size
+    if len(parts) != size:
+        raise SystemDescriptionError(f"an array start value {start!r} has {len(parts)} values for {size} elements")
+    return parts
+
+
+def _typed(text, group: str):
+    """An element's start text as the value its buffer takes (0 when there is none)."""
+    if text is None:
+        return 0
+    if group == "Boolean":
+        return str(text).lower() in ("true", "1")
+    return float(text) if group == "Real" else int(text)
+
+
 class Fmu3Component(FmuComponent):
     """An FMI 3.0 co-simulation FMU."""
 
@@ -42,11 +68,27 @@ class Fmu3Component(FmuComponent):
         super().__init__(name, path, description)
         # Report FMI 3 types in the master's terms, so connections check across FMI versions.
         self.fmi3_types = {v.name: v.type for v in self.description.modelVariables}
-        self.variables = {
-            name: VariableInfo(info.name, info.value_reference, FMI3_TYPES.get(info.type, (info.type,))[0],
-                               info.causality, info.variability, info.unit, info.start)
-            for name, info in self.variables.items()
-        }
+        # Arrays by name: (shape, element names in storage order); structural parameters that
+        # fix a dimension, which may not be changed (the array would change shape).
+        self.arrays: dict[str, tuple[tuple[int, ...], list[str]]] = {}
+        self.structural = {d.variable.name for v in self.description.modelVariables for d in v.dimensions
+                           if d.variable is not None}
+        variables = {}
+        for v in self.description.modelVariables:
+            group = FMI3_TYPES.get(v.type, (v.type,))[0]
+            if not v.shape:
+                variables[v.name] = VariableInfo(v.name, v.valueReference, group, v.causality, v.variability, v.unit, v.start)
+                continue
+            elements = [f"{v.name}[{','.join(map(str, index))}]"
+                        for index in itertools.product(*(range(1, n + 1) for n in v.shape))]
+            starts = _array_start(v.start, len(elements))
+            self.arrays[v.name] = (tuple(v.shape), elements)
+            for element, start in zip(elements, starts):
+                variables[element] = VariableInfo(element, v.valueReference, group, v.causality, v.variability, v.unit, start)
+                self.fmi3_types[element] = v.type
+        self.variables = variables
+        self._element_of = {element: (array, position) for array, (_, elements) in self.arrays.items()
+                            for position, element in enumerate(elements)}
         self._step_flags = (c_bool(), c_bool(), c_bool(), c_double())
 
     def instantiate(self) -> None:
@@ -78,8 +120,79 @@ class Fmu3Component(FmuComponent):
                       "Int32": "int32", "UInt8": "uint8", "UInt16": "uint16", "UInt32": "uint32", "Boolean": "bool"}
     _VERSION, _DO_STEP = 3, "fmi3DoStep"
 
+    def reader(self, names: list[str]):
+        if not any(name in self._element_of for name in names):
+            return super().reader(names)
+        return self._array_access(names, reading=True)
+
+    def writer(self, names: list[str]):
+        if not any(name in self._element_of for name in names):
+            return super().writer(names)
+        return self._array_access(names, reading=False)
+
+    def _array_access(self, names: list[str], reading: bool):
+        """A reader or writer of ``names`` where some are array elements: per FMI type one call
+        for the whole arrays involved (and the scalars). A writer sets every element of an
+        array, the ones not among ``names`` at the values last set (at first their start)."""
+        import fmpy.fmi3 as fmi3
+
+        plan: dict[str, list] = {}  # FMI type -> [(value reference, size, {element position: name position})]
+        for position, name in enumerate(names):
+            kind = self.fmi3_types[name]
+            if kind not in FMI3_TYPES:
+                raise SystemDescriptionError(f"{self.name}.{name}: FMI 3 {kind} variables cannot be exchanged")
+            array, element = self._element_of.get(name, (name, 0))
+            entries = plan.setdefault(kind, [])
+            entry = next((e for e in entries if e[0] == array), None)
+            if entry is None:
+                size = len(self.arrays[array][1]) if array in self.arrays else 1
+                entry = (array, size, {})
+                entries.append(entry)
+            entry[2][element] = position
+        calls = []
+        for kind, entries in plan.items():
+            group, ctype, getter, setter = FMI3_TYPES[kind]
+            vrs = (fmi3.fmi3ValueReference * len(entries))(*(self._value_reference(array) for array, _, _ in entries))
+            total = sum(size for _, size, _ in entries)
+            buffer = (getattr(fmi3, ctype) * total)()
+            offset, slots = 0, []
+            for array, size, positions in entries:
+                for element in range(size):
+                    if array in self.arrays:
+                        buffer[offset + element] = _typed(self.variables[self.arrays[array][1][element]].start, group)
+                slots += [(offset + element, position) for element, position in positions.items()]
+                offset += size
+            calls.append((self._raw(getter if reading else setter), vrs, len(entries), buffer, total, slots, group == "Boolean"))
+        component = self._fmu.component
+
+        def read() -> list:
+            values = [None] * len(names)
+            for function, vrs, count, buffer, total, slots, boolean in calls:
+                status = function(component, vrs, count, buffer, total)
+                if status > 1:
+                    raise self._failed("get", status)
+                for slot, position in slots:
+                    values[position] = (buffer[slot] != 0) if boolean else buffer[slot]
+            return values
+
+        def write(values: list) -> None:
+            for function, vrs, count, buffer, total, slots, _ in calls:
+                for slot, position in slots:
+                    buffer[slot] = values[position]
+                status = function(component, vrs, count, buffer, total)
+                if status > 1:
+                    raise self._failed("set", status)
+
+        return read if reading else write
+
+    def _value_reference(self, name: str) -> int:
+        if name in self.arrays:
+            return self.variables[self.arrays[name][1][0]].value_reference
+        return self.variables[name].value_reference
+
     def _element(self, group: str, name: str) -> str | None:
-        return self._FMI3_ELEMENTS.get(self.fmi3_types[name])
+        # Arrays go through the Python pass (the compiled pass moves one value per reference).
+        return None if name in self._element_of else self._FMI3_ELEMENTS.get(self.fmi3_types[name])
 
     def _groups(self, names: list[str]):
         import fmpy.fmi3 as fmi3

@@ -77,15 +77,32 @@ def split_assignment(text: str, option: str = "--set", form: str = "VALUE") -> t
     return instance, variable.strip(), raw.strip()
 
 
+def _list_items(text: str) -> list[str]:
+    """The comma-separated items of a list's inside, commas within nested brackets kept."""
+    items, depth, current = [], 0, ""
+    for char in text:
+        depth += {"[": 1, "]": -1}.get(char, 0)
+        if char == "," and depth == 0:
+            items.append(current)
+            current = ""
+        else:
+            current += char
+    return items + [current] if current.strip() or items else items
+
+
 def parse_value(text: str, name: str | None = None):
-    """A ``--set`` value: ``true``/``false``, an integer, a finite float, else the string itself.
+    """A ``--set`` value: ``true``/``false``, an integer, a finite float, ``[v1, v2, ...]``
+    (a whole array, nested for more dimensions), else the string itself.
 
     Raises
     ------
     SystemDescriptionError
         For a non-finite number, naming ``name`` when given.
     """
-    lowered = text.strip().lower()
+    stripped = text.strip()
+    if stripped.startswith("[") and stripped.endswith("]"):
+        return [parse_value(item, name) for item in _list_items(stripped[1:-1])]
+    lowered = stripped.lower()
     if lowered in ("true", "false"):
         return lowered == "true"
     try:

@@ -25,7 +25,7 @@ __all__ = ["ComponentSpec", "ConnectionSpec", "Experiment", "SystemSpec", "load_
 COUPLINGS = ("gauss-seidel", "jacobi")
 SHIPPED_SYSTEMS = {name: Path(__file__).with_name("shipped") / f"{name}.toml" for name in ("passive", "force")}
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-_REFERENCE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\.([A-Za-z_][A-Za-z0-9_.\[\]]*)$")
+_REFERENCE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\.(\S+)$")  # instance.variable; the variable may be v[1,2] (an array element)
 
 
 @dataclass(frozen=True)
@@ -170,6 +170,13 @@ class SystemSpec:
         return str(path if path.is_absolute() else (self.base_dir / path))
 
 
+def _flat_items(value) -> list:
+    """A start value's scalars: itself, or every item of a (nested) list for an array."""
+    if isinstance(value, list):
+        return [v for item in value for v in _flat_items(item)] if value else []
+    return [value]
+
+
 def _number(value: object) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
@@ -228,10 +235,12 @@ def parse_system(data: dict, base_dir: Path, source: str) -> SystemSpec:
             problems.append(f"{where}: start must be a table of variable = value")
             start = {}
         for variable, value in start.items():
-            if isinstance(value, float) and not math.isfinite(value):
+            items = _flat_items(value)
+            if any(isinstance(v, float) and not math.isfinite(v) for v in items):
                 problems.append(f"{where}: start value {variable} = {value!r} is not finite")
-            elif not isinstance(value, (int, float, bool, str)):
-                problems.append(f"{where}: start value {variable} = {value!r} must be a number, boolean or string")
+            elif not items or not all(isinstance(v, (int, float, bool, str)) for v in items):
+                problems.append(f"{where}: start value {variable} = {value!r} must be a number, boolean or string, "
+                                f"or a list of them for an array")
         multiple = raw.get("step_multiple", 1)
         if isinstance(multiple, bool) or not isinstance(multiple, int) or multiple < 1:
             problems.append(f"{where}: step_multiple = {multiple!r} must be an integer >= 1")

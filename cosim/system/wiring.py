@@ -17,7 +17,7 @@ from cosim.fmi.builtin import BUILTIN_PREFIX, resolve_builtin
 from cosim.system.spec import ConnectionSpec, SystemSpec
 
 __all__ = ["TYPE_GROUPS", "SETTABLE", "open_components", "check_start_values", "check_connections", "derive_order",
-           "resolve_order", "check_capabilities", "check_system"]
+           "resolve_order", "check_capabilities", "check_system", "expanded_start", "expand_array_connections"]
 
 # The master's exchange groups, by FMI 2 type (FMI 3 components report their types in these terms).
 TYPE_GROUPS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
@@ -46,6 +46,24 @@ def open_components(system: SystemSpec, build_dir: Path | None = None) -> dict[s
     return components
 
 
+def _flat(value) -> list:
+    return [v for item in value for v in _flat(item)] if isinstance(value, (list, tuple)) else [value]
+
+
+def expanded_start(start: dict, component: Component) -> dict:
+    """Start values with each whole-array value (a list, nested for more dimensions, in
+    row-major order) spread over the array's elements ``name[i]``, ``name[i,j]``; anything
+    else as given (a list of the wrong length stays whole, for the check to name)."""
+    arrays = getattr(component, "arrays", {})
+    expanded = {}
+    for name, value in start.items():
+        if name in arrays and isinstance(value, (list, tuple)) and len(_flat(value)) == len(arrays[name][1]):
+            expanded.update(zip(arrays[name][1], _flat(value)))
+        else:
+            expanded[name] = value
+    return expanded
+
+
 def check_start_values(system: SystemSpec, components: dict[str, Component]) -> None:
     """Every start value names a parameter or input of its component and fits its type.
 
@@ -56,8 +74,14 @@ def check_start_values(system: SystemSpec, components: dict[str, Component]) -> 
     """
     problems = []
     for spec in system.components:
-        variables = components[spec.name].variables
-        for name, value in spec.start.items():
+        component = components[spec.name]
+        variables = component.variables
+        for name, value in expanded_start(spec.start, component).items():
+            if name in getattr(component, "structural", ()):
+                problems.append(f"{system.origin(f'start:{spec.name}.{name}', system.source)}: {spec.name}.{name} fixes the "
+                                f"size of an array; changing it is not supported (arrays keep the dimensions of the "
+                                f"model description)")
+                continue
             where = system.origin(f"start:{spec.name}.{name}", f"{system.source}: start value {spec.name}.{name} = {value!r}")
             info = variables.get(name)
             if info is None:
@@ -77,6 +101,42 @@ def check_start_values(system: SystemSpec, components: dict[str, Component]) -> 
                 problems.append(f"{where}: {name} is {info.type}; the value does not fit")
     if problems:
         raise SystemDescriptionError(problems)
+
+
+_INTEGER_RANGES = {"Int8": (-2**7, 2**7 - 1), "UInt8": (0, 2**8 - 1), "Int16": (-2**15, 2**15 - 1),
+                   "UInt16": (0, 2**16 - 1), "Int32": (-2**31, 2**31 - 1), "UInt32": (0, 2**32 - 1),
+                   "Int64": (-2**63, 2**63 - 1), "UInt64": (0, 2**64 - 1)}
+
+
+def _integer_type(component: Component, name: str) -> str:
+    """The FMI integer type of a variable: FMI 3's own (an enumeration is Int64), FMI 2's Int32."""
+    kind = getattr(component, "fmi3_types", {}).get(name)
+    if kind is None:
+        return "Int32"
+    return "Int64" if kind == "Enumeration" else kind
+
+
+def _integer_range(component: Component, name: str) -> tuple[int, int]:
+    return _INTEGER_RANGES.get(_integer_type(component, name), _INTEGER_RANGES["Int64"])
+
+
+def expand_array_connections(system: SystemSpec, components: dict[str, Component]) -> SystemSpec:
+    """``a.vector -> b.vector`` between two FMI 3 arrays of the same shape as one connection
+    per element (``a.vector[1] -> b.vector[1]``, ...); a shape mismatch is left whole, for
+    :func:`check_connections` to report the unknown name."""
+    from dataclasses import replace
+
+    connections, changed = [], False
+    for connection in system.connections:
+        out = getattr(components.get(connection.source_instance), "arrays", {}).get(connection.source_variable)
+        into = getattr(components.get(connection.target_instance), "arrays", {}).get(connection.target_variable)
+        if out is None or into is None or out[0] != into[0]:
+            connections.append(connection)
+            continue
+        changed = True
+        connections += [replace(connection, source=f"{connection.source_instance}.{a}", target=f"{connection.target_instance}.{b}")
+                        for a, b in zip(out[1], into[1])]
+    return replace(system, connections=tuple(connections)) if changed else system
 
 
 def check_connections(system: SystemSpec, components: dict[str, Component]) -> list[str]:
@@ -122,6 +182,13 @@ def check_connections(system: SystemSpec, components: dict[str, Component]) -> l
                 problems.append(f"{where}: type {out.type} does not match {into.type}")
             elif kinds[0] == "String":
                 problems.append(f"{where}: String variables cannot be connected")
+            elif kinds[0] == "Integer":
+                low, high = _integer_range(components[connection.source_instance], connection.source_variable)
+                low_in, high_in = _integer_range(components[connection.target_instance], connection.target_variable)
+                if low < low_in or high > high_in:
+                    problems.append(f"{where}: {_integer_type(components[connection.source_instance], connection.source_variable)} "
+                                    f"values may not fit {_integer_type(components[connection.target_instance], connection.target_variable)}; "
+                                    f"connect an integer to one at least as wide")
             scaled = connection.factor != 1.0 or connection.offset != 0.0
             if scaled and kinds[0] != "Real":
                 problems.append(f"{where}: factor and offset apply to Real connections only, not {out.type}")

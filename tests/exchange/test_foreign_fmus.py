@@ -22,7 +22,7 @@ STEP = 0.1
 SETS = {"gain": 3.0, "label": "L", "Float64_in": 0.75, "Int32_in": 41, "Boolean_in": False, "Enumeration_in": 3,
         "String_in": 'a,"b"'}
 SETS3 = {**SETS, "Float32_in": 0.5, "Int8_in": -5, "UInt8_in": 250, "Int16_in": -1000, "UInt16_in": 60000,
-         "UInt32_in": 4000000000, "Int64_in": -(2**50), "UInt64_in": 2**52}
+         "UInt32_in": 4000000000, "Int64_in": -(2**50), "UInt64_in": 2**52, "vector_in": [4.0, -5.0, 0.125]}
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +39,16 @@ def one_component_system(fmu, folder, stop=1.0):
 
 
 def _set_text(name, value):
+    if isinstance(value, list):
+        return f"m.{name}=[{','.join(map(repr, value))}]"
     return f"m.{name}={str(value).lower() if isinstance(value, bool) else value}"
+
+
+def _elements(name, shape):
+    """Our column names of an array's elements, in fmpy's (row-major) order."""
+    import itertools
+
+    return [f"{name}[{','.join(map(str, index))}]" for index in itertools.product(*(range(1, n + 1) for n in shape))]
 
 
 @pytest.mark.parametrize("version", [2, 3])
@@ -59,19 +68,24 @@ def test_a_one_component_run_gives_fmpys_samples_on_every_output(fmus, version, 
                           stop_time=1.0, start_values=dict(sets))
     assert len(rows) == len(theirs) == 11
     compared = [name for name in theirs.dtype.names if name != "time"]
-    assert len(compared) == (14 if version == 3 else 6)
+    assert len(compared) == (16 if version == 3 else 6)  # FMI 3: two of them arrays
     for name in compared:
-        ours = np.array([float(row[f"m.{name}"]) for row in rows])
-        if theirs[name].dtype.kind == "f":
-            # fmpy sums its steps into the time, we count them (t = n h): the last bit differs.
-            assert np.allclose(ours, theirs[name], rtol=1e-15, atol=1e-15), name
-        else:
-            assert np.array_equal(ours.astype(np.float64), theirs[name].astype(np.float64)), name
+        values = theirs[name].reshape(len(theirs), -1)  # an array's elements, row-major, as columns
+        columns = _elements(name, theirs[name].shape[1:]) if theirs[name].ndim > 1 else [name]
+        for index, column in enumerate(columns):
+            ours = np.array([float(row[f"m.{column}"]) for row in rows])
+            if values.dtype.kind == "f":
+                # fmpy sums its steps into the time, we count them (t = n h): the last bit differs.
+                assert np.allclose(ours, values[:, index], rtol=1e-15, atol=1e-15), column
+            else:
+                assert np.array_equal(ours, values[:, index].astype(np.float64)), column
     # Text outputs, which fmpy does not record: as the C code computes them, quoted as CSV says.
     assert [row["m.String_out"] for row in rows[:2]] == ['L/a,"b"#0', 'L/a,"b"#1']
     if version == 3:
         assert {row["m.Binary_out"] for row in rows} == {"0c0b0a"}  # 0a0b0c reversed, as hex
         assert rows[-1]["m.UInt64_out"] == str(2**52 + 10) and rows[-1]["m.Int8_out"] == "5"
+        assert [rows[-1][f"m.vector_out[{i}]"] for i in (1, 2, 3)] == ["12", "-15", "0.375"]  # gain 3
+        assert rows[-1]["m.matrix_out[2,1]"] == "102"  # 10 steps + 2 i + j, row-major
 
 
 @pytest.mark.parametrize("version", [2, 3])
@@ -120,3 +134,44 @@ def test_a_pass_through_fmu_between_controller_and_plant_changes_nothing(fmus, t
     for name in direct.columns:
         assert np.array_equal(direct[name], relayed[name]), name
     assert np.array_equal(relayed["relay.y"], direct["controller.motor_torque"])
+
+
+def two_instances(fmu, folder, connections):
+    path = folder / "two.toml"
+    text = f'[experiment]\nstep = {STEP}\nstop = 0.5\n'
+    for name in ("a", "b"):
+        text += f'\n[[components]]\nname = "{name}"\nfmu = "{fmu}"\n'
+    for source, target in connections:
+        text += f'\n[[connections]]\nfrom = "{source}"\nto = "{target}"\n'
+    path.write_text(text)
+    return path
+
+
+def test_arrays_connect_element_by_element_and_integers_only_to_wider_ones(fmus, tmp_path):
+    from cosim.errors import ConnectionCheckError
+
+    system = two_instances(fmus[3], tmp_path, [("a.vector_out", "b.vector_in"), ("a.Int8_out", "b.Int64_in"),
+                                               ("a.matrix_out[2,2]", "b.Float64_in")])
+    with pytest.raises(ConnectionCheckError, match="type Integer does not match Real"):
+        Master(prepare_system(None, system_path=system))
+    system = two_instances(fmus[3], tmp_path, [("a.vector_out", "b.vector_in"), ("a.Int8_out", "b.Int64_in"),
+                                               ("a.matrix_out[2,2]", "b.Int32_in")])
+    result = Master(prepare_system(None, system_path=system)).run()
+    # Gauss-Seidel, a first: b steps from a's outputs at the end of the same step.
+    # b.vector_out = 2 a.vector_out = 2 (2 [1, 2, 3]), element by element.
+    assert [result[f"b.vector_out[{i}]"][-1] for i in (1, 2, 3)] == [4.0, 8.0, 12.0]
+    # b.Int64_out = its input (a.Int8_out) + its 5 steps; the same through the matrix element.
+    assert result["b.Int64_out"][-1] == result["a.Int8_out"][-1] + 5
+    assert result["b.Int32_out"][-1] == result["a.matrix_out[2,2]"][-1] + 5
+    narrowing = two_instances(fmus[3], tmp_path, [("a.Int64_out", "b.Int8_in"), ("a.UInt8_out", "b.Int8_in")])
+    with pytest.raises(ConnectionCheckError) as refused:
+        Master(prepare_system(None, system_path=narrowing))
+    assert "Int64 values may not fit Int8" in str(refused.value) and "UInt8 values may not fit Int8" in str(refused.value)
+
+
+def test_an_array_start_value_of_the_wrong_length_is_named(fmus, tmp_path):
+    from cosim.errors import SystemDescriptionError
+
+    system = one_component_system(fmus[3], tmp_path)
+    with pytest.raises(SystemDescriptionError, match=r"m has no variable 'vector_in'"):
+        Master(prepare_system(None, system_path=system, assignments=["m.vector_in=[1,2]"]))

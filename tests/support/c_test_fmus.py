@@ -7,6 +7,8 @@ hand-written model description. It uses what the standard allows and our own FMU
 - FMI 3: Float32, Float64, Int8 to UInt64, Boolean, String, Binary and an Enumeration with its
   type definition; FMI 2: Real, Integer, Boolean, String and an Enumeration.
 - No units anywhere (a controller from a tool that gives none).
+- FMI 3 arrays with fixed dimensions: ``vector_in`` and ``vector_out`` (3 Float64,
+  ``vector_out = gain * vector_in``), ``matrix_out`` (2 x 2 Int32, ``10 steps + 2 i + j``).
 - A request to end the simulation: from the step starting at ``stop_after`` on, FMI 3's
   doStep sets ``terminateSimulation``, FMI 2's returns ``fmi2Discard`` with
   ``fmi2Terminated`` true.
@@ -61,7 +63,14 @@ def _variables(version: int) -> list[tuple[str, str, str, object]]:
         if version == 3 or fmi2:
             table += [(f"{kind}_in", kind, "input", INPUT_STARTS[kind]), (f"{kind}_out", kind, "output", None)]
     table += [("steps", "Int32", "output", None), ("clock", "Float64", "output", None)]
+    if version == 3:
+        table += [("vector_in", "Float64", "input", (1.0, 2.0, 3.0)), ("vector_out", "Float64", "output", None),
+                  ("matrix_out", "Int32", "output", None)]
     return table
+
+
+# Array variables (FMI 3): their shapes. vector_out = gain * vector_in; matrix_out[i][j] = 10 * steps + 2 * i + j.
+SHAPES = {"vector_in": (3,), "vector_out": (3,), "matrix_out": (2, 2)}
 
 
 def _storage(kind: str) -> str:
@@ -85,6 +94,14 @@ def _model_c(version: int, token: str) -> str:
     fields, starts, computations = [], [], []
     for name, kind, causality, start in table:
         storage = _storage(kind)
+        if name in SHAPES:
+            size = 1
+            for n in SHAPES[name]:
+                size *= n
+            fields.append(f"{storage} {name}[{size}];")
+            if start is not None:
+                starts += [f"m->{name}[{k}] = {_c_literal(kind, v)};" for k, v in enumerate(start)]
+            continue
         if storage == "string":
             fields.append(f"char {name}[256];")
             if start is not None:
@@ -117,6 +134,9 @@ def _model_c(version: int, token: str) -> str:
             computations.append(f"for (size_t k = 0; k < {i}_size; k++) {o}[k] = {i}[{i}_size - 1 - k]; {o}_size = {i}_size;")
         else:
             computations.append(f"{o} = ({storage})({i} + m->steps);")
+    if version == 3:
+        computations += ["for (int k = 0; k < 3; k++) m->vector_out[k] = m->gain * m->vector_in[k];",
+                         "for (int k = 0; k < 4; k++) m->matrix_out[k] = 10 * m->steps + k;"]
     first = 1 if version == 3 else 0  # FMI 3: value reference 0 is the time, stored in clock
     cases: dict[str, list[str]] = {}
     for vr, (name, kind, causality, _) in enumerate(table):
@@ -151,25 +171,37 @@ def _model_c(version: int, token: str) -> str:
 
 
 def _cases_c(cases: dict, kind: str, getter: bool, version: int) -> str:
-    """The switch over value references of one type's getter or setter."""
+    """The switch over value references of one type's getter or setter; ``j`` counts values
+    (an array takes as many as it has elements)."""
     lines = []
+    x = "j" if version == 3 else "i"  # FMI 3 counts values apart from value references
     for vr, name, causality in cases.get(kind, []):
         storage = "string" if kind == "String" else "binary" if kind == "Binary" else "value"
+        if name in SHAPES:
+            size = 1
+            for n in SHAPES[name]:
+                size *= n
+            check = f"if (j + {size} > nv) return BAD; "
+            if getter:
+                lines.append(f"case {vr}: {check}for (int k = 0; k < {size}; k++) values[j++] = m->{name}[k]; continue;")
+            elif causality in ("parameter", "input"):
+                lines.append(f"case {vr}: {check}for (int k = 0; k < {size}; k++) m->{name}[k] = values[j++]; continue;")
+            continue
         if getter:
             if storage == "string":
-                lines.append(f"case {vr}: values[i] = m->{name}; break;")
+                lines.append(f"case {vr}: values[{x}] = m->{name}; break;")
             elif storage == "binary":
-                lines.append(f"case {vr}: values[i] = m->{name}; sizes[i] = m->{name}_size; break;")
+                lines.append(f"case {vr}: values[{x}] = m->{name}; sizes[{x}] = m->{name}_size; break;")
             else:
-                lines.append(f"case {vr}: values[i] = m->{name}; break;")
+                lines.append(f"case {vr}: values[{x}] = m->{name}; break;")
         elif causality in ("parameter", "input"):
             if storage == "string":
-                lines.append(f'case {vr}: snprintf(m->{name}, sizeof m->{name}, "%s", values[i] ? values[i] : ""); break;')
+                lines.append(f'case {vr}: snprintf(m->{name}, sizeof m->{name}, "%s", values[{x}] ? values[{x}] : ""); break;')
             elif storage == "binary":
-                lines.append(f"case {vr}: if (sizes[i] > sizeof m->{name}) return BAD; memcpy(m->{name}, values[i], sizes[i]); "
-                             f"m->{name}_size = sizes[i]; break;")
+                lines.append(f"case {vr}: if (sizes[{x}] > sizeof m->{name}) return BAD; memcpy(m->{name}, values[{x}], sizes[{x}]); "
+                             f"m->{name}_size = sizes[{x}]; break;")
             else:
-                lines.append(f"case {vr}: m->{name} = values[i]; break;")
+                lines.append(f"case {vr}: m->{name} = values[{x}]; break;")
     return "\n            ".join(lines)
 
 
@@ -219,12 +251,14 @@ fmi3Status fmi3DoStep(fmi3Instance i, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
 _FMI3_GETTER = """
 fmi3Status fmi3Get{kind}(fmi3Instance inst, const fmi3ValueReference vr[], size_t n, {ctype} values[], size_t nv{extra}) {{
     Instance *c = inst; Model *m = &c->m;
-    if (nv < n) {{ say(c, "fmi3Get{kind}: fewer values than value references"); return fmi3Error; }}
+    size_t j = 0;
     for (size_t i = 0; i < n; i++) {{
+        if (j >= nv) {{ say(c, "fmi3Get{kind}: fewer values than value references"); return fmi3Error; }}
         switch (vr[i]) {{
             {cases}
             default: say(c, "fmi3Get{kind}: unknown value reference"); return fmi3Error;
         }}
+        j++;
     }}
     return fmi3OK;
 }}
@@ -233,12 +267,14 @@ fmi3Status fmi3Get{kind}(fmi3Instance inst, const fmi3ValueReference vr[], size_
 _FMI3_SETTER = """
 fmi3Status fmi3Set{kind}(fmi3Instance inst, const fmi3ValueReference vr[], size_t n, {extra}const {ctype} values[], size_t nv) {{
     Instance *c = inst; Model *m = &c->m;
-    if (nv < n) {{ say(c, "fmi3Set{kind}: fewer values than value references"); return fmi3Error; }}
+    size_t j = 0;
     for (size_t i = 0; i < n; i++) {{
+        if (j >= nv) {{ say(c, "fmi3Set{kind}: fewer values than value references"); return fmi3Error; }}
         switch (vr[i]) {{
             {cases}
             default: say(c, "fmi3Set{kind}: not a parameter or an input"); return fmi3Error;
         }}
+        j++;
     }}
     return fmi3OK;
 }}
@@ -400,8 +436,12 @@ def _description(version: int, name: str, token: str) -> bytes:
             if start is not None:
                 if kind in ("String", "Binary"):
                     ET.SubElement(element, "Start", value=str(start))
+                elif var in SHAPES:
+                    element.set("start", " ".join(repr(v) for v in start))
                 else:
                     element.set("start", ("true" if start else "false") if kind == "Boolean" else repr(start))
+            for size in SHAPES.get(var, ()):
+                ET.SubElement(element, "Dimension", start=str(size))
         else:
             element = ET.SubElement(variables, "ScalarVariable", attributes)
             fmi2 = {"Float64": "Real", "Int32": "Integer"}.get(kind, kind)
