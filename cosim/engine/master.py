@@ -176,12 +176,15 @@ class Master:
         for spec in self.system.components:
             component = self.components[spec.name]
             start = expanded_start(spec.start, component)
-            numeric = {k: v for k, v in start.items() if TYPE_GROUPS[component.variables[k].type] != "String"}
+            groups = {k: TYPE_GROUPS[component.variables[k].type] for k in start}
+            numeric = {k: v for k, v in start.items() if groups[k] not in ("String", "Binary")}
             if numeric:
                 component.writer(list(numeric))(list(numeric.values()))
             for name, value in start.items():
-                if name not in numeric:
+                if groups[name] == "String":
                     component.set_string(name, value)
+                elif groups[name] == "Binary":
+                    component.set_binary(name, bytes.fromhex(value))
         for component in self.components.values():
             component.setup(self.start, self.stop)
         for component in self.components.values():

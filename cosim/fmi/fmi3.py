@@ -210,6 +210,11 @@ class Fmu3Component(FmuComponent):
             prepared.append((group, positions, vrs, (getattr(fmi3, ctype) * len(positions))(), getter, setter))
         return prepared
 
+    def set_binary(self, name: str, value: bytes) -> None:
+        """Set a Binary parameter or input (start values only; Binary is never connected)."""
+        vr = self.variables[name].value_reference
+        self._call("setBinary", lambda: self._fmu.setBinary([vr], [value]))
+
     def text_reader(self, names: list[str]) -> Callable[[], list[str]]:
         strings = [(i, self.variables[n].value_reference) for i, n in enumerate(names) if self.fmi3_types[n] == "String"]
         binaries = [(i, self.variables[n].value_reference) for i, n in enumerate(names) if self.fmi3_types[n] == "Binary"]

@@ -20,7 +20,8 @@ __all__ = ["TYPE_GROUPS", "SETTABLE", "open_components", "check_start_values", "
            "resolve_order", "check_capabilities", "check_system", "expanded_start", "expand_array_connections"]
 
 # The master's exchange groups, by FMI 2 type (FMI 3 components report their types in these terms).
-TYPE_GROUPS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String"}
+TYPE_GROUPS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean", "String": "String",
+               "Binary": "Binary"}  # FMI 3 Binary: start values as hex text, outputs recorded as hex
 SETTABLE = {"parameter", "input"}
 
 
@@ -44,6 +45,14 @@ def open_components(system: SystemSpec, build_dir: Path | None = None) -> dict[s
     if problems:
         raise SystemDescriptionError(problems)
     return components
+
+
+def _is_hex(text: str) -> bool:
+    try:
+        bytes.fromhex(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _flat(value) -> list:
@@ -96,9 +105,11 @@ def check_start_values(system: SystemSpec, components: dict[str, Component]) -> 
                 or (kind == "Integer" and isinstance(value, int) and not isinstance(value, bool))
                 or (kind == "Boolean" and isinstance(value, bool))
                 or (kind == "String" and isinstance(value, str))
+                or (kind == "Binary" and isinstance(value, str) and _is_hex(value))
             )
             if not ok:
-                problems.append(f"{where}: {name} is {info.type}; the value does not fit")
+                hint = " (give its bytes as hex, 0a0b0c)" if kind == "Binary" else ""
+                problems.append(f"{where}: {name} is {info.type}; the value does not fit{hint}")
     if problems:
         raise SystemDescriptionError(problems)
 

@@ -23,6 +23,7 @@ SETS = {"gain": 3.0, "label": "L", "Float64_in": 0.75, "Int32_in": 41, "Boolean_
         "String_in": 'a,"b"'}
 SETS3 = {**SETS, "Float32_in": 0.5, "Int8_in": -5, "UInt8_in": 250, "Int16_in": -1000, "UInt16_in": 60000,
          "UInt32_in": 4000000000, "Int64_in": -(2**50), "UInt64_in": 2**52, "vector_in": [4.0, -5.0, 0.125]}
+OURS_ONLY3 = {"Binary_in": "ff0001"}  # hex; fmpy's start_values cannot set a Binary
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +60,7 @@ def test_a_one_component_run_gives_fmpys_samples_on_every_output(fmus, version, 
     system = one_component_system(fmus[version], tmp_path)
     output = tmp_path / "ours.csv"
     argv = ["run", "--system", str(system), "--output", str(output)]
-    for name, value in sets.items():
+    for name, value in {**sets, **(OURS_ONLY3 if version == 3 else {})}.items():
         argv += ["--set", _set_text(name, value)]
     assert main(argv) == 0
     with open(output, newline="") as stream:
@@ -82,7 +83,7 @@ def test_a_one_component_run_gives_fmpys_samples_on_every_output(fmus, version, 
     # Text outputs, which fmpy does not record: as the C code computes them, quoted as CSV says.
     assert [row["m.String_out"] for row in rows[:2]] == ['L/a,"b"#0', 'L/a,"b"#1']
     if version == 3:
-        assert {row["m.Binary_out"] for row in rows} == {"0c0b0a"}  # 0a0b0c reversed, as hex
+        assert {row["m.Binary_out"] for row in rows} == {"0100ff"}  # ff0001 reversed, as hex
         assert rows[-1]["m.UInt64_out"] == str(2**52 + 10) and rows[-1]["m.Int8_out"] == "5"
         assert [rows[-1][f"m.vector_out[{i}]"] for i in (1, 2, 3)] == ["12", "-15", "0.375"]  # gain 3
         assert rows[-1]["m.matrix_out[2,1]"] == "102"  # 10 steps + 2 i + j, row-major
@@ -175,3 +176,11 @@ def test_an_array_start_value_of_the_wrong_length_is_named(fmus, tmp_path):
     system = one_component_system(fmus[3], tmp_path)
     with pytest.raises(SystemDescriptionError, match=r"m has no variable 'vector_in'"):
         Master(prepare_system(None, system_path=system, assignments=["m.vector_in=[1,2]"]))
+
+
+def test_a_binary_start_value_must_be_hex(fmus, tmp_path):
+    from cosim.errors import SystemDescriptionError
+
+    system = one_component_system(fmus[3], tmp_path)
+    with pytest.raises(SystemDescriptionError, match=r"Binary_in is Binary; the value does not fit \(give its bytes as hex"):
+        Master(prepare_system(None, system_path=system, assignments=["m.Binary_in=xyz"]))
