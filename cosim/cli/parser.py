@@ -34,6 +34,17 @@ def _add_output_folder(parser: argparse.ArgumentParser, default: str | None, wha
                         help=f"{_FOLDER_HELP}: {what}{suffix}")
 
 
+def _add_export(commands, name: str, summary: str, kind: str, run) -> None:
+    """An export command: a system (file or shipped), the system options, one output file."""
+    export = commands.add_parser(name, help=summary)
+    export.add_argument("system", nargs="?", help="system file (TOML or SSP); default: the shipped one of --controller")
+    export.add_argument("--scenario", help="sets ground.scenario (undisturbed, drop, soft, random)")
+    export.add_argument("--controller", default="force", help=controller_help() + " (when no system file is given)")
+    add_system_options(export)
+    _add_output_file(export, kind)
+    export.set_defaults(run=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hopper-cosim",
@@ -64,22 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_output_file(run, "CSV")
     run.set_defaults(run=run_commands.run_command)
 
-    export = commands.add_parser("export-ssp", help="write a system (with its FMUs) as an SSP 1.0 archive")
-    export.add_argument("system", nargs="?", help="system file (TOML or SSP); default: the shipped one of --controller")
-    export.add_argument("--scenario", help="sets ground.scenario (undisturbed, drop, soft, random)")
-    export.add_argument("--controller", default="force", help=controller_help() + " (when no system file is given)")
-    add_system_options(export)
-    _add_output_file(export, "SSP")
-    export.set_defaults(run=fmu_commands.export_ssp_command)
-
-    container = commands.add_parser("export-fmu", help="write a system as one co-simulation FMU (a container), for tools "
-                                                       "that import a single FMU")
-    container.add_argument("system", nargs="?", help="system file (TOML or SSP); default: the shipped one of --controller")
-    container.add_argument("--scenario", help="sets ground.scenario (undisturbed, drop, soft, random)")
-    container.add_argument("--controller", default="force", help=controller_help() + " (when no system file is given)")
-    add_system_options(container)
-    _add_output_file(container, "FMU")
-    container.set_defaults(run=fmu_commands.export_fmu_command)
+    _add_export(commands, "export-ssp", "write a system (with its FMUs) as an SSP 1.0 archive", "SSP",
+                fmu_commands.export_ssp_command)
+    _add_export(commands, "export-fmu", "write a system as one co-simulation FMU (a container), for tools that "
+                "import a single FMU", "FMU", fmu_commands.export_fmu_command)
 
     sweep = commands.add_parser("sweep", help="step-size sensitivity, or a grid of parameters and terrains")
     sweep.add_argument("scenario", help="undisturbed, drop, soft or random")

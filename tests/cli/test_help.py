@@ -8,7 +8,7 @@ from cosim.cli import main
 from cosim.system.presets import CONTROLLERS
 
 
-@pytest.mark.parametrize("command", ["run", "sweep", "export-ssp"])
+@pytest.mark.parametrize("command", ["run", "sweep", "export-ssp", "export-fmu"])
 def test_help_lists_every_controller(command, capsys):
     with pytest.raises(SystemExit) as exit_:
         main([command, "--help"])
