@@ -13,7 +13,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sysconfig
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,16 +75,24 @@ class HostCheck:
 
 
 def _loader(compiler: str) -> Path:
-    folder = Path(tempfile.gettempdir()) / f"hopper-cosim-native-host-{os.getuid()}"
-    folder.mkdir(exist_ok=True)
-    executable = folder / "load-fmu-binary"
+    """The compiled native test host, built once per source into the FMU cache (beside the
+    compiled pass's library), not into the temporary folder where it would stay behind."""
+    import hashlib
+
+    from fmus.build import fmu_cache_dir
+
+    digest = hashlib.sha256(_LOADER.encode()).hexdigest()[:16]
+    folder = fmu_cache_dir() / "native"
+    folder.mkdir(parents=True, exist_ok=True)
+    executable = folder / f"load-fmu-binary-{digest}"
     if not executable.exists():
-        source = folder / "load.c"
+        source = folder / f"load-fmu-binary-{digest}.c"
         source.write_text(_LOADER)
-        built = subprocess.run([compiler, "-o", str(executable) + ".part", str(source), "-ldl"], capture_output=True, text=True)
+        partial = f"{executable}.{os.getpid()}.part"
+        built = subprocess.run([compiler, "-o", partial, str(source), "-ldl"], capture_output=True, text=True)
         if built.returncode != 0:
             raise RuntimeError(f"cannot build the native test host: {built.stderr.strip()}")
-        os.replace(str(executable) + ".part", executable)
+        os.replace(partial, executable)
     return executable
 
 

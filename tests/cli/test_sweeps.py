@@ -114,8 +114,11 @@ def test_the_same_sweep_on_a_dask_cluster_started_by_hand(tmp_path, build_env, c
     pytest.importorskip("distributed")
     dask = shutil.which("dask") or str(Path(sys.executable).with_name("dask"))
     port = free_port()
-    # Dask's scratch space defaults to $TMPDIR/dask-scratch-space, left behind: keep it here.
-    scratch = {**os.environ, "DASK_TEMPORARY_DIRECTORY": str(tmp_path / "scratch")}
+    # Dask's scratch space defaults to $TMPDIR/dask-scratch-space, left behind: keep it here. The
+    # workers' own scratch folders too: terminated, they cannot remove them (the next run of
+    # hopper-cosim removes folders of dead processes; this test's folder goes with pytest's).
+    (tmp_path / "tmp").mkdir()
+    scratch = {**os.environ, "DASK_TEMPORARY_DIRECTORY": str(tmp_path / "scratch"), "TMPDIR": str(tmp_path / "tmp")}
     scheduler = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
                                  cwd=tmp_path, env=scratch, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     worker_dir = tmp_path / "worker"
