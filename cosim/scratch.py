@@ -57,6 +57,17 @@ def remove_stale_folders(directory: str | os.PathLike | None = None) -> list[Pat
     return removed
 
 
+def _forget_parent() -> None:
+    # In a forked child (a pool worker): the parent's folders are the parent's to remove, and
+    # multiprocessing has dropped the parent's finalizers, so the child registers its own.
+    global _swept
+    _MINE.clear()
+    _swept = False
+
+
+os.register_at_fork(after_in_child=_forget_parent)
+
+
 def scratch_folder(kind: str) -> Path:
     """A new empty folder for ``kind`` (letters only: ``fmu``, ``worker``), removed at process exit.
 

@@ -27,18 +27,22 @@ def run(arguments: list[str], cwd: Path, env: dict) -> subprocess.CompletedProce
 
 def test_sweep_run_and_failing_run_leave_the_temporary_folder_empty(tmp_path, scratch_env, misbehaving_fmu):
     temporary, env = scratch_env
-    sweep = run(["sweep", "soft", "--step-sizes", "4e-3", "2e-3", "--processes", "2", "--out", "sens"], tmp_path, env)
-    assert sweep.returncode == 0, sweep.stderr
-    grid = run(["sweep", "drop", "--grid", "plant.body_mass=9,10", "--out", "grid"], tmp_path, env)
-    assert grid.returncode == 0, grid.stderr
-    single = run(["run", "drop", "--output", "drop.csv"], tmp_path, env)
-    assert single.returncode == 0, single.stderr
     system = tmp_path / "failing.toml"
     system.write_text(f'[experiment]\nstep = 0.1\nstop = 1.0\n\n[[components]]\nname = "bad"\nfmu = "{misbehaving_fmu}"\n'
                       'start = { behaviour = 2, fail_time = 0.5 }\n')
-    failing = run(["run", "--system", str(system), "--output", "bad.csv"], tmp_path, env)
-    assert failing.returncode == 1, failing.stderr
-    assert sorted(p.name for p in temporary.iterdir()) == []
+    commands = [
+        (["sweep", "soft", "--step-sizes", "4e-3", "2e-3", "--processes", "2", "--out", "sens"], 0),
+        # The grid sweep opens the FMUs in the main process (its up-front checks) before its
+        # workers fork: each must still remove its own folders.
+        (["sweep", "drop", "--grid", "plant.body_mass=9,10", "--out", "grid"], 0),
+        (["run", "drop", "--output", "drop.csv"], 0),
+        (["run", "--system", str(system), "--output", "bad.csv"], 1),
+    ]
+    for arguments, code in commands:
+        done = run(arguments, tmp_path, env)
+        assert done.returncode == code, done.stderr
+        # Checked after each command: the next one would sweep a dead process's folders away.
+        assert sorted(p.name for p in temporary.iterdir()) == [], arguments
 
 
 def test_folders_of_a_killed_process_are_removed_by_the_next_one(tmp_path, scratch_env):
