@@ -5,7 +5,6 @@ the final name."""
 from __future__ import annotations
 
 import io
-import math
 import os
 import uuid
 from pathlib import Path
@@ -56,11 +55,21 @@ def save_figure(figure, path: str | os.PathLike) -> Path:
         plt.close(figure)
 
 
-def _format(value: float) -> str:
-    # repr round-trips a float exactly and is deterministic: the same run gives the same bytes.
-    if math.isfinite(value) and value == int(value) and abs(value) <= 2**53:  # integers a double holds exactly
-        return str(int(value))
-    return repr(float(value))
+def _column_text(column: np.ndarray) -> list[str]:
+    """A column's cells: a number as its shortest round-trip ``repr`` (deterministic: the same
+    run gives the same bytes), an integral one as an integer (``3``, not ``3.0``) while a
+    double holds it exactly (up to 2^53); text quoted by :func:`_quote`. Built for the whole
+    column at once: one Python call per value was most of the writer's time."""
+    if column.dtype.kind in "OUS":
+        return [_quote(v) for v in column.tolist()]
+    text = list(map(repr, column.tolist()))
+    with np.errstate(invalid="ignore"):
+        integral = np.isfinite(column) & (column == np.trunc(column)) & (np.abs(column) <= 2**53)
+    if not integral.any():
+        return text
+    merged = np.array(text, dtype=object)
+    merged[integral] = list(map(str, column[integral].astype(np.int64).tolist()))
+    return merged.tolist()
 
 
 def _quote(text: str) -> str:
@@ -95,14 +104,15 @@ def write_csv_atomically(
     if len(lengths) > 1:
         raise ValueError(f"columns of unequal length {sorted(lengths)} for {path}")
 
+    texts = [_column_text(a) for a in arrays]  # whole columns at a time: C-level loops, no call per value
+
     def write(binary: BinaryIO) -> None:
         stream = io.TextIOWrapper(binary, newline="")
         if comment:
             stream.write(comment + "\n")
         stream.write(",".join(_quote(name) for name in names) + "\n")  # matrix[1,2] needs quotes
-        formats = [_quote if a.dtype.kind in "OUS" else _format for a in arrays]
-        for row in zip(*(a.tolist() for a in arrays)):
-            stream.write(",".join(f(v) for f, v in zip(formats, row)) + "\n")
+        if texts and len(texts[0]):
+            stream.write("\n".join(map(",".join, zip(*texts))) + "\n")
         stream.flush()
         stream.detach()  # the binary stream is closed by replace_atomically
 

@@ -1,4 +1,4 @@
-"""A simulation result: sampled columns, the events seen, written as CSV."""
+"""A simulation result: sampled columns, the events seen, written as CSV, ``.npz`` or ``.mat``."""
 
 from __future__ import annotations
 
@@ -8,9 +8,23 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.files import write_csv_atomically
+from cosim.files import write_atomically, write_csv_atomically
 
-__all__ = ["ResultEvent", "SimulationResult"]
+__all__ = ["ResultEvent", "SimulationResult", "RESULT_FORMATS", "matlab_field"]
+
+# The file formats a result is written in, by the output's extension.
+RESULT_FORMATS = (".csv", ".npz", ".mat")
+
+
+def matlab_field(name: str) -> str:
+    """A variable name as a MATLAB struct field: ``vector_out[1,2]`` becomes ``vector_out_1_2``
+    (letters, digits and underscores, starting with a letter, at most 63 characters)."""
+    import re
+
+    field = re.sub(r"\W+", "_", name).strip("_") or "x"
+    if not field[0].isalpha():
+        field = "v_" + field
+    return field[:63]
 
 
 @dataclass(frozen=True)
@@ -75,3 +89,67 @@ class SimulationResult:
         data = [self.time, *self.columns.values()]
         header = None if self.complete else "# INCOMPLETE: the run stopped early; rows end at the last good sample"
         return write_csv_atomically(path, names, data, header)
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the result in the format its extension names (see :data:`RESULT_FORMATS`):
+        ``.csv`` (:meth:`to_csv`), ``.npz`` (:meth:`to_npz`), ``.mat`` (:meth:`to_mat`).
+
+        Raises
+        ------
+        ValueError
+            For another extension.
+        """
+        suffix = Path(path).suffix.lower()
+        writers = {".csv": self.to_csv, ".npz": self.to_npz, ".mat": self.to_mat}
+        if suffix not in writers:
+            raise ValueError(f"{path}: results are written as {', '.join(RESULT_FORMATS)}, not {suffix or 'no extension'!r}")
+        return writers[suffix](path)
+
+    def _arrays(self) -> dict[str, np.ndarray]:
+        """``time`` then every column, text columns as unicode arrays (no pickles needed)."""
+        arrays = {"time": np.asarray(self.time, dtype=float)}
+        for name, column in self.columns.items():
+            column = np.asarray(column)
+            arrays[name] = column.astype(str) if column.dtype.kind == "O" else column
+        return arrays
+
+    def to_npz(self, path: str | os.PathLike) -> Path:
+        """Write a numpy ``.npz`` archive atomically: one array per column, named as in the CSV
+        (``time``, ``plant.body_height``, ...), plus ``__complete__`` (False for a run that
+        stopped early). ``numpy.load(path)`` gives back exactly the values recorded."""
+        import io
+
+        buffer = io.BytesIO()
+        np.savez(buffer, **self._arrays(), __complete__=np.array(self.complete))
+        return write_atomically(path, buffer.getvalue())
+
+    def to_mat(self, path: str | os.PathLike) -> Path:
+        """Write a MATLAB ``.mat`` file (version 5, scipy.io) atomically.
+
+        ``time``; one struct per instance whose fields are its columns (``plant.body_height``
+        is ``result.plant.body_height``, an array element ``m.v[1,2]`` the field ``v_1_2``);
+        ``columns`` and ``fields``, the CSV column names and where each went; ``complete``.
+        ``scipy.io.loadmat`` gives back exactly the values recorded (doubles stay doubles).
+        """
+        import io
+
+        from scipy.io import savemat
+
+        arrays = self._arrays()
+        content: dict = {"time": arrays.pop("time"), "complete": self.complete}
+        placed = []
+        for name, column in arrays.items():
+            if column.dtype.kind == "U":
+                column = column.astype(object)  # a cell array of strings, not a blank-padded char matrix
+            instance, _, variable = name.partition(".")
+            struct = content.setdefault(matlab_field(instance), {})
+            field = matlab_field(variable)
+            while field in struct:  # two names that differ only in punctuation
+                field = field[:60] + "_x"
+            struct[field] = column
+            placed.append(f"{matlab_field(instance)}.{field}")
+        content["columns"] = np.array(list(arrays), dtype=object)
+        content["fields"] = np.array(placed, dtype=object)
+        buffer = io.BytesIO()
+        savemat(buffer, content, do_compression=True)
+        return write_atomically(path, buffer.getvalue())

@@ -67,9 +67,12 @@ def output_folder(name: str | os.PathLike, option: str, given: str | None = None
     return folder
 
 
-def output_file(name: str | os.PathLike, option: str = "--output") -> Path:
-    """The file ``name`` of ``option``, its folder made now (see :func:`output_folder`)."""
+def output_file(name: str | os.PathLike, option: str = "--output", formats: tuple[str, ...] | None = None) -> Path:
+    """The file ``name`` of ``option``, its folder made now (see :func:`output_folder`);
+    ``formats``, when given, are the extensions it may have."""
     path = Path(name)
+    if formats is not None and path.suffix.lower() not in formats:
+        raise BadInput(f"{option} {str(name)!r}: write a {', '.join(formats)} file (the extension picks the format)")
     if path.is_dir():
         raise BadInput(f"{option} {str(name)!r}: is a folder, expected a file name")
     output_folder(path.parent, option, repr(str(name)))

@@ -60,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     reference.add_argument("--controller", default="force", help="passive (locked motor) or force (default)")
     reference.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
     reference.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")
-    _add_output_file(reference, "CSV")
+    _add_output_file(reference, "result (.csv, .npz or .mat, by extension)")
     reference.set_defaults(run=run_commands.reference_command)
 
     run = commands.add_parser("run", help="co-simulate a scenario through the FMUs, to CSV")
@@ -72,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--discard-retries", type=non_negative_int, default=0,
                      help="on fmi2Discard, retry the step as 2, 4, ... sub-steps, up to N halvings")
     run.add_argument("--stop-on-warning", action="store_true", help="stop when an FMU returns fmi2Warning")
-    _add_output_file(run, "CSV")
+    _add_output_file(run, "result (.csv, .npz or .mat, by extension)")
     run.set_defaults(run=run_commands.run_command)
 
     _add_export(commands, "export-ssp", "write a system (with its FMUs) as an SSP 1.0 archive", "SSP",

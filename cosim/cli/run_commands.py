@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from cosim.cli.common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, BadInput, output_file
+from cosim.result import RESULT_FORMATS
 
 __all__ = ["run_command", "reference_command", "scenarios_command"]
 
@@ -17,7 +18,7 @@ def reference_command(args: argparse.Namespace) -> int:
     from cosim.analysis.reference import simulate_reference
     from cosim.cli.summaries import format_summary
 
-    output = output_file(args.output)
+    output = output_file(args.output, formats=RESULT_FORMATS)
     try:
         case = reference_case(args.scenario, args.controller, args.set or [])
     except ValueError as error:
@@ -26,7 +27,7 @@ def reference_command(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     result = simulate_reference(case.plant, case.schedule, case.controller, stop)
     elapsed = time.perf_counter() - started
-    path = result.to_csv(output)
+    path = result.save(output)
     print(f"wrote {path} ({len(result.time)} rows, {elapsed:.2f} s)")
     print(format_summary([(f"{case.scenario}/{case.controller_kind}", case, result)]))
     return EXIT_OK
@@ -39,7 +40,7 @@ def run_command(args: argparse.Namespace) -> int:
     from cosim.errors import StepFailedError, SystemDescriptionError
     from cosim.system.presets import prepare_system
 
-    output = output_file(args.output)
+    output = output_file(args.output, formats=RESULT_FORMATS)
     try:
         system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [])
@@ -50,7 +51,7 @@ def run_command(args: argparse.Namespace) -> int:
     for warning in master.warnings:
         print(f"hopper-cosim: warning: {warning}", file=sys.stderr)
     printed = len(master.warnings)
-    incomplete = output.with_name(output.stem + ".incomplete.csv")
+    incomplete = output.with_name(output.stem + ".incomplete" + output.suffix)
     bar = ProgressBar(f"{args.scenario or 'run'}")
     started = time.perf_counter()
     # Ctrl-C only raises a flag; the run stops between two steps. Raised inside an FMU's own
@@ -81,7 +82,7 @@ def run_command(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGINT, previous)
     bar.close()
     elapsed = time.perf_counter() - started
-    path = result.to_csv(output)
+    path = result.save(output)
     simulated = master.time - master.start  # to the stop time, or to where an FMU ended the run
     print(f"wrote {path} ({len(result.time)} rows, {simulated / elapsed:.1f} x real time, {elapsed:.2f} s)")
     ended = result.metadata.get("terminated_by")
@@ -98,7 +99,7 @@ def _keep_partial(result, path: Path) -> None:
     """Write the samples of a run that stopped early, marked incomplete, beside the output."""
     if len(result.time):
         result.complete = False
-        result.to_csv(path)
+        result.save(path)
         print(f"hopper-cosim: samples up to t = {result.time[-1]!r} s kept in {path} (marked incomplete)", file=sys.stderr)
 
 

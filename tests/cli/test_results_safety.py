@@ -56,23 +56,29 @@ def test_an_interrupted_run_keeps_its_samples_marked_incomplete(tmp_path, env):
 
 
 def test_csv_writer_replaces_atomically(tmp_path, monkeypatch):
+    import io
+
     import numpy as np
 
     import cosim.files as result_module
 
     target = tmp_path / "r.csv"
     target.write_text("old, whole content\n")
-    calls = []
+    real = io.TextIOWrapper
 
-    def failing_format(value):
-        calls.append(value)
-        if len(calls) > 5:
-            raise KeyboardInterrupt  # as a Ctrl-C halfway through the rows
-        return repr(value)
+    class Interrupted(real):
+        writes = 0
 
-    monkeypatch.setattr(result_module, "_format", failing_format)
+        def write(self, text):
+            Interrupted.writes += 1
+            if Interrupted.writes > 1:
+                raise KeyboardInterrupt  # as a Ctrl-C halfway through the file
+            return super().write(text)
+
+    monkeypatch.setattr(result_module.io, "TextIOWrapper", Interrupted)
     with pytest.raises(KeyboardInterrupt):
         result_module.write_csv_atomically(target, ["a"], [np.arange(100.0)])
+    assert Interrupted.writes == 2  # the header went to the temporary file, then the interrupt
     assert target.read_text() == "old, whole content\n"  # the old file is untouched
     assert not list(tmp_path.glob("*.part")) and not list(tmp_path.glob(".r.csv.*"))
 
@@ -88,3 +94,47 @@ def test_result_files_get_the_users_umask(tmp_path, env, umask):
         os.umask(previous)
     for name in ("r.csv", "ref.csv"):
         assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~umask, name
+
+
+def test_npz_and_mat_results_read_back_to_exactly_the_csv_values(tmp_path, env):
+    import csv
+
+    import numpy as np
+    from scipy.io import loadmat
+
+    for name in ("r.csv", "r.npz", "r.mat"):
+        assert main(["run", "soft", "--stop-time", "0.3", "--output", str(tmp_path / name)]) == 0
+    with open(tmp_path / "r.csv", newline="") as stream:
+        rows = list(csv.DictReader(stream))
+    columns = list(rows[0])
+    from_csv = {name: np.array([float(row[name]) for row in rows]) for name in columns}
+    with np.load(tmp_path / "r.npz") as archive:
+        assert [k for k in archive.files if k != "__complete__"] == columns and bool(archive["__complete__"])
+        for name in columns:
+            assert np.array_equal(archive[name].astype(float), from_csv[name]), name
+    mat = loadmat(tmp_path / "r.mat", simplify_cells=True)
+    assert np.array_equal(mat["time"], from_csv["time"]) and mat["complete"]
+    assert list(mat["columns"]) == columns[1:]
+    for column, place in zip(mat["columns"], mat["fields"]):
+        instance, field = place.split(".")
+        assert np.array_equal(np.asarray(mat[instance][field], dtype=float), from_csv[column]), column
+    assert np.array_equal(mat["plant"]["body_height"], from_csv["plant.body_height"])
+
+
+def test_text_and_array_columns_in_binary_results(tmp_path):
+    import numpy as np
+    from scipy.io import loadmat
+
+    from cosim.result import SimulationResult, matlab_field
+
+    result = SimulationResult(np.array([0.0, 0.1]), {"m.v[1,2]": np.array([1.5, 2.5]),
+                                                      "m.label": np.array(['a,"b"', "c"], dtype=object)})
+    result.save(tmp_path / "t.npz")
+    result.save(tmp_path / "t.mat")
+    with np.load(tmp_path / "t.npz") as archive:  # no pickles: text is a unicode array
+        assert archive["m.label"].tolist() == ['a,"b"', "c"] and archive["m.v[1,2]"].tolist() == [1.5, 2.5]
+    mat = loadmat(tmp_path / "t.mat", simplify_cells=True)
+    assert matlab_field("v[1,2]") == "v_1_2" and list(mat["m"]["v_1_2"]) == [1.5, 2.5]
+    assert list(mat["m"]["label"]) == ['a,"b"', "c"]
+    with pytest.raises(ValueError, match=r"results are written as .csv, .npz, .mat, not '.txt'"):
+        result.save(tmp_path / "t.txt")
