@@ -58,6 +58,10 @@ def main() -> None:
     for controller in ("force", "force-c", "force-c3"):
         report(f"soft/{controller}", prepare_system("soft", controller, step_size=1e-3), "1 kHz", 7)
     print()
+    print("force-controlled soft run at 1 kHz, by coupling (both compiled; the last column the Python pass):")
+    for coupling in ("gauss-seidel", "jacobi"):
+        report(f"soft/force {coupling}", prepare_system("soft", "force", step_size=1e-3, coupling=coupling), "1 kHz", 7)
+    print()
     print("co-simulation (1 kHz, whole run) against the monolithic reference (Radau, rtol 1e-10):")
     for scenario in SCENARIOS:
         for controller in CONTROLLERS:

@@ -39,8 +39,12 @@ def hopper_like(**options):
                    ConnectionSpec("plant.contact", "controller.contact"),
                    ConnectionSpec("controller.torque", "plant.torque"))
     spec = SystemSpec((ComponentSpec("controller", "mock"), ComponentSpec("plant", "mock")), connections,
-                      Experiment(0.0, 1.0, 0.013))  # the last step is shortened; the controller is declared first
+                      Experiment(0.0, 1.0, 0.013, options.get("coupling", "gauss-seidel")))
+    # The last step is shortened; the controller is declared first (Jacobi steps it first).
     return spec, {"plant": plant, "controller": controller}
+
+
+COUPLINGS = pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
 
 
 def both(make, progress=False, **master_options):
@@ -59,8 +63,9 @@ def both(make, progress=False, **master_options):
     return outcomes
 
 
-def test_the_hopper_like_system_is_stepped_compiled_and_matches_bit_for_bit():
-    (fast, fast_parts, fast_result, _, _), (slow, slow_parts, slow_result, _, _) = both(hopper_like)
+@COUPLINGS
+def test_the_hopper_like_system_is_stepped_compiled_and_matches_bit_for_bit(coupling):
+    (fast, fast_parts, fast_result, _, _), (slow, slow_parts, slow_result, _, _) = both(lambda: hopper_like(coupling=coupling))
     assert fast.stepping == "compiled" and slow.stepping == "python"
     assert fast_result.metadata["stepping"] == "compiled"
     assert identical(fast_result, slow_result) and fast_result.complete and len(fast_result.time) == 78
@@ -70,9 +75,11 @@ def test_the_hopper_like_system_is_stepped_compiled_and_matches_bit_for_bit():
     assert fast_result["controller.mode"].max() == 1.0 and fast_result["plant.hops"][-1] == 3.0
 
 
-def test_warnings_are_recorded_the_same_way_or_stop_the_run():
+@COUPLINGS
+def test_warnings_are_recorded_the_same_way_or_stop_the_run(coupling):
     def make():
-        return hopper_like(plant={"status_at": {0.3: 1, 0.4: 0}}, controller={"status_at": {0.35: 1, 0.36: 0}})
+        return hopper_like(plant={"status_at": {0.3: 1, 0.4: 0}}, controller={"status_at": {0.35: 1, 0.36: 0}},
+                           coupling=coupling)
     (fast, _, fast_result, _, _), (slow, _, slow_result, _, _) = both(make)
     assert identical(fast_result, slow_result) and fast_result.complete
     assert fast.warnings == slow.warnings and len(fast.warnings) == 8  # 7 of the plant, 1 of the controller
@@ -88,9 +95,11 @@ def test_warnings_are_recorded_the_same_way_or_stop_the_run():
     {"controller": {"set_status_at": {0.5: 3}}},  # a set returns Error
     {"plant": {"outputs_override": "nan"}},  # a NaN output
 ], ids=["doStep", "get", "set", "nan"])
-def test_failures_give_the_same_error_and_the_same_partial_result(options):
+@COUPLINGS
+def test_failures_give_the_same_error_and_the_same_partial_result(options, coupling):
     def make():
-        spec, parts = hopper_like(**{k: {o: v for o, v in opts.items() if o != "outputs_override"} for k, opts in options.items()})
+        spec, parts = hopper_like(**{k: {o: v for o, v in opts.items() if o != "outputs_override"} for k, opts in options.items()},
+                                  coupling=coupling)
         if options.get("plant", {}).get("outputs_override") == "nan":
             parts["plant"].functions["x"] = lambda t, u: math.nan if t > 0.5 else t
         return spec, parts
@@ -144,10 +153,11 @@ def test_step_by_step_and_mixed_use_matches_one_run():
 
 
 def test_where_the_compiled_pass_does_not_apply_the_python_pass_runs(monkeypatch):
+    from dataclasses import replace
+
     spec, parts = hopper_like()
-    assert Master(spec.with_experiment(coupling="jacobi"), parts).run() and parts["plant"].calls
-    spec, parts = hopper_like()
-    master = Master(spec.with_experiment(coupling="jacobi"), parts)
+    multi_rate = replace(spec, components=(replace(spec.components[0], step_multiple=2), spec.components[1]))
+    master = Master(multi_rate, parts)
     master.initialize()
     assert master.stepping == "python"
     master.close()

@@ -1,4 +1,4 @@
-"""The compiled pass: single-rate Gauss-Seidel stepped from C, blocks of base steps per call.
+"""The compiled pass: single-rate Gauss-Seidel and Jacobi stepped from C, blocks of base steps per call.
 
 The C code (:mod:`cosim.engine.stepping.native`) makes the same sets, doSteps, gets, finite
 checks and recording as :func:`cosim.engine.stepping.single_rate.hoisted_pass`, in the same
@@ -23,9 +23,10 @@ COMPILED_BLOCK = 512
 
 def compiled_pass(master):
     """The compiled pass for ``master``'s system, or None where it does not apply (the reasons:
-    Jacobi, multi-rate, a step timeout or discard retries, String or Binary outputs, a component
+    multi-rate, a step timeout or discard retries, String or Binary outputs, a component
     without raw FMI entry points or exchanging 64-bit integers, no C compiler)."""
-    if master.hoisted is None or master.discard_retries or any(port.texts for port in master.ports.values()):
+    single_rate = all(port.multiple == 1 for port in master.ports.values())
+    if not single_rate or master.step_timeout or master.discard_retries or any(port.texts for port in master.ports.values()):
         return None  # text outputs are read from Python at every point
     declared = [spec.name for spec in master.system.components]
     ports = master.ports
@@ -38,7 +39,9 @@ def compiled_pass(master):
     kinds = [[TYPE_GROUPS[ports[name].component.variables[v].type] for v in ports[name].outputs] for name in declared]
     sources = [[(declared.index(instance), index, factor, offset, scaled)
                 for instance, index, factor, offset, scaled in ports[name].sources] for name in declared]
-    return CompiledPass(library, calls, kinds, sources, [declared.index(name) for name in master.order])
+    jacobi = master.coupling == "jacobi"
+    order = list(range(len(declared))) if jacobi else [declared.index(name) for name in master.order]
+    return CompiledPass(library, calls, kinds, sources, order, jacobi)
 
 
 def run_compiled(master, count: int) -> None:
@@ -61,8 +64,13 @@ def run_compiled(master, count: int) -> None:
             ports[name].component.stepped_natively(master.time)
         if report.code == WARNING:  # recorded after the step it happened in, in order
             start = master.start + (master.index - 1) * master.step_size
-            for name in sorted((declared[i] for i in compiled.warned()), key=master.order.index):
+            for name in sorted((declared[i] for i in compiled.warned()), key=_stepping_order(master, declared).index):
                 record_warning(master.warnings, master.stop_on_warning, name, ports[name], start)
+
+
+def _stepping_order(master, declared: list[str]) -> list[str]:
+    """The order the pass steps components in: Gauss-Seidel's, or the declaration for Jacobi."""
+    return declared if master.coupling == "jacobi" else master.order
 
 
 def _raise_failure(master, report, declared: list[str]) -> None:
@@ -74,10 +82,12 @@ def _raise_failure(master, report, declared: list[str]) -> None:
     failing = declared[report.component]
     call = CALL_NAMES[report.call]
     last_row, column = master.recorder.last_row(), 1
+    order = _stepping_order(master, declared)
     for index, name in enumerate(declared):
         width = len(ports[name].outputs)
-        stepped = master.order.index(name) < master.order.index(failing)
-        master.published[name] = (compiled.published(index) if stepped
+        stepped = order.index(name) < order.index(failing)
+        # Gauss-Seidel publishes each component as it steps; Jacobi publishes none until all did.
+        master.published[name] = (compiled.published(index) if stepped and not compiled.jacobi
                                   else compiled.typed(index, last_row[column:column + width].tolist()))
         column += width
         # The failing component's clock moved on if its doStep itself went through.

@@ -1,8 +1,10 @@
-/* The master's single-rate Gauss-Seidel pass in C, for FMI 2.0 and FMI 3.0 co-simulation FMUs.
+/* The master's single-rate passes in C, Gauss-Seidel and Jacobi, for FMI 2.0 and FMI 3.0
+ * co-simulation FMUs.
  *
- * It does what cosim/master.py does per base step, in the same order and with the same
- * arithmetic: for each component in Gauss-Seidel order, set the inputs from the values
- * published so far (times factor plus offset where a connection scales), doStep, get the
+ * It does what the Python passes do per base step, in the same order and with the same
+ * arithmetic: for each component in order (Gauss-Seidel's, or the declaration order for
+ * Jacobi), set the inputs from the values published so far (Jacobi: published at the start
+ * of the step), times factor plus offset where a connection scales, doStep, get the
  * outputs, check that the Real outputs are finite; then record a row (time, then every
  * component's outputs in declaration order). Doing this in C removes the Python glue and the
  * ctypes conversion around each of the FMI calls, which is most of the master's cost per step.
@@ -117,10 +119,13 @@ static double load(const hc_group *group, size_t j)
     return NAN;
 }
 
-static int set_inputs(const hc_component *c, const hc_component *all)
+/* snapshot: NULL (Gauss-Seidel: the values published so far) or, for Jacobi, every
+ * component's outputs at the start of the step, component i's from offsets[i] on. */
+static int set_inputs(const hc_component *c, const hc_component *all, const double *snapshot, const int *offsets)
 {
     for (int i = 0; i < c->n_inputs; i++) {
-        double value = all[c->source_component[i]].outputs[c->source_output[i]];
+        int source = c->source_component[i];
+        double value = snapshot ? snapshot[offsets[source] + c->source_output[i]] : all[source].outputs[c->source_output[i]];
         c->inputs[i] = c->scaled[i] ? value * c->factor[i] + c->offset[i] : value;
     }
     for (int g = 0; g < c->n_set; g++) {
@@ -179,8 +184,13 @@ static int all_finite(const hc_component *c)
  */
 int hc_run(hc_component *components, int n_components, const int *order, double start, double step,
            double stop, long total, long first, long count, int stop_on_warning, double *rows, int width,
-           int *warned, hc_report *report)
+           int *warned, double *snapshot, hc_report *report)
 {
+    int offsets[n_components > 0 ? n_components : 1];
+    for (int i = 0, offset = 0; i < n_components; i++) {
+        offsets[i] = offset;
+        offset += components[i].n_outputs;
+    }
     memset(report, 0, sizeof *report);
     memset(warned, 0, sizeof(int) * (size_t)n_components);
     for (long k = 0; k < count; k++) {
@@ -188,10 +198,13 @@ int hc_run(hc_component *components, int n_components, const int *order, double 
         double time = start + (double)n * step;
         double end = n + 1 >= total ? stop : start + (double)(n + 1) * step;
         double length = end - time;
+        if (snapshot) /* Jacobi: every input from the values at the start of the step */
+            for (int i = 0; i < n_components; i++)
+                memcpy(snapshot + offsets[i], components[i].outputs, sizeof(double) * (size_t)components[i].n_outputs);
         for (int o = 0; o < n_components; o++) {
             int index = order[o];
             hc_component *c = &components[index];
-            int status = set_inputs(c, components);
+            int status = set_inputs(c, components, snapshot, offsets);
             if (status > 1) {
                 report->code = HC_FAILED, report->component = index, report->call = HC_CALL_SET, report->status = status;
                 return report->code;

@@ -58,7 +58,7 @@ def _array(ctype, values):
 
 
 class CompiledPass:
-    """The wiring of a single-rate Gauss-Seidel system, ready for ``hc_run``.
+    """The wiring of a single-rate Gauss-Seidel or Jacobi system, ready for ``hc_run``.
 
     Parameters
     ----------
@@ -71,11 +71,13 @@ class CompiledPass:
     sources : list of list of (component index, output index, factor, offset, scaled)
         Per component, the source of each input, in the order of its writer.
     order : list of int
-        The Gauss-Seidel order, as declaration indices.
+        The stepping order, as declaration indices (Jacobi: the declaration order).
+    jacobi : bool
+        Every input from the values published at the start of the step.
     """
 
     def __init__(self, library: ctypes.CDLL, calls: list[NativeCalls], output_kinds: list[list[str]],
-                 sources: list[list[tuple[int, int, float, float, bool]]], order: list[int]) -> None:
+                 sources: list[list[tuple[int, int, float, float, bool]]], order: list[int], jacobi: bool = False) -> None:
         self._run = library.hc_run
         self._run.restype = ctypes.c_int
         self._keep: list = []
@@ -87,6 +89,8 @@ class CompiledPass:
             self._components[index] = self._component(call, kinds, feeds, self._outputs[index])
         self._order = _array(ctypes.c_int, order)
         self._warned = _array(ctypes.c_int, [0] * len(calls))
+        self.jacobi = jacobi
+        self._snapshot = (ctypes.c_double * (self.width - 1 or 1))() if jacobi else None
         self.report = StepReport()
 
     def _groups(self, entries) -> tuple[int, ctypes.Array]:
@@ -146,5 +150,5 @@ class CompiledPass:
                   ctypes.c_double(step), ctypes.c_double(stop), ctypes.c_long(total), ctypes.c_long(first),
                   ctypes.c_long(count), ctypes.c_int(int(stop_on_warning)),
                   rows.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), ctypes.c_int(self.width), self._warned,
-                  ctypes.byref(self.report))
+                  self._snapshot, ctypes.byref(self.report))
         return self.report
