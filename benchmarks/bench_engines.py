@@ -1,0 +1,80 @@
+"""The same exported SSP (soft ground, force control, 1 ms, 10 s) in our master, ecos (ecospy)
+and libcosim (libcosimpy), in one run; best of 3 each, with the ratios.
+
+Ours: the master alone in both couplings, and what ``hopper-cosim run --system SSP --output
+x.csv`` does (load, run, write the CSV). ecos and libcosim step the SSP with no output at all
+(what they do fastest). ecospy needs the Debian package libtbb12.
+
+    python benchmarks/bench_engines.py
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from _common import best_of, machine
+
+from cosim.engine.master import Master
+from cosim.system.presets import prepare_system
+from cosim.system.ssp import PARAMETER_SET, export_ssp, load_ssp
+
+STEP, STOP = 1e-3, 10.0
+STEPS = int(round(STOP / STEP))
+
+
+def ours(ssp: Path, coupling: str, csv: Path | None = None) -> None:
+    result = Master(load_ssp(ssp).with_experiment(coupling=coupling, stop=STOP)).run()
+    if csv is not None:
+        result.save(csv)
+
+
+def ecos(ssp: Path) -> None:
+    import ecospy
+
+    simulation = ecospy.EcosSimulation(step_size=STEP, ssp_path=str(ssp))
+    try:
+        simulation.init(parameter_set=PARAMETER_SET)
+        simulation.step(STEPS)
+    finally:
+        simulation.terminate()
+        simulation.free()
+
+
+def libcosim(ssp: Path) -> None:
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_ssp_file(str(ssp), step_size=int(round(STEP * 1e9)))  # integer ns
+    execution.simulate_until(int(round(STOP * 1e9)))
+
+
+def main() -> None:
+    print(f"machine: {machine()}")
+    with tempfile.TemporaryDirectory() as folder:
+        os.environ.setdefault("TMPDIR", folder)  # ecos unpacks SSPs into $TMPDIR and leaves them
+        folder = Path(folder)
+        ssp = export_ssp(prepare_system("soft", "force", step_size=STEP), folder / "soft.ssp")
+        ours(ssp, "gauss-seidel")  # warm up: build, extract, compile
+        times = {
+            "ours, Gauss-Seidel (master only)": best_of(lambda: ours(ssp, "gauss-seidel"), 3),
+            "ours, Jacobi (master only)": best_of(lambda: ours(ssp, "jacobi"), 3),
+            "ours, Jacobi, with the CSV (as `run --output x.csv`)": best_of(lambda: ours(ssp, "jacobi", folder / "x.csv"), 3),
+            "ours, Jacobi, with .npz": best_of(lambda: ours(ssp, "jacobi", folder / "x.npz"), 3),
+        }
+        for name, engine in (("ecos (ecospy), no output", ecos), ("libcosim (libcosimpy), no output", libcosim)):
+            try:
+                engine(ssp)
+                times[name] = best_of(lambda: engine(ssp), 3)
+            except (ImportError, OSError) as error:
+                print(f"{name}: not available ({error})")
+    slowest = max(times.values())
+    print(f"{STOP:g} s simulated, h = {STEP * 1e3:g} ms, best of 3:")
+    for name, seconds in times.items():
+        print(f"  {name:<55} {seconds:7.3f} s  {STOP / seconds:6.1f}x real time  {slowest / seconds:5.2f}x the slowest")
+
+
+if __name__ == "__main__":
+    main()
