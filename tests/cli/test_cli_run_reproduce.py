@@ -88,4 +88,7 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys
     assert "The defaults are this point." in report
     # Every sweep point says which gain-dependent claims hold, and the report sums it up.
     assert all(set(p["claims"]) == {"3", "5", "6", "7a", "7b"} for p in data["gain_sweep"]["points"])
-    assert "makes every claim hold" in report or "Every claim" in report
+    # The README: no swept gain makes every gain-dependent claim hold (7b holds at none); the
+    # report must say so, and would say "Every claim ... holds at" if one did.
+    assert not any(all(p["claims"].values()) for p in data["gain_sweep"]["points"])
+    assert "makes every claim hold.**" in report and "Every claim (with 1, 2 and 4" not in report

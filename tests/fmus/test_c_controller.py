@@ -3,7 +3,6 @@
 import re
 import zipfile
 
-import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
@@ -42,16 +41,26 @@ def test_it_is_a_valid_fmu_without_python(c_fmu):
     assert b"libpython" not in binary and b"Py_Initialize" not in binary and b"PyObject" not in binary
 
 
+@pytest.fixture(scope="module")
+def python_runs(built_fmus):
+    build = next(iter(built_fmus.values())).parent
+    return {(scenario, coupling): Master(prepare_system(scenario, "force", coupling=coupling), build_dir=build).run()
+            for scenario in ("undisturbed", "drop", "soft") for coupling in ("gauss-seidel", "jacobi")}
+
+
+@pytest.mark.parametrize("controller", ["force-c", "force-c3"])
 @pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("scenario", ["undisturbed", "drop", "soft"])
-def test_results_equal_the_python_controller(built_fmus, scenario, coupling):
+def test_results_equal_the_python_controller_bit_for_bit(built_fmus, python_runs, scenario, coupling, controller):
+    """The README's claim for the C controller in FMI 2 and FMI 3: the same bits as the Python
+    one on every scenario in both couplings (same formulas, same order of operations)."""
     build = next(iter(built_fmus.values())).parent
-    python = Master(prepare_system(scenario, "force", coupling=coupling), build_dir=build).run()
-    native = Master(prepare_system(scenario, "force-c", coupling=coupling), build_dir=build).run()
+    python = python_runs[scenario, coupling]
+    native = Master(prepare_system(scenario, controller, coupling=coupling), build_dir=build).run()
     assert python.columns.keys() == native.columns.keys()
+    assert python.time.tobytes() == native.time.tobytes()
     for name in python.columns:
-        # Same formulas in the same order: equal to round-off (in practice to the bit).
-        assert np.allclose(python[name], native[name], rtol=1e-12, atol=1e-12), name
+        assert python[name].tobytes() == native[name].tobytes(), name
 
 
 def test_cli_swaps_with_one_option(tmp_path, built_fmus, monkeypatch, capsys):

@@ -23,13 +23,7 @@ def test_the_fmi3_controller_is_valid_and_simulates_alone(built_fmus):
     assert result["motor_torque"] == pytest.approx([law(t, 0.0, 0.0, 0.0, 0.0).motor_torque for t in result["time"]], abs=1e-12)
 
 
-@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
-@pytest.mark.parametrize("scenario", ["drop", "soft"])
-def test_an_fmi3_controller_among_fmi2_components_gives_the_same_result(build, scenario, coupling):
-    python = Master(prepare_system(scenario, "force", coupling=coupling), build_dir=build).run()
-    fmi3 = Master(prepare_system(scenario, "force-c3", coupling=coupling), build_dir=build).run()
-    for name in python.columns:
-        assert np.allclose(python[name], fmi3[name], rtol=1e-12, atol=1e-12), name
+# The FMI 3 controller among FMI 2 components, bit for bit: tests/fmus/test_c_controller.py.
 
 
 def test_fmi3_state_save_and_restore_through_the_master(build):
