@@ -108,3 +108,69 @@ def test_array_forms_equal_the_scalar_ones():
     t = np.linspace(0.0, 3 * NOMINAL.period, 5001)
     assert NOMINAL.desired_force_array(t) == pytest.approx([NOMINAL.desired_force(v) for v in t], abs=1e-9)
     assert NOMINAL.body_height_array(t) == pytest.approx([NOMINAL.body_height(v) for v in t], abs=1e-12)
+
+
+# ---- the law's size, against MODEL.md section 3 computed here from the raw numbers ----------
+# Nothing below comes from the controller package except the law under test: the defaults are
+# MODEL.md's parameters and the README's bandwidths (12 Hz force loop, 10 Hz retract loop).
+_K, _R, _G, _M, _GRAVITY = 1.0e4, 0.40, 17.25, 10.0, 9.81
+_J = 1.0 / _G**2  # I = 1 kg.m2 reflected to the output, J = I / G^2 on the motor side
+_KP, _KD = _J * (2 * math.pi * 12.0) ** 2, 2 * _J * (2 * math.pi * 12.0)
+_KPR, _KDR = _J * (2 * math.pi * 10.0) ** 2, 2 * _J * (2 * math.pi * 10.0)
+_RHO = _R / _G
+
+
+def _nominal_force_and_rate(s: float) -> tuple[float, float]:
+    """F*(s) and its rate s after the nominal touchdown (MODEL.md section 2)."""
+    fall = math.sqrt(2 * (0.2275 - 0.15) / _GRAVITY)
+    w = math.sqrt(_K / _M)
+    static = _GRAVITY / w**2
+    speed = _GRAVITY * fall
+    amplitude, phase = math.hypot(static, speed / w), math.atan2(static, speed / w)
+    return _K * (static + amplitude * math.sin(w * s - phase)), _K * amplitude * w * math.cos(w * s - phase)
+
+
+def _fall_time() -> float:
+    return math.sqrt(2 * (0.2275 - 0.15) / _GRAVITY)
+
+
+def test_the_default_gains_are_the_readmes_bandwidths_on_the_rotor_inertia():
+    p = ForceControllerParameters()
+    for name, expected in (("force_kp", _KP), ("force_kd", _KD), ("retract_kp", _KPR), ("retract_kd", _KDR)):
+        assert getattr(p, name) == pytest.approx(expected, rel=1e-12), name
+    assert (round(_KP, 1), round(_KD, 3), round(_KPR, 1), round(_KDR, 3)) == (19.1, 0.507, 13.3, 0.422)  # as the README
+
+
+def test_force_mode_with_a_force_error_and_a_rate_error_has_the_size_model_md_gives():
+    s = 0.03  # 30 ms into the stance window
+    desired, desired_rate = _nominal_force_and_rate(s)
+    x, x_rate = desired / _K - 5e-4, desired_rate / _K + 0.01  # 5 N too little force, 100 N/s too fast
+    measured = _K * x
+    error = (_G / _R) * (desired - measured) / _K  # motor angle that would correct the spring
+    error_rate = (_G / _R) * (desired_rate - _K * x_rate) / _K
+    expected = _RHO * measured + _KP * error + _KD * error_rate
+    assert abs(_KP * error) > 0.1 and abs(_KD * error_rate) > 0.1 and abs(expected) < 25.0  # both matter, unsaturated
+    out = ForceController()(_fall_time() + s, x, x_rate, 0.3, -4.0)  # motor angle and speed play no part
+    assert out.mode == FORCE_MODE and out.desired_force == pytest.approx(desired, rel=1e-12)
+    assert out.motor_torque == pytest.approx(expected, rel=1e-12)
+
+
+def test_flight_mode_retracts_with_the_retract_gains_alone():
+    theta, omega = 0.1, -2.0
+    out = ForceController()(0.05, 0.0, 0.3, theta, omega)  # before the first touchdown, unloaded
+    assert out.mode == FLIGHT_MODE and out.desired_force == 0.0
+    assert out.motor_torque == pytest.approx(_KPR * (0.0 - theta) - _KDR * omega, rel=1e-12)
+
+
+def test_a_loaded_leg_outside_the_window_switches_to_force_mode_towards_zero_force():
+    x, x_rate = 0.004, -0.1  # F_m = 40 N while F_d = 0 (the ground came early)
+    out = ForceController()(0.05, x, x_rate, 0.1, 1.0)
+    expected = _RHO * _K * x + _KP * (_G / _R) * (0.0 - _K * x) / _K + _KD * (_G / _R) * (0.0 - _K * x_rate) / _K
+    assert out.mode == FORCE_MODE and out.desired_force == 0.0
+    assert out.motor_torque == pytest.approx(expected, rel=1e-12)
+
+
+def test_the_command_saturates_at_the_torque_limit_in_both_directions():
+    law = ForceController()
+    assert law(_fall_time() + 0.05, 0.0, -5.0, 0.0, 0.0).motor_torque == 25.0  # F_d far above F_m, rising
+    assert law(0.05, 0.0, 0.0, 10.0, 0.0).motor_torque == -25.0  # a big retract error

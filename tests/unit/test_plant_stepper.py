@@ -180,3 +180,36 @@ def test_defaults_and_derived_quantities():
     assert P.transmission == pytest.approx(0.4 / 17.25)
     assert P.leg_rest_length == pytest.approx(0.15)
     assert np.isclose(HopperPlant(P).outputs().mechanical_energy, 10 * 9.81 * 0.2275)
+
+
+@pytest.mark.parametrize("compliance", [0.0, 1e-4])
+def test_with_the_motor_free_every_output_is_consistent_with_the_state(compliance):
+    """Outputs checked against the state they come from, in stance with the motor moving (the
+    motor term of the deflection rate is invisible with the motor locked)."""
+    start = PlantState(0.0, 0.14, -0.8, 0.05, 30.0, True)  # the motor spinning fast
+
+    def outputs_after(duration):
+        plant = HopperPlant(P)
+        plant.reset(start, 0.0, compliance)
+        if duration:
+            plant.step(duration, 3.0, 0.0, compliance)
+        return plant.outputs(), plant.state
+
+    now, state = outputs_after(0.0)
+    k_e = 1.0 / (1.0 / P.spring_stiffness + compliance)
+    overlap = 0.0 + P.actuator_rest_length + P.spring_rest_length - state.body_height + P.transmission * state.motor_angle
+    assert now.spring_force == pytest.approx(k_e * overlap, rel=1e-12)
+    assert now.spring_deflection == pytest.approx(now.spring_force / P.spring_stiffness, rel=1e-12)
+    # The rate is the derivative of the deflection along the exact solution (central difference).
+    delta = 1e-6
+    ahead, _ = outputs_after(delta)
+    behind_plant = HopperPlant(P)
+    behind_plant.reset(PlantState(0.0, *integrate([0.14, -0.8, 0.05, 30.0], 3.0, 0.0, compliance, -delta, True), True),
+                       0.0, compliance)
+    behind = behind_plant.outputs()
+    numeric = (ahead.spring_deflection - behind.spring_deflection) / (2 * delta)
+    expected = k_e / P.spring_stiffness * (-state.body_velocity + P.transmission * state.motor_velocity)
+    assert now.spring_deflection_rate == pytest.approx(expected, rel=1e-12)
+    assert now.spring_deflection_rate == pytest.approx(numeric, rel=1e-6)
+    assert abs(P.transmission * state.motor_velocity) > 0.5 * abs(state.body_velocity)  # the motor term matters
+    assert now.spring_power == pytest.approx(now.spring_force * now.spring_deflection_rate, rel=1e-12)
