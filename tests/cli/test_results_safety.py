@@ -34,12 +34,9 @@ def long_run(tmp_path, env):
     )
 
 
-def test_a_killed_run_leaves_no_file_under_the_final_name(tmp_path, env):
-    process = long_run(tmp_path, env)
-    time.sleep(3.0)
-    process.send_signal(signal.SIGKILL)
-    process.wait(timeout=30)
-    assert not (tmp_path / "long.csv").exists()
+# A SIGKILL test that killed a 500 s run after 3 s could not fail (no file exists then). The
+# mechanism a kill relies on, the write to a temporary name and the rename, is tested
+# deterministically by test_csv_writer_replaces_atomically, which interrupts halfway.
 
 
 def test_an_interrupted_run_keeps_its_samples_marked_incomplete(tmp_path, env):

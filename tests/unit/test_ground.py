@@ -29,10 +29,18 @@ def test_soft_turns_compliant_after_the_first_liftoff_and_stays():
 
 
 def test_liftoff_change_never_applies_while_loaded():
-    model = GroundModel(GroundSchedule(GroundSurface(), (GroundChange(GroundSurface(-0.1), after_liftoff=1),)))
+    model = GroundModel(GroundSchedule(GroundSurface(), (GroundChange(GroundSurface(-0.1), after_liftoff=1),
+                                                         GroundChange(GroundSurface(-0.2), after_liftoff=2))))
     model.update(0.0, True)
+    model.update(0.05, True)  # loaded all along: nothing changes
+    assert model.surface.height == 0.0 and model.liftoff_count == 0
     model.update(0.1, False)  # liftoff counted, change applied while unloaded
     assert model.surface.height == -0.1 and model.liftoff_count == 1
+    model.update(0.2, True)
+    model.update(0.25, True)  # loaded on the new surface: the next change waits for the next liftoff
+    assert model.surface.height == -0.1 and model.liftoff_count == 1
+    model.update(0.3, False)
+    assert model.surface.height == -0.2 and model.liftoff_count == 2
 
 
 def test_time_trigger_applies_at_the_first_sample_at_or_after_its_time():

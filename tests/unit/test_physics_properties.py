@@ -29,11 +29,15 @@ def test_passive_hopper_conserves_energy_and_never_pulls(mass, stiffness, fall, 
     energy0 = plant.outputs().mechanical_energy
     steps = int(1.0 / step)
     worst = 0.0
+    rest = parameters.actuator_rest_length + parameters.spring_rest_length
     for _ in range(steps):
         plant.step(step, 0.0, ground, compliance)
-        out = plant.outputs()
-        assert out.spring_force >= 0.0
-        assert not out.in_contact or out.spring_force >= 0.0
+        out, state = plant.outputs(), plant.state
+        # Never pulls, checked on the state rather than on the clamped force: in contact the leg
+        # is compressed (liftoff is located where the overlap reaches 0, not after), in flight
+        # it is not (touchdown is located where it starts); 1e-12 m of round-off allowed.
+        overlap = ground + rest - state.body_height + parameters.transmission * state.motor_angle
+        assert (overlap >= -1e-12) if state.in_contact else (overlap <= 1e-12), (state, overlap)
         worst = max(worst, abs(out.mechanical_energy - energy0))
     assert worst <= 1e-12 * abs(energy0) * steps + 1e-12
 
