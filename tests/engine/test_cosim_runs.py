@@ -48,6 +48,7 @@ def test_passive_event_times_do_not_depend_on_the_step(built_fmus):
     for name in ("drop", "soft"):
         coarse = compute_metrics(cosim(built_fmus, name, "passive", 1e-2), NOMINAL)
         fine = compute_metrics(cosim(built_fmus, name, "passive", 5e-4), NOMINAL)
+        assert len(coarse.hops) == len(fine.hops) == 3, name  # zip below would hide a hop missing on one side
         for a, b in zip(coarse.hops, fine.hops):
             assert a.touchdown_time == pytest.approx(b.touchdown_time, abs=1e-9)
             assert a.peak_force == pytest.approx(b.peak_force, abs=1e-9)

@@ -68,3 +68,46 @@ def test_the_fmi3_call_sequence_is_enforced(built_fmus):
     finally:
         fmu.terminate()
         fmu.freeInstance()
+
+
+def test_fmi3_state_is_restored_exactly(built_fmus):
+    """Save the FMI 3 controller's state, step it on, restore it and step again: the same
+    outputs. (Discard retries save states at every step but restore only after a Discard.)"""
+    from cosim.fmi import open_fmu_component
+
+    unit = open_fmu_component("controller", built_fmus["ForceControllerC3"])
+    inputs = ["spring_deflection", "spring_deflection_rate", "motor_angle", "motor_velocity"]
+    outputs = ["motor_torque", "desired_force", "mode"]
+    unit.instantiate()
+    try:
+        unit.setup(0.0, 1.0)
+        unit.exit_initialization()
+        write, read = unit.writer(inputs), unit.reader(outputs)
+        time = 0.0
+        for _ in range(130):  # into the first stance window
+            write([0.004, 0.1, 0.0, 0.0])
+            unit.do_step(time, 1e-3)
+            time += 1e-3
+        saved = unit.save_state()
+        at_save = tuple(read())
+
+        def advance(start):
+            seen, t = [], start
+            for k in range(20):
+                write([0.004 + 1e-4 * k, 0.2, 0.01 * k, 1.0])
+                unit.do_step(t, 1e-3)
+                t += 1e-3
+                seen.append(tuple(read()))
+            return seen
+
+        first = advance(time)
+        assert tuple(read()) != at_save
+        unit.restore_state(saved)
+        # The inputs and the clock come back: the outputs read before any new step are those at
+        # the save (the law is memoryless, so stepping on with the same inputs repeats too).
+        assert tuple(read()) == at_save
+        second = advance(time)
+        assert first == second and first[0][2] == 1 and len(set(first)) == 20  # force mode, changing outputs
+        unit.discard_state(saved)
+    finally:
+        unit.free()
