@@ -204,6 +204,7 @@ class Master:
         self.recorder = Recorder(self.column_names(), self.steps + 1)
         # String and Binary outputs: text columns read at every recorded point (the Python pass only).
         self.text_columns = [f"{spec.name}.{name}" for spec in self.system.components for name in self.ports[spec.name].texts]
+        self._text_readers = [self.ports[spec.name].read_texts for spec in self.system.components if self.ports[spec.name].texts]
         self.text_rows: list[list[str]] = []
         self._initialized = True
         self._record()
@@ -327,9 +328,8 @@ class Master:
         for spec in self.system.components:
             row.extend(self.published[spec.name])
         self.recorder.record(row)
-        if self.text_columns:
-            self.text_rows.append([text for spec in self.system.components if self.ports[spec.name].read_texts
-                                   for text in self.ports[spec.name].read_texts()])
+        if self._text_readers:
+            self.text_rows.append([text for read in self._text_readers for text in read()])
 
     def column_names(self) -> list[str]:
         """``instance.variable`` for every recorded output, in column order."""

@@ -56,10 +56,14 @@ class FmuComponent(Component):
                 result[v.name] = None
         return result
 
+    @property
+    def _made_by_pythonfmu(self) -> bool:
+        return (self.description.generationTool or "").startswith("PythonFMU")
+
     def capability(self, flag: str):
         if flag == "identity":
             return self.description.guid
-        if flag == "needsExecutionTool" and (self.description.generationTool or "").startswith("PythonFMU"):
+        if flag == "needsExecutionTool" and self._made_by_pythonfmu:
             # pythonfmu declares it because its FMUs need a Python interpreter, which this
             # process is: the one execution tool we provide.
             return False
@@ -201,8 +205,7 @@ class FmuComponent(Component):
         """
         from ctypes import byref
 
-        tool = self.description.generationTool or ""
-        if tool.startswith("PythonFMU"):
+        if self._made_by_pythonfmu:
             return False
         from fmpy.fmi2 import fmi2Boolean, fmi2Terminated
 

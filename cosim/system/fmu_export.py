@@ -25,11 +25,12 @@ from cosim.errors import SystemDescriptionError
 from cosim.files import write_atomically
 from cosim.scratch import scratch_folder
 from cosim.system.spec import SystemSpec
+from fmus.adapters.ground_fmu import SCENARIO_NAMES as GROUND_SCENARIOS
 
 __all__ = ["export_fmu", "whole_step_stop", "SCENARIO_NUMBERS", "CONTAINER_COUPLING"]
 
-# The Integer form of the Ground FMU's scenario (fmus/adapters/ground_fmu.py, scenario_number).
-SCENARIO_NUMBERS = {"undisturbed": 0, "drop": 1, "soft": 2, "random": 3}
+# The Integer form of the Ground FMU's scenario: its scenario_number is the index in its table.
+SCENARIO_NUMBERS = {name: number for number, name in enumerate(GROUND_SCENARIOS)}
 # How the container steps: all components from the values of the last communication point.
 CONTAINER_COUPLING = "jacobi"
 

@@ -170,10 +170,11 @@ class SystemSpec:
         return str(path if path.is_absolute() else (self.base_dir / path))
 
 
-def _flat_items(value) -> list:
-    """A start value's scalars: itself, or every item of a (nested) list for an array."""
-    if isinstance(value, list):
-        return [v for item in value for v in _flat_items(item)] if value else []
+def flat_items(value) -> list:
+    """A start value's scalars: itself, or every item of a (nested) list for an array, in
+    row-major order."""
+    if isinstance(value, (list, tuple)):
+        return [v for item in value for v in flat_items(item)]
     return [value]
 
 
@@ -235,7 +236,7 @@ def parse_system(data: dict, base_dir: Path, source: str) -> SystemSpec:
             problems.append(f"{where}: start must be a table of variable = value")
             start = {}
         for variable, value in start.items():
-            items = _flat_items(value)
+            items = flat_items(value)
             if any(isinstance(v, float) and not math.isfinite(v) for v in items):
                 problems.append(f"{where}: start value {variable} = {value!r} is not finite")
             elif not items or not all(isinstance(v, (int, float, bool, str)) for v in items):

@@ -14,7 +14,7 @@ from pathlib import Path
 from cosim.errors import ConnectionCheckError, SystemDescriptionError, did_you_mean
 from cosim.fmi import Component, open_fmu_component
 from cosim.fmi.builtin import BUILTIN_PREFIX, resolve_builtin
-from cosim.system.spec import ConnectionSpec, SystemSpec
+from cosim.system.spec import ConnectionSpec, SystemSpec, flat_items
 
 __all__ = ["TYPE_GROUPS", "SETTABLE", "open_components", "check_start_values", "check_connections", "derive_order",
            "resolve_order", "check_capabilities", "check_system", "expanded_start", "expand_array_connections"]
@@ -55,10 +55,6 @@ def _is_hex(text: str) -> bool:
     return True
 
 
-def _flat(value) -> list:
-    return [v for item in value for v in _flat(item)] if isinstance(value, (list, tuple)) else [value]
-
-
 def expanded_start(start: dict, component: Component) -> dict:
     """Start values with each whole-array value (a list, nested for more dimensions, in
     row-major order) spread over the array's elements ``name[i]``, ``name[i,j]``; anything
@@ -66,8 +62,8 @@ def expanded_start(start: dict, component: Component) -> dict:
     arrays = getattr(component, "arrays", {})
     expanded = {}
     for name, value in start.items():
-        if name in arrays and isinstance(value, (list, tuple)) and len(_flat(value)) == len(arrays[name][1]):
-            expanded.update(zip(arrays[name][1], _flat(value)))
+        if name in arrays and isinstance(value, (list, tuple)) and len(flat_items(value)) == len(arrays[name][1]):
+            expanded.update(zip(arrays[name][1], flat_items(value)))
         else:
             expanded[name] = value
     return expanded
