@@ -1,8 +1,10 @@
 """The monolithic reference against the analytic passive hopper, and force = passive undisturbed.
 
 The reference runs Radau at rtol 1e-10, atol 1e-12 with events located by scipy's root finder
-on the dense output; its global error over three hops is about 1e-9 in time and state (checked
-below by the energy drift of the conservative passive runs), so analytic comparisons use 1e-7.
+on the dense output. The analytic values are computed here in closed form (MODEL.md sections 2
+and 4), not taken from the code under test, and compared at the solver's own accuracy: 1e-7 N on
+peak forces (2e-10 of 500 N), 1e-9 s on durations and lags, 1e-9 m on apex heights. MODEL.md's
+rounded figures are checked against the same closed form to the digits it prints.
 """
 
 import math
@@ -19,6 +21,31 @@ from plant import PlantParameters
 
 NOMINAL = NominalHopper()
 T = NOMINAL.period
+M, G, K, LEG, Y0 = 10.0, 9.81, 1.0e4, 0.15, 0.2275
+
+
+def _passive_stance(fall_height: float, stiffness: float) -> tuple[float, float, float]:
+    """Peak force [N], stance duration [s] and fall time [s] of a passive stance after a fall of
+    ``fall_height`` [m] onto a leg of series stiffness ``stiffness`` [N/m] (MODEL.md section 2)."""
+    v = math.sqrt(2.0 * G * fall_height)
+    w = math.sqrt(stiffness / M)
+    x_static = G / w**2
+    amplitude, phase = math.hypot(x_static, v / w), math.atan2(x_static, v / w)
+    return stiffness * (x_static + amplitude), (math.pi + 2.0 * phase) / w, math.sqrt(2.0 * fall_height / G)
+
+
+PEAK, STANCE, FALL = _passive_stance(Y0 - LEG, K)
+PERIOD = 2.0 * FALL + STANCE
+DROP_PEAK, DROP_STANCE, DROP_FALL = _passive_stance(Y0 - LEG + 0.05, K)
+SOFT_PEAK, SOFT_STANCE, _ = _passive_stance(Y0 - LEG, 1.0 / (1.0 / K + 1.0e-4))
+DROP_LAG = 2.0 * DROP_FALL + DROP_STANCE - PERIOD  # the dropped hop's apex-to-apex time, minus T
+SOFT_LAG = SOFT_STANCE - STANCE  # every soft stance is longer by this
+
+
+def test_model_md_figures_are_the_closed_form_rounded():
+    assert (round(FALL, 7), round(STANCE, 7), round(PERIOD, 7), round(PEAK, 4)) == (0.1256989, 0.1149335, 0.3663312, 500.1928)
+    assert (round(DROP_PEAK, 1), round(DROP_STANCE, 4), round(DROP_LAG * 1e3, 2)) == (607.8, 0.1116, 67.72)
+    assert (round(SOFT_PEAK, 1), round(SOFT_STANCE, 4), round(SOFT_LAG * 1e3, 2)) == (390.8, 0.1711, 56.14)
 
 
 @pytest.fixture(scope="module")
@@ -33,16 +60,17 @@ def runs():
 
 def test_passive_reference_matches_the_analytic_values(runs):
     expected = {
-        "undisturbed": ([500.1928] * 3, [NOMINAL.stance_duration] * 3, [0.0, 0.0]),
-        "drop": ([500.1928, 607.8, 500.1928], [NOMINAL.stance_duration, 0.1116, NOMINAL.stance_duration], [0.0, 0.06772]),
-        "soft": ([500.1928, 390.8, 390.8], [NOMINAL.stance_duration, 0.1711, 0.1711], [0.0, 0.05614]),
+        "undisturbed": ([PEAK] * 3, [STANCE] * 3, [0.0, 0.0]),
+        "drop": ([PEAK, DROP_PEAK, PEAK], [STANCE, DROP_STANCE, STANCE], [0.0, DROP_LAG]),
+        "soft": ([PEAK, SOFT_PEAK, SOFT_PEAK], [STANCE, SOFT_STANCE, SOFT_STANCE], [0.0, SOFT_LAG]),
     }
     for name, (peaks, stances, lags) in expected.items():
         metrics = compute_metrics(runs[name, "passive"], NOMINAL)
         hops = metrics.hops[:3]
-        assert [h.peak_force for h in hops] == pytest.approx(peaks, abs=0.05), name
-        assert [h.stance_duration for h in hops] == pytest.approx(stances, abs=5e-5), name
-        assert [h.apex_lag for h in hops[:2]] == pytest.approx(lags, abs=5e-6), name
+        assert [h.peak_force for h in hops] == pytest.approx(peaks, rel=0, abs=1e-7), name
+        assert [h.stance_duration for h in hops] == pytest.approx(stances, rel=0, abs=1e-9), name
+        assert [h.apex_lag for h in hops[:2]] == pytest.approx(lags, rel=0, abs=1e-9), name
+        assert [h.apex_height for h in hops[:2]] == pytest.approx([Y0, Y0], rel=0, abs=1e-9), name
 
 
 def test_passive_reference_conserves_energy(runs):
@@ -103,3 +131,53 @@ def test_reference_refuses_inconsistent_arguments():
         simulate_reference(PlantParameters(motor_locked=True), scenario("drop"), ForceControllerParameters(), 1.0)
     with pytest.raises(ValueError, match="stop_time"):
         simulate_reference(PlantParameters(motor_locked=True), scenario("drop"), None, math.nan)
+
+
+def _reference_imports() -> dict[str, set[str]]:
+    """Names the reference package imports from each physics package, read from its source."""
+    import ast
+    from pathlib import Path
+
+    import cosim.analysis.reference as package
+
+    imported: dict[str, set[str]] = {}
+    for path in Path(package.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] in ("plant", "controller", "ground"):
+                imported.setdefault(node.module, set()).update(alias.name for alias in node.names)
+            elif isinstance(node, ast.Import):
+                assert not any(a.name.split(".")[0] in ("plant", "controller", "ground") for a in node.names), path
+    return imported
+
+
+def test_reference_imports_only_parameter_records_from_the_code_it_checks():
+    assert _reference_imports() == {
+        "plant": {"PlantParameters"}, "controller": {"ForceControllerParameters"}, "ground": {"GroundSchedule"},
+    }
+
+
+def test_reference_runs_none_of_the_code_it_checks(monkeypatch):
+    """With the plant's stepper, the controller's law and profile and the ground's player all
+    made to fail when used, the reference gives the same numbers: it reads parameter records
+    and the schedule's data only, so an error in those packages cannot hide in it."""
+    import controller
+    import ground
+    import plant
+
+    schedule, parameters = scenario("drop"), ForceControllerParameters()
+    before = simulate_reference(PlantParameters(), schedule, parameters, 1.2 * T)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the reference ran code it is meant to check")
+
+    for cls in (controller.ForceController, controller.NominalHopper, ground.GroundModel, plant.HopperPlant):
+        for name, member in list(vars(cls).items()):
+            if callable(member) or isinstance(member, property) or hasattr(member, "__set_name__"):
+                monkeypatch.setattr(cls, name, refuse if callable(member) else property(refuse))
+    for name in ("nominal", "with_bandwidths"):
+        monkeypatch.setattr(ForceControllerParameters, name, refuse)
+    monkeypatch.setattr(controller, "critically_damped_gains", refuse)
+    after = simulate_reference(PlantParameters(), schedule, parameters, 1.2 * T)
+    assert after.columns.keys() == before.columns.keys()
+    for name, values in before.columns.items():
+        np.testing.assert_array_equal(after[name], values, err_msg=name)

@@ -49,8 +49,8 @@ def result_columns(
         control = np.empty_like(force)
         for i, (t, mode) in enumerate(zip(time, modes)):
             target, target_rate = ode.desired_force(mode, t)
-            raw = law.torque_law(mode.control, target, target_rate, deflection[i], rate[i], theta[i], omega[i])
-            torque[i] = law.saturate(raw)
+            raw = law.torque(mode.control, target, target_rate, deflection[i], rate[i], theta[i], omega[i])
+            torque[i] = law.clip(raw)
             desired[i] = max(target, 0.0)
             control[i] = mode.control
         power = torque * omega

@@ -3,14 +3,17 @@ written out as one ODE in the state (y, y', theta, theta', motor work), mode by 
 
 A :class:`Mode` is what stays fixed over one integration segment (contact, control branch,
 saturation, the ground surface, the stance window); within a segment the right-hand side is
-smooth, and :class:`HopperOde` gives it with its analytic Jacobian.
+smooth, and :class:`HopperOde` gives it with its analytic Jacobian. The plant's equations are
+written out here, the controller's and the nominal profile's in :mod:`.law`: nothing of the
+exact stepper, the controller package's law or the ground package's player runs in the reference.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from controller import FLIGHT_MODE, FORCE_MODE, ForceController, ForceControllerParameters
+from controller import ForceControllerParameters
+from cosim.analysis.reference.law import FLIGHT, FORCE, ThesisLaw
 from plant import PlantParameters
 
 __all__ = ["LOOK_AHEAD", "Mode", "HopperOde"]
@@ -52,7 +55,7 @@ class HopperOde:
         self.rest = plant.actuator_rest_length + plant.spring_rest_length
         self.locked = plant.motor_locked
         self.limit = plant.motor_torque_limit
-        self.law = ForceController(controller) if controller is not None else None
+        self.law = ThesisLaw(controller) if controller is not None else None
 
     def toe_height(self, s: np.ndarray) -> float:
         """Height of the unloaded toe [m] (only meaningful in flight)."""
@@ -77,7 +80,7 @@ class HopperOde:
         """The continuous law's torque before saturation [N.m]."""
         x, xdot = self.measurements(mode, s)
         desired, desired_rate = self.desired_force(mode, t)
-        return self.law.torque_law(mode.control, desired, desired_rate, x, xdot, s[2], s[3])
+        return self.law.torque(mode.control, desired, desired_rate, x, xdot, s[2], s[3])
 
     def applied_torque(self, mode: Mode, t: float, s: np.ndarray) -> float:
         """The torque the motor applies in this segment [N.m] (0 with no controller)."""
@@ -103,18 +106,14 @@ class HopperOde:
         jac[1, 0], jac[1, 2] = -k_e / self.m, self.rho * k_e / self.m
         if self.locked:
             return jac
-        # d tau / d (y, v, theta, omega) of the law in this segment's branch.
+        # d tau / d (y, v, theta, omega) of the law in this segment's branch, by the chain rule
+        # through the measurements: x = (k_e/k) d with d' = -y' + rho theta'.
         grad = np.zeros(4)
         if self.law is not None and not mode.saturation:
-            p = self.law.parameters
-            if mode.control == FORCE_MODE:
-                per_force = 1.0 / (self.rho * p.spring_stiffness)
-                grad[0] = (-self.rho + p.force_kp * per_force) * k_e
-                grad[2] = -self.rho * grad[0]
-                grad[1] = p.force_kd * per_force * k_e
-                grad[3] = -self.rho * grad[1]
-            else:
-                grad[2], grad[3] = -p.retract_kp, -p.retract_kd
+            per_x, per_rate, per_theta, per_omega = self.law.gradient(mode.control)
+            ratio = k_e / self.k
+            grad[:] = (-ratio * per_x, -ratio * per_rate, self.rho * ratio * per_x + per_theta,
+                       self.rho * ratio * per_rate + per_omega)
         tau = self.applied_torque(mode, t, s)
         jac[2, 3] = 1.0
         jac[3, :4] = grad / self.inertia
@@ -128,22 +127,20 @@ class HopperOde:
         """Nominal touchdown time of the stance window holding ``t_mid`` [s], None outside one."""
         if self.law is None:
             return None
-        nominal = self.law.nominal
-        start = nominal.touchdown_time(int(t_mid // nominal.period) + 1)
-        return start if start < t_mid < start + nominal.stance_duration else None
+        return self.law.nominal.window_start(t_mid)
 
     def control_mode(self, contact: bool, window_start: float | None) -> int:
         """The law's branch: force mode in contact or inside a nominal stance window."""
         if self.law is None:
-            return FLIGHT_MODE
-        return FORCE_MODE if contact or window_start is not None else FLIGHT_MODE
+            return FLIGHT
+        return FORCE if contact or window_start is not None else FLIGHT
 
     def desired_force(self, mode: Mode, t: float) -> tuple[float, float]:
         """Nominal toe force [N] and its rate [N/s] at ``t``."""
         if mode.window_start is None:
             return 0.0, 0.0
         s = t - mode.window_start
-        return self.law.nominal.stance_force(s), self.law.nominal.stance_force_rate(s)
+        return self.law.nominal.force(s), self.law.nominal.force_rate(s)
 
     def ahead(self, mode: Mode, t: float, s: np.ndarray) -> np.ndarray:
         """The state a hair (:data:`LOOK_AHEAD`) later along the right-hand side: mode decisions are
@@ -153,7 +150,7 @@ class HopperOde:
 
     def contact_after(self, t: float, s: np.ndarray, height: float, compliance: float) -> bool:
         """Whether the toe is loaded just after ``t`` on the given surface."""
-        probe = Mode(False, FLIGHT_MODE, 0, height, compliance)
+        probe = Mode(False, FLIGHT, 0, height, compliance)
         return self.overlap(probe, s) + LOOK_AHEAD * (-s[1] + self.rho * s[3]) > 0.0
 
     def saturation_after(self, mode: Mode, t: float, s: np.ndarray) -> int:

@@ -1,7 +1,9 @@
 """Monolithic reference: plant, ground and continuous controller in one stiff ODE.
 
 This is an *independent* check of everything else, as the thesis simulated with ode15s: the
-equations of MODEL.md are written out here again (not taken from the exact stepper; :mod:`.model`), solved by
+equations of MODEL.md are written out here again (the plant's in :mod:`.model`, not taken from
+the exact stepper; the controller's in :mod:`.law`, the ground's in :mod:`.terrain`, not taken
+from the packages they check, of which only parameter records are read), solved by
 ``scipy.integrate.solve_ivp`` with the Radau method at tight tolerances, and every place where
 the right-hand side changes form ends an integration segment at a located event:
 
@@ -27,8 +29,9 @@ from controller import ForceControllerParameters
 from cosim.analysis.reference.columns import result_columns
 from cosim.analysis.reference.events import make_events
 from cosim.analysis.reference.model import LOOK_AHEAD, HopperOde, Mode
+from cosim.analysis.reference.terrain import Terrain
 from cosim.result import ResultEvent, SimulationResult
-from ground import GroundModel, GroundSchedule
+from ground import GroundSchedule
 from plant import PlantParameters
 
 __all__ = ["ReferenceOptions", "simulate_reference"]
@@ -60,26 +63,26 @@ class _Contact:
 
     def __init__(self, ode: HopperOde, schedule: GroundSchedule, state: np.ndarray, events: list[ResultEvent]) -> None:
         self.ode, self.events = ode, events
-        self.ground = GroundModel(schedule)
-        surface = self.ground.surface
-        self.contact = ode.contact_after(0.0, state, surface.height, surface.compliance)
-        self.surface = self.ground.update(0.0, self.contact, ode.toe_height(state))
+        self.ground = Terrain(schedule)
+        self.contact = ode.contact_after(0.0, state, self.ground.height, self.ground.compliance)
+        self.ground.play(0.0, self.contact, ode.toe_height(state))
 
     def settle(self, t: float, s: np.ndarray) -> None:
         """Switch contact if the state is about to cross the surface, then play the ground."""
-        ode = self.ode
-        now = ode.contact_after(t, s, self.surface.height, self.surface.compliance)
+        ode, ground = self.ode, self.ground
+        now = ode.contact_after(t, s, ground.height, ground.compliance)
         if now != self.contact:
             self.contact = now
+            ground.liftoffs += not now
             self.events.append(ResultEvent("touchdown" if self.contact else "liftoff", t, "reference"))
-        self.surface = self.ground.update(t, self.contact, ode.toe_height(s) + LOOK_AHEAD * (s[1] - ode.rho * s[3]))
+        ground.play(t, self.contact, ode.toe_height(s) + LOOK_AHEAD * (s[1] - ode.rho * s[3]))
 
     def mode_after(self, t: float, s: np.ndarray) -> Mode:
         """The segment mode that starts at ``t`` in state ``s``."""
         ode = self.ode
         window = ode.window_of(t + LOOK_AHEAD)
-        mode = Mode(self.contact, ode.control_mode(self.contact, window), 0, self.surface.height,
-                    self.surface.compliance, window)
+        mode = Mode(self.contact, ode.control_mode(self.contact, window), 0, self.ground.height,
+                    self.ground.compliance, window)
         mode.saturation = ode.saturation_after(mode, t, s)
         return mode
 
@@ -90,8 +93,8 @@ def _boundaries(ode: HopperOde, schedule: GroundSchedule, stop_time: float) -> l
     if ode.law is not None:
         nominal = ode.law.nominal
         hop = 1
-        while nominal.touchdown_time(hop) < stop_time:
-            boundaries.update((nominal.touchdown_time(hop), nominal.liftoff_time(hop)))
+        while nominal.touchdown(hop) < stop_time:
+            boundaries.update((nominal.touchdown(hop), nominal.touchdown(hop) + nominal.stance))
             hop += 1
     return sorted(b for b in boundaries if 0.0 < b < stop_time) + [float(stop_time)]
 
@@ -155,7 +158,7 @@ def simulate_reference(
             break
         segment_end = boundaries[next_boundary]
         mode = run.mode_after(t, state)
-        functions, kinds = make_events(ode, mode, t, run.ground.pending_height())
+        functions, kinds = make_events(ode, mode, t, run.ground.waiting_height())
         solution = _integrate(
             lambda time_, s_: ode.rhs(time_, s_, mode), lambda time_, s_: ode.jacobian(time_, s_, mode),
             t, segment_end, state, functions, options,
