@@ -21,6 +21,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from support.readme_figures import check_readme_figures
+
 README = Path(__file__).resolve().parents[2] / "README.md"
 _INSTALL = re.compile(r"^python3 -m venv \S+ && \. \S+/bin/activate && pip install \S+ && ")
 
@@ -96,3 +98,6 @@ def test_every_readme_command_runs_as_written(tmp_path, built_fmus):
     for name in ("reproduction/report.md", "build/fmus/HopperPlant.fmu", "sens/sensitivity.csv", "grid/sweep.csv",
                  "terrain/sweep.csv", "soft.ssp", "drop.csv", "soft.csv", "plant.csv"):
         assert (folder / name).exists(), name
+    # And the figures the README quotes are what those commands wrote (tests/support/readme_figures.py).
+    mismatches = check_readme_figures(README.read_text(), folder)
+    assert not mismatches, "\n".join(mismatches)

@@ -7,8 +7,12 @@ at h/2 is about the difference between the runs at h and h/2 (a factor 2 covers 
 order anywhere in 0.6 to 1.6).
 """
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
+from support.readme_figures import reads_as
 
 from controller import NominalHopper
 from cosim.analysis.cases import reference_case
@@ -17,6 +21,7 @@ from cosim.analysis.reference import simulate_reference
 from cosim.engine.master import Master
 from cosim.system.presets import prepare_system
 
+README = Path(__file__).resolve().parents[2] / "README.md"
 NOMINAL = NominalHopper()
 T = NOMINAL.period
 
@@ -81,6 +86,11 @@ def test_gauss_seidel_is_no_worse_than_jacobi(built_fmus):
         y_reference = np.interp(result.time, reference.time, reference["plant.body_height"])
         errors[coupling] = np.abs(result["plant.body_height"] - y_reference).max()
     assert errors["gauss-seidel"] <= errors["jacobi"], errors
+    # The README quotes both, as printed there (rounded to its digits).
+    quoted = re.search(r"max CoM error ([\d.]+) mm against ([\d.]+) mm on the soft run at 1 ms", README.read_text())
+    assert quoted, "the README no longer quotes the Gauss-Seidel and Jacobi errors"
+    assert reads_as(quoted.group(1), 1e3 * errors["gauss-seidel"]), (quoted.group(0), errors)
+    assert reads_as(quoted.group(2), 1e3 * errors["jacobi"]), (quoted.group(0), errors)
 
 
 def test_swapping_the_controller_is_one_option(built_fmus, tmp_path):
