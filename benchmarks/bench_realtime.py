@@ -12,6 +12,7 @@ Target: the force-controlled hopper at least 20 times faster than real time at 1
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 from _common import best_of, machine
 
@@ -22,6 +23,12 @@ from cosim.system.presets import prepare_system
 
 SCENARIOS = ("undisturbed", "drop", "soft")
 CONTROLLERS = ("passive", "force")
+
+
+def with_slower(system, name: str, multiple: int):
+    """``system`` with instance ``name`` stepped every ``multiple`` base steps."""
+    return replace(system, components=tuple(replace(c, step_multiple=multiple) if c.name == name else c
+                                            for c in system.components))
 
 
 def stepping_time(system) -> float:
@@ -61,6 +68,12 @@ def main() -> None:
     print("force-controlled soft run at 1 kHz, by coupling (both compiled; the last column the Python pass):")
     for coupling in ("gauss-seidel", "jacobi"):
         report(f"soft/force {coupling}", prepare_system("soft", "force", step_size=1e-3, coupling=coupling), "1 kHz", 7)
+    print()
+    print("force-controlled soft run, base step 1 ms, the controller stepped every base step or every 2nd (500 Hz):")
+    for coupling in ("gauss-seidel", "jacobi"):
+        for multiple in (1, 2):
+            system = with_slower(prepare_system("soft", "force", step_size=1e-3, coupling=coupling), "controller", multiple)
+            report(f"{coupling} x{multiple}", system, "1 kHz", 7)
     print()
     print("co-simulation (1 kHz, whole run) against the monolithic reference (Radau, rtol 1e-10):")
     for scenario in SCENARIOS:

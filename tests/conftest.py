@@ -1,5 +1,6 @@
 """Shared fixtures: the FMUs are built once per test session into a temporary folder."""
 
+import sys
 from pathlib import Path
 
 import pytest
@@ -11,12 +12,18 @@ def pytest_sessionfinish(session, exitstatus):
     _EXIT_STATUS["code"] = int(exitstatus)
 
 
+def _pytest_is_the_program() -> bool:
+    program = Path(sys.argv[0])
+    return program.name in ("pytest", "py.test") or (program.name == "__main__.py" and program.parent.name == "pytest")
+
+
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
     """Leave the test process as the CLI leaves (see cosim.cli.exit_skipping_library_destructors):
     pythonfmu 0.7's exit-time destructor can corrupt the heap of a process that loaded its FMUs,
-    which then aborts after every result was reported."""
-    if "code" in _EXIT_STATUS:
+    which then aborts after every result was reported. Only when pytest is the program: a tool
+    that runs ``pytest.main`` in its own process (mutmut, an IDE) keeps its process."""
+    if "code" in _EXIT_STATUS and _pytest_is_the_program():
         from cosim.cli import exit_skipping_library_destructors
 
         exit_skipping_library_destructors(_EXIT_STATUS["code"])

@@ -21,10 +21,11 @@ takes its inputs at the start of its step and holds them; one with direct feedth
 controller) is stepped when its step ends, so with Gauss-Seidel it samples its inputs at that
 instant and acts as a zero-delay sampled controller of period m * step.
 
-Speed: a single-rate Gauss-Seidel run of FMUs (the usual case) is stepped by a compiled
-pass (:mod:`cosim.engine.stepping.compiled`) that makes the FMI calls from C, many base steps per call from
-Python, with the same values and call order as the Python pass; every other case, and any
-machine without a C compiler, uses the Python pass.
+Speed: a run of FMUs, in either coupling, single- or multi-rate, is stepped by a compiled pass
+(:mod:`cosim.engine.stepping.compiled`) that makes the FMI calls from C, many base steps per
+call from Python, with the same values and call order as the Python pass. A per-step time
+limit, discard retries, String or Binary outputs, and a machine without a C compiler use the
+Python pass; the result's ``metadata["stepping"]`` says which ran, and why.
 
 Every instance is freed whatever happens; a failed run raises :class:`StepFailedError`
 carrying the samples up to the last good communication point.
@@ -140,6 +141,8 @@ class Master:
         self._use_compiled = compiled
         self.stepping = "python"
         """``compiled`` or ``python``: which pass steps the run (known after :meth:`initialize`)."""
+        self.stepping_reason: str | None = None
+        """Why the Python pass steps the run, when it does."""
         if discard_retries:
             problems = [f"{c.name} cannot save its state (canGetAndSetFMUstate)" for c in self.components.values() if not c.can_save_state]
             problems += [f"{c.name} has step_multiple {c.step_multiple}" for c in system.components if c.step_multiple != 1]
@@ -199,8 +202,9 @@ class Master:
                 port.write(input_values(port, self.published))
                 self.published[name] = port.read()
         self.hoisted = hoisted_pass(self)
-        self.compiled = compiled_pass(self) if self._use_compiled else None
+        self.compiled, why = compiled_pass(self) if self._use_compiled else (None, "compiled=False was asked for")
         self.stepping = "compiled" if self.compiled is not None else "python"
+        self.stepping_reason = why
         self.recorder = Recorder(self.column_names(), self.steps + 1)
         # String and Binary outputs: text columns read at every recorded point (the Python pass only).
         self.text_columns = [f"{spec.name}.{name}" for spec in self.system.components for name in self.ports[spec.name].texts]
@@ -340,7 +344,8 @@ class Master:
         if self.recorder is None:
             return Recorder([], 0).result(False, {})
         metadata = {"coupling": self.coupling, "step_size": self.step_size, "order": list(self.order),
-                    "warnings": list(self.warnings), "stepping": self.stepping}
+                    "warnings": list(self.warnings),
+                    "stepping": self.stepping if self.stepping_reason is None else f"python: {self.stepping_reason}"}
         if self.terminated_by is not None:
             metadata["terminated_by"] = dict(self.terminated_by)
         result = self.recorder.result(self.index >= self.steps or self.terminated_by is not None, metadata)

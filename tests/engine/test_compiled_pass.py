@@ -152,20 +152,67 @@ def test_step_by_step_and_mixed_use_matches_one_run():
     assert identical(master.result(), reference)
 
 
-def test_where_the_compiled_pass_does_not_apply_the_python_pass_runs(monkeypatch):
+def multi_rate(multiples: dict[str, int], **options):
+    """The hopper-like system with ``{instance: step_multiple}``."""
     from dataclasses import replace
 
+    spec, parts = hopper_like(**options)
+    components = tuple(replace(c, step_multiple=multiples.get(c.name, 1)) for c in spec.components)
+    return replace(spec, components=components), parts
+
+
+# Controller (feedthrough: stepped when its step ends) and plant (stepped at its start) slower
+# than the base step, alone or both, with steps that do not divide the run (the last is cut).
+MULTIPLES = pytest.mark.parametrize("multiples", [{"controller": 2}, {"plant": 3}, {"controller": 4, "plant": 3}],
+                                    ids=["controller-2", "plant-3", "controller-4-plant-3"])
+
+
+@MULTIPLES
+@COUPLINGS
+def test_multi_rate_systems_are_stepped_compiled_and_match_bit_for_bit(multiples, coupling):
+    (fast, fast_parts, fast_result, _, _), (_, slow_parts, slow_result, _, _) = both(
+        lambda: multi_rate(multiples, coupling=coupling))
+    assert fast_result.metadata["stepping"] == "compiled" and identical(fast_result, slow_result) and fast_result.complete
+    for name in fast_parts:
+        assert fast_parts[name].calls == slow_parts[name].calls
+        assert fast_parts[name].steps == slow_parts[name].steps
+    # Each component stepped at its own rate (the last step is shortened to the stop time).
+    assert len(fast_parts["plant"].steps) == math.ceil(77 / multiples.get("plant", 1))
+    assert fast_parts["controller"].steps[0][1] == pytest.approx(0.013 * multiples.get("controller", 1))
+
+
+@MULTIPLES
+@COUPLINGS
+def test_multi_rate_warnings_and_failures_match(multiples, coupling):
+    def warning():
+        return multi_rate(multiples, plant={"status_at": {0.3: 1, 0.4: 0}}, controller={"status_at": {0.35: 1, 0.36: 0}},
+                          coupling=coupling)
+
+    (fast, _, fast_result, _, _), (slow, _, slow_result, _, _) = both(warning)
+    assert identical(fast_result, slow_result) and fast.warnings == slow.warnings and fast.warnings
+    for options in ({"plant": {"fail_at": 0.5}}, {"controller": {"get_status_at": {0.5: 2}}},
+                    {"controller": {"set_status_at": {0.5: 3}}}):
+        (_, fast_parts, fast_result, fast_error, _), (_, slow_parts, slow_result, slow_error, _) = both(
+            lambda: multi_rate(multiples, coupling=coupling, **options))
+        assert (fast_error.instance, fast_error.call, fast_error.time, fast_error.status) == \
+               (slow_error.instance, slow_error.call, slow_error.time, slow_error.status), options
+        assert identical(fast_result, slow_result) and not fast_result.complete, options
+        for name in fast_parts:
+            assert fast_parts[name].calls == slow_parts[name].calls, options
+
+
+def test_where_the_compiled_pass_does_not_apply_the_result_says_why(monkeypatch):
     spec, parts = hopper_like()
-    multi_rate = replace(spec, components=(replace(spec.components[0], step_multiple=2), spec.components[1]))
-    master = Master(multi_rate, parts)
-    master.initialize()
-    assert master.stepping == "python"
-    master.close()
+    result = Master(spec, parts, step_timeout=5.0).run()
+    assert result.metadata["stepping"] == "python: a per-step time limit (only the Python pass can interrupt a doStep)"
+    spec, parts = hopper_like()
+    assert Master(spec, parts, compiled=False).run().metadata["stepping"] == "python: compiled=False was asked for"
     monkeypatch.setenv(native.DISABLE_VARIABLE, "0")
     spec, parts = hopper_like()
     master = Master(spec, parts)
     master.initialize()
     assert master.stepping == "python" and native.unavailable_reason() == f"{native.DISABLE_VARIABLE}=0"
+    assert master.result().metadata["stepping"] == f"python: no compiled pass on this machine ({native.DISABLE_VARIABLE}=0)"
     master.close()
 
 
@@ -178,7 +225,7 @@ def test_without_a_compiler_the_master_falls_back(monkeypatch, tmp_path):
     assert not list((tmp_path / "native").glob("*"))  # no half-written library left behind
     spec, parts = hopper_like()
     result = Master(spec, parts).run()
-    assert result.metadata["stepping"] == "python" and result.complete
+    assert result.metadata["stepping"].startswith("python: no compiled pass on this machine (compiling") and result.complete
 
 
 def test_a_fresh_cache_compiles_the_library(monkeypatch, tmp_path):
@@ -197,6 +244,20 @@ def test_the_reproduction_runs_match_bit_for_bit(built_fmus, scenario, controlle
     fast_result, slow_result = fast.run(), slow.run()
     assert fast.stepping == "compiled" and identical(fast_result, slow_result)
     assert fast.warnings == slow.warnings
+
+
+@pytest.mark.parametrize("controller", ["force", "force-c3"])
+@COUPLINGS
+def test_the_hopper_with_a_slower_controller_matches_bit_for_bit(built_fmus, controller, coupling):
+    from dataclasses import replace
+
+    build = next(iter(built_fmus.values())).parent
+    system = prepare_system("drop", controller, step_size=5e-4, coupling=coupling)
+    system = replace(system, components=tuple(replace(c, step_multiple=2 if c.name == "controller" else 1)
+                                              for c in system.components))
+    fast, slow = Master(system, build_dir=build), Master(system, build_dir=build, compiled=False)
+    fast_result, slow_result = fast.run(), slow.run()
+    assert fast.stepping == "compiled" and identical(fast_result, slow_result) and fast.warnings == slow.warnings
 
 
 def test_an_fmi3_system_is_compiled_too_and_matches(built_fmus):

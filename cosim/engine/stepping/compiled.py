@@ -1,9 +1,10 @@
-"""The compiled pass: single-rate Gauss-Seidel and Jacobi stepped from C, blocks of base steps per call.
+"""The compiled pass: Gauss-Seidel and Jacobi, single- and multi-rate, stepped from C, blocks of
+base steps per call.
 
 The C code (:mod:`cosim.engine.stepping.native`) makes the same sets, doSteps, gets, finite
-checks and recording as :func:`cosim.engine.stepping.single_rate.hoisted_pass`, in the same
-order and with the same arithmetic, through the FMUs' own entry points. Here: when it applies,
-and how its reports become the Python pass's warnings, errors and state.
+checks and recording as :func:`cosim.engine.stepping.general.iterate`, in the same order and
+with the same arithmetic, through the FMUs' own entry points. Here: when it applies (and why
+not, when it does not), and how its reports become the Python pass's warnings, errors and state.
 """
 
 from __future__ import annotations
@@ -21,27 +22,32 @@ __all__ = ["COMPILED_BLOCK", "compiled_pass", "run_compiled"]
 COMPILED_BLOCK = 512
 
 
-def compiled_pass(master):
-    """The compiled pass for ``master``'s system, or None where it does not apply (the reasons:
-    multi-rate, a step timeout or discard retries, String or Binary outputs, a component
-    without raw FMI entry points or exchanging 64-bit integers, no C compiler)."""
-    single_rate = all(port.multiple == 1 for port in master.ports.values())
-    if not single_rate or master.step_timeout or master.discard_retries or any(port.texts for port in master.ports.values()):
-        return None  # text outputs are read from Python at every point
+def compiled_pass(master) -> tuple[CompiledPass | None, str | None]:
+    """The compiled pass for ``master``'s system, or None and the reason it does not apply."""
+    if master.step_timeout:
+        return None, "a per-step time limit (only the Python pass can interrupt a doStep)"
+    if master.discard_retries:
+        return None, "discard retries (the Python pass saves every component's state at each step)"
     declared = [spec.name for spec in master.system.components]
     ports = master.ports
+    texts = [name for name in declared if ports[name].texts]
+    if texts:
+        return None, f"String or Binary outputs of {', '.join(texts)} (read from Python at every point)"
     calls = [ports[name].component.native_calls(ports[name].outputs, ports[name].inputs) for name in declared]
     if any(call is None for call in calls):
-        return None
+        without = [name for name, call in zip(declared, calls) if call is None]
+        return None, (f"no raw FMI entry points for {', '.join(without)} (not an FMU loaded by this master, "
+                      "or 64-bit integers exchanged)")
     library = native.load()
     if library is None:
-        return None
+        return None, f"no compiled pass on this machine ({native.unavailable_reason()})"
     kinds = [[TYPE_GROUPS[ports[name].component.variables[v].type] for v in ports[name].outputs] for name in declared]
     sources = [[(declared.index(instance), index, factor, offset, scaled)
                 for instance, index, factor, offset, scaled in ports[name].sources] for name in declared]
     jacobi = master.coupling == "jacobi"
     order = list(range(len(declared))) if jacobi else [declared.index(name) for name in master.order]
-    return CompiledPass(library, calls, kinds, sources, order, jacobi)
+    return CompiledPass(library, calls, kinds, sources, order, jacobi, [ports[name].multiple for name in declared],
+                        [ports[name].steps_at_end for name in declared]), None
 
 
 def run_compiled(master, count: int) -> None:
@@ -58,14 +64,26 @@ def run_compiled(master, count: int) -> None:
         count -= report.steps
         if report.code not in (DONE, WARNING) or (report.code == WARNING and master.stop_on_warning):
             _raise_failure(master, report, declared)
-        for index, name in enumerate(declared):
-            master.published[name] = compiled.published(index)
-            ports[name].last_end = master.index
-            ports[name].component.stepped_natively(master.time)
+        _take_state(master, declared)
         if report.code == WARNING:  # recorded after the step it happened in, in order
-            start = master.start + (master.index - 1) * master.step_size
-            for name in sorted((declared[i] for i in compiled.warned()), key=_stepping_order(master, declared).index):
-                record_warning(master.warnings, master.stop_on_warning, name, ports[name], start)
+            order = _stepping_order(master, declared)
+            for index, begin in sorted(compiled.warned(), key=lambda warned: order.index(declared[warned[0]])):
+                name = declared[index]
+                record_warning(master.warnings, master.stop_on_warning, name, ports[name], master.time_at(begin))
+
+
+def _take_state(master, declared: list[str]) -> None:
+    """The Python pass's run state from the compiled pass's: published and pending outputs,
+    each component's last step end and its clock."""
+    compiled, ports = master.compiled, master.ports
+    master.pending.clear()
+    for index, name in enumerate(declared):
+        master.published[name] = compiled.published(index)
+        pending = compiled.pending(index)
+        if pending is not None:
+            master.pending[name] = pending
+        ports[name].last_end = compiled.last_end(index)
+        ports[name].component.stepped_natively(master.time_at(ports[name].last_end))
 
 
 def _stepping_order(master, declared: list[str]) -> list[str]:
@@ -76,31 +94,31 @@ def _stepping_order(master, declared: list[str]) -> list[str]:
 def _raise_failure(master, report, declared: list[str]) -> None:
     """Raise what the Python pass raises for the failure ``report`` describes, leaving the
     components and published values as it leaves them: inside step ``master.index``, the
-    components before the failing one have stepped and published, the others have not."""
+    components due before the failing one have stepped (and published, with Gauss-Seidel),
+    the others have not."""
     compiled, ports = master.compiled, master.ports
-    start, end = master.start + master.index * master.step_size, master.time_at(master.index + 1)
     failing = declared[report.component]
     call = CALL_NAMES[report.call]
     last_row, column = master.recorder.last_row(), 1
-    order = _stepping_order(master, declared)
+    _take_state(master, declared)
     for index, name in enumerate(declared):
         width = len(ports[name].outputs)
-        stepped = order.index(name) < order.index(failing)
-        # Gauss-Seidel publishes each component as it steps; Jacobi publishes none until all did.
-        master.published[name] = (compiled.published(index) if stepped and not compiled.jacobi
-                                  else compiled.typed(index, last_row[column:column + width].tolist()))
+        # Jacobi publishes none until all stepped; the failing component's own outputs may be
+        # half read. Both keep what the last row recorded.
+        if compiled.jacobi or name == failing:
+            master.published[name] = compiled.typed(index, last_row[column:column + width].tolist())
         column += width
-        # The failing component's clock moved on if its doStep itself went through.
-        moved = stepped or (name == failing and report.code != TERMINATE and (report.code != FAILED or call == "get"))
-        ports[name].component.stepped_natively(end if moved else start)
-        if stepped:
-            ports[name].last_end = master.index + 1
+    # The failing component's clock moved on if its doStep itself went through.
+    moved = report.code != TERMINATE and (report.code != FAILED or call == "get")
+    ports[failing].component.stepped_natively(master.time_at(report.end if moved else report.begin))
     port = ports[failing]
     if report.code == FAILED:
         raise port.component.call_failed(call, report.status)
     if report.code == TERMINATE:
         raise port.component.termination_requested(report.status)
+    start = master.time_at(report.begin)
     if report.code == NON_FINITE:
-        fail_non_finite(failing, port, start, compiled.published(report.component))
+        fail_non_finite(failing, port, start, compiled.published(report.component) if report.end == master.index + 1
+                        else compiled.pending_values(report.component))
     record_warning(master.warnings, master.stop_on_warning, failing, port, start)  # with stop_on_warning: raises
     raise AssertionError(f"the compiled pass stopped with code {report.code} and no failure")

@@ -1,12 +1,17 @@
-/* The master's single-rate passes in C, Gauss-Seidel and Jacobi, for FMI 2.0 and FMI 3.0
- * co-simulation FMUs.
+/* The master's passes in C, Gauss-Seidel and Jacobi, single- and multi-rate, for FMI 2.0 and
+ * FMI 3.0 co-simulation FMUs.
  *
- * It does what the Python passes do per base step, in the same order and with the same
- * arithmetic: for each component in order (Gauss-Seidel's, or the declaration order for
- * Jacobi), set the inputs from the values published so far (Jacobi: published at the start
- * of the step), times factor plus offset where a connection scales, doStep, get the
- * outputs, check that the Real outputs are finite; then record a row (time, then every
- * component's outputs in declaration order). Doing this in C removes the Python glue and the
+ * It does what the general Python pass (cosim/engine/stepping/general.py) does per base step,
+ * in the same order and with the same arithmetic: for each component in order (Gauss-Seidel's,
+ * or the declaration order for Jacobi) that is due to step, set the inputs from the values
+ * published so far (Jacobi: published at the start of the step), times factor plus offset
+ * where a connection scales, doStep, get the outputs, check that the Real outputs are finite;
+ * then record a row (time, then every component's published outputs in declaration order).
+ *
+ * Multi-rate: a component with multiple m steps every m base steps. Without direct
+ * feedthrough it steps at the start of its step (from base step n to n + m) and its outputs
+ * are published at the end of base step n + m - 1; with direct feedthrough (Gauss-Seidel
+ * only) it steps when its step ends, from its last end to n + 1, and publishes at once. Doing this in C removes the Python glue and the
  * ctypes conversion around each of the FMI calls, which is most of the master's cost per step.
  *
  * The FMU functions are called through the pointers the FMU's own library exports, with the
@@ -66,6 +71,11 @@ typedef struct {
     const hc_group *set;
     int n_reals;
     const int *reals; /* positions of the Real outputs, for the finite check */
+    int multiple;      /* steps every multiple base steps */
+    int steps_at_end;  /* direct feedthrough: (Gauss-Seidel) stepped when its step ends */
+    long last_end;     /* base step its last completed step ended at */
+    long pending_end;  /* base step at whose end pending is published; -1 when none waits */
+    double *pending;   /* outputs of a step that ends after the current base step */
 } hc_component;
 
 typedef struct {
@@ -74,6 +84,8 @@ typedef struct {
     int call;      /* HC_CALL_* */
     int status;    /* the FMI status returned */
     long steps;    /* base steps completed and recorded */
+    long begin;    /* the failing (or warning) component's step: from base step begin ... */
+    long end;      /* ... to end */
 } hc_report;
 
 static int exchange(const hc_component *c, const hc_group *group)
@@ -139,7 +151,7 @@ static int set_inputs(const hc_component *c, const hc_component *all, const doub
     return 0;
 }
 
-static int get_outputs(const hc_component *c)
+static int get_outputs(const hc_component *c, double *into)
 {
     for (int g = 0; g < c->n_get; g++) {
         const hc_group *group = &c->get[g];
@@ -147,7 +159,7 @@ static int get_outputs(const hc_component *c)
         if (status > 1)
             return status;
         for (size_t j = 0; j < group->count; j++)
-            c->outputs[group->positions[j]] = load(group, j);
+            into[group->positions[j]] = load(group, j);
     }
     return 0;
 }
@@ -164,22 +176,54 @@ static int do_step(const hc_component *c, double time, double length, bool *term
     return ((hc_do_step2)c->do_step)(c->instance, time, length, 1);
 }
 
-static int all_finite(const hc_component *c)
+static int all_finite(const hc_component *c, const double *values)
 {
     for (int i = 0; i < c->n_reals; i++)
-        if (!isfinite(c->outputs[c->reals[i]]))
+        if (!isfinite(values[c->reals[i]]))
             return 0;
     return 1;
 }
 
+/* Time of sample k: start + k * step, the stop time at the end (Master.time_at). */
+static double time_at(long k, double start, double step, double stop, long total)
+{
+    return k >= total ? stop : start + (double)k * step;
+}
+
+/* Whether component c steps in base step n (from sample n to n + 1), and if so over which
+ * samples, *begin to *end. */
+static int due(const hc_component *c, long n, long total, int jacobi, long *begin, long *end)
+{
+    long m = c->multiple;
+    if (c->steps_at_end && !jacobi) {
+        if ((n + 1) % m != 0 && n + 1 != total)
+            return 0;
+        *begin = c->last_end, *end = n + 1;
+        return 1;
+    }
+    if (n % m != 0)
+        return 0;
+    *begin = n, *end = n + m < total ? n + m : total;
+    return 1;
+}
+
+static int failed(hc_report *report, int code, int component, int call, int status, long begin, long end)
+{
+    report->code = code, report->component = component, report->call = call, report->status = status;
+    report->begin = begin, report->end = end;
+    return code;
+}
+
 /* Step base steps first .. first + count - 1 of a grid of total steps (sample n at
  * start + n * step, the last at stop), recording one row per step into rows (width doubles
- * each: time, then the outputs of components 0 .. n_components - 1).
+ * each: time, then the published outputs of components 0 .. n_components - 1).
  *
  * order: the Gauss-Seidel order, as indices into components.
  * stop_on_warning: end at a doStep returning fmi2Warning (before its outputs are read).
- *   Otherwise the step is completed and recorded, warned[i] is set for each component i that
- *   warned in it, and hc_run returns HC_WARNING so the caller can record the warnings.
+ *   Otherwise the step is completed and recorded, warned[i] is set to 1 + the first sample of
+ *   the step in which component i warned, and hc_run returns HC_WARNING so the caller can
+ *   record the warnings.
+ * snapshot: NULL for Gauss-Seidel; for Jacobi, room for every output.
  * Returns report->code; report->steps is the number of steps completed and recorded.
  */
 int hc_run(hc_component *components, int n_components, const int *order, double start, double step,
@@ -195,48 +239,52 @@ int hc_run(hc_component *components, int n_components, const int *order, double 
     memset(warned, 0, sizeof(int) * (size_t)n_components);
     for (long k = 0; k < count; k++) {
         long n = first + k;
-        double time = start + (double)n * step;
-        double end = n + 1 >= total ? stop : start + (double)(n + 1) * step;
-        double length = end - time;
         if (snapshot) /* Jacobi: every input from the values at the start of the step */
             for (int i = 0; i < n_components; i++)
                 memcpy(snapshot + offsets[i], components[i].outputs, sizeof(double) * (size_t)components[i].n_outputs);
         for (int o = 0; o < n_components; o++) {
             int index = order[o];
             hc_component *c = &components[index];
+            long begin, end;
+            if (!due(c, n, total, snapshot != NULL, &begin, &end))
+                continue;
+            double time = time_at(begin, start, step, stop, total);
+            double length = time_at(end, start, step, stop, total) - time;
             int status = set_inputs(c, components, snapshot, offsets);
-            if (status > 1) {
-                report->code = HC_FAILED, report->component = index, report->call = HC_CALL_SET, report->status = status;
-                return report->code;
-            }
+            if (status > 1)
+                return failed(report, HC_FAILED, index, HC_CALL_SET, status, begin, end);
             bool terminate;
             status = do_step(c, time, length, &terminate);
-            if (status > 1) {
-                report->code = HC_FAILED, report->component = index, report->call = HC_CALL_DO_STEP, report->status = status;
-                return report->code;
-            }
-            if (terminate) {
-                report->code = HC_TERMINATE, report->component = index, report->call = HC_CALL_DO_STEP, report->status = status;
-                return report->code;
-            }
+            if (status > 1)
+                return failed(report, HC_FAILED, index, HC_CALL_DO_STEP, status, begin, end);
+            if (terminate)
+                return failed(report, HC_TERMINATE, index, HC_CALL_DO_STEP, status, begin, end);
             if (status == 1) {
-                report->code = HC_WARNING, report->component = index, report->call = HC_CALL_DO_STEP, report->status = 1;
+                failed(report, HC_WARNING, index, HC_CALL_DO_STEP, 1, begin, end);
                 if (stop_on_warning)
                     return report->code;
-                warned[index] = 1;
+                warned[index] = (int)begin + 1;
             }
-            status = get_outputs(c);
-            if (status > 1) {
-                report->code = HC_FAILED, report->component = index, report->call = HC_CALL_GET, report->status = status;
-                return report->code;
-            }
-            if (!all_finite(c)) {
-                report->code = HC_NON_FINITE, report->component = index, report->call = HC_CALL_GET, report->status = 0;
-                return report->code;
+            /* Published now if the step ends with this base step, else when it ends. */
+            double *into = end == n + 1 ? c->outputs : c->pending;
+            status = get_outputs(c, into);
+            if (status > 1)
+                return failed(report, HC_FAILED, index, HC_CALL_GET, status, begin, end);
+            if (!all_finite(c, into))
+                return failed(report, HC_NON_FINITE, index, HC_CALL_GET, 0, begin, end);
+            c->last_end = end;
+            if (into == c->pending)
+                c->pending_end = end;
+        }
+        for (int i = 0; i < n_components; i++) {
+            hc_component *c = &components[i];
+            if (c->pending_end == n + 1) {
+                memcpy(c->outputs, c->pending, sizeof(double) * (size_t)c->n_outputs);
+                c->pending_end = -1;
             }
         }
         double *row = rows + k * (long)width;
-        row[0] = end;
+        row[0] = time_at(n + 1, start, step, stop, total);
         int column = 1;
         for (int i = 0; i < n_components; i++) {
             memcpy(row + column, components[i].outputs, sizeof(double) * (size_t)components[i].n_outputs);

@@ -1,4 +1,5 @@
-"""The ctypes side of ``gauss_seidel.c``: the compiled single-rate Gauss-Seidel pass.
+"""The ctypes side of ``gauss_seidel.c``: the compiled pass (Gauss-Seidel and Jacobi, single-
+and multi-rate).
 
 :class:`CompiledPass` lays the master's wiring out as C structures once (value references,
 positions, connection sources and buffers), then runs any number of base steps in one call.
@@ -41,16 +42,19 @@ class _Component(ctypes.Structure):
                 ("scaled", ctypes.POINTER(ctypes.c_int)),
                 ("n_get", ctypes.c_int), ("get", ctypes.POINTER(_Group)),
                 ("n_set", ctypes.c_int), ("set", ctypes.POINTER(_Group)),
-                ("n_reals", ctypes.c_int), ("reals", ctypes.POINTER(ctypes.c_int))]
+                ("n_reals", ctypes.c_int), ("reals", ctypes.POINTER(ctypes.c_int)),
+                ("multiple", ctypes.c_int), ("steps_at_end", ctypes.c_int), ("last_end", ctypes.c_long),
+                ("pending_end", ctypes.c_long), ("pending", ctypes.POINTER(ctypes.c_double))]
 
 
 class StepReport(ctypes.Structure):
     """How a :meth:`CompiledPass.run` ended: ``code`` (DONE, FAILED, WARNING, NON_FINITE, TERMINATE), the
     ``component`` (declaration index), the ``call`` (index into CALL_NAMES), the FMI ``status``,
-    and the number of ``steps`` completed and recorded."""
+    the number of ``steps`` completed and recorded, and the samples ``begin`` to ``end`` of the
+    step of that component that failed or warned."""
 
     _fields_ = [("code", ctypes.c_int), ("component", ctypes.c_int), ("call", ctypes.c_int),
-                ("status", ctypes.c_int), ("steps", ctypes.c_long)]
+                ("status", ctypes.c_int), ("steps", ctypes.c_long), ("begin", ctypes.c_long), ("end", ctypes.c_long)]
 
 
 def _array(ctype, values):
@@ -58,7 +62,7 @@ def _array(ctype, values):
 
 
 class CompiledPass:
-    """The wiring of a single-rate Gauss-Seidel or Jacobi system, ready for ``hc_run``.
+    """The wiring of a Gauss-Seidel or Jacobi system, ready for ``hc_run``.
 
     Parameters
     ----------
@@ -74,19 +78,32 @@ class CompiledPass:
         The stepping order, as declaration indices (Jacobi: the declaration order).
     jacobi : bool
         Every input from the values published at the start of the step.
+    multiples : list of int, optional
+        Per component, the base steps per step of its own (all 1 by default).
+    steps_at_end : list of bool, optional
+        Per component, whether it has direct feedthrough (Gauss-Seidel steps it when its step
+        ends); all False by default.
     """
 
     def __init__(self, library: ctypes.CDLL, calls: list[NativeCalls], output_kinds: list[list[str]],
-                 sources: list[list[tuple[int, int, float, float, bool]]], order: list[int], jacobi: bool = False) -> None:
+                 sources: list[list[tuple[int, int, float, float, bool]]], order: list[int], jacobi: bool = False,
+                 multiples: list[int] | None = None, steps_at_end: list[bool] | None = None) -> None:
         self._run = library.hc_run
         self._run.restype = ctypes.c_int
         self._keep: list = []
         self.output_kinds = output_kinds
         self.width = 1 + sum(len(kinds) for kinds in output_kinds)
         self._outputs = [np.zeros(max(len(kinds), 1)) for kinds in output_kinds]
+        self._pending = [np.zeros(max(len(kinds), 1)) for kinds in output_kinds]
         self._components = (_Component * len(calls))()
+        multiples = multiples or [1] * len(calls)
+        steps_at_end = steps_at_end or [False] * len(calls)
         for index, (call, kinds, feeds) in enumerate(zip(calls, output_kinds, sources)):
-            self._components[index] = self._component(call, kinds, feeds, self._outputs[index])
+            component = self._component(call, kinds, feeds, self._outputs[index])
+            component.multiple, component.steps_at_end = multiples[index], int(steps_at_end[index])
+            component.last_end, component.pending_end = 0, -1
+            component.pending = self._pending[index].ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+            self._components[index] = component
         self._order = _array(ctypes.c_int, order)
         self._warned = _array(ctypes.c_int, [0] * len(calls))
         self.jacobi = jacobi
@@ -134,9 +151,23 @@ class CompiledPass:
         return [value if kind == "Real" else (value != 0.0) if kind == "Boolean" else int(value)
                 for value, kind in zip(values, self.output_kinds[index])]
 
-    def warned(self) -> list[int]:
-        """Declaration indices of the components whose doStep warned in the last step run."""
-        return [i for i in range(len(self.output_kinds)) if self._warned[i]]
+    def warned(self) -> list[tuple[int, int]]:
+        """``(declaration index, first sample of the step)`` of each component whose doStep
+        warned in the last base step run."""
+        return [(i, self._warned[i] - 1) for i in range(len(self.output_kinds)) if self._warned[i]]
+
+    def last_end(self, index: int) -> int:
+        """The base step at which component ``index``'s last completed step ended."""
+        return self._components[index].last_end
+
+    def pending(self, index: int) -> tuple[int, list] | None:
+        """``(end, outputs)`` of component ``index``'s step whose outputs are not published yet."""
+        end = self._components[index].pending_end
+        return None if end < 0 else (end, self.pending_values(index))
+
+    def pending_values(self, index: int) -> list:
+        """What component ``index`` last read into its buffer for steps that end later."""
+        return self.typed(index, self._pending[index].tolist())
 
     def run(self, start: float, step: float, stop: float, total: int, first: int, count: int,
             stop_on_warning: bool, rows: np.ndarray) -> StepReport:
