@@ -55,21 +55,37 @@ def save_figure(figure, path: str | os.PathLike) -> Path:
         plt.close(figure)
 
 
-def _column_text(column: np.ndarray) -> list[str]:
-    """A column's cells: a number as its shortest round-trip ``repr`` (deterministic: the same
-    run gives the same bytes), an integral one as an integer (``3``, not ``3.0``) while a
-    double holds it exactly (up to 2^53); text quoted by :func:`_quote`. Built for the whole
-    column at once: one Python call per value was most of the writer's time."""
+def _column_cells(column: np.ndarray) -> list[bytes]:
+    """A column's cells as UTF-8 bytes: a number as its shortest round-trip ``repr``
+    (deterministic: the same run gives the same bytes), an integral one as an integer (``3``,
+    not ``3.0``) while a double holds it exactly (up to 2^53); text quoted by :func:`_quote`.
+
+    Numbers are formatted a whole column at a time by orjson, whose digits are ``repr``'s
+    (shortest round trip, the nearest of the shortest) at some 30 times the speed. Its layout
+    differs from ``repr`` only below 1e-4 in magnitude (``0.00001`` and ``1.5e-7`` where repr
+    writes ``1e-05`` and ``1.5e-07``) and for NaN and infinities (``null``): those cells, and
+    the integral ones, are written by Python (a test compares both on millions of values).
+    """
     if column.dtype.kind in "OUS":
-        return [_quote(v) for v in column.tolist()]
-    text = list(map(repr, column.tolist()))
+        return [_quote(v).encode() for v in column.tolist()]
+    import orjson
+
+    column = np.ascontiguousarray(column, dtype=np.float64)
+    if not len(column):
+        return []
+    # Every cell orjson ends with ".0" is an integral value below 1e16: dropping the ".0" of all
+    # of them at once (one C-level replace) writes the integers.
+    text = orjson.dumps(column, option=orjson.OPT_SERIALIZE_NUMPY)[1:-1] + b","
+    cells = text.replace(b".0,", b",").split(b",")[:-1]
+    magnitude = np.abs(column)
     with np.errstate(invalid="ignore"):
-        integral = np.isfinite(column) & (column == np.trunc(column)) & (np.abs(column) <= 2**53)
-    if not integral.any():
-        return text
-    merged = np.array(text, dtype=object)
-    merged[integral] = list(map(str, column[integral].astype(np.int64).tolist()))
-    return merged.tolist()
+        integral = np.isfinite(column) & (column == np.trunc(column)) & (magnitude <= 2**53)
+        by_python = ~np.isfinite(column) | ((magnitude < 1e-4) & ~integral) | (~integral & (column == np.trunc(column)))
+    for index in np.flatnonzero(by_python).tolist():
+        cells[index] = repr(float(column[index])).encode()
+    for index in np.flatnonzero(integral & np.signbit(column) & (column == 0.0)).tolist():
+        cells[index] = b"0"  # -0.0 is the integer 0
+    return cells
 
 
 def _quote(text: str) -> str:
@@ -104,16 +120,13 @@ def write_csv_atomically(
     if len(lengths) > 1:
         raise ValueError(f"columns of unequal length {sorted(lengths)} for {path}")
 
-    texts = [_column_text(a) for a in arrays]  # whole columns at a time: C-level loops, no call per value
+    cells = [_column_cells(a) for a in arrays]  # whole columns at a time: C-level loops, no call per value
 
-    def write(binary: BinaryIO) -> None:
-        stream = io.TextIOWrapper(binary, newline="")
+    def write(stream: BinaryIO) -> None:
         if comment:
-            stream.write(comment + "\n")
-        stream.write(",".join(_quote(name) for name in names) + "\n")  # matrix[1,2] needs quotes
-        if texts and len(texts[0]):
-            stream.write("\n".join(map(",".join, zip(*texts))) + "\n")
-        stream.flush()
-        stream.detach()  # the binary stream is closed by replace_atomically
+            stream.write(comment.encode() + b"\n")
+        stream.write(",".join(_quote(name) for name in names).encode() + b"\n")  # matrix[1,2] needs quotes
+        if cells and len(cells[0]):
+            stream.write(b"\n".join(map(b",".join, zip(*cells))) + b"\n")
 
     return replace_atomically(path, write)

@@ -1,10 +1,12 @@
 """Result files: deterministic bytes, atomic writes, nothing half-written under the final name."""
 
+import math
 import os
 import signal
 import subprocess
 import time
 
+import numpy as np
 import pytest
 from support.commands import console
 
@@ -53,29 +55,36 @@ def test_an_interrupted_run_keeps_its_samples_marked_incomplete(tmp_path, env):
 
 
 def test_csv_writer_replaces_atomically(tmp_path, monkeypatch):
-    import io
-
-    import numpy as np
+    import builtins
 
     import cosim.files as result_module
 
     target = tmp_path / "r.csv"
     target.write_text("old, whole content\n")
-    real = io.TextIOWrapper
+    writes = []
 
-    class Interrupted(real):
-        writes = 0
+    class Interrupted:
+        """The temporary file, interrupted at its second write (as a Ctrl-C halfway through)."""
 
-        def write(self, text):
-            Interrupted.writes += 1
-            if Interrupted.writes > 1:
-                raise KeyboardInterrupt  # as a Ctrl-C halfway through the file
-            return super().write(text)
+        def __init__(self, stream):
+            self.stream = stream
 
-    monkeypatch.setattr(result_module.io, "TextIOWrapper", Interrupted)
+        def write(self, data):
+            writes.append(data)
+            if len(writes) > 1:
+                raise KeyboardInterrupt
+            return self.stream.write(data)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.stream.close()
+
+    monkeypatch.setattr(result_module, "open", lambda *a, **k: Interrupted(builtins.open(*a, **k)), raising=False)
     with pytest.raises(KeyboardInterrupt):
         result_module.write_csv_atomically(target, ["a"], [np.arange(100.0)])
-    assert Interrupted.writes == 2  # the header went to the temporary file, then the interrupt
+    assert len(writes) == 2  # the header went to the temporary file, then the interrupt
     assert target.read_text() == "old, whole content\n"  # the old file is untouched
     assert not list(tmp_path.glob("*.part")) and not list(tmp_path.glob(".r.csv.*"))
 
@@ -135,3 +144,33 @@ def test_text_and_array_columns_in_binary_results(tmp_path):
     assert list(mat["m"]["label"]) == ['a,"b"', "c"]
     with pytest.raises(ValueError, match=r"results are written as .csv, .npz, .mat, not '.txt'"):
         result.save(tmp_path / "t.txt")
+
+
+def _cell_as_written_before(value: float) -> bytes:
+    """The CSV cell rule, one Python call per value: an integral value up to 2^53 as an
+    integer, any other as its shortest round-trip repr."""
+    if math.isfinite(value) and value == int(value) and abs(value) <= 2**53:
+        return str(int(value)).encode()
+    return repr(value).encode()
+
+
+def test_csv_cells_are_repr_or_integers_on_millions_of_values():
+    """The fast cell formatter (orjson's digits, Python's layout) against the rule it implements:
+    random bit patterns (every exponent, NaNs, subnormals), physical magnitudes 1e-12 to 1e18,
+    short decimals, integers beyond 2^53, and the edges of each special case."""
+    from cosim.files import _column_cells
+
+    rng = np.random.default_rng(17)
+    n = 300_000
+    values = np.concatenate([
+        rng.integers(0, 2**63, n, dtype=np.int64).view(np.float64),
+        rng.standard_normal(n) * 10.0 ** rng.integers(-12, 18, n),
+        rng.integers(-10**6, 10**6, n) / 1000.0,
+        rng.integers(-2**54, 2**54, 1000).astype(float),
+        [0.0, -0.0, math.nan, -math.nan, math.inf, -math.inf, 2.0**53, 2.0**53 + 2, -(2.0**53) - 2, 9.1e15, 1e16,
+         1e-4, np.nextafter(1e-4, 0), 9.99e-5, 1e-5, 1.5e-7, 5e-324, 1.7976931348623157e308, 0.1, 1.0, -1.0],
+    ])
+    cells = _column_cells(values)
+    expected = [_cell_as_written_before(v) for v in values.tolist()]
+    wrong = [(v, got, want) for v, got, want in zip(values.tolist(), cells, expected) if got != want]
+    assert not wrong, wrong[:10]
