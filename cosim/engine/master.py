@@ -196,13 +196,18 @@ class Master:
         for name, port in self.ports.items():
             self.published[name] = port.read()
         # Settle the start values along the order, so feedthrough outputs see their inputs.
+        settled = {}
         for name in self.order:
             port = self.ports[name]
             if port.inputs:
-                port.write(input_values(port, self.published))
+                settled[name] = input_values(port, self.published)
+                port.write(settled[name])
                 self.published[name] = port.read()
         self.hoisted = hoisted_pass(self)
         self.compiled, why = compiled_pass(self) if self._use_compiled else (None, "compiled=False was asked for")
+        for index, spec in enumerate(self.system.components):
+            if self.compiled is not None and spec.name in settled:
+                self.compiled.hold_inputs(index, settled[spec.name])
         self.stepping = "compiled" if self.compiled is not None else "python"
         self.stepping_reason = why
         self.recorder = Recorder(self.column_names(), self.steps + 1)
@@ -325,6 +330,8 @@ class Master:
         """Set ``instance.variable`` on the component now (a connection overwrites it at the next step)."""
         component, variable = self._split(reference)
         component.writer([variable])([value])
+        if self.compiled is not None:
+            self.compiled.forget_inputs()  # the compiled pass skips sets of unchanged inputs
 
     # -- results ----------------------------------------------------------------------------
     def _record(self) -> None:

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from support.native_mocks import CallbackComponent
+from support.native_mocks import CallbackComponent, without_repeated_sets
 
 from cosim.engine.master import Master
 from cosim.engine.stepping import native
@@ -70,7 +70,7 @@ def test_the_hopper_like_system_is_stepped_compiled_and_matches_bit_for_bit(coup
     assert fast_result.metadata["stepping"] == "compiled"
     assert identical(fast_result, slow_result) and fast_result.complete and len(fast_result.time) == 78
     for name in fast_parts:
-        assert fast_parts[name].calls == slow_parts[name].calls  # same FMI calls, same order
+        assert fast_parts[name].calls == without_repeated_sets(slow_parts[name].calls)  # same FMI calls, same order
         assert fast_parts[name].steps == slow_parts[name].steps  # same times, step sizes and inputs
     assert fast_result["controller.mode"].max() == 1.0 and fast_result["plant.hops"][-1] == 3.0
 
@@ -110,7 +110,7 @@ def test_failures_give_the_same_error_and_the_same_partial_result(options, coupl
            (slow_error.instance, slow_error.call, slow_error.time, slow_error.status)
     assert identical(fast_result, slow_result) and not fast_result.complete and 0.45 < fast_result.time[-1] < 0.55
     for name in fast_parts:
-        assert fast_parts[name].calls == slow_parts[name].calls
+        assert fast_parts[name].calls == without_repeated_sets(slow_parts[name].calls)
         assert fast_parts[name].freed and slow_parts[name].freed
 
 
@@ -174,7 +174,7 @@ def test_multi_rate_systems_are_stepped_compiled_and_match_bit_for_bit(multiples
         lambda: multi_rate(multiples, coupling=coupling))
     assert fast_result.metadata["stepping"] == "compiled" and identical(fast_result, slow_result) and fast_result.complete
     for name in fast_parts:
-        assert fast_parts[name].calls == slow_parts[name].calls
+        assert fast_parts[name].calls == without_repeated_sets(slow_parts[name].calls)
         assert fast_parts[name].steps == slow_parts[name].steps
     # Each component stepped at its own rate (the last step is shortened to the stop time).
     assert len(fast_parts["plant"].steps) == math.ceil(77 / multiples.get("plant", 1))
@@ -198,7 +198,7 @@ def test_multi_rate_warnings_and_failures_match(multiples, coupling):
                (slow_error.instance, slow_error.call, slow_error.time, slow_error.status), options
         assert identical(fast_result, slow_result) and not fast_result.complete, options
         for name in fast_parts:
-            assert fast_parts[name].calls == slow_parts[name].calls, options
+            assert fast_parts[name].calls == without_repeated_sets(slow_parts[name].calls), options
 
 
 def test_where_the_compiled_pass_does_not_apply_the_result_says_why(monkeypatch):
@@ -282,7 +282,7 @@ def test_fmi3_calling_conventions_and_element_types_match_the_python_pass():
     (fast, fast_parts, fast_result, _, _), (_, slow_parts, slow_result, _, _) = both(fmi3_like)
     assert identical(fast_result, slow_result) and fast_result.complete
     for name in fast_parts:
-        assert fast_parts[name].calls == slow_parts[name].calls
+        assert fast_parts[name].calls == without_repeated_sets(slow_parts[name].calls)
         assert fast_parts[name].steps == slow_parts[name].steps
     x = fast_result["plant.x"]
     assert np.array_equal(x, x.astype(np.float32).astype(np.float64))  # went through a float32
@@ -324,3 +324,20 @@ def test_a_failing_fmu_reports_the_same_in_both_passes(misbehaving_fmu, behaviou
         failures.append(failure.value)
     fast, slow = failures
     assert str(fast) == str(slow) and fast.status == slow.status and identical(fast.result, slow.result)
+
+
+def test_a_value_set_by_hand_is_overwritten_by_its_connection_at_the_next_step():
+    """The compiled pass skips a set of unchanged inputs; a Master.set in between makes the next
+    set go through, as the Python pass's (the contact flag is unchanged for many steps here)."""
+    runs = []
+    for compiled in (True, False):
+        spec, parts = hopper_like()
+        master = Master(spec, parts, compiled=compiled)
+        master.initialize()
+        master.run_until(0.5)
+        held = master.get("controller.contact")
+        master.set("controller.contact", not held)
+        master.run_until(spec.experiment.stop)
+        master.close()
+        runs.append(parts["controller"].steps)
+    assert runs[0] == runs[1]

@@ -33,6 +33,21 @@ DO_STEP3 = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctyp
                             _FLAG, _FLAG, _FLAG, ctypes.POINTER(ctypes.c_double))
 
 
+def without_repeated_sets(calls: list[str]) -> list[str]:
+    """``calls`` less each set that repeats its group's last values: the calls the compiled
+    pass makes where the Python pass makes ``calls`` (it skips those sets, the FMU holding the
+    values already)."""
+    kept, last = [], {}
+    for call in calls:
+        if call.startswith("set "):
+            element, values = call[4:].split(" ", 1)
+            if last.get(element) == values:
+                continue
+            last[element] = values
+        kept.append(call)
+    return kept
+
+
 class CallbackComponent(MockComponent):
     """A mock with raw FMI entry points for the compiled pass.
 
@@ -103,10 +118,12 @@ class CallbackComponent(MockComponent):
         write, groups = super().writer(names), self._groups(names)
 
         def checked_write(values):
-            for element in groups:
-                self.calls.append(f"set {element}")
+            converted = [self._through_buffer(name, value) for name, value in zip(names, values)]
+            for element, positions in groups.items():
+                # With the values, as they cross the buffer: a set that repeats the last one can be told.
+                self.calls.append(f"set {element} {[converted[p] for p in positions]!r}")
                 self._check(self.set_status_at, "set", self.time)
-            write([self._through_buffer(name, value) for name, value in zip(names, values)])
+            write(converted)
         return checked_write
 
     def do_step(self, time, step_size):

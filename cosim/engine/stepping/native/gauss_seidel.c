@@ -50,6 +50,8 @@ typedef struct {
     size_t count;
     const int *positions;
     void *buffer; /* count elements of the type */
+    void *last;   /* set: the values of the last call that went through */
+    int held;     /* set: whether the FMU holds exactly those (cleared by the caller on a Master.set) */
 } hc_group;
 
 typedef struct {
@@ -87,6 +89,20 @@ typedef struct {
     long begin;    /* the failing (or warning) component's step: from base step begin ... */
     long end;      /* ... to end */
 } hc_report;
+
+static size_t element_size(int type)
+{
+    switch (type) {
+    case HC_F64: return sizeof(double);
+    case HC_F32: return sizeof(float);
+    case HC_I8: case HC_U8: return 1;
+    case HC_I16: case HC_U16: return 2;
+    case HC_I32: case HC_U32: return 4;
+    case HC_BOOL_INT: return sizeof(int);
+    case HC_BOOL_C: return sizeof(bool);
+    }
+    return 0;
+}
 
 static int exchange(const hc_component *c, const hc_group *group)
 {
@@ -141,14 +157,35 @@ static int set_inputs(const hc_component *c, const hc_component *all, const doub
         c->inputs[i] = c->scaled[i] ? value * c->factor[i] + c->offset[i] : value;
     }
     for (int g = 0; g < c->n_set; g++) {
-        const hc_group *group = &c->set[g];
+        hc_group *group = (hc_group *)&c->set[g];
         for (size_t j = 0; j < group->count; j++)
             store(group, j, c->inputs[group->positions[j]]);
+        /* An FMU holds its inputs between calls: a set of the very bits it holds is skipped
+         * (in the hopper the ground's contact flag, unchanged at 99 % of the steps). */
+        size_t bytes = group->count * element_size(group->type);
+        if (group->held && memcmp(group->buffer, group->last, bytes) == 0)
+            continue;
+        group->held = 0;
         int status = exchange(c, group);
         if (status > 1)
             return status;
+        memcpy(group->last, group->buffer, bytes);
+        group->held = 1;
     }
     return 0;
+}
+
+/* The FMU holds these input values (set by the master before the pass took over): a first
+ * set of the same bits is skipped. */
+void hc_hold(hc_component *c, const double *values)
+{
+    for (int g = 0; g < c->n_set; g++) {
+        hc_group *group = (hc_group *)&c->set[g];
+        for (size_t j = 0; j < group->count; j++)
+            store(group, j, values[group->positions[j]]);
+        memcpy(group->last, group->buffer, group->count * element_size(group->type));
+        group->held = 1;
+    }
 }
 
 static int get_outputs(const hc_component *c, double *into)

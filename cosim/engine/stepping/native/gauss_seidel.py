@@ -30,7 +30,8 @@ CALL_NAMES = ("set", "doStep", "get")
 
 class _Group(ctypes.Structure):
     _fields_ = [("type", ctypes.c_int), ("function", ctypes.c_void_p), ("vrs", ctypes.POINTER(ctypes.c_uint)),
-                ("count", ctypes.c_size_t), ("positions", ctypes.POINTER(ctypes.c_int)), ("buffer", ctypes.c_void_p)]
+                ("count", ctypes.c_size_t), ("positions", ctypes.POINTER(ctypes.c_int)), ("buffer", ctypes.c_void_p),
+                ("last", ctypes.c_void_p), ("held", ctypes.c_int)]
 
 
 class _Component(ctypes.Structure):
@@ -90,7 +91,10 @@ class CompiledPass:
                  multiples: list[int] | None = None, steps_at_end: list[bool] | None = None) -> None:
         self._run = library.hc_run
         self._run.restype = ctypes.c_int
+        self._hold = library.hc_hold
+        self._hold.restype = None
         self._keep: list = []
+        self._all_groups: list = []
         self.output_kinds = output_kinds
         self.width = 1 + sum(len(kinds) for kinds in output_kinds)
         self._outputs = [np.zeros(max(len(kinds), 1)) for kinds in output_kinds]
@@ -116,10 +120,12 @@ class CompiledPass:
             code, ctype = ELEMENT_TYPES[element]
             vr_array = _array(ctypes.c_uint, vrs)
             position_array = _array(ctypes.c_int, positions)
-            buffer = (ctype * max(len(vrs), 1))()
-            self._keep += [vr_array, position_array, buffer]
-            groups[slot] = _Group(code, function, vr_array, len(vrs), position_array, ctypes.cast(buffer, ctypes.c_void_p))
+            buffer, last = (ctype * max(len(vrs), 1))(), (ctype * max(len(vrs), 1))()
+            self._keep += [vr_array, position_array, buffer, last]
+            groups[slot] = _Group(code, function, vr_array, len(vrs), position_array, ctypes.cast(buffer, ctypes.c_void_p),
+                                  ctypes.cast(last, ctypes.c_void_p), 0)
         self._keep.append(groups)
+        self._all_groups.append((len(entries), groups))
         return len(entries), groups
 
     def _component(self, call: NativeCalls, kinds: list[str], feeds, outputs: np.ndarray) -> _Component:
@@ -137,6 +143,20 @@ class CompiledPass:
         return _Component(call.version, call.instance, call.do_step, len(kinds), outputs.ctypes.data_as(double_pointer),
                           len(feeds), inputs.ctypes.data_as(double_pointer), *arrays[:5], n_get, get, n_set, set_,
                           sum(kind == "Real" for kind in kinds), arrays[5])
+
+    def forget_inputs(self) -> None:
+        """Make the next set of every input go through: something other than this pass (a
+        ``Master.set``) may have changed what the FMUs hold. The pass skips a set call whose
+        values are, bit for bit, those of the group's last call."""
+        for count, groups in self._all_groups:
+            for slot in range(count):
+                groups[slot].held = 0
+
+    def hold_inputs(self, index: int, values: list) -> None:
+        """Component ``index`` holds these input values (in its writer's order), set before
+        the pass took over: a first set of the same values is skipped."""
+        buffer = (ctypes.c_double * max(len(values), 1))(*[float(v) for v in values])
+        self._hold(ctypes.byref(self._components[index]), buffer)
 
     def publish(self, index: int, values: list) -> None:
         """Set component ``index``'s published outputs (before a run: its values so far)."""
