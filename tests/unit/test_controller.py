@@ -174,3 +174,50 @@ def test_the_command_saturates_at_the_torque_limit_in_both_directions():
     law = ForceController()
     assert law(_fall_time() + 0.05, 0.0, -5.0, 0.0, 0.0).motor_torque == 25.0  # F_d far above F_m, rising
     assert law(0.05, 0.0, 0.0, 10.0, 0.0).motor_torque == -25.0  # a big retract error
+
+
+def test_with_bandwidths_sets_all_four_gains():
+    p = ForceControllerParameters(reflected_inertia=0.5).with_bandwidths(20.0, 30.0)
+    rotor = 0.5 / 17.25**2
+    assert (p.force_kp, p.force_kd) == pytest.approx(critically_damped_gains(rotor, 20.0), rel=1e-15)
+    assert (p.retract_kp, p.retract_kd) == pytest.approx(critically_damped_gains(rotor, 30.0), rel=1e-15)
+
+
+def test_the_nominal_leg_includes_the_actuator_at_the_start_angle():
+    # theta0 = 0.5 rad extends the actuator by r/G * 0.5 = 11.6 mm: a shorter fall.
+    nominal = ForceControllerParameters(initial_motor_angle=0.5).nominal()
+    assert nominal.leg_length == pytest.approx(0.15 + RHO * 0.5, rel=1e-15)
+    assert nominal.initial_body_height == 0.2275
+    assert nominal.fall_time == pytest.approx(math.sqrt(2 * (0.2275 - 0.15 - RHO * 0.5) / 9.81), rel=1e-15)
+
+
+def test_force_mode_starts_with_the_window_even_while_the_desired_force_is_tiny():
+    law = ForceController()
+    just_inside = NOMINAL.fall_time + 1e-7  # F_d about 1.2 mN: force mode, with its rate
+    out = law(just_inside, 0.0, 0.0, 0.0, 0.0)
+    assert 0.0 < out.desired_force < 1e-2 and out.mode == FORCE_MODE
+
+
+def test_the_nominal_trajectory_repeats_every_period_at_the_analytic_values():
+    T = NOMINAL.period
+    for t in (0.05, NOMINAL.fall_time + 0.03, NOMINAL.fall_time + NOMINAL.stance_duration + 0.02):
+        for hop in (0, 1, 4):
+            assert NOMINAL.body_height(t + hop * T) == pytest.approx(NOMINAL.body_height(t), abs=1e-12)
+    assert NOMINAL.body_height(3 * T + 0.05) == pytest.approx(0.2275 - 0.5 * 9.81 * 0.05**2, abs=1e-12)
+    assert NOMINAL.desired_force(2 * T + NOMINAL.fall_time + NOMINAL.stance_duration / 2) == pytest.approx(
+        NOMINAL.peak_force, rel=1e-3)
+
+
+@pytest.mark.parametrize("build, message", [
+    (lambda: NominalHopper(body_mass=-1.0), "NominalHopper.body_mass must be a finite number > 0, got -1.0"),
+    (lambda: ForceControllerParameters(force_kd=-0.1), "ForceControllerParameters.force_kd must be >= 0, got -0.1"),
+    (lambda: ForceControllerParameters(force_kp="1"), "ForceControllerParameters.force_kp must be a finite number, got '1'"),
+    (lambda: critically_damped_gains(0.0, 10.0), "critically_damped_gains: rotor_inertia must be a finite number > 0, got 0.0"),
+    (lambda: critically_damped_gains(1.0, math.nan), "critically_damped_gains: bandwidth_hz must be a finite number > 0, got nan"),
+])
+def test_invalid_numbers_are_named_with_their_value(build, message):
+    with pytest.raises(ValueError) as error:
+        build()
+    assert str(error.value) == message
+    assert ForceControllerParameters(force_kd=0.0).force_kd == 0.0  # zero gains are allowed
+    assert NominalHopper(initial_body_height=0.150001).fall_time > 0.0  # any apex above the leg

@@ -91,3 +91,38 @@ def test_random_terrain_is_seeded_and_bounded():
 def test_invalid_ground_descriptions_are_refused(build, name):
     with pytest.raises(ValueError, match=name):
         build()
+
+
+def test_random_terrain_draws_over_the_whole_ranges_it_is_given():
+    terrain = random_terrain(11, 200, height_range=(-0.04, 0.02), compliance_range=(1e-5, 2e-4))
+    heights = [c.surface.height for c in terrain.changes]
+    compliances = [c.surface.compliance for c in terrain.changes]
+    # 200 uniform draws: each tenth of a range is hit (a miss has odds 200 * 0.9**200, about 1e-7).
+    for values, (low, high) in ((heights, (-0.04, 0.02)), (compliances, (1e-5, 2e-4))):
+        assert low <= min(values) < low + 0.1 * (high - low) and high - 0.1 * (high - low) < max(values) <= high
+    assert terrain.initial == GroundSurface(0.0, 0.0) and terrain.name == "random-terrain-11"
+
+
+def test_presets_are_named_as_the_scenario():
+    for name in ("undisturbed", "drop", "soft"):
+        assert scenario(name).name == name and scenario(name).initial == GroundSurface(0.0, 0.0)
+
+
+def test_several_time_changes_play_in_time_order_whatever_the_order_given():
+    late, early, middle = (GroundChange(GroundSurface(h, 0.0), at_time=t) for h, t in ((-0.03, 0.3), (-0.01, 0.1), (-0.02, 0.2)))
+    heights = [s.height for s in play(GroundSchedule(GroundSurface(), (late, early, middle)),
+                                      [(t, False, 1.0) for t in (0.0, 0.1, 0.15, 0.2, 0.25, 0.3, 0.4)])]
+    assert heights == [0.0, -0.01, -0.01, -0.02, -0.02, -0.03, -0.03]
+
+
+@pytest.mark.parametrize("build, message", [
+    (lambda: GroundSurface(math.nan), "GroundSurface.height must be a finite number, got nan"),
+    (lambda: GroundSurface(0.0, -1e-4), "GroundSurface.compliance must be >= 0.0, got -0.0001"),
+    (lambda: random_terrain(0, 3, compliance_range=(1e-4, 0.0)),
+     "random_terrain.compliance_range must be (low, high) with low <= high, got (0.0001, 0.0)"),
+])
+def test_invalid_ground_descriptions_say_what_and_which_value(build, message):
+    with pytest.raises(ValueError) as error:
+        build()
+    assert str(error.value) == message
+    assert random_terrain(0, 2, height_range=(0.01, 0.01)).changes[0].surface.height == 0.01  # an empty range is allowed

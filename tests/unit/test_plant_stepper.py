@@ -213,3 +213,82 @@ def test_with_the_motor_free_every_output_is_consistent_with_the_state(complianc
     assert now.spring_deflection_rate == pytest.approx(numeric, rel=1e-6)
     assert abs(P.transmission * state.motor_velocity) > 0.5 * abs(state.body_velocity)  # the motor term matters
     assert now.spring_power == pytest.approx(now.spring_force * now.spring_deflection_rate, rel=1e-12)
+    after, moved = outputs_after(2e-3)
+    assert after.motor_power == pytest.approx(3.0 * moved.motor_velocity, rel=1e-12)
+    assert after.applied_motor_torque == 3.0
+    assert after.actuator_length == pytest.approx(P.actuator_rest_length + P.transmission * moved.motor_angle, rel=1e-12)
+    assert moved.motor_angle > 0.05 and not after.actuator_out_of_travel and not after.body_below_ground
+
+
+def test_the_validity_flags_say_when_the_actuator_leaves_its_travel_and_the_body_sinks():
+    plant = HopperPlant(P)
+    plant.reset(PlantState(0.0, 0.2275, 0.0, -2.2, 0.0, False), 0.0, 0.0)  # actuator at 0.05 - 0.051 m
+    assert plant.outputs().actuator_out_of_travel and plant.outputs().actuator_length < 0.0
+    extended = P.actuator_max_length + 0.001
+    plant.reset(PlantState(0.0, 0.2275, 0.0, (extended - P.actuator_rest_length) / P.transmission, 0.0, False), 0.0, 0.0)
+    assert plant.outputs().actuator_out_of_travel
+    plant.reset(PlantState(0.0, 0.2275, 0.0, 0.0, 0.0, False), 0.0, 0.0)
+    assert not plant.outputs().actuator_out_of_travel
+    plant.reset(PlantState(0.0, -0.01, 0.0, 0.0, 0.0, True), 0.0, 0.0)
+    assert plant.outputs().body_below_ground
+
+
+def test_motor_work_is_the_energy_the_motor_put_in():
+    """With the motor free, the only energy that enters is the motor's: over any run the
+    mechanical energy grows by exactly the motor work (MODEL.md: power tau_a theta'). A run of
+    hops with a different held torque each step, from a motor angle away from 0."""
+    rng = np.random.default_rng(3)
+    plant = HopperPlant(P)
+    plant.reset(PlantState(0.0, 0.2275, 0.0, 0.3, 0.0, False), 0.0, 0.0)
+    start_energy, start_work = plant.outputs().mechanical_energy, plant.state.motor_work
+    assert start_work == 0.0
+    kinds = []
+    for torque in rng.uniform(-3.0, 3.0, 600):
+        before = plant.state
+        kinds += [e.kind for e in plant.step(1e-3, float(torque), 0.0, 0.0)]
+        # Over one held-torque step the work is exactly tau * delta theta.
+        assert plant.state.motor_work - before.motor_work == pytest.approx(
+            float(torque) * (plant.state.motor_angle - before.motor_angle), rel=1e-9, abs=1e-15)
+    assert {"touchdown", "liftoff"} <= set(kinds)
+    gained = plant.outputs().mechanical_energy - start_energy
+    assert abs(plant.state.motor_work) > 0.1  # the motor did work, so the check below means something
+    assert gained == pytest.approx(plant.state.motor_work, abs=1e-9)
+
+
+def test_stance_peak_force_is_the_analytic_peak_at_any_step():
+    for step in (1e-2, 1e-3):
+        plant = HopperPlant(PlantParameters(motor_locked=True))
+        peaks = []
+        for _ in range(round(0.3 / step)):
+            plant.step(step, 0.0, 0.0, 0.0)
+            peaks.append(plant.outputs().stance_peak_force)
+        assert max(peaks) == pytest.approx(500.19278779903533, abs=1e-9)
+
+
+def test_a_nominal_hop_never_flags_the_spring_as_bottomed():
+    plant = HopperPlant(PlantParameters(motor_locked=True))
+    for _ in range(400):
+        plant.step(1e-3, 0.0, 0.0, 0.0)
+        assert not plant.outputs().spring_bottomed
+
+
+def test_ground_falling_away_from_a_loaded_toe_is_a_liftoff_at_once():
+    plant = HopperPlant(P)
+    plant.reset(PlantState(0.0, 0.14, -0.8, 0.0, 0.0, True), 0.0, 0.0)
+    events = plant.step(1e-3, 0.0, -0.1, 0.0)
+    assert [(e.kind, e.time) for e in events[:1]] == [("liftoff", 0.0)]
+    assert plant.outputs().spring_force == 0.0 and not plant.state.in_contact
+
+
+@pytest.mark.parametrize(
+    "name, value, message",
+    [("step_size", -1e-3, "HopperPlant.step.step_size must be >= 0, got -0.001"),
+     ("motor_torque", math.inf, "HopperPlant.step.motor_torque must be finite, got inf"),
+     ("ground_height", "0", "HopperPlant.step.ground_height must be a real number, got '0'"),
+     ("ground_compliance", -1e-4, "HopperPlant.step.ground_compliance must be >= 0, got -0.0001")],
+)
+def test_invalid_step_inputs_are_named_with_their_value(name, value, message):
+    arguments = {"step_size": 1e-3, "motor_torque": 0.0, "ground_height": 0.0, "ground_compliance": 0.0, name: value}
+    with pytest.raises(ValueError) as error:
+        HopperPlant(P).step(**arguments)
+    assert str(error.value) == message

@@ -1,0 +1,122 @@
+"""Mutation testing of the physics and the master's stepping code with mutmut (not part of CI:
+it takes some 20 minutes on two cores).
+
+    pip install -e ".[test,mutation]"
+    python tests/mutation.py [--target physics|stepping|all] [--survivors FILE]
+
+Each target is run in a throw-away copy of the checkout's tracked files (mutmut writes a
+``mutants/`` folder and rewrites ``pyproject.toml``), so the checkout is left as it was. The
+script prints, per package, how many mutants the tests killed, how many survived, timed out or
+had no test, and can write the surviving mutants (name and diff) to a file.
+
+Targets:
+
+- ``physics``: ``plant/``, ``controller/``, ``ground/``, against ``tests/unit/`` (in-process
+  physics, the law, the ground, the reference and the sampled coupling);
+- ``stepping``: ``cosim/engine/``, against the master's tests on mock components
+  (``tests/engine/test_master_mock.py``, ``test_compiled_pass.py``, ``test_capabilities.py``,
+  ``test_failing_fmus.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from collections import Counter
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TARGETS = {
+    "physics": {"source_paths": ["plant/", "controller/", "ground/"], "also_copy": ["cosim/", "fmus/", "tests/"],
+                "tests": ["tests/unit/"]},
+    "stepping": {"source_paths": ["cosim/engine/"],
+                 "also_copy": ["cosim/", "fmus/", "plant/", "controller/", "ground/", "tests/"],
+                 "tests": ["tests/engine/test_master_mock.py", "tests/engine/test_compiled_pass.py",
+                           "tests/engine/test_capabilities.py", "tests/engine/test_failing_fmus.py"]},
+}
+
+# mutmut's exit codes of a mutant's test run (mutmut.stats.status_by_exit_code), grouped.
+_STATUS = {1: "killed", 3: "killed", 37: "killed", 0: "survived", 5: "no tests", 33: "no tests", 36: "timeout",
+           24: "timeout", -24: "timeout", 152: "timeout", None: "not run"}
+
+
+def _copy_checkout(destination: Path) -> None:
+    """The tracked files of the checkout (as they are in the working tree) into ``destination``."""
+    listed = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True).stdout
+    for name in listed.decode().split("\0"):
+        if name and (ROOT / name).is_file():
+            target = destination / name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / name, target)
+
+
+def _configure(folder: Path, target: dict) -> None:
+    """Append mutmut's settings for ``target`` to the copy's pyproject.toml."""
+    settings = {
+        "source_paths": target["source_paths"],
+        "also_copy": target["also_copy"],
+        "pytest_add_cli_args_test_selection": target["tests"],
+        "pytest_add_cli_args": ["-p", "no:cacheprovider", "-q"],
+    }
+    lines = ["", "[tool.mutmut]"] + [f"{key} = {json.dumps(value)}" for key, value in settings.items()]
+    with open(folder / "pyproject.toml", "a") as stream:
+        stream.write("\n".join(lines) + "\n")
+
+
+def _statuses(folder: Path) -> dict[str, str]:
+    """Every mutant's status, read from mutmut's per-file records."""
+    statuses = {}
+    for meta in (folder / "mutants").rglob("*.meta"):
+        for name, code in json.loads(meta.read_text())["exit_code_by_key"].items():
+            statuses[name] = _STATUS.get(code, "suspicious")
+    return statuses
+
+
+def run_target(name: str, survivors: list[str]) -> Counter:
+    """Run mutmut on one target in a copy; print and return its counts by package and status."""
+    target = TARGETS[name]
+    with tempfile.TemporaryDirectory(prefix=f"hopper-mutation-{name}-") as scratch:
+        folder = Path(scratch)
+        _copy_checkout(folder)
+        _configure(folder, target)
+        environment = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+        subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(os.cpu_count() or 2)],
+                       cwd=folder, env=environment, check=True, stdout=subprocess.DEVNULL)
+        statuses = _statuses(folder)
+        for mutant, status in sorted(statuses.items()):
+            if status == "survived":
+                shown = subprocess.run([sys.executable, "-m", "mutmut", "show", mutant], cwd=folder, env=environment,
+                                       capture_output=True, text=True)
+                survivors.append(f"## {mutant}\n{shown.stdout.strip()}\n")
+    counts = Counter((mutant.split(".")[0], status) for mutant, status in statuses.items())
+    packages = sorted({package for package, _ in counts})
+    columns = ("killed", "survived", "timeout", "no tests", "suspicious", "not run")
+    print(f"{name}: {len(statuses)} mutants")
+    print(f"  {'package':<12}" + "".join(f"{c:>11}" for c in columns))
+    for package in packages:
+        print(f"  {package:<12}" + "".join(f"{counts[package, c]:>11}" for c in columns))
+    return counts
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--target", choices=[*TARGETS, "all"], default="all", help="what to mutate (default: all)")
+    parser.add_argument("--survivors", type=Path, help="write the surviving mutants (names and diffs) to this file")
+    args = parser.parse_args(argv)
+    survivors: list[str] = []
+    for name in TARGETS if args.target == "all" else [args.target]:
+        run_target(name, survivors)
+    if args.survivors:
+        args.survivors.write_text("\n".join(survivors))
+        print(f"{len(survivors)} surviving mutants written to {args.survivors}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
