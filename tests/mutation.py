@@ -14,8 +14,8 @@ Targets:
 - ``physics``: ``plant/``, ``controller/``, ``ground/``, against ``tests/unit/`` (in-process
   physics, the law, the ground, the reference and the sampled coupling);
 - ``stepping``: ``cosim/engine/``, against the master's tests on mock components
-  (``tests/engine/test_master_mock.py``, ``test_compiled_pass.py``, ``test_capabilities.py``,
-  ``test_failing_fmus.py``).
+  (``tests/engine/test_master_mock.py`` and ``test_compiled_pass.py`` but its tests on the
+  hopper's FMUs).
 """
 
 from __future__ import annotations
@@ -37,8 +37,10 @@ TARGETS = {
                 "tests": ["tests/unit/"]},
     "stepping": {"source_paths": ["cosim/engine/"],
                  "also_copy": ["cosim/", "fmus/", "plant/", "controller/", "ground/", "tests/"],
-                 "tests": ["tests/engine/test_master_mock.py", "tests/engine/test_compiled_pass.py",
-                           "tests/engine/test_capabilities.py", "tests/engine/test_failing_fmus.py"]},
+                 # The master on mock components; the tests that build the hopper's FMUs are left
+                 # out (each mutant would build them again).
+                 "tests": ["tests/engine/test_master_mock.py", "tests/engine/test_compiled_pass.py", "-k",
+                           "not reproduction_runs and not slower_controller and not fmi3_system and not 64_bit"]},
 }
 
 # mutmut's exit codes of a mutant's test run (mutmut.stats.status_by_exit_code), grouped.
