@@ -2,8 +2,10 @@
 and libcosim (libcosimpy), in one run; best of 3 each, with the ratios.
 
 Ours: the master alone in both couplings, and what ``hopper-cosim run --system SSP --output
-x.csv`` does (load, run, write the CSV). ecos and libcosim step the SSP with no output at all
-(what they do fastest). ecospy needs the Debian package libtbb12.
+x.csv`` does (load, run, write the CSV), in process and as the command itself in a fresh
+process (interpreter start and imports included). ecos and libcosim step the SSP with no output
+at all (what they do fastest), in process and, for ecos, in a fresh process too. ecospy needs
+the Debian package libtbb12.
 
     python benchmarks/bench_engines.py
 """
@@ -11,7 +13,11 @@ x.csv`` does (load, run, write the CSV). ecos and libcosim step the SSP with no 
 from __future__ import annotations
 
 import os
+import shutil
+import subprocess
+import sys
 import tempfile
+import time
 from pathlib import Path
 
 from _common import best_of, machine
@@ -51,6 +57,22 @@ def libcosim(ssp: Path) -> None:
     execution.simulate_until(int(round(STOP * 1e9)))
 
 
+def in_a_fresh_process(command: list[str], folder: Path) -> float:
+    """Wall time [s] of one command, interpreter start included."""
+    started = time.perf_counter()
+    subprocess.run(command, cwd=folder, check=True, capture_output=True)
+    return time.perf_counter() - started
+
+
+_ECOS_SCRIPT = f"""
+import sys
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+from bench_engines import ecos
+from pathlib import Path
+ecos(Path(sys.argv[1]))
+"""
+
+
 def main() -> None:
     print(f"machine: {machine()}")
     with tempfile.TemporaryDirectory() as folder:
@@ -64,16 +86,28 @@ def main() -> None:
             "ours, Jacobi, with the CSV (as `run --output x.csv`)": best_of(lambda: ours(ssp, "jacobi", folder / "x.csv"), 3),
             "ours, Jacobi, with .npz": best_of(lambda: ours(ssp, "jacobi", folder / "x.npz"), 3),
         }
+        command = [shutil.which("hopper-cosim") or "hopper-cosim", "run", "--system", str(ssp), "--stop-time", str(STOP),
+                   "--coupling", "jacobi", "--output", str(folder / "cli.csv")]
+        in_a_fresh_process(command, folder)
+        times["ours, `hopper-cosim run --system SSP --output x.csv` (a fresh process)"] = min(
+            in_a_fresh_process(command, folder) for _ in range(3))
         for name, engine in (("ecos (ecospy), no output", ecos), ("libcosim (libcosimpy), no output", libcosim)):
             try:
                 engine(ssp)
                 times[name] = best_of(lambda: engine(ssp), 3)
             except (ImportError, OSError) as error:
                 print(f"{name}: not available ({error})")
+        if "ecos (ecospy), no output" in times:
+            ecos_command = [sys.executable, "-c", _ECOS_SCRIPT, str(ssp)]
+            times["ecos (ecospy), no output (a fresh process)"] = min(in_a_fresh_process(ecos_command, folder) for _ in range(3))
     slowest = max(times.values())
     print(f"{STOP:g} s simulated, h = {STEP * 1e3:g} ms, best of 3:")
     for name, seconds in times.items():
-        print(f"  {name:<55} {seconds:7.3f} s  {STOP / seconds:6.1f}x real time  {slowest / seconds:5.2f}x the slowest")
+        print(f"  {name:<72} {seconds:7.3f} s  {STOP / seconds:6.1f}x real time  {slowest / seconds:5.2f}x the slowest")
+    cli, ecos_process = (times.get("ours, `hopper-cosim run --system SSP --output x.csv` (a fresh process)"),
+                         times.get("ecos (ecospy), no output (a fresh process)"))
+    if cli and ecos_process:
+        print(f"the command with its CSV against ecos with no output, both fresh processes: {ecos_process / cli:.2f}x faster")
 
 
 if __name__ == "__main__":

@@ -144,32 +144,12 @@ class ForceController:
         # e = (G/r)(F_d - F_m)/k: motor angle per newton of force error.
         self._angle_per_force = 1.0 / (self._rho * p.spring_stiffness)
 
-    def mode(self, time: float, spring_deflection: float) -> int:
-        """``FORCE_MODE`` when F_d(time) > 0 or the measured force is positive, else ``FLIGHT_MODE``."""
-        if self.nominal.desired_force(time) > 0.0 or spring_deflection > 0.0:
-            return FORCE_MODE
-        return FLIGHT_MODE
-
-    def unsaturated_torque(
-        self, mode: int, time: float, spring_deflection: float, spring_deflection_rate: float,
-        motor_angle: float, motor_velocity: float,
-    ) -> float:
-        """The torque command of ``mode`` before the saturation [N.m] (arguments as :meth:`__call__`)."""
-        nominal = self.nominal
-        return self.torque_law(
-            mode, nominal.desired_force(time), nominal.desired_force_rate(time),
-            spring_deflection, spring_deflection_rate, motor_angle, motor_velocity,
-        )
-
     def torque_law(
         self, mode: int, desired_force: float, desired_force_rate: float, spring_deflection: float,
         spring_deflection_rate: float, motor_angle: float, motor_velocity: float,
     ) -> float:
-        """The unsaturated torque [N.m] for a given desired force [N] and its rate [N/s].
-
-        Lets a caller that knows on which side of a stance-window edge it is (the monolithic
-        reference, whose segments end there) evaluate the law without the edge ambiguity.
-        """
+        """The unsaturated torque [N.m] of ``mode`` for a given desired force [N] and its rate
+        [N/s], deflection x [m] and rate x' [m/s], motor angle [rad] and velocity [rad/s]."""
         p = self.parameters
         if mode == FORCE_MODE:
             measured = p.spring_stiffness * spring_deflection

@@ -195,10 +195,6 @@ class NominalHopper:
         """Nominal touchdown of hop ``hop`` (1-based) [s]."""
         return (hop - 1) * self.period + self.fall_time
 
-    def liftoff_time(self, hop: int) -> float:
-        """Nominal liftoff of hop ``hop`` (1-based) [s]."""
-        return self.touchdown_time(hop) + self.stance_duration
-
     def apex_time(self, index: int) -> float:
         """Nominal apex ``index`` [s]; apex 0 is the release at t = 0."""
         return index * self.period

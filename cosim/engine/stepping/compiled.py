@@ -36,8 +36,8 @@ def compiled_pass(master) -> tuple[CompiledPass | None, str | None]:
     calls = [ports[name].component.native_calls(ports[name].outputs, ports[name].inputs) for name in declared]
     if any(call is None for call in calls):
         without = [name for name, call in zip(declared, calls) if call is None]
-        return None, (f"no raw FMI entry points for {', '.join(without)} (not an FMU loaded by this master, "
-                      "or 64-bit integers exchanged)")
+        return None, (f"no raw FMI entry points for {', '.join(without)} (not an FMU this master loaded, or "
+                      "FMI 3 arrays or 64-bit integers exchanged)")
     library = native.load()
     if library is None:
         return None, f"no compiled pass on this machine ({native.unavailable_reason()})"
