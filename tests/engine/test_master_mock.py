@@ -212,3 +212,55 @@ def test_discard_is_retried_with_smaller_steps_when_asked():
     assert [round(s[1], 12) for s in picky.steps] == [0.025] * 8  # 0.1 s as 4 sub-steps, twice
     assert result["picky.y"][-1] == pytest.approx(0.2)
     assert any("4 sub-steps" in w for w in result.metadata["warnings"])
+
+
+def loop(coupling, picky_step=None, stop=0.4, step=0.1):
+    """An integrator fed back through a gain: with Jacobi each connection is one step late, so
+    the values depend on where the steps fall. ``picky_step``: the integrator discards longer steps."""
+    acc = integrator("acc", max_step=picky_step)
+    return system([acc, gain("k")], [("acc.y", "k.u"), ("k.y", "acc.u")], stop=stop, step=step, coupling=coupling)
+
+
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+def test_retried_sub_steps_are_the_run_at_the_sub_step(coupling):
+    """A step retried as 2 sub-steps after a Discard is two steps of half the size, in the same
+    coupling: the retried run equals a run at h/2 at every sample the two share."""
+    spec, parts = loop(coupling, picky_step=0.05)
+    retried = Master(spec, parts, discard_retries=1).run()
+    spec, parts = loop(coupling, step=0.05)
+    fine = Master(spec, parts).run()
+    assert retried.complete and len(retried.time) == 5
+    for name in ("acc.y", "k.y"):
+        assert np.array_equal(retried[name], fine[name][::2]), name
+    assert sum("2 sub-steps" in w for w in retried.metadata["warnings"]) == 4
+
+
+def test_time_grid_length_counts_steps_from_any_start():
+    from cosim.engine.master import time_grid_length
+
+    assert time_grid_length(1.0, 2.0, 0.1) == 10
+    assert time_grid_length(0.0, 1e-3, 1.0) == 1  # a step longer than the run: one short step
+    assert time_grid_length(0.0, 1.0 + 1.5e-9, 1.0) == 2  # a remainder above the 1e-9 tolerance is a step
+    assert time_grid_length(0.0, 1.0 + 0.5e-9, 1.0) == 1  # below it, round-off
+
+
+def test_a_long_run_grows_the_result_table_and_keeps_every_row():
+    # 10,000 steps: the recorder starts with room for 4,096 rows and grows as it goes.
+    spec, parts = system([clock()], [], stop=1.0, step=1e-4)
+    result = Master(spec, parts).run()
+    assert len(result.time) == 10_001 and result.time[-1] == 1.0
+    assert np.array_equal(result["clock.y"][:-1], np.arange(10_000) * 1e-4)
+    assert result["clock.y"][-1] == 1.0
+
+
+def test_a_warning_is_recorded_and_stops_with_its_time_and_the_fmus_message():
+    spec, parts = system([MockComponent("w", outputs={"y": lambda t, u: t}, status_at={0.3: 1})], [], stop=0.5)
+    result = Master(spec, parts).run()
+    assert result.metadata["warnings"][:2] == ["w: doStep returned fmi2Warning at t = 0.30000000000000004 s",
+                                                "w: doStep returned fmi2Warning at t = 0.4 s"]
+    spec, parts = system([MockComponent("w", outputs={"y": lambda t, u: t}, status_at={0.3: 1})], [], stop=0.5)
+    with pytest.raises(StepFailedError) as failure:
+        Master(spec, parts, stop_on_warning=True).run()
+    error = failure.value
+    assert (error.instance, error.call, error.time, error.status) == ("w", "doStep", 0.30000000000000004, 1)
+    assert "returned fmi2Warning (stop_on_warning)" in str(error)
