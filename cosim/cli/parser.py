@@ -24,6 +24,18 @@ def _version() -> str:
         return "(not installed)"
 
 
+class _VersionAction(argparse.Action):
+    """``--version``, looked up only when asked for: importlib.metadata costs some 15 ms at
+    every start of the command otherwise."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"{parser.prog} {_version()}")  # on stdout, as argparse's own version action
+        parser.exit()
+
+
 def _add_output_file(parser: argparse.ArgumentParser, kind: str) -> None:
     parser.add_argument("--output", required=True, metavar="FILE", help=f"{kind} {_FILE_HELP}")
 
@@ -52,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "run scenarios, sweep step sizes and parameters, reproduce the thesis.",
         epilog="Exit codes: 0 success, 1 a simulation failed, 2 bad input, 130 interrupted.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action=_VersionAction, help="show the version and exit")
     commands = parser.add_subparsers(dest="command", required=True)
 
     reference = commands.add_parser("reference", help="monolithic reference run (one stiff ODE) to CSV")
