@@ -3,7 +3,8 @@
 Two candidates:
 
 - **skipping a set call whose values did not change** since the component's last one: counted on
-  the inputs the Python pass writes in the run itself;
+  the inputs the Python pass writes in the run itself (the compiled pass skips them since this
+  was measured: the saving is what those calls cost the pass that makes them);
 - **reading only the connected outputs**, not every recorded one: what a get of the connected
   outputs costs against a get of all of them.
 
@@ -100,7 +101,8 @@ def main() -> None:
                   f"connected only (x{len(wanted)}): {1e6 * needed:.2f} us")
     master.close()
     print()
-    print(f"skipping unchanged sets would save {1e3 * skippable_cost:.2f} ms ({100 * skippable_cost / whole:.2f} % of the run)")
+    print(f"unchanged sets (the compiled pass skips them) cost {1e3 * skippable_cost:.2f} ms "
+          f"({100 * skippable_cost / whole:.2f} % of the run)")
     print(f"reading only connected outputs would save {1e3 * get_saving:.2f} ms ({100 * get_saving / whole:.2f} % of the run),"
           " and leave the other outputs unrecorded")
 
