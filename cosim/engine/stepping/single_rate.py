@@ -1,8 +1,8 @@
 """Single-rate passes in Python: every component steps every base step.
 
-:func:`hoisted_pass` is the Python pass of the usual run (single-rate Gauss-Seidel, no time
-limit) with every lookup hoisted out of the loop; it is also the reference the compiled pass
-matches bit for bit. :func:`single_rate_pass` steps any single-rate system over an arbitrary
+:func:`hoisted_pass` is the Python pass of single-rate Gauss-Seidel without a time limit, with
+every lookup hoisted out of the loop (it gives what :func:`cosim.engine.stepping.general.iterate`
+gives, as the compiled pass does). :func:`single_rate_pass` steps any single-rate system over an arbitrary
 interval, for the discard retries' sub-steps.
 """
 
