@@ -55,37 +55,60 @@ def save_figure(figure, path: str | os.PathLike) -> Path:
         plt.close(figure)
 
 
-def _column_cells(column: np.ndarray) -> list[bytes]:
-    """A column's cells as UTF-8 bytes: a number as its shortest round-trip ``repr``
-    (deterministic: the same run gives the same bytes), an integral one as an integer (``3``,
-    not ``3.0``) while a double holds it exactly (up to 2^53); text quoted by :func:`_quote`.
+def _by_python(values: np.ndarray) -> np.ndarray:
+    """Where a cell is written by Python's ``repr``, not orjson: non-finite values, and
+    non-integral ones below 1e-4 in magnitude (orjson writes ``0.00001`` and ``1.5e-7`` where
+    repr writes ``1e-05`` and ``1.5e-07``), and integral ones too large to be written as
+    integers (above 2^53)."""
+    magnitude = np.abs(values)
+    with np.errstate(invalid="ignore"):
+        whole = values == np.trunc(values)
+        return ~np.isfinite(values) | ((magnitude < 1e-4) & ~whole) | (whole & (magnitude > 2**53))
 
-    Numbers are formatted a whole column at a time by orjson, whose digits are ``repr``'s
-    (shortest round trip, the nearest of the shortest) at some 30 times the speed. Its layout
-    differs from ``repr`` only below 1e-4 in magnitude (``0.00001`` and ``1.5e-7`` where repr
-    writes ``1e-05`` and ``1.5e-07``) and for NaN and infinities (``null``): those cells, and
-    the integral ones, are written by Python (a test compares both on millions of values).
+
+def _numeric_rows(columns: list[np.ndarray]) -> bytes:
+    """The CSV rows of equal-length float columns, each cell a number as its shortest
+    round-trip ``repr``, an integral one (up to 2^53) as an integer (``3``, not ``3.0``).
+
+    orjson writes the whole table row by row at once, with ``repr``'s digits (shortest round
+    trip, the nearest of the shortest) at some 30 times the speed; Python's layout is then kept
+    by three whole-text replacements (a ``.0`` ending a cell is an integral value below 1e16)
+    and by writing the cells :func:`_by_python` marks with ``repr``, where orjson wrote
+    ``null`` for them. A test compares the cells with ``repr`` on 900,000 values.
     """
-    if column.dtype.kind in "OUS":
-        return [_quote(v).encode() for v in column.tolist()]
     import orjson
 
-    column = np.ascontiguousarray(column, dtype=np.float64)
-    if not len(column):
-        return []
-    # Every cell orjson ends with ".0" is an integral value below 1e16: dropping the ".0" of all
-    # of them at once (one C-level replace) writes the integers.
-    text = orjson.dumps(column, option=orjson.OPT_SERIALIZE_NUMPY)[1:-1] + b","
-    cells = text.replace(b".0,", b",").split(b",")[:-1]
-    magnitude = np.abs(column)
-    with np.errstate(invalid="ignore"):
-        integral = np.isfinite(column) & (column == np.trunc(column)) & (magnitude <= 2**53)
-        by_python = ~np.isfinite(column) | ((magnitude < 1e-4) & ~integral) | (~integral & (column == np.trunc(column)))
-    for index in np.flatnonzero(by_python).tolist():
-        cells[index] = repr(float(column[index])).encode()
-    for index in np.flatnonzero(integral & np.signbit(column) & (column == 0.0)).tolist():
-        cells[index] = b"0"  # -0.0 is the integer 0
-    return cells
+    values = np.column_stack(columns).astype(np.float64, copy=False)
+    marked = _by_python(values)
+    table = np.where(marked | (values == 0.0), np.where(marked, np.nan, 0.0), values)  # -0.0 is the integer 0
+    text = np.frombuffer(orjson.dumps(table, option=orjson.OPT_SERIALIZE_NUMPY), np.uint8)
+    text = text[2:-1].copy()  # "[[a,b],[c,d]]" -> "a,b],[c,d]", writable
+    # One pass over the bytes, vectorized: drop the ".0" ending a cell, and turn each "],["
+    # between rows into a line break; the final "]" too.
+    dot, zero, comma, close, bracket = (np.uint8(ord(c)) for c in ".0,][")
+    ends = (text[2:] == comma) | (text[2:] == close)
+    integral = np.flatnonzero((text[:-2] == dot) & (text[1:-1] == zero) & ends)
+    between = np.flatnonzero((text[:-2] == close) & (text[1:-1] == comma) & (text[2:] == bracket))
+    keep = np.ones(len(text), dtype=bool)
+    keep[integral] = keep[integral + 1] = False
+    keep[between + 1] = keep[between + 2] = False
+    text[between] = np.uint8(ord("\n"))
+    text[-1] = np.uint8(ord("\n"))
+    rows = text[keep].tobytes()
+    if marked.any():
+        pieces = rows.split(b"null")
+        written = [repr(v).encode() for v in values[marked].tolist()]
+        pieces[1::1] = [w + p for w, p in zip(written, pieces[1:])]
+        rows = b"".join(pieces)
+    return rows
+
+
+def _column_cells(column: np.ndarray) -> list[bytes]:
+    """A column's cells as UTF-8 bytes, as :func:`_numeric_rows` writes them (numbers) or
+    quoted by :func:`_quote` (text): for tables with text columns."""
+    if column.dtype.kind in "OUS":
+        return [_quote(v).encode() for v in column.tolist()]
+    return _numeric_rows([column]).split(b"\n")[:-1]
 
 
 def _quote(text: str) -> str:
@@ -120,13 +143,19 @@ def write_csv_atomically(
     if len(lengths) > 1:
         raise ValueError(f"columns of unequal length {sorted(lengths)} for {path}")
 
-    cells = [_column_cells(a) for a in arrays]  # whole columns at a time: C-level loops, no call per value
+    rows = b""
+    if arrays and len(arrays[0]):
+        if any(a.dtype.kind in "OUS" for a in arrays):  # text (String outputs, Binary as hex): cell by cell
+            cells = [_column_cells(a) for a in arrays]
+            rows = b"\n".join(map(b",".join, zip(*cells))) + b"\n"
+        else:  # numbers only: the whole table at once, no call per value
+            rows = _numeric_rows(arrays)
 
     def write(stream: BinaryIO) -> None:
         if comment:
             stream.write(comment.encode() + b"\n")
         stream.write(",".join(_quote(name) for name in names).encode() + b"\n")  # matrix[1,2] needs quotes
-        if cells and len(cells[0]):
-            stream.write(b"\n".join(map(b",".join, zip(*cells))) + b"\n")
+        if rows:
+            stream.write(rows)
 
     return replace_atomically(path, write)

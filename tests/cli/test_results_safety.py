@@ -174,3 +174,18 @@ def test_csv_cells_are_repr_or_integers_on_millions_of_values():
     expected = [_cell_as_written_before(v) for v in values.tolist()]
     wrong = [(v, got, want) for v, got, want in zip(values.tolist(), cells, expected) if got != want]
     assert not wrong, wrong[:10]
+
+
+def test_a_csv_table_is_the_cell_rule_row_by_row(tmp_path):
+    """The whole-table writer against the rule, cell by cell: special values in every column and
+    at the first and last cell of rows, integral values at row ends (where a ``.0`` ends a row)."""
+    from cosim.files import write_csv_atomically
+
+    rng = np.random.default_rng(5)
+    special = [0.0, -0.0, math.nan, math.inf, -math.inf, 3.0, -7.0, 2.0**53 + 2, 1.5e-7, 1e-5, 0.1, 1e16, 12.5]
+    columns = [rng.choice(special + list(rng.standard_normal(20)), size=400) for _ in range(6)]
+    target = write_csv_atomically(tmp_path / "t.csv", [f"c{i}" for i in range(6)], columns)
+    rows = target.read_bytes().split(b"\n")
+    assert rows[0] == b"c0,c1,c2,c3,c4,c5" and rows[-1] == b"" and len(rows) == 402
+    for r, row in enumerate(rows[1:-1]):
+        assert row.split(b",") == [_cell_as_written_before(float(c[r])) for c in columns], r
