@@ -1,5 +1,5 @@
 """Mutation testing of the physics and the master's stepping code with mutmut (not part of CI:
-it takes some 20 minutes on two cores).
+it takes some 35 minutes on two cores).
 
     pip install -e ".[test,mutation]"
     python tests/mutation.py [--target physics|stepping|all] [--survivors FILE]
