@@ -17,12 +17,26 @@ def _pytest_is_the_program() -> bool:
     return program.name in ("pytest", "py.test") or (program.name == "__main__.py" and program.parent.name == "pytest")
 
 
+def _remove_empty_pytest_root() -> None:
+    """pytest's ``pytest-of-USER`` folder, once a passing run removed its own (the retention
+    policy in pyproject.toml): gone too if nothing else is in it."""
+    import getpass
+    import os
+    import tempfile
+
+    try:
+        os.rmdir(Path(tempfile.gettempdir()) / f"pytest-of-{getpass.getuser()}")
+    except OSError:  # not empty (another run's, a failed test's), or not there
+        pass
+
+
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
     """Leave the test process as the CLI leaves (see cosim.cli.exit_skipping_library_destructors):
     pythonfmu 0.7's exit-time destructor can corrupt the heap of a process that loaded its FMUs,
     which then aborts after every result was reported. Only when pytest is the program: a tool
     that runs ``pytest.main`` in its own process (mutmut, an IDE) keeps its process."""
+    _remove_empty_pytest_root()
     if "code" in _EXIT_STATUS and _pytest_is_the_program():
         from cosim.cli import exit_skipping_library_destructors
 

@@ -33,14 +33,14 @@ def test_fmi3_state_save_and_restore_through_the_master(build):
     assert np.array_equal(plain["plant.body_height"], saved["plant.body_height"])
 
 
-def test_the_fmi3_call_sequence_is_enforced(built_fmus):
+def test_the_fmi3_call_sequence_is_enforced(built_fmus, tmp_path):
     from fmpy import extract, read_model_description
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi3 import FMU3Slave
 
     path = built_fmus["ForceControllerC3"]
     description = read_model_description(str(path))
-    directory = extract(str(path))
+    directory = extract(str(path), unzipdir=str(tmp_path / "unzipped"))  # not a folder of its own in $TMPDIR
     messages = []
     fmu = FMU3Slave(guid=description.guid, unzipDirectory=directory,
                     modelIdentifier=description.coSimulation.modelIdentifier, instanceName="strict3")
