@@ -190,10 +190,17 @@ def test_multi_rate_warnings_and_failures_match(multiples, coupling):
 
     (fast, _, fast_result, _, _), (slow, _, slow_result, _, _) = both(warning)
     assert identical(fast_result, slow_result) and fast.warnings == slow.warnings and fast.warnings
+    def with_nan():
+        spec, parts = multi_rate(multiples, coupling=coupling)
+        parts["plant"].functions["x"] = lambda t, u: math.nan if t > 0.5 else t
+        return spec, parts
+
     for options in ({"plant": {"fail_at": 0.5}}, {"controller": {"get_status_at": {0.5: 2}}},
-                    {"controller": {"set_status_at": {0.5: 3}}}):
+                    {"controller": {"set_status_at": {0.5: 3}}}, "nan"):
         (_, fast_parts, fast_result, fast_error, _), (_, slow_parts, slow_result, slow_error, _) = both(
-            lambda: multi_rate(multiples, coupling=coupling, **options))
+            with_nan if options == "nan" else lambda: multi_rate(multiples, coupling=coupling, **options))
+        if options == "nan":  # the message names the output and its value (the mocks' FMU logs differ by pass)
+            assert str(fast_error) == str(slow_error) and "x = nan" in str(fast_error)
         assert (fast_error.instance, fast_error.call, fast_error.time, fast_error.status) == \
                (slow_error.instance, slow_error.call, slow_error.time, slow_error.status), options
         assert identical(fast_result, slow_result) and not fast_result.complete, options
