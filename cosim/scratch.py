@@ -14,6 +14,7 @@ import atexit
 import os
 import re
 import shutil
+import sys
 import tempfile
 from pathlib import Path
 
@@ -80,10 +81,12 @@ def scratch_folder(kind: str) -> Path:
         _swept = True
         remove_stale_folders()
         atexit.register(_remove_mine)
-        import multiprocessing.util
+        if "multiprocessing" in sys.modules:
+            import multiprocessing.util
 
-        # Pool workers end through os._exit after multiprocessing's own exit handlers.
-        multiprocessing.util.Finalize(None, _remove_mine, exitpriority=10)
+            # Pool workers end through os._exit after multiprocessing's own exit handlers
+            # (a process that never loaded multiprocessing is none: it spares the 9 ms import).
+            multiprocessing.util.Finalize(None, _remove_mine, exitpriority=10)
     folder = Path(tempfile.mkdtemp(prefix=f"{PREFIX}{kind}-{os.getpid()}-"))
     _MINE.append(folder)
     return folder

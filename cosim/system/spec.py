@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -300,6 +299,8 @@ def load_system(path: str | Path) -> SystemSpec:
         For an unreadable file, a TOML syntax error (with its line and column) or any invalid
         entry (all of them).
     """
+    import tomllib  # here: a run of an SSP does not need it (3 ms at every start otherwise)
+
     path = Path(path)
     try:
         text = path.read_text()
