@@ -72,9 +72,10 @@ def _numeric_rows(columns: list[np.ndarray]) -> bytes:
 
     orjson writes the whole table row by row at once, with ``repr``'s digits (shortest round
     trip, the nearest of the shortest) at some 30 times the speed; Python's layout is then kept
-    by three whole-text replacements (a ``.0`` ending a cell is an integral value below 1e16)
-    and by writing the cells :func:`_by_python` marks with ``repr``, where orjson wrote
-    ``null`` for them. A test compares the cells with ``repr`` on 900,000 values.
+    by one vectorized pass over the bytes (a ``.0`` ending a cell is an integral value below
+    1e16: dropped; ``],[`` between rows: a line break) and by writing the cells
+    :func:`_by_python` marks with ``repr``, where orjson wrote ``null`` for them. Tests compare
+    the cells with ``repr`` on 900,000 values and on a table row by row.
     """
     import orjson
 
@@ -98,7 +99,7 @@ def _numeric_rows(columns: list[np.ndarray]) -> bytes:
     if marked.any():
         pieces = rows.split(b"null")
         written = [repr(v).encode() for v in values[marked].tolist()]
-        pieces[1::1] = [w + p for w, p in zip(written, pieces[1:])]
+        pieces[1:] = [w + p for w, p in zip(written, pieces[1:])]
         rows = b"".join(pieces)
     return rows
 

@@ -205,9 +205,10 @@ class Master:
                 self.published[name] = port.read()
         self.hoisted = hoisted_pass(self)
         self.compiled, why = compiled_pass(self) if self._use_compiled else (None, "compiled=False was asked for")
-        for index, spec in enumerate(self.system.components):
-            if self.compiled is not None and spec.name in settled:
-                self.compiled.hold_inputs(index, settled[spec.name])
+        if self.compiled is not None:
+            for index, spec in enumerate(self.system.components):
+                if spec.name in settled:
+                    self.compiled.hold_inputs(index, settled[spec.name])
         self.stepping = "compiled" if self.compiled is not None else "python"
         self.stepping_reason = why
         self.recorder = Recorder(self.column_names(), self.steps + 1)

@@ -70,7 +70,7 @@ typedef struct {
     int n_get;
     const hc_group *get;
     int n_set;
-    const hc_group *set;
+    hc_group *set; /* writable: each set group remembers what the FMU holds */
     int n_reals;
     const int *reals; /* positions of the Real outputs, for the finite check */
     int multiple;      /* steps every multiple base steps */
@@ -157,7 +157,7 @@ static int set_inputs(const hc_component *c, const hc_component *all, const doub
         c->inputs[i] = c->scaled[i] ? value * c->factor[i] + c->offset[i] : value;
     }
     for (int g = 0; g < c->n_set; g++) {
-        hc_group *group = (hc_group *)&c->set[g];
+        hc_group *group = &c->set[g];
         for (size_t j = 0; j < group->count; j++)
             store(group, j, c->inputs[group->positions[j]]);
         /* An FMU holds its inputs between calls: a set of the very bits it holds is skipped
@@ -180,7 +180,7 @@ static int set_inputs(const hc_component *c, const hc_component *all, const doub
 void hc_hold(hc_component *c, const double *values)
 {
     for (int g = 0; g < c->n_set; g++) {
-        hc_group *group = (hc_group *)&c->set[g];
+        hc_group *group = &c->set[g];
         for (size_t j = 0; j < group->count; j++)
             store(group, j, values[group->positions[j]]);
         memcpy(group->last, group->buffer, group->count * element_size(group->type));

@@ -94,7 +94,7 @@ class CompiledPass:
         self._hold = library.hc_hold
         self._hold.restype = None
         self._keep: list = []
-        self._all_groups: list = []
+        self._set_groups: list = []  # (count, groups) of every component's set calls
         self.output_kinds = output_kinds
         self.width = 1 + sum(len(kinds) for kinds in output_kinds)
         self._outputs = [np.zeros(max(len(kinds), 1)) for kinds in output_kinds]
@@ -125,12 +125,12 @@ class CompiledPass:
             groups[slot] = _Group(code, function, vr_array, len(vrs), position_array, ctypes.cast(buffer, ctypes.c_void_p),
                                   ctypes.cast(last, ctypes.c_void_p), 0)
         self._keep.append(groups)
-        self._all_groups.append((len(entries), groups))
         return len(entries), groups
 
     def _component(self, call: NativeCalls, kinds: list[str], feeds, outputs: np.ndarray) -> _Component:
         n_get, get = self._groups(call.get)
         n_set, set_ = self._groups(call.set)
+        self._set_groups.append((n_set, set_))
         inputs = np.zeros(max(len(feeds), 1))
         arrays = [
             _array(ctypes.c_int, [f[0] for f in feeds]), _array(ctypes.c_int, [f[1] for f in feeds]),
@@ -148,7 +148,7 @@ class CompiledPass:
         """Make the next set of every input go through: something other than this pass (a
         ``Master.set``) may have changed what the FMUs hold. The pass skips a set call whose
         values are, bit for bit, those of the group's last call."""
-        for count, groups in self._all_groups:
+        for count, groups in self._set_groups:
             for slot in range(count):
                 groups[slot].held = 0
 
