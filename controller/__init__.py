@@ -1,14 +1,17 @@
-"""Nominal passive hopper and the thesis force controller (numpy-free, stdlib only).
+"""Nominal passive hopper, the thesis force controller and the predictive sampled law
+(numpy-free, stdlib only).
 
-See ``MODEL.md`` sections 2 and 3.
+See ``MODEL.md`` sections 2 and 3 for the first two, :mod:`controller.predictive` for the third.
 """
 
 from .force import FLIGHT_MODE, FORCE_MODE, ControlOutput, ForceController, ForceControllerParameters
 from .gains import DEFAULT_FORCE_BANDWIDTH_HZ, DEFAULT_RETRACT_BANDWIDTH_HZ, bandwidth_of_gains, critically_damped_gains
 from .nominal import NominalHopper
+from .predictive import PredictiveControllerParameters, PredictiveForceController, PredictiveMemory, PredictiveOutput
 
 __all__ = [
     "DEFAULT_FORCE_BANDWIDTH_HZ", "DEFAULT_RETRACT_BANDWIDTH_HZ", "FLIGHT_MODE", "FORCE_MODE",
     "ControlOutput", "ForceController", "ForceControllerParameters", "NominalHopper",
+    "PredictiveControllerParameters", "PredictiveForceController", "PredictiveMemory", "PredictiveOutput",
     "bandwidth_of_gains", "critically_damped_gains",
 ]

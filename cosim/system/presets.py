@@ -48,6 +48,7 @@ CONTROLLERS = {preset.name: preset for preset in (
     ControllerPreset("force", "force", None, "thesis law, Python FMU"),
     ControllerPreset("force-c", "force", "builtin:ForceControllerC", "thesis law, C, FMI 2"),
     ControllerPreset("force-c3", "force", "builtin:ForceControllerC3", "thesis law, C, FMI 3"),
+    ControllerPreset("predictive", "force", "builtin:PredictiveController", "predictive sampled law, Python FMU"),
 )}
 CONTROLLER_SYSTEMS = {name: SHIPPED_SYSTEMS[preset.system] for name, preset in CONTROLLERS.items()}
 # The disturbance scenarios of MODEL.md (the reference and the reproduction run these) and the

@@ -63,6 +63,7 @@ FMUS = (
     FmuSpec("HopperPlant", "hopper_plant_fmu", "plant"),
     FmuSpec("Ground", "ground_fmu", "ground"),
     FmuSpec("ForceController", "force_controller_fmu", "controller"),
+    FmuSpec("PredictiveController", "predictive_controller_fmu", "controller"),
     FmuSpec("ForceControllerC", "force_controller_fmu", "controller", kind="c"),
     FmuSpec("ForceControllerC3", "force_controller_fmu", "controller", kind="c3"),
 )

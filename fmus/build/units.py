@@ -11,6 +11,7 @@ __all__ = ["BASE_UNITS"]
 BASE_UNITS: dict[str, dict[str, int]] = {
     "1": {},
     "s": {"s": 1},
+    "Hz": {"s": -1},
     "m": {"m": 1},
     "kg": {"kg": 1},
     "rad": {"rad": 1},

@@ -45,7 +45,7 @@ def test_build_writes_to_build_fmus_of_the_working_folder_with_the_umask(tmp_pat
     finally:
         os.umask(previous)
     out = capsys.readouterr().out
-    assert f"5 FMUs in {tmp_path / 'build' / 'fmus'}" in out
+    assert f"6 FMUs in {tmp_path / 'build' / 'fmus'}" in out
     fmus = sorted((tmp_path / "build" / "fmus").glob("*.fmu"))
     assert len(fmus) == 5 and not (tmp_path / "cache").exists()
     assert {oct(p.stat().st_mode & 0o777) for p in fmus} == {oct(0o640)}  # 0666 less the umask, not 0600

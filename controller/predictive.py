@@ -1,0 +1,420 @@
+"""A force controller designed for the hold: the predictive law (beyond the thesis).
+
+The thesis law (:mod:`controller.force`) is a continuous-time law sampled and held; at a 1 ms
+hold it moves the undisturbed hopper 7.4 mm away from the passive one. This law is written for
+the sample-and-hold from the start, and it uses only what the robot measures (spring deflection
+and rate, motor angle and velocity), its own clock and the step it is stepped with.
+
+Three layers, from the inside out (the README explains them with numbers):
+
+1. **Hold prediction.** In stance the leg overlap ``d`` obeys ``d'' = -W^2 d + g + (rho/J) tau``
+   with ``W^2 = k_e (1/m + rho^2/J)``, exactly, for a held torque. The law picks the torque whose
+   predicted motor velocity at the *end* of the hold equals the command, so the hold itself
+   causes no error. In flight the motor is a free inertia.
+2. **Force-rate loop.** The commanded actuator rate is ``rho theta' = v + F_dot_ref / k_e``: the
+   body velocity ``v`` plus the spring rate wanted. ``F_dot_ref`` is the plan's rate plus a
+   correction of the force error that is linear for small errors and grows with the square root
+   of large ones, so that the force can always be stopped at its target with the torque left
+   (no overshoot at a late touchdown). Before the toe finds the ground the same loop extends
+   the leg: the search is the force loop with the force still zero, as fast as the motor allows.
+   ``k_e`` is the series stiffness of leg and ground, estimated in each stance from the measured
+   force against the leg's own travel (soft ground halves it).
+3. **Centre-of-mass loop.** The body's state is dead-reckoned from the measured force (Newton's
+   law from the known initial apex, the force integrated exactly for a cubic between samples).
+   Inside the nominal stance window a slow PD on the error against the nominal trajectory adds a
+   correction, bounded, to the nominal force profile; the plan is capped below the nominal peak
+   times ``force_cap_ratio``. This is what makes up the impulse lost while searching.
+
+Outside the nominal stance window and out of contact, a retract loop returns the motor to
+theta0. The law has memory (the dead-reckoned body state, the last sample, the touchdown leg
+coordinate, a liftoff latch and the hold period), all of it in :class:`PredictiveMemory`, so an
+FMU can save and restore it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import NamedTuple
+
+from .force import FLIGHT_MODE, FORCE_MODE
+from .nominal import NominalHopper
+
+__all__ = ["PredictiveControllerParameters", "PredictiveForceController", "PredictiveOutput", "PredictiveMemory"]
+
+_POSITIVE = (
+    "body_mass", "gravity", "spring_stiffness", "spring_rest_length", "initial_body_height", "output_radius",
+    "gear_ratio", "reflected_inertia", "motor_torque_limit", "force_bandwidth", "com_bandwidth",
+    "retract_bandwidth", "loop_gain_per_step", "authority_share", "initial_hold",
+)
+_NON_NEGATIVE = ("actuator_rest_length", "correction_limit", "unload_force", "touch_force")
+# The stiffness estimate needs this much leg travel and force to be trusted [m], [N]; below,
+# the leg spring alone (the stiffest case, so the loop never pushes harder than planned).
+_ESTIMATE_MIN_TRAVEL = 2.0e-3
+_ESTIMATE_MIN_FORCE = 20.0
+# Softest series stiffness the estimate may report, as a share of k (c_g up to 4/k).
+_ESTIMATE_MIN_SHARE = 0.2
+
+
+@dataclass(frozen=True)
+class PredictiveControllerParameters:
+    """Nominal model, limits and loop settings of the predictive law.
+
+    Parameters
+    ----------
+    body_mass, gravity, spring_stiffness : float
+        Nominal m [kg], g [m/s2], k [N/m] (k is also the force sensor's gain).
+    spring_rest_length, actuator_rest_length : float
+        l_s, l_a [m].
+    initial_body_height : float
+        Nominal apex y0 [m]; also where the body estimate starts, at rest.
+    initial_motor_angle : float
+        theta0 [rad], the retract target.
+    output_radius, gear_ratio : float
+        r [m], G [1].
+    reflected_inertia : float
+        I [kg.m2]; the law predicts with the rotor inertia J = I / G**2.
+    motor_torque_limit : float
+        Saturation +-tau_lim [N.m]; also what the force loop counts on to stop the force.
+    force_bandwidth : float
+        Force-loop bandwidth for small errors [Hz].
+    com_bandwidth : float
+        Centre-of-mass PD bandwidth (critically damped) [Hz].
+    force_cap_ratio : float
+        The plan never asks more than this times the nominal peak force [1].
+    correction_limit : float
+        Largest correction the CoM loop adds to the nominal force [N].
+    authority_share : float
+        Share of the force acceleration the torque limit allows that the force loop plans
+        with, in (0, 1] [1].
+    unload_force : float
+        When the plan reaches zero in the second half of the window the loop aims this far
+        below zero, so the toe leaves in finite time [N].
+    touch_force : float
+        A toe that finds the ground before the nominal stance window is held on it with this
+        force, so that it keeps the contact without pushing the body off its path [N].
+    retract_bandwidth : float
+        Flight retract loop bandwidth [Hz].
+    loop_gain_per_step : float
+        The force and retract loops' gain times the hold is kept at or below this, so a long
+        hold slows them instead of making them unstable [1].
+    initial_hold : float
+        The hold assumed for the first step, before a step was taken [s]; afterwards the law
+        uses the last step it was stepped with.
+    """
+
+    body_mass: float = 10.0
+    gravity: float = 9.81
+    spring_stiffness: float = 1.0e4
+    spring_rest_length: float = 0.10
+    actuator_rest_length: float = 0.05
+    initial_body_height: float = 0.2275
+    initial_motor_angle: float = 0.0
+    output_radius: float = 0.40
+    gear_ratio: float = 17.25
+    reflected_inertia: float = 1.0
+    motor_torque_limit: float = 25.0
+    force_bandwidth: float = 40.0
+    com_bandwidth: float = 2.5
+    force_cap_ratio: float = 1.06
+    correction_limit: float = 100.0
+    authority_share: float = 0.8
+    unload_force: float = 50.0
+    touch_force: float = 5.0
+    retract_bandwidth: float = 30.0
+    loop_gain_per_step: float = 0.5
+    initial_hold: float = 1.0e-3
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"PredictiveControllerParameters.{f.name} must be a finite number, got {value!r}")
+            if f.name in _POSITIVE and value <= 0.0:
+                raise ValueError(f"PredictiveControllerParameters.{f.name} must be > 0, got {value!r}")
+            if f.name in _NON_NEGATIVE and value < 0.0:
+                raise ValueError(f"PredictiveControllerParameters.{f.name} must be >= 0, got {value!r}")
+            object.__setattr__(self, f.name, float(value))
+        if self.authority_share > 1.0:
+            raise ValueError(f"PredictiveControllerParameters.authority_share must be <= 1, got {self.authority_share!r}")
+        if self.force_cap_ratio < 1.0:
+            raise ValueError(f"PredictiveControllerParameters.force_cap_ratio must be >= 1, got {self.force_cap_ratio!r}")
+
+    @property
+    def rotor_inertia(self) -> float:
+        """J = I / G**2 [kg.m2]."""
+        return self.reflected_inertia / self.gear_ratio**2
+
+    def nominal(self) -> NominalHopper:
+        """The ideal passive hopper these parameters describe."""
+        leg = self.spring_rest_length + self.actuator_rest_length + self.output_radius / self.gear_ratio * self.initial_motor_angle
+        return NominalHopper(self.body_mass, self.gravity, self.spring_stiffness, leg, self.initial_body_height)
+
+
+class PredictiveMemory(NamedTuple):
+    """Everything the law remembers between samples (an FMU saves and restores this).
+
+    Attributes
+    ----------
+    sample_time : float
+        Time of the last committed sample [s], NaN before the first.
+    spring_deflection, spring_deflection_rate : float
+        x [m], x' [m/s] at that sample.
+    body_height, body_velocity : float
+        Dead-reckoned body state at that sample [m], [m/s].
+    touchdown_leg : float
+        rho theta - y at the current stance's touchdown [m], NaN in flight.
+    lifted_hop : int
+        Index of the period whose stance window already saw a liftoff (no second search), -1 none.
+    hold : float
+        Hold period the next torque is computed for [s].
+    """
+
+    sample_time: float
+    spring_deflection: float
+    spring_deflection_rate: float
+    body_height: float
+    body_velocity: float
+    touchdown_leg: float
+    lifted_hop: int
+    hold: float
+
+
+class PredictiveOutput(NamedTuple):
+    """What the law returns for one sample.
+
+    Attributes
+    ----------
+    motor_torque : float
+        Saturated torque to hold over the coming step [N.m].
+    desired_force : float
+        The plan's force for the end of the hold, nominal profile plus CoM correction, >= 0 [N].
+    mode : int
+        ``FORCE_MODE`` (1) or ``FLIGHT_MODE`` (0).
+    body_height_estimate, body_velocity_estimate : float
+        Dead-reckoned body state at this sample [m], [m/s].
+    series_stiffness_estimate : float
+        Leg-plus-ground stiffness the loop uses [N/m] (k out of contact).
+    """
+
+    motor_torque: float
+    desired_force: float
+    mode: int
+    body_height_estimate: float
+    body_velocity_estimate: float
+    series_stiffness_estimate: float
+
+
+class PredictiveForceController:
+    """The predictive sampled force-control law (see the module docstring).
+
+    Call :meth:`evaluate` with the measurements of a communication point (any number of times:
+    it changes nothing), then :meth:`advance` once the step from that point is taken.
+
+    Parameters
+    ----------
+    parameters : PredictiveControllerParameters, optional
+        Defaults are the project's.
+    """
+
+    def __init__(self, parameters: PredictiveControllerParameters | None = None) -> None:
+        self.parameters = p = parameters if parameters is not None else PredictiveControllerParameters()
+        self.nominal = p.nominal()
+        self._rho = p.output_radius / p.gear_ratio
+        self._inertia = p.rotor_inertia
+        w = 2.0 * math.pi * p.com_bandwidth
+        self._com_kp, self._com_kd = w * w, 2.0 * w
+        self._force_cap = p.force_cap_ratio * self.nominal.peak_force
+        self._pending: tuple[float, PredictiveMemory] | None = None
+        self.memory = self.initial_memory()
+
+    def initial_memory(self) -> PredictiveMemory:
+        """At rest at the apex y0 at t = 0, no sample taken yet."""
+        p = self.parameters
+        return PredictiveMemory(math.nan, 0.0, 0.0, p.initial_body_height, 0.0, math.nan, -1, p.initial_hold)
+
+    def restore(self, memory: PredictiveMemory) -> None:
+        """Go back to a saved :attr:`memory`."""
+        self.memory = PredictiveMemory(*memory)
+        self._pending = None
+
+    # -- estimation --------------------------------------------------------------------------
+    def body_state(self, time: float, spring_deflection: float, spring_deflection_rate: float) -> tuple[float, float]:
+        """Dead-reckoned body height [m] and velocity [m/s] at ``time``.
+
+        Between the last sample and this one the force is the cubic through both samples'
+        force and rate, whose integrals are exact; a touchdown inside the interval makes the
+        only error (at most the force a step gathers after touchdown, times the step).
+        """
+        memory, p = self.memory, self.parameters
+        delta = time - memory.sample_time
+        if not delta > 0.0:  # also NaN: no sample yet
+            return memory.body_height, memory.body_velocity
+        k, m, g = p.spring_stiffness, p.body_mass, p.gravity
+        fa, ra = k * memory.spring_deflection, k * memory.spring_deflection_rate
+        fb, rb = k * spring_deflection, k * spring_deflection_rate
+        impulse = delta * (fa + fb) / 2.0 + delta * delta * (ra - rb) / 12.0
+        moment = delta * delta * (7.0 * fa + 3.0 * fb) / 20.0 + delta**3 * (ra / 20.0 - rb / 30.0)
+        velocity = memory.body_velocity + impulse / m - g * delta
+        height = memory.body_height + memory.body_velocity * delta + moment / m - g * delta * delta / 2.0
+        return height, velocity
+
+    def _series_stiffness(self, force: float, leg: float, touchdown_leg: float) -> float:
+        k = self.parameters.spring_stiffness
+        travel = leg - touchdown_leg
+        if math.isnan(touchdown_leg) or travel <= _ESTIMATE_MIN_TRAVEL or force <= _ESTIMATE_MIN_FORCE:
+            return k
+        return min(k, max(_ESTIMATE_MIN_SHARE * k, force / travel))
+
+    # -- the law -----------------------------------------------------------------------------
+    def _plan(self, time: float, window_time: float, in_window: bool, force: float, height: float,
+              velocity: float) -> tuple[float, float]:
+        """The plan's force [N] and rate [N/s] for the end of the hold."""
+        nominal, p = self.nominal, self.parameters
+        if not in_window:
+            planned, rate = 0.0, 0.0
+        else:
+            planned, rate = max(nominal.stance_force(window_time), 0.0), nominal.stance_force_rate(window_time)
+            height_error = height - nominal.body_height(time)
+            velocity_error = velocity - nominal.body_velocity(time)
+            correction = -p.body_mass * (self._com_kp * height_error + self._com_kd * velocity_error)
+            # The error's rate: the velocity error, and the force error against the nominal now.
+            correction_rate = -p.body_mass * self._com_kp * velocity_error - self._com_kd * (force - nominal.desired_force(time))
+            if abs(correction) > p.correction_limit:
+                correction, correction_rate = math.copysign(p.correction_limit, correction), 0.0
+            planned, rate = planned + correction, rate + correction_rate
+            if planned > self._force_cap:
+                planned, rate = self._force_cap, 0.0
+        if planned <= 0.0:
+            # Aim below zero once past mid-stance (or after the window) so the toe leaves in
+            # finite time; before, a toe that found the ground early is held on it with a touch
+            # force, small enough to leave the body nearly ballistic.
+            planned, rate = (-p.unload_force if window_time > 0.5 * nominal.stance_duration else p.touch_force), 0.0
+        return planned, rate
+
+    def _force_rate_command(self, error: float, force: float, stiffness: float, hold: float) -> float:
+        """The correction of a force error [N] as a force rate [N/s]: linear for small errors,
+        then the fastest rate from which the force still stops at its target."""
+        p = self.parameters
+        gain = min(2.0 * math.pi * p.force_bandwidth, p.loop_gain_per_step / hold)
+        w2 = stiffness * (1.0 / p.body_mass + self._rho**2 / self._inertia)
+        push = stiffness * self._rho * p.motor_torque_limit / self._inertia
+        # The force acceleration the torque limit leaves, against the spring's own dynamics,
+        # in the direction that stops the approach.
+        if error >= 0.0:
+            authority = p.authority_share * (push + w2 * force - stiffness * p.gravity)
+        else:
+            authority = p.authority_share * (push - w2 * force + stiffness * p.gravity)
+        authority = max(authority, 1.0)
+        # The fastest approach that still stops at the target when braking starts one hold
+        # late: |e| = r h + r**2 / (2 a) solved for the rate r.
+        stoppable = authority * (math.sqrt(hold * hold + 2.0 * abs(error) / authority) - hold)
+        magnitude = min(gain * abs(error), stoppable)
+        return math.copysign(magnitude, error)
+
+    def _torque_for_velocity(self, target: float, motor_velocity: float, force: float, force_rate: float,
+                             stiffness: float, contact: bool, hold: float) -> float:
+        """The held torque [N.m] whose predicted motor velocity after ``hold`` is ``target``."""
+        p, rho, inertia = self.parameters, self._rho, self._inertia
+        if not contact:
+            return inertia * (target - motor_velocity) / hold
+        w2 = stiffness * (1.0 / p.body_mass + rho * rho / inertia)
+        w = math.sqrt(w2)
+        sine = math.sin(w * hold) / w
+        versine = (1.0 - math.cos(w * hold)) / w2
+        overlap, overlap_rate = force / stiffness, force_rate / stiffness
+        # theta'(h) = theta' + (tau h - rho k_e int_0^h d) / J, with int d linear in tau.
+        free = motor_velocity - rho * stiffness * (overlap * sine + overlap_rate * versine + p.gravity * (hold - sine) / w2) / inertia
+        per_torque = (hold - rho * rho * stiffness * (hold - sine) / (inertia * w2)) / inertia
+        return (target - free) / per_torque
+
+    def evaluate(self, time: float, spring_deflection: float, spring_deflection_rate: float, motor_angle: float,
+                 motor_velocity: float) -> PredictiveOutput:
+        """The torque to hold from ``time`` over the coming step, for these measurements.
+
+        Parameters
+        ----------
+        time : float
+            [s], the controller's clock (0 at the release from the apex).
+        spring_deflection, spring_deflection_rate : float
+            x [m], x' [m/s].
+        motor_angle, motor_velocity : float
+            theta [rad], theta' [rad/s].
+
+        Returns
+        -------
+        PredictiveOutput
+        """
+        p, nominal, memory = self.parameters, self.nominal, self.memory
+        k, m, rho, hold = p.spring_stiffness, p.body_mass, self._rho, memory.hold
+        height, velocity = self.body_state(time, spring_deflection, spring_deflection_rate)
+        force, force_rate = k * spring_deflection, k * spring_deflection_rate
+        contact = spring_deflection > 0.0
+        leg = rho * motor_angle - height
+        touchdown_leg = memory.touchdown_leg
+        if contact and math.isnan(touchdown_leg):
+            touchdown_leg = leg - force / k
+        if not contact:
+            touchdown_leg = math.nan
+        stiffness = self._series_stiffness(force, leg, touchdown_leg) if contact else k
+        # The references are those of the end of the hold: the torque acts over all of it.
+        end = time + hold
+        period = math.floor(end / nominal.period)
+        window_time = end - period * nominal.period - nominal.fall_time
+        in_window = 0.0 < window_time < nominal.stance_duration
+        force_mode = contact or (in_window and memory.lifted_hop != period)
+        if force_mode:
+            planned, planned_rate = self._plan(time, window_time, in_window, force, height, velocity)
+            if contact:
+                # The force at the end of the hold if the motor kept its velocity (the spring
+                # and body alone, to second order).
+                predicted = force + force_rate * hold - stiffness * (force / m - p.gravity) * hold * hold / 2.0
+                error = planned - predicted
+                if planned <= 0.0 and predicted <= 0.0:
+                    # The toe is leaving within the hold by itself: let it, at its own rate.
+                    error, planned_rate = 0.0, force_rate
+            else:
+                # Out of contact the force at the end of the hold is unknown (the ground may be
+                # where the nominal hopper finds it): the search starts only once the plan of
+                # *now* asks for force that is not there.
+                predicted = 0.0
+                now = window_time - hold
+                error = self._plan(time, now, 0.0 < now < nominal.stance_duration, force, height, velocity)[0]
+            rate = planned_rate + self._force_rate_command(error, force, stiffness, hold)
+            end_velocity = velocity + ((force + max(predicted, 0.0)) / (2.0 * m) - p.gravity) * hold
+            target = (end_velocity + rate / stiffness) / rho
+            mode = FORCE_MODE
+        else:
+            planned = 0.0
+            gain = min(2.0 * math.pi * p.retract_bandwidth, p.loop_gain_per_step / hold)
+            # theta'(h) = -gain (theta(h) - theta0), theta(h) from the mean of both velocities.
+            target = -gain * (motor_angle + motor_velocity * hold / 2.0 - p.initial_motor_angle) / (1.0 + gain * hold / 2.0)
+            mode = FLIGHT_MODE
+        torque = self._torque_for_velocity(target, motor_velocity, force, force_rate, stiffness, contact, hold)
+        limit = p.motor_torque_limit
+        torque = min(max(torque, -limit), limit)
+        lifted = memory.lifted_hop
+        if memory.spring_deflection > 0.0 and not contact:
+            # A liftoff inside a window ends that window's stance: no second search.
+            now = time - math.floor(time / nominal.period) * nominal.period - nominal.fall_time
+            if 0.0 < now < nominal.stance_duration:
+                lifted = math.floor(time / nominal.period)
+        self._pending = (time, PredictiveMemory(time, spring_deflection, spring_deflection_rate, height, velocity,
+                                                touchdown_leg, lifted, hold))
+        return PredictiveOutput(torque, max(planned, 0.0), mode, height, velocity, stiffness)
+
+    def advance(self, time: float, step_size: float) -> None:
+        """Commit the sample evaluated at ``time`` and hold the next torque for ``step_size`` [s].
+
+        Raises
+        ------
+        ValueError
+            If the law was not evaluated at ``time`` (the memory would skip a sample), or the
+            step is not a finite number > 0.
+        """
+        if not (isinstance(step_size, (int, float)) and math.isfinite(step_size) and step_size > 0.0):
+            raise ValueError(f"PredictiveForceController.advance: step_size must be a finite number > 0, got {step_size!r}")
+        if self._pending is None or self._pending[0] != time:
+            raise ValueError(f"PredictiveForceController.advance: no evaluation at time {time!r} to commit")
+        self.memory = self._pending[1]._replace(hold=float(step_size))
+        self._pending = None
