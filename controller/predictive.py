@@ -243,8 +243,9 @@ class PredictiveForceController:
         """Dead-reckoned body height [m] and velocity [m/s] at ``time``.
 
         Between the last sample and this one the force is the cubic through both samples'
-        force and rate, whose integrals are exact; a touchdown inside the interval makes the
-        only error (at most the force a step gathers after touchdown, times the step).
+        force and rate, integrated exactly. Across a touchdown or a liftoff inside the interval
+        it is zero up to (from) the instant where the line through the loaded sample's force and
+        rate crosses zero, and that line beyond.
         """
         memory, p = self.memory, self.parameters
         delta = time - memory.sample_time
@@ -253,8 +254,18 @@ class PredictiveForceController:
         k, m, g = p.spring_stiffness, p.body_mass, p.gravity
         fa, ra = k * memory.spring_deflection, k * memory.spring_deflection_rate
         fb, rb = k * spring_deflection, k * spring_deflection_rate
-        impulse = delta * (fa + fb) / 2.0 + delta * delta * (ra - rb) / 12.0
-        moment = delta * delta * (7.0 * fa + 3.0 * fb) / 20.0 + delta**3 * (ra / 20.0 - rb / 30.0)
+        if fa <= 0.0 < fb and rb > 0.0 and fb < rb * delta:
+            # Touchdown inside the interval: no force until the line back from this sample
+            # reaches zero, tau_c before it.
+            tau = fb / rb
+            impulse, moment = fb * tau / 2.0, fb * tau * tau / 6.0
+        elif fb <= 0.0 < fa and ra < 0.0 and fa < -ra * delta:
+            # Liftoff inside the interval: the force falls on the line from the last sample.
+            tau = fa / -ra
+            impulse, moment = fa * tau / 2.0, delta * fa * tau / 2.0 - fa * tau * tau / 6.0
+        else:
+            impulse = delta * (fa + fb) / 2.0 + delta * delta * (ra - rb) / 12.0
+            moment = delta * delta * (7.0 * fa + 3.0 * fb) / 20.0 + delta**3 * (ra / 20.0 - rb / 30.0)
         velocity = memory.body_velocity + impulse / m - g * delta
         height = memory.body_height + memory.body_velocity * delta + moment / m - g * delta * delta / 2.0
         return height, velocity
@@ -285,12 +296,17 @@ class PredictiveForceController:
             planned, rate = planned + correction, rate + correction_rate
             if planned > self._force_cap:
                 planned, rate = self._force_cap, 0.0
-        if planned <= 0.0:
-            # Aim below zero once past mid-stance (or after the window) so the toe leaves in
-            # finite time; before, a toe that found the ground early is held on it with a touch
-            # force, small enough to leave the body nearly ballistic.
-            planned, rate = (-p.unload_force if window_time > 0.5 * nominal.stance_duration else p.touch_force), 0.0
         return planned, rate
+
+    def _contact_target(self, planned: float, rate: float, window_time: float) -> tuple[float, float]:
+        """What a loaded toe aims at when the plan asks for no force."""
+        if planned > 0.0:
+            return planned, rate
+        p = self.parameters
+        # Aim below zero once past mid-stance (or after the window) so the toe leaves in finite
+        # time; before, a toe that found the ground early is held on it with a touch force,
+        # small enough to leave the body nearly ballistic.
+        return (-p.unload_force if window_time > 0.5 * self.nominal.stance_duration else p.touch_force), 0.0
 
     def _force_rate_command(self, error: float, force: float, stiffness: float, hold: float) -> float:
         """The correction of a force error [N] as a force rate [N/s]: linear for small errors,
@@ -318,6 +334,11 @@ class PredictiveForceController:
         p, rho, inertia = self.parameters, self._rho, self._inertia
         if not contact:
             return inertia * (target - motor_velocity) / hold
+        if force + force_rate * hold <= 0.0:
+            # The toe leaves inside the hold: the spring torque falls to zero after F / |F'| and
+            # the motor is free for the rest of it.
+            impulse = 0.5 * force * min(force / -force_rate, hold) if force_rate < 0.0 else force * hold
+            return inertia * (target - motor_velocity) / hold + rho * impulse / hold
         w2 = stiffness * (1.0 / p.body_mass + rho * rho / inertia)
         w = math.sqrt(w2)
         sine = math.sin(w * hold) / w
@@ -363,33 +384,35 @@ class PredictiveForceController:
         window_time = end - period * nominal.period - nominal.fall_time
         in_window = 0.0 < window_time < nominal.stance_duration
         force_mode = contact or (in_window and memory.lifted_hop != period)
+        leaving = False
         if force_mode:
             planned, planned_rate = self._plan(time, window_time, in_window, force, height, velocity)
             if contact:
+                planned, planned_rate = self._contact_target(planned, planned_rate, window_time)
                 # The force at the end of the hold if the motor kept its velocity (the spring
                 # and body alone, to second order).
                 predicted = force + force_rate * hold - stiffness * (force / m - p.gravity) * hold * hold / 2.0
                 error = planned - predicted
-                if planned <= 0.0 and predicted <= 0.0:
-                    # The toe is leaving within the hold by itself: let it, at its own rate.
-                    error, planned_rate = 0.0, force_rate
+                # The toe leaves within the hold by itself: from here on it is the flight's.
+                leaving = planned <= 0.0 and predicted <= 0.0
             else:
                 # Out of contact the force at the end of the hold is unknown (the ground may be
                 # where the nominal hopper finds it): the search starts only once the plan of
                 # *now* asks for force that is not there.
                 predicted = 0.0
                 now = window_time - hold
-                error = self._plan(time, now, 0.0 < now < nominal.stance_duration, force, height, velocity)[0]
+                error = max(self._plan(time, now, 0.0 < now < nominal.stance_duration, force, height, velocity)[0], 0.0)
+                planned_rate = max(planned_rate, 0.0) if planned > 0.0 else 0.0
             rate = planned_rate + self._force_rate_command(error, force, stiffness, hold)
             end_velocity = velocity + ((force + max(predicted, 0.0)) / (2.0 * m) - p.gravity) * hold
             target = (end_velocity + rate / stiffness) / rho
             mode = FORCE_MODE
-        else:
-            planned = 0.0
+        if leaving or not force_mode:
+            planned = 0.0 if not force_mode else planned
             gain = min(2.0 * math.pi * p.retract_bandwidth, p.loop_gain_per_step / hold)
             # theta'(h) = -gain (theta(h) - theta0), theta(h) from the mean of both velocities.
             target = -gain * (motor_angle + motor_velocity * hold / 2.0 - p.initial_motor_angle) / (1.0 + gain * hold / 2.0)
-            mode = FLIGHT_MODE
+            mode = FORCE_MODE if leaving else FLIGHT_MODE
         torque = self._torque_for_velocity(target, motor_velocity, force, force_rate, stiffness, contact, hold)
         limit = p.motor_torque_limit
         torque = min(max(torque, -limit), limit)

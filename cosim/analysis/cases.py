@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
 
-from controller import ForceControllerParameters, NominalHopper
+from controller import ForceControllerParameters, NominalHopper, PredictiveControllerParameters
 from cosim.errors import did_you_mean
 from cosim.system.presets import parse_value, split_assignment
 from ground import SCENARIOS, GroundSchedule, scenario
@@ -17,8 +17,10 @@ from plant import PlantParameters
 
 __all__ = ["CONTROLLERS", "ReferenceCase", "parse_assignment", "reference_case"]
 
-# The reference's kinds of controller: locked motor, or the continuous thesis law.
-CONTROLLERS = ("passive", "force")
+# The reference's kinds of controller: locked motor, the continuous thesis law, or the
+# predictive law sampled and held at the co-simulation's step.
+CONTROLLERS = ("passive", "force", "predictive")
+_PARAMETERS = {"force": ForceControllerParameters, "predictive": PredictiveControllerParameters}
 _GROUND_OPTIONS = {"drop": ("drop_depth",), "soft": ("soft_compliance",), "undisturbed": ()}
 # Nominal-model parameters the controller shares with the plant: a plant override applies to
 # both unless the controller's is set too, so "--set plant.body_mass=12" keeps them consistent.
@@ -33,7 +35,7 @@ class ReferenceCase:
     controller_kind: str
     plant: PlantParameters
     schedule: GroundSchedule
-    controller: ForceControllerParameters | None
+    controller: ForceControllerParameters | PredictiveControllerParameters | None
 
     @property
     def nominal(self) -> NominalHopper:
@@ -68,7 +70,7 @@ def reference_case(scenario_name: str, controller_kind: str, assignments: list[s
     scenario_name : str
         ``undisturbed``, ``drop`` or ``soft``.
     controller_kind : str
-        ``passive`` (locked motor) or ``force``.
+        ``passive`` (locked motor), ``force`` (the thesis law) or ``predictive``.
     assignments : list of str
         ``instance.variable=value`` overrides.
 
@@ -86,7 +88,7 @@ def reference_case(scenario_name: str, controller_kind: str, assignments: list[s
     known = {
         "plant": [n for n in PlantParameters.field_names() if n != "motor_locked"],
         "ground": list(_GROUND_OPTIONS[scenario_name]),
-        "controller": [f.name for f in fields(ForceControllerParameters)] if controller_kind == "force" else [],
+        "controller": [f.name for f in fields(_PARAMETERS[controller_kind])] if controller_kind in _PARAMETERS else [],
     }
     for text in assignments:
         instance, variable, value = parse_assignment(text)
@@ -99,7 +101,7 @@ def reference_case(scenario_name: str, controller_kind: str, assignments: list[s
     plant = PlantParameters(motor_locked=controller_kind == "passive", **values["plant"])
     schedule = scenario(scenario_name, **values["ground"])
     controller = None
-    if controller_kind == "force":
+    if controller_kind in _PARAMETERS:
         shared = {name: getattr(plant, name) for name in _SHARED}
-        controller = replace(ForceControllerParameters(), **{**shared, **values["controller"]})
+        controller = replace(_PARAMETERS[controller_kind](), **{**shared, **values["controller"]})
     return ReferenceCase(scenario_name, controller_kind, plant, schedule, controller)

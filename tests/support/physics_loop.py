@@ -46,3 +46,45 @@ def run_sampled(
     columns = {name: data[:, i] for i, name in enumerate(names)}
     columns["events"] = events
     return columns
+
+
+def run_predictive(
+    plant_parameters: PlantParameters,
+    schedule: GroundSchedule,
+    controller_parameters,
+    step_size: float,
+    steps: int,
+) -> dict[str, np.ndarray]:
+    """:func:`run_sampled` with the predictive law (``PredictiveControllerParameters``): the law
+    reads the plant's outputs at each point and is advanced after the plant's step. Extra
+    columns: the law's body estimates, its desired force, the plant's toe force peak so far."""
+    from controller import PredictiveForceController
+
+    plant = HopperPlant(plant_parameters)
+    ground = GroundModel(schedule)
+    law = PredictiveForceController(controller_parameters)
+    surface = ground.update(0.0, False, plant.outputs().toe_height)
+    plant.reset(None, surface.height, surface.compliance)
+    rows, events, inputs = [], [], []
+    for n in range(steps + 1):
+        t = n * step_size
+        out = plant.outputs()
+        surface = ground.update(t, out.in_contact, out.toe_height)
+        measured = (out.spring_deflection, out.spring_deflection_rate, out.motor_angle, out.motor_velocity)
+        command = law.evaluate(t, *measured)
+        inputs.append((t, *measured))
+        rows.append((t, out.body_height, out.body_velocity, out.motor_angle, out.motor_velocity, out.spring_force,
+                     out.mechanical_energy, out.motor_work, command.motor_torque, command.body_height_estimate,
+                     command.body_velocity_estimate, command.desired_force, command.series_stiffness_estimate,
+                     out.stance_peak_force))
+        if n < steps:
+            events += plant.step(step_size, command.motor_torque, surface.height, surface.compliance)
+            law.advance(t, step_size)
+    data = np.array(rows)
+    names = ("time", "body_height", "body_velocity", "motor_angle", "motor_velocity", "spring_force",
+             "mechanical_energy", "motor_work", "motor_torque", "body_height_estimate", "body_velocity_estimate",
+             "desired_force", "series_stiffness_estimate", "stance_peak_force")
+    columns = {name: data[:, i] for i, name in enumerate(names)}
+    columns["events"] = events
+    columns["inputs"] = inputs
+    return columns

@@ -40,7 +40,13 @@ def result_columns(
     rate = np.where(contact, stiffness / k * (-v + rho * omega), 0.0)
     deflection = force / k
     columns = {}
-    if law is None:
+    if ode.sampled:
+        held = np.array([mode.held for mode in modes])
+        torque = np.clip(held, -plant.motor_torque_limit, plant.motor_torque_limit)
+        desired = np.array([mode.desired for mode in modes])
+        control = np.array([float(mode.control) for mode in modes])
+        power = torque * omega
+    elif law is None:
         torque = rho * force
         power = np.zeros_like(force)
     else:
@@ -72,7 +78,11 @@ def result_columns(
         columns[f"plant.{name}"] = plant_values[name]
     columns["ground.ground_height"] = height
     columns["ground.ground_compliance"] = compliance
-    if law is not None:
+    if ode.sampled:
+        columns["controller.motor_torque"] = held
+        columns["controller.desired_force"] = desired
+        columns["controller.mode"] = control
+    elif law is not None:
         columns["controller.motor_torque"] = torque
         columns["controller.desired_force"] = desired
         columns["controller.mode"] = control

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller import ForceControllerParameters
+from controller import ForceControllerParameters, PredictiveControllerParameters
 from cosim.analysis.reference.law import FLIGHT, FORCE, ThesisLaw
 from plant import PlantParameters
 
@@ -26,16 +26,18 @@ LOOK_AHEAD = 1e-10
 class Mode:
     """What stays fixed over one integration segment."""
 
-    __slots__ = ("contact", "control", "saturation", "height", "compliance", "window_start")
+    __slots__ = ("contact", "control", "saturation", "height", "compliance", "window_start", "held", "desired")
 
     def __init__(
         self, contact: bool, control: int, saturation: int, height: float, compliance: float,
-        window_start: float | None = None,
+        window_start: float | None = None, held: float = 0.0, desired: float = 0.0,
     ) -> None:
         self.contact, self.control, self.saturation = contact, control, saturation
         self.height, self.compliance = height, compliance
         # Nominal touchdown time of the stance window the segment lies in, None outside one.
         self.window_start = window_start
+        # A sampled controller's torque held over the segment [N.m] and its desired force [N].
+        self.held, self.desired = held, desired
 
 
 class HopperOde:
@@ -44,18 +46,20 @@ class HopperOde:
     Parameters
     ----------
     plant : PlantParameters
-    controller : ForceControllerParameters or None
-        None for the passive (locked-motor) hopper.
+    controller : ForceControllerParameters, PredictiveControllerParameters or None
+        None for the passive (locked-motor) hopper. The predictive law is sampled: its torque is
+        held over each segment (:attr:`Mode.held`) and :attr:`law` is None.
     """
 
-    def __init__(self, plant: PlantParameters, controller: ForceControllerParameters | None) -> None:
+    def __init__(self, plant: PlantParameters, controller: ForceControllerParameters | PredictiveControllerParameters | None) -> None:
         self.plant = plant
         self.m, self.g, self.k = plant.body_mass, plant.gravity, plant.spring_stiffness
         self.rho, self.inertia = plant.transmission, plant.rotor_inertia
         self.rest = plant.actuator_rest_length + plant.spring_rest_length
         self.locked = plant.motor_locked
         self.limit = plant.motor_torque_limit
-        self.law = ThesisLaw(controller) if controller is not None else None
+        self.sampled = isinstance(controller, PredictiveControllerParameters)
+        self.law = ThesisLaw(controller) if controller is not None and not self.sampled else None
 
     def toe_height(self, s: np.ndarray) -> float:
         """Height of the unloaded toe [m] (only meaningful in flight)."""
@@ -83,9 +87,10 @@ class HopperOde:
         return self.law.torque(mode.control, desired, desired_rate, x, xdot, s[2], s[3])
 
     def applied_torque(self, mode: Mode, t: float, s: np.ndarray) -> float:
-        """The torque the motor applies in this segment [N.m] (0 with no controller)."""
+        """The torque the motor applies in this segment [N.m] (0 with no controller, the held
+        torque, clipped, with a sampled one)."""
         if self.law is None:
-            return 0.0
+            return min(max(mode.held, -self.limit), self.limit) if self.sampled else 0.0
         if mode.saturation:
             return mode.saturation * self.limit
         return self.raw_torque(mode, t, s)

@@ -25,10 +25,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from controller import ForceControllerParameters
+from controller import ForceControllerParameters, PredictiveControllerParameters
 from cosim.analysis.reference.columns import result_columns
 from cosim.analysis.reference.events import make_events
 from cosim.analysis.reference.model import LOOK_AHEAD, HopperOde, Mode
+from cosim.analysis.reference.sampled import SampledController, sample_times
 from cosim.analysis.reference.terrain import Terrain
 from cosim.result import ResultEvent, SimulationResult
 from ground import GroundSchedule
@@ -49,20 +50,25 @@ class ReferenceOptions:
         Output grid [s]; event instants are added to it.
     max_segments : int
         Guard against an event cascade (each segment costs a solver start).
+    controller_period : float
+        Sample-and-hold period of a sampled controller (the predictive law) [s]: the
+        co-simulation's communication step it is compared with.
     """
 
     rtol: float = 1e-10
     atol: float = 1e-12
     sample_interval: float = 5e-4
     max_segments: int = 100_000
+    controller_period: float = 1e-3
 
 
 class _Contact:
     """Contact and ground surface as the run goes: switched at located events, the ground's
     schedule played at each switch."""
 
-    def __init__(self, ode: HopperOde, schedule: GroundSchedule, state: np.ndarray, events: list[ResultEvent]) -> None:
-        self.ode, self.events = ode, events
+    def __init__(self, ode: HopperOde, schedule: GroundSchedule, state: np.ndarray, events: list[ResultEvent],
+                 sampler: SampledController | None = None) -> None:
+        self.ode, self.events, self.sampler = ode, events, sampler
         self.ground = Terrain(schedule)
         self.contact = ode.contact_after(0.0, state, self.ground.height, self.ground.compliance)
         self.ground.play(0.0, self.contact, ode.toe_height(state))
@@ -84,12 +90,18 @@ class _Contact:
         mode = Mode(self.contact, ode.control_mode(self.contact, window), 0, self.ground.height,
                     self.ground.compliance, window)
         mode.saturation = ode.saturation_after(mode, t, s)
+        if self.sampler is not None:
+            self.sampler.sample_if_due(t, ode, self.contact, self.ground.height, self.ground.compliance, s)
+            self.sampler.hold(mode)
         return mode
 
 
-def _boundaries(ode: HopperOde, schedule: GroundSchedule, stop_time: float) -> list[float]:
-    """Fixed segment ends: nominal window edges (controller), timed ground changes, the stop time."""
+def _boundaries(ode: HopperOde, schedule: GroundSchedule, stop_time: float, period: float | None = None) -> list[float]:
+    """Fixed segment ends: nominal window edges (continuous controller), the sample instants
+    (sampled controller, every ``period``), timed ground changes, the stop time."""
     boundaries = set(schedule.change_times)
+    if period is not None:
+        boundaries.update(sample_times(period, stop_time))
     if ode.law is not None:
         nominal = ode.law.nominal
         hop = 1
@@ -111,7 +123,7 @@ def _check_arguments(plant: PlantParameters, controller, stop_time) -> None:
 def simulate_reference(
     plant: PlantParameters,
     schedule: GroundSchedule,
-    controller: ForceControllerParameters | None,
+    controller: ForceControllerParameters | PredictiveControllerParameters | None,
     stop_time: float,
     options: ReferenceOptions = ReferenceOptions(),
 ) -> SimulationResult:
@@ -123,8 +135,9 @@ def simulate_reference(
         Mechanics. With ``motor_locked`` the motor does not move and ``controller`` must be None.
     schedule : GroundSchedule
         The ground.
-    controller : ForceControllerParameters or None
-        The force controller, or None for the passive (locked-motor) hopper.
+    controller : ForceControllerParameters, PredictiveControllerParameters or None
+        The thesis's continuous force controller, the predictive law (sampled and held every
+        ``options.controller_period``), or None for the passive (locked-motor) hopper.
     stop_time : float
         End of the run [s], > 0.
     options : ReferenceOptions
@@ -138,11 +151,12 @@ def simulate_reference(
     """
     _check_arguments(plant, controller, stop_time)
     ode = HopperOde(plant, controller)
-    boundaries = _boundaries(ode, schedule, stop_time)
+    sampler = SampledController(controller, options.controller_period) if ode.sampled else None
+    boundaries = _boundaries(ode, schedule, stop_time, options.controller_period if sampler else None)
     state = np.array([plant.initial_body_height, 0.0, plant.initial_motor_angle, 0.0, 0.0])
     t = 0.0
     events: list[ResultEvent] = []
-    run = _Contact(ode, schedule, state, events)
+    run = _Contact(ode, schedule, state, events, sampler)
 
     sample_count = int(math.floor(stop_time / options.sample_interval + 1e-9)) + 1
     grid = np.arange(sample_count) * options.sample_interval

@@ -1,0 +1,199 @@
+"""The predictive sampled law: its promises on the exact plant, what it reads, its memory."""
+
+import ast
+import inspect
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from support.physics_loop import run_predictive, run_sampled
+
+from controller import (
+    FLIGHT_MODE,
+    FORCE_MODE,
+    NominalHopper,
+    PredictiveControllerParameters,
+    PredictiveForceController,
+)
+from controller import predictive as predictive_module
+from ground import random_terrain, scenario
+from plant import PlantParameters
+
+NOMINAL = NominalHopper()
+T = NOMINAL.period
+STEPS = int(3 * T / 1e-3)
+DEFAULTS = PredictiveControllerParameters()
+
+
+@pytest.fixture(scope="module")
+def passive():
+    return run_sampled(PlantParameters(motor_locked=True), scenario("undisturbed"), None, 1e-3, STEPS)
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {name: run_predictive(PlantParameters(), scenario(name), DEFAULTS, 1e-3, STEPS) for name in ("undisturbed", "drop", "soft")}
+
+
+def _works(run) -> tuple[float, float]:
+    """Positive and negative motor work [J], each step's exact net work (the plant's) summed by sign."""
+    per_step = np.diff(run["motor_work"])
+    return float(per_step[per_step > 0].sum()), float(per_step[per_step < 0].sum())
+
+
+def test_undisturbed_it_is_the_passive_hopper_at_a_1_ms_hold(runs, passive):
+    """The issue's target: max |y - y_passive| <= 0.1 mm and |W+| + |W-| <= 0.01 J."""
+    run = runs["undisturbed"]
+    deviation = np.abs(run["body_height"] - passive["body_height"]).max()
+    positive, negative = _works(run)
+    assert deviation <= 1e-4, deviation
+    assert positive - negative <= 0.01, (positive, negative)
+    # Measured 0.0035 mm and 0.0009 J: far inside the target, not at its edge.
+    assert deviation < 1e-5 and positive - negative < 0.002
+
+
+def test_the_thesis_law_misses_the_same_target(passive):
+    """The comparison the law is for: the thesis law held over 1 ms drifts 7.4 mm."""
+    from controller import ForceControllerParameters
+
+    thesis = run_sampled(PlantParameters(), scenario("undisturbed"), ForceControllerParameters(), 1e-3, STEPS)
+    assert np.abs(thesis["body_height"] - passive["body_height"]).max() > 5e-3
+
+
+def test_it_rejects_the_drop_and_the_soft_ground(runs):
+    nominal = NOMINAL.body_height_array(runs["drop"]["time"])
+    drop = np.abs(runs["drop"]["body_height"] - nominal).max()
+    soft = np.abs(runs["soft"]["body_height"] - nominal).max()
+    # Passive: 97 and 120 mm; the thesis law in the reference 38 and 48 mm (MODEL.md, report).
+    assert drop < 0.012 and soft < 0.002, (drop, soft)
+    for name in ("drop", "soft"):
+        assert runs[name]["stance_peak_force"].max() <= 1.1 * NOMINAL.peak_force
+        assert np.abs(runs[name]["motor_torque"]).max() <= DEFAULTS.motor_torque_limit
+
+
+def test_the_body_estimate_follows_the_body(runs):
+    """Dead reckoning from the force sensor: the force between samples is a cubic, or a line from
+    zero across a touchdown or liftoff inside the step (measured: 2 um, 3 um/s undisturbed)."""
+    for run in runs.values():
+        assert np.abs(run["body_height_estimate"] - run["body_height"]).max() < 2e-5
+        assert np.abs(run["body_velocity_estimate"] - run["body_velocity"]).max() < 1e-4
+
+
+def test_on_soft_ground_it_finds_the_series_stiffness(runs):
+    """1 / (1/k + c_g) = 5000 N/m on the soft ground, found from the leg's own travel."""
+    run = runs["soft"]
+    stance = (run["time"] > 0.45) & (run["spring_force"] > 100.0)
+    # The touchdown point is taken from the first loaded sample, so the first estimates are
+    # a few per cent high; they settle within 1 %.
+    assert run["series_stiffness_estimate"][stance] == pytest.approx(5000.0, rel=0.05)
+    assert np.median(run["series_stiffness_estimate"][stance]) == pytest.approx(5000.0, rel=0.01)
+    rigid = (run["time"] < T) & (run["spring_force"] > 100.0)
+    assert run["series_stiffness_estimate"][rigid] == pytest.approx(1.0e4, rel=1e-6)
+
+
+def test_on_random_terrain_it_deviates_less_than_the_thesis_law():
+    """Not tuned to the three scenarios: five random terrains (heights +-5 cm, compliance up to
+    1e-4 m/N) against the thesis law, sampled the same way."""
+    from controller import ForceControllerParameters
+
+    ours, theirs = [], []
+    for seed in range(5):
+        schedule = random_terrain(seed, 3)
+        nominal = NOMINAL.body_height_array(np.arange(STEPS + 1) * 1e-3)
+        ours.append(np.abs(run_predictive(PlantParameters(), schedule, DEFAULTS, 1e-3, STEPS)["body_height"] - nominal).max())
+        theirs.append(np.abs(run_sampled(PlantParameters(), schedule, ForceControllerParameters(), 1e-3, STEPS)["body_height"] - nominal).max())
+    assert max(ours) < max(theirs) and np.median(ours) < 0.5 * np.median(theirs), (ours, theirs)
+
+
+def test_it_reads_only_what_the_robot_measures():
+    """No ground height, compliance or schedule: the law's module imports nothing of the plant or
+    the ground, and its one entry point takes the clock and the four measurements."""
+    tree = ast.parse(Path(predictive_module.__file__).read_text())
+    modules = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+    modules |= {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
+    assert modules == {"__future__", "math", "dataclasses", "typing", "force", "nominal"}, modules
+    signature = inspect.signature(PredictiveForceController.evaluate)
+    assert list(signature.parameters) == ["self", "time", "spring_deflection", "spring_deflection_rate", "motor_angle",
+                                          "motor_velocity"]
+
+
+def test_replaying_its_inputs_gives_its_outputs(runs):
+    """Its torques are a function of the measurements and the clock alone: played back into a
+    fresh law, the drop run's inputs give the same torques bit for bit."""
+    run = runs["drop"]
+    law = PredictiveForceController(DEFAULTS)
+    torques = []
+    for t, *measured in run["inputs"]:
+        torques.append(law.evaluate(t, *measured).motor_torque)
+        law.advance(t, 1e-3)
+    np.testing.assert_array_equal(np.array(torques), run["motor_torque"])
+
+
+def test_evaluate_changes_nothing_and_advance_commits_only_what_was_evaluated():
+    law = PredictiveForceController()
+    first = law.evaluate(0.0, 0.0, 0.0, 0.0, 0.0)
+    assert law.evaluate(0.0, 0.0, 0.0, 0.0, 0.0) == first and law.memory == law.initial_memory()
+    with pytest.raises(ValueError, match="no evaluation at time 0.001"):
+        law.advance(1e-3, 1e-3)
+    with pytest.raises(ValueError, match="step_size must be a finite number > 0, got 0.0"):
+        law.advance(0.0, 0.0)
+    law.advance(0.0, 2e-3)
+    assert law.memory.sample_time == 0.0 and law.memory.hold == 2e-3
+    saved = law.memory
+    after = law.evaluate(2e-3, 0.0, 0.0, 0.0, 0.0)
+    law.advance(2e-3, 2e-3)
+    law.restore(saved)
+    assert law.evaluate(2e-3, 0.0, 0.0, 0.0, 0.0) == after
+
+
+def test_in_free_fall_it_holds_the_leg_and_knows_the_body():
+    """Before the nominal touchdown nothing is wrong: zero torque, flight mode, and the estimate is
+    the free fall from the apex."""
+    law = PredictiveForceController()
+    for n in range(100):
+        out = law.evaluate(n * 1e-3, 0.0, 0.0, 0.0, 0.0)
+        law.advance(n * 1e-3, 1e-3)
+    assert out.motor_torque == 0.0 and out.mode == FLIGHT_MODE
+    assert out.body_height_estimate == pytest.approx(DEFAULTS.initial_body_height - 0.5 * 9.81 * 0.099**2, abs=1e-12)
+    assert out.body_velocity_estimate == pytest.approx(-9.81 * 0.099, abs=1e-12)
+
+
+def test_a_missing_ground_starts_the_search():
+    """Past the nominal touchdown with no force, the law extends the leg (force mode, positive
+    torque) and asks for the nominal force."""
+    law = PredictiveForceController()
+    t = 0.0
+    while t < NOMINAL.fall_time + 5e-3:
+        out = law.evaluate(t, 0.0, 0.0, 0.0, 0.0)
+        law.advance(t, 1e-3)
+        t += 1e-3
+    assert out.mode == FORCE_MODE and out.motor_torque > 0.0 and out.desired_force > 0.0
+
+
+def test_the_torque_is_chosen_for_the_end_of_the_hold():
+    """In stance with the nominal force and its rate, the held torque keeps the motor velocity at
+    zero at the end of the step: it carries the spring torque's change over the step."""
+    law = PredictiveForceController()
+    rho = DEFAULTS.output_radius / DEFAULTS.gear_ratio
+    inertia = DEFAULTS.rotor_inertia
+    for hold in (1e-3, 4e-3):
+        torque = law._torque_for_velocity(0.0, 0.0, 300.0, 5000.0, 1e4, True, hold)
+        # Mean spring torque over the hold, to first order: rho (F + F' h / 2).
+        assert torque == pytest.approx(rho * (300.0 + 5000.0 * hold / 2), rel=2e-3)
+        # In flight the motor is a free inertia.
+        assert law._torque_for_velocity(10.0, 0.0, 0.0, 0.0, 1e4, False, hold) == pytest.approx(inertia * 10.0 / hold)
+
+
+@pytest.mark.parametrize("name, value, message", [
+    ("body_mass", 0.0, "body_mass must be > 0"),
+    ("authority_share", 1.5, "authority_share must be <= 1"),
+    ("force_cap_ratio", 0.9, "force_cap_ratio must be >= 1"),
+    ("correction_limit", -1.0, "correction_limit must be >= 0"),
+    ("com_bandwidth", math.nan, "com_bandwidth must be a finite number"),
+    ("initial_hold", True, "initial_hold must be a finite number"),
+])
+def test_parameters_name_what_is_wrong(name, value, message):
+    with pytest.raises(ValueError, match=f"PredictiveControllerParameters.{message}"):
+        replace(DEFAULTS, **{name: value})
