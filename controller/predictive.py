@@ -77,9 +77,11 @@ class PredictiveControllerParameters:
     motor_torque_limit : float
         Saturation +-tau_lim [N.m]; also what the force loop counts on to stop the force.
     force_bandwidth : float
-        Force-loop bandwidth for small errors [Hz].
+        Force-loop bandwidth for small errors [Hz]. The default, 80 Hz, is the best of the
+        reproduction's sweep; at a 1 ms hold it is also where ``loop_gain_per_step`` takes over.
     com_bandwidth : float
-        Centre-of-mass PD bandwidth (critically damped) [Hz].
+        Centre-of-mass PD bandwidth (critically damped) [Hz]; 2.5 Hz is the best of the
+        reproduction's sweep (faster over-corrects the drop, slower leaves it for later hops).
     force_cap_ratio : float
         The plan never asks more than this times the nominal peak force [1].
     correction_limit : float
@@ -114,7 +116,7 @@ class PredictiveControllerParameters:
     gear_ratio: float = 17.25
     reflected_inertia: float = 1.0
     motor_torque_limit: float = 25.0
-    force_bandwidth: float = 40.0
+    force_bandwidth: float = 80.0
     com_bandwidth: float = 2.5
     force_cap_ratio: float = 1.06
     correction_limit: float = 100.0

@@ -107,13 +107,14 @@ def _difference(a: SimulationResult, b: SimulationResult, column: str) -> float:
 
 
 def evaluate_claims(runs: Runs, nominal_peak: float, hop_amplitude: float, peak_spring_energy: float,
-                    apex_height: float) -> list[Claim]:
+                    apex_height: float, controller: str = "force") -> list[Claim]:
     """Judge the seven claims on ``runs``.
 
     Parameters
     ----------
     runs : dict
-        ``(scenario, "passive" | "force") -> (result, metrics)`` for the six runs.
+        ``(scenario, "passive" | controller) -> (result, metrics)`` for the six runs (more
+        controllers may be in it).
     nominal_peak : float
         F*_pk [N].
     hop_amplitude : float
@@ -122,7 +123,10 @@ def evaluate_claims(runs: Runs, nominal_peak: float, hop_amplitude: float, peak_
         Nominal peak spring energy [J]; "no motor work" is within 1 % of it.
     apex_height : float
         y0 [m].
+    controller : str
+        The force-controlled runs' key: whose claims these are.
     """
+    runs = {**runs, **{(scenario, "force"): value for (scenario, name), value in runs.items() if name == controller}}
     claims = []
     (und_f, und_fm), (und_p, _) = runs["undisturbed", "force"], runs["undisturbed", "passive"]
     deviation = _difference(und_f, und_p, "plant.body_height")

@@ -135,8 +135,8 @@ def compute_metrics(
     ----------
     result : SimulationResult
         Needs ``plant.body_height``, ``plant.body_velocity``, ``plant.spring_force``,
-        ``plant.in_contact``, ``plant.motor_power``, ``plant.applied_motor_torque``,
-        ``plant.spring_power`` and ``plant.spring_deflection``.
+        ``plant.in_contact``, ``plant.motor_power``, ``plant.motor_work``,
+        ``plant.applied_motor_torque``, ``plant.spring_power`` and ``plant.spring_deflection``.
     nominal : NominalHopper
         The reference motion and force profile, on the same clock.
     motor_torque_limit : float, optional
@@ -184,8 +184,13 @@ def compute_metrics(
         metrics.rms_body_error_mm = 1e3 * float(np.sqrt(_integral(t, error**2) / duration))
         metrics.rms_force_error = float(np.sqrt(_integral(t, (force - desired) ** 2) / duration))
     power = result["plant.motor_power"]
-    metrics.motor_positive_work = _integral(t, np.maximum(power, 0.0))
-    metrics.motor_negative_work = _integral(t, np.minimum(power, 0.0))
+    # The plant's exact work between samples, summed by the sign of each interval's work: the
+    # power sampled at the communication points misses what a held torque does inside a step
+    # (a trapezoid of it was 30 % off on the thesis law at 1 ms). Where the power changes sign
+    # inside an interval this is a lower bound of |W+| and |W-|.
+    per_interval = np.diff(result["plant.motor_work"])
+    metrics.motor_positive_work = float(per_interval[per_interval > 0.0].sum())
+    metrics.motor_negative_work = float(per_interval[per_interval < 0.0].sum())
     torque = result["plant.applied_motor_torque"]
     locked = not np.any(power)
     metrics.peak_motor_torque = 0.0 if locked else float(np.abs(torque).max())

@@ -115,6 +115,10 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--step-size", type=positive_float, default=1e-3, help="communication step [s]")
     reproduce.add_argument("--no-sweep", action="store_true", help="skip the gain and inertia sweeps")
     reproduce.add_argument("--full-sweep", action="store_true", help="also search the best force bandwidth at each inertia")
+    reproduce.add_argument("--controller", action="append", metavar="NAME",
+                           help="a force controller to compare with the passive hopper (repeatable): "
+                                + controller_help(None).replace("passive (locked motor), ", "")
+                                + "; default: force and predictive")
     reproduce.set_defaults(run=study_commands.reproduce_command)
 
     scenarios = commands.add_parser("scenarios", help="the six reference runs and their key numbers")

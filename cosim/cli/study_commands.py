@@ -13,16 +13,27 @@ __all__ = ["sweep_command", "reproduce_command"]
 
 def reproduce_command(args: argparse.Namespace) -> int:
     from cosim.cli.progress import TaskProgress
-    from cosim.reproduction.study import reproduce
+    from cosim.errors import SystemDescriptionError
+    from cosim.reproduction.study import FORCE_CONTROLLERS, check_controllers, reproduce
 
+    try:
+        controllers = check_controllers(args.controller or FORCE_CONTROLLERS)
+    except SystemDescriptionError as error:
+        raise BadInput(str(error)) from None
     out = output_folder(args.out, "--out-dir")
     data = reproduce(out, args.step_size, sweep=not args.no_sweep, full_sweep=args.full_sweep,
-                     progress=TaskProgress("sweeps"))
-    print(f"{'claim':<6} {'reference (continuous controller)':<36} co-simulation at h = {args.step_size:g} s")
-    for reference, cosim in zip(data["claims"]["reference"], data["claims"]["cosim"]):
-        print(f"{reference['number']:<6} {_verdict(reference):<36} {_verdict(cosim)}")
+                     progress=TaskProgress("sweeps"), controllers=controllers)
+    columns = [(name, source) for name in controllers for source in ("reference", "cosim")]
+    print(f"{'claim':<6}" + "".join(f"{_column(name, source, args.step_size):<34}" for name, source in columns))
+    for i, first in enumerate(data["claims"][controllers[0]]["reference"]):
+        print(f"{first['number']:<6}" + "".join(f"{_verdict(data['claims'][name][source][i]):<34}" for name, source in columns))
     print(f"numbers and criteria: {out / 'report.md'}")
     return EXIT_OK
+
+
+def _column(controller: str, source: str, step_size: float) -> str:
+    law = {"predictive": "predictive"}.get(controller, "thesis" if controller.startswith("force") else controller)
+    return f"{law}: reference" if source == "reference" else f"{law}: co-sim h = {step_size:g} s"
 
 
 def _verdict(claim: dict) -> str:

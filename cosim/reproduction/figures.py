@@ -26,7 +26,15 @@ def _legend_below(axis, handles_from=None) -> None:
     axis.legend(handles, labels, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, below), ncol=3, frameon=False)
 
 
-def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[Path]:
+_COLORS = ("tab:red", "tab:green", "tab:purple", "tab:orange")
+_LAWS = {"force": "thesis law", "force-c": "thesis law (C)", "force-c3": "thesis law (C, FMI 3)", "predictive": "predictive law"}
+
+
+def _law(controller: str) -> str:
+    return _LAWS.get(controller, controller)
+
+
+def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controllers=("force",)) -> list[Path]:
     """Write the PNG figures into ``out_dir``; returns their paths.
 
     Parameters
@@ -37,6 +45,8 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
         For the undisturbed nominal trajectory and the desired force.
     step_size : float
         Communication step of the co-simulation runs, for the legends [s].
+    controllers : sequence of str
+        The force controllers, overlaid in this order.
     """
     import matplotlib
 
@@ -45,32 +55,36 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
 
     written = []
     label = f"co-sim, h = {1e3 * step_size:g} ms"
+    colors = dict(zip(controllers, _COLORS))
     for scenario in ("drop", "soft"):
         com_name, force_name, motor_name = FIGURES[scenario]
         passive = runs[scenario, "passive", "cosim"]
-        force = runs[scenario, "force", "cosim"]
-        reference = runs[scenario, "force", "reference"]
-        t = force.time
+        t = runs[scenario, controllers[0], "cosim"].time
         y_nominal = nominal.body_height_array(t)
         f_desired = nominal.desired_force_array(t)
 
-        figure, axis = plt.subplots(figsize=(9, 4.2))
+        figure, axis = plt.subplots(figsize=(9, 4.6))
         axis.plot(t, 1e2 * y_nominal, "k--", lw=1, label="undisturbed nominal")
         axis.plot(passive.time, 1e2 * passive["plant.body_height"], color="tab:blue", label="passive spring-mass")
-        axis.plot(t, 1e2 * force["plant.body_height"], color="tab:red", label=f"force-controlled ({label})")
-        axis.plot(reference.time, 1e2 * reference["plant.body_height"], color="0.35", lw=0.8, ls=":",
-                  label="force-controlled (monolithic reference)")
-        axis.plot(t, 1e2 * force["ground.ground_height"], color="tab:brown", lw=1, label="ground height")
+        for controller in controllers:
+            force, reference = runs[scenario, controller, "cosim"], runs[scenario, controller, "reference"]
+            axis.plot(force.time, 1e2 * force["plant.body_height"], color=colors[controller], label=f"{_law(controller)} ({label})")
+            axis.plot(reference.time, 1e2 * reference["plant.body_height"], color="0.35", lw=0.8, ls=":",
+                      label=f"{_law(controller)} (monolithic reference)")
+        axis.plot(t, 1e2 * runs[scenario, controllers[0], "cosim"]["ground.ground_height"], color="tab:brown", lw=1, label="ground height")
         axis.set(xlabel="time [s]", ylabel="height [cm]", title=f"Centre-of-mass trajectories, {_TITLES[scenario]}")
         _legend_below(axis)
         axis.grid(alpha=0.3)
         written.append(save_figure(figure, out_dir / com_name))
 
-        figure, axis = plt.subplots(figsize=(9, 4.2))
+        figure, axis = plt.subplots(figsize=(9, 4.6))
         axis.plot(t, f_desired, "k--", lw=1, label="desired (ideal passive hopper)")
         axis.plot(passive.time, passive["plant.spring_force"], color="tab:blue", label="passive spring-mass")
-        axis.plot(t, force["plant.spring_force"], color="tab:red", label=f"force-controlled ({label})")
-        axis.plot(reference.time, reference["plant.spring_force"], color="0.35", lw=0.8, ls=":", label="force-controlled (reference)")
+        for controller in controllers:
+            force, reference = runs[scenario, controller, "cosim"], runs[scenario, controller, "reference"]
+            axis.plot(force.time, force["plant.spring_force"], color=colors[controller], label=f"{_law(controller)} ({label})")
+            axis.plot(reference.time, reference["plant.spring_force"], color="0.35", lw=0.8, ls=":",
+                      label=f"{_law(controller)} (reference)")
         axis.set(xlabel="time [s]", ylabel="toe force [N]", title=f"Toe-force profiles, {_TITLES[scenario]}")
         _legend_below(axis)
         axis.grid(alpha=0.3)
@@ -83,10 +97,12 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
             ("plant.motor_power", 1.0, "motor power [W]"),
             ("plant.spring_power", 1.0, "spring power [W]"),
         ]
-        figure, axes = plt.subplots(len(panels), 1, figsize=(9, 9), sharex=True)
+        figure, axes = plt.subplots(len(panels), 1, figsize=(9, 9.5), sharex=True)
         for axis, (column, scale, ylabel) in zip(axes, panels):
-            axis.plot(t, scale * force[column], color="tab:red", lw=1, label=label)
-            axis.plot(reference.time, scale * reference[column], color="0.35", lw=0.8, ls=":", label="reference")
+            for controller in controllers:
+                force, reference = runs[scenario, controller, "cosim"], runs[scenario, controller, "reference"]
+                axis.plot(force.time, scale * force[column], color=colors[controller], lw=1, label=f"{_law(controller)} ({label})")
+                axis.plot(reference.time, scale * reference[column], color="0.35", lw=0.8, ls=":", label=f"{_law(controller)} (reference)")
             axis.set_ylabel(ylabel, fontsize=8)
             axis.grid(alpha=0.3)
         _legend_below(axes[-1], axes[0])
@@ -95,13 +111,14 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float) -> list[
         written.append(save_figure(figure, out_dir / motor_name))
 
     passive = runs["undisturbed", "passive", "cosim"]
-    force = runs["undisturbed", "force", "cosim"]
-    figure, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    figure, axes = plt.subplots(2, 1, figsize=(9, 6.4), sharex=True)
     axes[0].plot(passive.time, 1e2 * passive["plant.body_height"], color="tab:blue", label="passive")
-    axes[0].plot(force.time, 1e2 * force["plant.body_height"], color="tab:red", ls="--", label=f"force-controlled ({label})")
+    for controller in controllers:
+        force = runs["undisturbed", controller, "cosim"]
+        axes[0].plot(force.time, 1e2 * force["plant.body_height"], color=colors[controller], ls="--", label=f"{_law(controller)} ({label})")
+        axes[1].plot(force.time, force["plant.motor_power"], color=colors[controller], lw=1)
     axes[0].set_ylabel("height [cm]")
     axes[0].set_title("Undisturbed: force-controlled vs passive hopper")
-    axes[1].plot(force.time, force["plant.motor_power"], color="tab:red", lw=1)
     axes[1].set(xlabel="time [s]", ylabel="motor power [W]")
     _legend_below(axes[1], axes[0])
     for axis in axes:

@@ -6,8 +6,6 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from cosim.analysis.claims import Claim
-
 __all__ = ["render_report"]
 
 
@@ -41,32 +39,57 @@ def _verdict(holds: bool) -> str:
     return "reproduced" if holds else "**not reproduced**"
 
 
-def render_report(data, claims_reference: list[Claim], claims_cosim: list[Claim], sweep_data, figures, elapsed) -> str:
+_LAWS = {"force": "thesis law", "force-c": "thesis law (C)", "force-c3": "thesis law (C, FMI 3)", "predictive": "predictive law"}
+
+
+def _law(name: str) -> str:
+    return _LAWS.get(name, name)
+
+
+def _claims_table(claims: dict) -> list[str]:
+    """The claims, each controller's measured numbers and verdicts side by side."""
+    names = list(claims)
+    header = "| # | claim | criterion |" + "".join(f" measured ({_law(n)}, reference) | {_law(n)}: reference | {_law(n)}: co-simulation |" for n in names)
+    lines = [header, "|---|---|---|" + "---|---|---|" * len(names)]
+    first = claims[names[0]]["reference"]
+    for i, claim in enumerate(first):
+        row = f"| {claim.number} | {_cell(claim.text)} | {_cell(claim.criterion)} |"
+        for name in names:
+            ref, co = claims[name]["reference"][i], claims[name]["cosim"][i]
+            row += f" {_cell(ref.measured)} | {_verdict(ref.holds)} | {_verdict(co.holds)} |"
+        lines.append(row)
+    return lines
+
+
+def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points, targets, figures, elapsed) -> str:
     s = data["settings"]
     g = s["gains"]
+    names = list(claims)
     lines = [
-        "# Reproduction of Koepl (2009), chapter 6",
+        "# Reproduction of Koepl (2009), chapter 6, and a predictive law beyond it",
         "",
-        f"Six runs (undisturbed, drop, soft x passive, force-controlled) through the FMUs (Gauss-Seidel, "
-        f"h = {s['step_size']:g} s) and through the monolithic reference (Radau, rtol {s['reference']['rtol']:g}). "
-        f"Force controller: {g['force_bandwidth_hz']:.3g} Hz force loop (Kp = {g['force_kp']:.4g} N.m/rad, "
+        f"The passive hopper and {', '.join(_law(n) for n in names)} in the undisturbed, drop and soft scenarios, through the "
+        f"FMUs (Gauss-Seidel, h = {s['step_size']:g} s) and through the monolithic reference (Radau, rtol {s['reference']['rtol']:g}). "
+        f"Thesis law: {g['force_bandwidth_hz']:.3g} Hz force loop (Kp = {g['force_kp']:.4g} N.m/rad, "
         f"Kd = {g['force_kd']:.4g} N.m.s/rad), {g['retract_bandwidth_hz']:.3g} Hz retract loop "
-        f"(Kp = {g['retract_kp']:.4g}, Kd = {g['retract_kd']:.4g}), critically damped on the rotor inertia.",
+        f"(Kp = {g['retract_kp']:.4g}, Kd = {g['retract_kd']:.4g}), critically damped on the rotor inertia; the reference runs "
+        "it as a continuous controller. "
+        + (f"Predictive law: {s['predictive']['force_bandwidth']:g} Hz force loop, {s['predictive']['com_bandwidth']:g} Hz "
+           f"centre-of-mass loop, plan capped at {s['predictive']['force_cap_ratio']:g} F*_pk; the reference runs it sampled and "
+           f"held every {s['step_size']:g} s on its own plant (it is a sampled law), so its reference column checks the FMU chain, "
+           "not the law." if "predictive" in names else ""),
         "",
         "## The thesis's claims",
         "",
-        "Verdicts on the reference (the continuous system the thesis simulated) and on the co-simulation.",
+        "Verdicts on the reference and on the co-simulation, for each force controller.",
         "",
-        "| # | claim | criterion | measured (reference) | reference | co-simulation |",
-        "|---|---|---|---|---|---|",
     ]
-    for ref, co in zip(claims_reference, claims_cosim):
-        lines.append(f"| {ref.number} | {_cell(ref.text)} | {_cell(ref.criterion)} | {_cell(ref.measured)} | "
-                     f"{_verdict(ref.holds)} | {_verdict(co.holds)} |")
-    failing = [c.number for c in claims_reference if not c.holds]
-    lines += ["", ("Every claim holds in the reference at these gains." if not failing else
-                   f"Not reproduced in the reference at these gains: {', '.join(failing)}. The numbers are in the table; "
-                   "the sweeps below show how the outcome depends on the gains and the reflected inertia.")]
+    lines += _claims_table(claims)
+    for name in names:
+        failing = [c.number for c in claims[name]["reference"] if not c.holds]
+        lines += ["", f"{_law(name).capitalize()}: " + ("every claim holds in the reference." if not failing else
+                  f"not reproduced in the reference: {', '.join(failing)}.")]
+    lines += ["", "The sweeps below show how the outcome depends on the gains and the reflected inertia."]
     lines += ["", "## Runs", "", "| run | source | peak force per hop [N] | stance per hop [s] | apex lag per hop [ms] | "
               "max / RMS CoM error [mm] | RMS force error [N] | motor work +/- [J] | spring share |", "|---|---|---|---|---|---|---|---|---|"]
     for name, sources in data["runs"].items():
@@ -82,8 +105,10 @@ def render_report(data, claims_reference: list[Claim], claims_cosim: list[Claim]
             )
     lines += ["", "## Co-simulation versus the monolithic reference", "",
               f"Errors of the FMU co-simulation at h = {s['step_size']:g} s against the reference, on the co-simulation's grid. "
-              "The passive runs are exact (the plant is exact for held inputs and a locked motor needs none); the force-controlled "
-              "runs carry the coupling error of a controller sampled and held at the communication step.", "",
+              "The passive runs are exact (the plant is exact for held inputs and a locked motor needs none); the thesis law's "
+              "runs carry the coupling error of a controller sampled and held at the communication step. The predictive law is "
+              "sampled and held in its reference too, so its rows measure the FMU adapter, the master and the exact stepper "
+              "against an independent plant solution.", "",
               "| run | max / RMS CoM error [mm] | RMS toe-force error [N] | max touchdown / liftoff time error [ms] |", "|---|---|---|---|"]
     for name, c in data["cosim_vs_reference"].items():
         lines.append(f"| {name} | {c['max_body_error_mm']:.4g} / {c['rms_body_error_mm']:.4g} | {c['rms_force_error_N']:.4g} | "
@@ -144,6 +169,99 @@ def render_report(data, claims_reference: list[Claim], claims_cosim: list[Claim]
                   "while the command stays inside the torque limit: inertias that never saturate give the same run, and a "
                   "large inertia differs only through saturation (the time in saturation says which). The CoM claims (3 and "
                   "5) hold wherever both ratios are below 1."]
+    if targets:
+        lines += _targets_section(data["targets"], targets)
+    if predictive_sweeps:
+        lines += _predictive_sweep_section(data, predictive_sweeps)
+    if step_points:
+        lines += _step_section(data, step_points)
     lines += ["", "## Figures", ""] + [f"- `{Path(f).name}`" for f in figures]
     lines += ["", f"Generated in {elapsed:.1f} s.", ""]
     return "\n".join(lines)
+
+
+def _number(value: float) -> str:
+    return "n/a" if value is None or not math.isfinite(value) else f"{value:.3g}"
+
+
+def _targets_section(meta: dict, targets) -> list[str]:
+    """The predictive law against its targets, and what stands in the way of the missed ones."""
+    h, h4 = 1e3 * meta["step_size"], 1e3 * meta["target_step"]
+    lines = ["", "## The predictive law: its targets", "",
+             f"At I = 1 kg.m2, Gauss-Seidel: the predictive law at h = {h:g} ms against each target, and at h = {h4:g} ms "
+             f"against the thesis law at {h:g} ms (at least as good on every row).", "",
+             f"| target | bound | predictive, {h:g} ms | met | predictive, {h4:g} ms | thesis law, {h:g} ms | {h4:g} ms beats thesis at {h:g} ms |",
+             "|---|---|---|---|---|---|---|"]
+    for t in targets:
+        lines.append(f"| {_cell(t.name)} | {t.bound} | {_number(t.new_1ms)} | {'yes' if t.met_1ms else '**no**'} | "
+                     f"{_number(t.new_4ms)} | {_number(t.thesis_1ms)} | {'yes' if t.beats_thesis_4ms else '**no**'} |")
+    missed = [t for t in targets if not t.met_1ms]
+    lost = [t for t in targets if not t.beats_thesis_4ms]
+    limits = meta["physical_limits"]
+    lines += ["", f"Met at {h:g} ms: {len(targets) - len(missed)} of {len(targets)}; at {h4:g} ms as good as the thesis law at "
+              f"{h:g} ms: {len(targets) - len(lost)} of {len(targets)}."]
+    if any(t.name.startswith("drop") for t in missed + lost):
+        lines += ["", "**What stands in the way on the drop: the torque limit and the leg's inertia.** The ground is missing where "
+                  "the nominal hopper finds it, and nothing the robot measures says so before the nominal touchdown. From there the "
+                  f"leg is extended at the torque limit, {limits['leg_acceleration']:.0f} m/s2 (rho tau_lim / J: the reflected inertia "
+                  f"moves like {limits['leg_mass']:.3g} kg at the toe): closing the 5 cm takes at least "
+                  f"{limits['fastest_search_ms']:.1f} ms even if the leg never braked; the law's toe touched down "
+                  f"{limits['search_delay_ms']:.1f} ms late. The impulse lost meanwhile is made up at the plan's force cap, "
+                  f"{limits['force_cap']:.0f} N (the peak-force target leaves 10 % over F*_pk), for "
+                  f"{limits['time_at_cap_ms']:.0f} ms of the stance: the CoM error left is what that cap allows. "
+                  "A lighter leg searches faster: the inertia sweep below has the drop error against I."]
+    return lines
+
+
+def _predictive_sweep_section(data: dict, predictive_sweeps) -> list[str]:
+    points, best, inertias = predictive_sweeps
+    p = data["settings"]["predictive"]
+    lines = ["", "## The predictive law: its sweep", "",
+             "Its force-loop and CoM-loop bandwidths, each point run on the drop and the soft scenario in the reference (the "
+             "law sampled and held at the co-simulation's step), with the thesis law's criterion: the worse of the two CoM "
+             "deviations relative to the passive hopper's, ties to the least positive motor work.", "",
+             "| force loop [Hz] | CoM loop [Hz] | drop max CoM error [mm] (x passive) | soft max CoM error [mm] (x passive) | score | "
+             "motor work + [J] | claims that hold (of 3, 5, 6, 7a, 7b) |", "|---|---|---|---|---|---|---|"]
+    for point in points:
+        mark = " **best**" if point is best else ""
+        lines.append(f"| {point.force_hz:g} | {point.retract_hz:g} | {point.drop.max_body_error_mm:.1f} ({point.drop_ratio:.2f}) | "
+                     f"{point.soft.max_body_error_mm:.1f} ({point.soft_ratio:.2f}) | {point.score:.3f}{mark} | {point.motor_work:.1f} | "
+                     f"{_claim_list(point.claims)} |")
+    chosen = abs(best.force_hz - p["force_bandwidth"]) < 1e-9 and abs(best.retract_hz - p["com_bandwidth"]) < 1e-9
+    lines += ["", f"Best: {best.force_hz:g} Hz force loop, {best.retract_hz:g} Hz CoM loop. "
+              + ("The defaults are this point." if chosen else
+                 f"**The defaults ({p['force_bandwidth']:g} / {p['com_bandwidth']:g} Hz) are not the sweep's best.**"),
+              "", "Claim 7a counts F - F_d over 5 % of F*_pk after the late touchdown: for the thesis law an overshoot, for the "
+              "predictive law the impulse it makes up on purpose (its plan is capped, the peak-force target is in the table above). "
+              "Claim 6 fails where the motor's positive work on the disturbed runs exceeds the spring's: the law buys its "
+              "small CoM error with motor work.",
+              "", "### Reflected inertia", "",
+              "The default bandwidths at each reflected inertia (the law predicts with the J it is given):", "",
+              "| I [kg.m2] | drop max CoM error (x passive) | soft max CoM error (x passive) | drop / soft time in saturation [ms] "
+              "| claims that hold (of 3, 5, 6, 7a, 7b) |", "|---|---|---|---|---|"]
+    for point in inertias:
+        lines.append(f"| {point.reflected_inertia:g} | {point.drop.max_body_error_mm:.1f} mm ({point.drop_ratio:.2f}) | "
+                     f"{point.soft.max_body_error_mm:.1f} mm ({point.soft_ratio:.2f}) | {1e3 * point.drop.time_in_saturation:.1f} / "
+                     f"{1e3 * point.soft.time_in_saturation:.1f} | {_claim_list(point.claims)} |")
+    return lines
+
+
+def _step_section(data: dict, step_points: dict) -> list[str]:
+    lines = ["", "## Communication step", "",
+             "Each force controller through the FMUs at each communication step (Gauss-Seidel): the undisturbed run against the "
+             "passive hopper, the disturbed runs against the nominal trajectory; rejected means claims 3 and 5's criteria "
+             "against the passive hopper."]
+    for name, points in step_points.items():
+        largest = data["step_sweep"][name]["largest_rejecting_step"] if "step_sweep" in data else None
+        lines += ["", f"### {_law(name).capitalize()}", "",
+                  "| h [ms] | undisturbed max \\|y - y_passive\\| [mm] | undisturbed \\|W+\\| + \\|W-\\| [J] | drop / soft max CoM "
+                  "error [mm] | drop / soft last-apex shift [ms] | drop / soft peak force [N] | drop / soft rejected |",
+                  "|---|---|---|---|---|---|---|"]
+        for p in points:
+            lines.append(f"| {1e3 * p.step_size:g} | {p.undisturbed_deviation_mm:.3g} | {p.undisturbed_motor_work:.3g} | "
+                         f"{p.drop_max_body_error_mm:.1f} / {p.soft_max_body_error_mm:.1f} | {p.drop_last_apex_shift_ms:.2f} / "
+                         f"{p.soft_last_apex_shift_ms:.2f} | {p.drop_peak_force:.0f} / {p.soft_peak_force:.0f} | "
+                         f"{'yes' if p.drop_rejected else 'no'} / {'yes' if p.soft_rejected else 'no'} |")
+        lines += ["", (f"Largest step that still rejects both disturbances (every smaller one of the sweep too): {1e3 * largest:g} ms."
+                       if largest else "No step of the sweep rejects both disturbances.")]
+    return lines

@@ -1,10 +1,12 @@
-"""``hopper-cosim reproduce``: the thesis's six runs through the FMUs and the reference.
+"""``hopper-cosim reproduce``: the thesis's runs through the FMUs and the reference, for the
+thesis law and the predictive law side by side.
 
-Writes into the output folder: figures 6.1 to 6.6 (and an undisturbed overview) as PNG,
-``metrics.json`` (MODEL.md section 6 per run and per hop, for the co-simulation and the
-reference) and ``report.md`` (the claims of MODEL.md section 5 with criteria, numbers and
-verdicts; co-simulation versus reference errors; the gain sweep behind the default gains; the
-reflected-inertia sweep). Every file is written through a temporary name and renamed.
+Writes into the output folder: figures 6.1 to 6.6 (and an undisturbed overview) as PNG, every
+force controller overlaid; ``metrics.json`` (MODEL.md section 6 per run and per hop, for the
+co-simulation and the reference) and ``report.md`` (the claims of MODEL.md section 5 with
+criteria, numbers and verdicts per controller; co-simulation versus reference errors; the gain
+sweeps behind the default gains; the reflected-inertia sweeps; the step-size sweep; the
+predictive law's targets). Every file is written through a temporary name and renamed.
 """
 
 from __future__ import annotations
@@ -12,29 +14,39 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
-from cosim.analysis.cases import CONTROLLERS
 from cosim.analysis.claims import evaluate_claims
 from cosim.analysis.comparison import event_errors, trajectory_errors
 from cosim.analysis.metrics import compute_metrics
 from cosim.analysis.physical import physical_warnings
 from cosim.analysis.reference import ReferenceOptions
 from cosim.engine.master import Master
+from cosim.errors import SystemDescriptionError, did_you_mean
 from cosim.files import write_atomically
 from cosim.reproduction.figures import write_figures
 from cosim.reproduction.report import render_report
+from cosim.reproduction.targets import evaluate_targets, largest_rejecting_step, physical_limits, step_point
 from cosim.studies.executors import LocalExecutor, Progress
-from cosim.studies.gains import ReferenceJob, gain_sweep, inertia_sweep, run_reference_job
+from cosim.studies.gains import SWEEP_OPTIONS, ReferenceJob, gain_sweep, inertia_sweep, run_reference_job
 from cosim.system.presets import DISTURBANCES, prepare_system
 
-__all__ = ["reproduce", "FORCE_BANDWIDTHS", "RETRACT_BANDWIDTHS", "INERTIAS"]
+__all__ = ["reproduce", "check_controllers", "FORCE_BANDWIDTHS", "RETRACT_BANDWIDTHS", "INERTIAS", "FORCE_CONTROLLERS",
+           "PREDICTIVE_FORCE_BANDWIDTHS", "PREDICTIVE_COM_BANDWIDTHS", "STEP_SIZES"]
 
 SCENARIOS = DISTURBANCES
 FORCE_BANDWIDTHS = (6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 20.0, 30.0, 40.0)
 RETRACT_BANDWIDTHS = (10.0, 20.0, 40.0)
 INERTIAS = (0.03, 0.1, 0.3, 1.0)
+# The force controllers a reproduction compares with the passive hopper, by default.
+FORCE_CONTROLLERS = ("force", "predictive")
+# The predictive law's sweep: its force-loop and CoM-loop bandwidths [Hz].
+PREDICTIVE_FORCE_BANDWIDTHS = (20.0, 40.0, 80.0)
+PREDICTIVE_COM_BANDWIDTHS = (1.5, 2.5, 4.0)
+# Communication steps of the step-size sweep of each force controller [s] (4 ms is a target's).
+STEP_SIZES = (0.5e-3, 1e-3, 2e-3, 4e-3, 8e-3, 16e-3)
+TARGET_STEP = 4e-3
 REFERENCE_OPTIONS = ReferenceOptions(rtol=1e-9, atol=1e-11)
 
 
@@ -56,38 +68,86 @@ def _clean(value):
     return value
 
 
+def check_controllers(controllers) -> tuple[str, ...]:
+    """``--controller`` names of force controllers, each once, in order.
+
+    Raises
+    ------
+    SystemDescriptionError
+        For a name that is not a force controller (with the nearest one), or none at all.
+    """
+    from cosim.system.presets import CONTROLLERS as PRESETS
+
+    chosen = tuple(dict.fromkeys(controllers))
+    for name in chosen:
+        if name not in PRESETS or name == "passive":
+            known = [n for n in PRESETS if n != "passive"]
+            raise SystemDescriptionError(f"--controller {name!r}: not a force controller{did_you_mean(name, known)}; "
+                                         f"known: {', '.join(known)}")
+    if not chosen:
+        raise SystemDescriptionError("reproduce: at least one force controller is needed")
+    return chosen
+
+
+def _cosim_runs(controller: str, step_size: float, build_dir, nominal, limit) -> dict:
+    """``{scenario: (result, metrics)}`` of one controller through the FMUs at one step."""
+    runs = {}
+    for scenario in SCENARIOS:
+        system = prepare_system(scenario, controller, step_size=step_size)
+        result = Master(system, build_dir=build_dir).run()
+        runs[scenario] = (result, compute_metrics(result, nominal, limit))
+    return runs
+
+
 def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = None, processes: int | None = None,
-              sweep: bool = True, full_sweep: bool = False, log=print, progress: Progress | None = None) -> dict:
+              sweep: bool = True, full_sweep: bool = False, log=print, progress: Progress | None = None,
+              controllers=FORCE_CONTROLLERS) -> dict:
     """Run the reproduction and write its files; returns the data of ``metrics.json``.
 
-    ``log`` gets a line at the end of each stage; ``progress`` (an executor's progress
-    callback) follows the runs of the gain and inertia sweeps.
+    ``controllers`` are the ``--controller`` names of the force controllers compared with the
+    passive hopper (default: the thesis law and the predictive law). ``log`` gets a line at the
+    end of each stage; ``progress`` (an executor's progress callback) follows the sweeps' runs.
     """
+    from controller import ForceControllerParameters, PredictiveControllerParameters, bandwidth_of_gains
+    from cosim.system.presets import CONTROLLERS as PRESETS
+
+    controllers = check_controllers(controllers)
     started = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
 
-    # Reference runs and sweeps go to worker processes while the FMUs run here.
-    from controller import ForceControllerParameters, bandwidth_of_gains
-
     defaults = ForceControllerParameters()
+    predictive_defaults = PredictiveControllerParameters()
     force_hz = bandwidth_of_gains(defaults.rotor_inertia, defaults.force_kp)
     retract_hz = bandwidth_of_gains(defaults.rotor_inertia, defaults.retract_kp)
-    jobs = [ReferenceJob(s, c, options=REFERENCE_OPTIONS) for s in SCENARIOS for c in CONTROLLERS]
+    names = ("passive", *controllers)
+    kinds = {name: PRESETS[name].reference for name in names}
+    thesis = next((c for c in controllers if kinds[c] == "force"), None)
+    predictive = next((c for c in controllers if kinds[c] == "predictive"), None)
+    options = replace(REFERENCE_OPTIONS, controller_period=step_size)
+    sweep_options = replace(SWEEP_OPTIONS, controller_period=step_size)
+    kinds_run = tuple(dict.fromkeys(kinds.values()))
+    jobs = [ReferenceJob(s, kind, options=options) for s in SCENARIOS for kind in kinds_run]
+    nominal = defaults.nominal()
+    limit = defaults.motor_torque_limit
+    # Reference runs and sweeps go to worker processes while the FMUs run here.
     pool = LocalExecutor(None, processes)
     pool.progress = progress
-    sweep_data = None
+    sweep_data = predictive_sweeps = None
+    step_sweeps: dict[str, list] = {}
     try:
         pending = [pool.submit(run_reference_job, job) for job in jobs]
-        cosim, cosim_metrics = {}, {}
-        for scenario in SCENARIOS:
-            for controller in CONTROLLERS:
-                system = prepare_system(scenario, controller, step_size=step_size)
-                cosim[scenario, controller] = Master(system, build_dir=build_dir).run()
-        log(f"co-simulation: 6 runs at h = {step_size:g} s ({time.perf_counter() - started:.1f} s)")
+        by_controller = {name: _cosim_runs(name, step_size, build_dir, nominal, limit) for name in names}
+        log(f"co-simulation: {3 * len(names)} runs at h = {step_size:g} s ({time.perf_counter() - started:.1f} s)")
+        steps = STEP_SIZES if sweep else (TARGET_STEP,) if predictive else ()
+        for name in controllers if sweep else (predictive,) if predictive else ():
+            step_sweeps[name] = [(h, by_controller[name] if h == step_size else _cosim_runs(name, h, build_dir, nominal, limit))
+                                 for h in steps]
+        if step_sweeps:
+            log(f"step sizes: {sum(len(v) for v in step_sweeps.values())} x 3 runs ({time.perf_counter() - started:.1f} s)")
         outcomes = [f.result() for f in pending]
-        log(f"reference: 6 runs ({time.perf_counter() - started:.1f} s)")
-        if sweep:
+        log(f"reference: {len(jobs)} runs ({time.perf_counter() - started:.1f} s)")
+        if sweep and thesis:
             points, best = gain_sweep(list(FORCE_BANDWIDTHS), list(RETRACT_BANDWIDTHS), executor=pool)
             inertias = inertia_sweep(list(INERTIAS), force_hz, retract_hz, executor=pool)
             inertia_best = []
@@ -95,51 +155,61 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
                 top = best if inertia == 1.0 else gain_sweep(list(FORCE_BANDWIDTHS), [retract_hz], inertia, pool)[1]
                 inertia_best.append((inertia, top))
             sweep_data = (points, best, inertias, inertia_best)
-            log(f"sweeps: {len(points)} gain settings, {len(INERTIAS)} inertias ({time.perf_counter() - started:.1f} s)")
+            log(f"sweeps, thesis law: {len(points)} gain settings, {len(INERTIAS)} inertias ({time.perf_counter() - started:.1f} s)")
+        if sweep and predictive:
+            points, best = gain_sweep(list(PREDICTIVE_FORCE_BANDWIDTHS), list(PREDICTIVE_COM_BANDWIDTHS), executor=pool,
+                                      controller="predictive", options=sweep_options)
+            inertias = inertia_sweep(list(INERTIAS), predictive_defaults.force_bandwidth, predictive_defaults.com_bandwidth,
+                                     executor=pool, controller="predictive", options=sweep_options)
+            predictive_sweeps = (points, best, inertias)
+            log(f"sweeps, predictive law: {len(points)} settings, {len(INERTIAS)} inertias ({time.perf_counter() - started:.1f} s)")
     finally:
         pool.close()
-    reference, reference_metrics = {}, {}
-    for job, (result, metrics, _, _) in zip(jobs, outcomes):
-        reference[job.scenario, job.controller] = result
-        reference_metrics[job.scenario, job.controller] = metrics
-    gains = defaults
-    nominal = gains.nominal()
-    for key, result in cosim.items():
-        cosim_metrics[key] = compute_metrics(result, nominal, gains.motor_torque_limit)
+    reference_by_kind = {(job.scenario, job.controller): outcome for job, outcome in zip(jobs, outcomes)}
+    cosim = {(s, name): by_controller[name][s][0] for name in names for s in SCENARIOS}
+    cosim_metrics = {(s, name): by_controller[name][s][1] for name in names for s in SCENARIOS}
+    reference = {(s, name): reference_by_kind[s, kinds[name]][0] for name in names for s in SCENARIOS}
+    reference_metrics = {(s, name): reference_by_kind[s, kinds[name]][1] for name in names for s in SCENARIOS}
 
     amplitude = nominal.initial_body_height - nominal.minimum_body_height
     peak_energy = 0.5 * nominal.peak_force**2 / nominal.spring_stiffness
-    claims_reference = evaluate_claims({k: (reference[k], reference_metrics[k]) for k in reference},
-                                       nominal.peak_force, amplitude, peak_energy, nominal.initial_body_height)
-    claims_cosim = evaluate_claims({k: (cosim[k], cosim_metrics[k]) for k in cosim},
-                                   nominal.peak_force, amplitude, peak_energy, nominal.initial_body_height)
+    claims = {}
+    for name in controllers:
+        claims[name] = {
+            "reference": evaluate_claims({k: (reference[k], reference_metrics[k]) for k in reference}, nominal.peak_force,
+                                         amplitude, peak_energy, nominal.initial_body_height, name),
+            "cosim": evaluate_claims({k: (cosim[k], cosim_metrics[k]) for k in cosim}, nominal.peak_force,
+                                     amplitude, peak_energy, nominal.initial_body_height, name),
+        }
 
     figures = write_figures(out_dir, {**{(s, c, "cosim"): r for (s, c), r in cosim.items()},
-                                      **{(s, c, "reference"): r for (s, c), r in reference.items()}}, nominal, step_size)
+                                      **{(s, c, "reference"): r for (s, c), r in reference.items()}}, nominal, step_size,
+                            controllers)
     comparison = {
         f"{s}/{c}": {**trajectory_errors(cosim[s, c], reference[s, c]), **_event_errors(cosim_metrics[s, c], reference_metrics[s, c])}
-        for s in SCENARIOS for c in CONTROLLERS
+        for s in SCENARIOS for c in names
     }
     data = {
         "settings": {
-            "step_size": step_size, "coupling": "gauss-seidel",
+            "step_size": step_size, "coupling": "gauss-seidel", "controllers": list(controllers),
             "reference": {"method": "Radau", "rtol": REFERENCE_OPTIONS.rtol, "atol": REFERENCE_OPTIONS.atol},
-            "gains": {"force_kp": gains.force_kp, "force_kd": gains.force_kd, "retract_kp": gains.retract_kp,
-                      "retract_kd": gains.retract_kd, "force_bandwidth_hz": force_hz, "retract_bandwidth_hz": retract_hz},
+            "gains": {"force_kp": defaults.force_kp, "force_kd": defaults.force_kd, "retract_kp": defaults.retract_kp,
+                      "retract_kd": defaults.retract_kd, "force_bandwidth_hz": force_hz, "retract_bandwidth_hz": retract_hz},
+            "predictive": asdict(predictive_defaults),
             "nominal": {"fall_time": nominal.fall_time, "stance_duration": nominal.stance_duration,
                         "period": nominal.period, "peak_force": nominal.peak_force},
         },
         "runs": {
             f"{s}/{c}": {"cosim": cosim_metrics[s, c].as_dict(), "reference": reference_metrics[s, c].as_dict()}
-            for s in SCENARIOS for c in CONTROLLERS
+            for s in SCENARIOS for c in names
         },
         "cosim_vs_reference": comparison,
         "physical_warnings": {
             f"{s}/{c}": {"cosim": physical_warnings(cosim[s, c]) + list(cosim[s, c].metadata.get("warnings", [])),
                          "reference": physical_warnings(reference[s, c])}
-            for s in SCENARIOS for c in CONTROLLERS
+            for s in SCENARIOS for c in names
         },
-        "claims": {"reference": [asdict(c) for c in claims_reference], "cosim": [asdict(c) for c in claims_cosim]},
+        "claims": {name: {source: [asdict(c) for c in found] for source, found in sources.items()} for name, sources in claims.items()},
     }
     if sweep_data:
         points, best, inertias, inertia_best = sweep_data
@@ -152,9 +222,28 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
             "at_default_bandwidths": [_point_dict(p) for p in inertias],
             "best_per_inertia": [_point_dict(top) for _, top in inertia_best] or None,
         }
+    if predictive_sweeps:
+        points, best, inertias = predictive_sweeps
+        data["predictive_sweeps"] = {"points": [_point_dict(p) for p in points], "best": _point_dict(best),
+                                     "inertias": [_point_dict(p) for p in inertias]}
+    step_points = {}
+    for name, runs_by_step in step_sweeps.items():
+        passive = by_controller["passive"]
+        step_points[name] = [step_point(h, runs, passive) for h, runs in runs_by_step]
+    if sweep and step_points:
+        data["step_sweep"] = {name: {"points": [p.as_dict() for p in found], "largest_rejecting_step": largest_rejecting_step(found)}
+                              for name, found in step_points.items()}
+    targets = limits = None
+    if predictive and thesis:
+        at_target = dict(step_sweeps[predictive])[TARGET_STEP]
+        targets = evaluate_targets({"new_1ms": by_controller[predictive], "new_4ms": at_target, "thesis_1ms": by_controller[thesis]},
+                                   cosim["undisturbed", "passive"], nominal.peak_force, nominal.initial_body_height, limit)
+        limits = physical_limits(cosim["drop", predictive], cosim_metrics["drop", predictive], nominal, predictive_defaults)
+        data["targets"] = {"controller": predictive, "compared_with": thesis, "step_size": step_size, "target_step": TARGET_STEP,
+                           "rows": [asdict(t) for t in targets], "physical_limits": limits}
     write_atomically(out_dir / "metrics.json", json.dumps(_clean(data), indent=1))
     elapsed = time.perf_counter() - started
-    write_atomically(out_dir / "report.md", render_report(data, claims_reference, claims_cosim, sweep_data, figures, elapsed))
+    write_atomically(out_dir / "report.md", render_report(data, claims, sweep_data, predictive_sweeps, step_points, targets, figures, elapsed))
     log(f"wrote {len(figures)} figures, metrics.json and report.md to {out_dir} ({time.perf_counter() - started:.1f} s)")
     return data
 

@@ -1,14 +1,18 @@
 """Reference-model sweeps used by the reproduction: controller gains and reflected inertia.
 
 Each point runs the drop and soft scenarios in the monolithic reference (the continuous system
-the thesis simulated) at a tolerance loose enough to be fast and tight enough that the metrics
-agree with rtol 1e-10 to the digits reported (checked: max CoM error and RMS force error equal
-to 0.01 mm and 0.01 N). Points run in parallel worker processes.
+the thesis simulated, or the predictive law sampled and held on the reference's plant) at a
+tolerance loose enough to be fast and tight enough that the metrics agree with rtol 1e-10 to
+the digits reported (checked: max CoM error and RMS force error equal to 0.01 mm and 0.01 N).
+Points run in parallel worker processes.
+
+The two bandwidths of a point are the thesis law's force and retract loops, or the predictive
+law's force and centre-of-mass loops.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from cosim.analysis.cases import reference_case
 from cosim.analysis.claims import gain_dependent_claims, soft_stance_motor_angles
@@ -23,7 +27,8 @@ SWEEP_OPTIONS = ReferenceOptions(rtol=1e-6, atol=1e-8, sample_interval=5e-4)
 
 @dataclass(frozen=True)
 class ReferenceJob:
-    """One reference run: scenario, controller kind, overrides, optional bandwidths [Hz]."""
+    """One reference run: scenario, controller kind, overrides, optional bandwidths [Hz] (thesis
+    law: force and retract loops; predictive law: force and CoM loops)."""
 
     scenario: str
     controller: str
@@ -39,7 +44,10 @@ def run_reference_job(job: ReferenceJob, fmu_folder=None):
     case = reference_case(job.scenario, job.controller, list(job.assignments))
     controller = case.controller
     if controller is not None and job.bandwidths is not None:
-        controller = controller.with_bandwidths(*job.bandwidths)
+        if job.controller == "predictive":
+            controller = replace(controller, force_bandwidth=job.bandwidths[0], com_bandwidth=job.bandwidths[1])
+        else:
+            controller = controller.with_bandwidths(*job.bandwidths)
     result = simulate_reference(case.plant, case.schedule, controller, 3.0 * case.nominal.period, job.options)
     metrics = compute_metrics(result, case.nominal, case.plant.motor_torque_limit)
     angles = soft_stance_motor_angles(metrics, result) if job.scenario == "soft" else None
@@ -68,6 +76,7 @@ class SweepPoint:
     drop_ratio: float
     soft_ratio: float
     claims: dict = field(default_factory=dict)
+    controller: str = "force"
 
     @property
     def score(self) -> float:
@@ -80,14 +89,15 @@ class SweepPoint:
         return self.drop.motor_positive_work + self.soft.motor_positive_work
 
 
-def _points(settings: list[tuple[float, float, float]], executor: SweepExecutor | None) -> list[SweepPoint]:
+def _points(settings: list[tuple[float, float, float]], executor: SweepExecutor | None, controller: str = "force",
+            options: ReferenceOptions = SWEEP_OPTIONS) -> list[SweepPoint]:
     jobs = []
     for scenario in ("drop", "soft"):
-        jobs.append(ReferenceJob(scenario, "passive", options=SWEEP_OPTIONS, keep_result=False))
+        jobs.append(ReferenceJob(scenario, "passive", options=options, keep_result=False))
     for force_hz, retract_hz, inertia in settings:
         assignments = (f"plant.reflected_inertia={inertia}", f"controller.reflected_inertia={inertia}")
         for scenario in ("drop", "soft"):
-            jobs.append(ReferenceJob(scenario, "force", assignments, (force_hz, retract_hz), SWEEP_OPTIONS, False))
+            jobs.append(ReferenceJob(scenario, controller, assignments, (force_hz, retract_hz), options, False))
     outcomes = run_jobs(jobs, executor)
     passive = {"drop": outcomes[0][1], "soft": outcomes[1][1]}  # a locked motor does not see the inertia
     nominal = reference_case("drop", "passive").nominal
@@ -98,21 +108,25 @@ def _points(settings: list[tuple[float, float, float]], executor: SweepExecutor 
                                        nominal.peak_force, nominal.initial_body_height)
         points.append(SweepPoint(force_hz, retract_hz, inertia, drop, soft,
                                  drop.max_body_error_mm / passive["drop"].max_body_error_mm,
-                                 soft.max_body_error_mm / passive["soft"].max_body_error_mm, claims))
+                                 soft.max_body_error_mm / passive["soft"].max_body_error_mm, claims, controller))
     return points
 
 
 def gain_sweep(force_bandwidths: list[float], retract_bandwidths: list[float], inertia: float = 1.0,
-               executor: SweepExecutor | None = None) -> tuple[list[SweepPoint], SweepPoint]:
-    """Critically damped gains over a grid of bandwidths [Hz]; returns all points and the best
-    (lowest score, then least positive motor work)."""
+               executor: SweepExecutor | None = None, controller: str = "force",
+               options: ReferenceOptions = SWEEP_OPTIONS) -> tuple[list[SweepPoint], SweepPoint]:
+    """A grid of the two bandwidths [Hz] (thesis law: critically damped gains of the force and
+    retract loops; ``controller="predictive"``: its force and CoM loops); returns all points
+    and the best (lowest score, then least positive motor work)."""
     settings = [(f, r, inertia) for f in force_bandwidths for r in retract_bandwidths]
-    points = _points(settings, executor)
+    points = _points(settings, executor, controller, options)
     best = min(points, key=lambda p: (round(p.score, 6), p.motor_work))
     return points, best
 
 
-def inertia_sweep(inertias: list[float], force_hz: float, retract_hz: float, executor: SweepExecutor | None = None) -> list[SweepPoint]:
-    """Drop and soft at each reflected inertia [kg.m2], gains critically damped on its J at the
-    given bandwidths (so the loop dynamics are the same and only the motor's mass changes)."""
-    return _points([(force_hz, retract_hz, inertia) for inertia in inertias], executor)
+def inertia_sweep(inertias: list[float], force_hz: float, retract_hz: float, executor: SweepExecutor | None = None,
+                  controller: str = "force", options: ReferenceOptions = SWEEP_OPTIONS) -> list[SweepPoint]:
+    """Drop and soft at each reflected inertia [kg.m2], at the given bandwidths: the thesis
+    law's gains critically damped on its J (so the loop dynamics are the same and only the
+    motor's mass changes); the predictive law predicts with the J it is given."""
+    return _points([(force_hz, retract_hz, inertia) for inertia in inertias], executor, controller, options)

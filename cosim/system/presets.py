@@ -23,8 +23,8 @@ __all__ = ["ControllerPreset", "check_scenario_value", "CONTROLLERS", "CONTROLLE
 
 @dataclass(frozen=True)
 class ControllerPreset:
-    """A ``--controller`` name: which shipped system it runs and, for the force system, which
-    controller FMU.
+    """A ``--controller`` name: which shipped system it runs, for the force system which
+    controller FMU, and which law the reference runs for it.
 
     Attributes
     ----------
@@ -35,20 +35,25 @@ class ControllerPreset:
         The controller FMU when it is not the system file's own.
     help : str
         One phrase for ``--help``.
+    reference : str
+        The reference's kind of controller for this law (``passive``, ``force`` or
+        ``predictive``: :data:`cosim.analysis.cases.CONTROLLERS`).
     """
 
     name: str
     system: str
     fmu: str | None
     help: str
+    reference: str
 
 
 CONTROLLERS = {preset.name: preset for preset in (
-    ControllerPreset("passive", "passive", None, "locked motor"),
-    ControllerPreset("force", "force", None, "thesis law, Python FMU"),
-    ControllerPreset("force-c", "force", "builtin:ForceControllerC", "thesis law, C, FMI 2"),
-    ControllerPreset("force-c3", "force", "builtin:ForceControllerC3", "thesis law, C, FMI 3"),
-    ControllerPreset("predictive", "force", "builtin:PredictiveController", "predictive sampled law, Python FMU"),
+    ControllerPreset("passive", "passive", None, "locked motor", "passive"),
+    ControllerPreset("force", "force", None, "thesis law, Python FMU", "force"),
+    ControllerPreset("force-c", "force", "builtin:ForceControllerC", "thesis law, C, FMI 2", "force"),
+    ControllerPreset("force-c3", "force", "builtin:ForceControllerC3", "thesis law, C, FMI 3", "force"),
+    ControllerPreset("predictive", "force", "builtin:PredictiveController", "predictive sampled law (beyond the thesis), Python FMU",
+                     "predictive"),
 )}
 CONTROLLER_SYSTEMS = {name: SHIPPED_SYSTEMS[preset.system] for name, preset in CONTROLLERS.items()}
 # The disturbance scenarios of MODEL.md (the reference and the reproduction run these) and the
