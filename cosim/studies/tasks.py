@@ -15,7 +15,7 @@ from cosim.system.presets import nominal_from_start_values, prepare_system
 __all__ = ["CosimTask", "CosimOutcome", "run_cosim_task", "KEPT_COLUMNS"]
 
 # The plant columns a trajectory keeps when a task asks for it (what the metrics read).
-KEPT_COLUMNS = ("plant.body_height", "plant.spring_force", "plant.motor_angle", "plant.in_contact", "plant.motor_power",
+KEPT_COLUMNS = ("plant.body_height", "plant.spring_force", "plant.motor_angle", "plant.in_contact", "plant.motor_power", "plant.motor_work",
          "plant.applied_motor_torque", "plant.spring_power", "plant.spring_deflection", "plant.body_velocity",
          "plant.stance_peak_force", "plant.touchdown_count", "plant.last_touchdown_time", "plant.liftoff_count",
          "plant.last_liftoff_time", "plant.apex_count", "plant.last_apex_time", "plant.last_apex_height")

@@ -68,21 +68,36 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys
     assert main(["reproduce", "--out-dir", str(out)]) == 0
     assert overlaps == []
     printed = capsys.readouterr().out
-    # Both verdicts per claim, the reference's and the co-simulation's (claim 1 differs).
-    assert "reference (continuous controller)" in printed and "co-simulation at h = 0.001 s" in printed
-    assert any(line.split()[:4] == ["1", "reproduced", "NOT", "reproduced"] for line in printed.splitlines())
+    # Both verdicts per claim and controller, the reference's and the co-simulation's: claim 1
+    # differs for the thesis law, holds in both for the predictive law.
+    assert "thesis: reference" in printed and "predictive: co-sim h = 0.001 s" in printed
+    assert any(line.split()[:6] == ["1", "reproduced", "NOT", "reproduced", "reproduced", "reproduced"] for line in printed.splitlines())
     names = {p.name for p in out.iterdir()}
     for figure in ("fig6_1_drop_com.png", "fig6_2_drop_toe_force.png", "fig6_3_drop_motor.png",
                    "fig6_4_soft_com.png", "fig6_5_soft_toe_force.png", "fig6_6_soft_motor.png"):
         assert figure in names and (out / figure).stat().st_size > 10_000
     data = json.loads((out / "metrics.json").read_text())
-    assert set(data["runs"]) == {f"{s}/{c}" for s in ("undisturbed", "drop", "soft") for c in ("passive", "force")}
+    assert set(data["runs"]) == {f"{s}/{c}" for s in ("undisturbed", "drop", "soft") for c in ("passive", "force", "predictive")}
     assert data["runs"]["drop/passive"]["cosim"]["hops"][1]["peak_force"] == pytest.approx(607.78, abs=0.01)
-    claims = {c["number"]: c["holds"] for c in data["claims"]["reference"]}
+    claims = {c["number"]: c["holds"] for c in data["claims"]["force"]["reference"]}
     assert set(claims) == {"1", "2", "3", "4", "5", "6", "7a", "7b"}
     assert claims["2"] and claims["4"]  # the passive claims follow from the analytic hopper
+    predictive = {c["number"]: c["holds"] for c in data["claims"]["predictive"]["cosim"]}
+    assert predictive["1"] and predictive["3"] and predictive["5"]
+    # The sampled reference of the predictive law runs the same law on an independent plant:
+    # the co-simulation agrees with it to the solver's tolerance.
+    for scenario in ("undisturbed", "drop", "soft"):
+        assert data["cosim_vs_reference"][f"{scenario}/predictive"]["max_body_error_mm"] < 1e-6
+    targets = {row["name"]: row for row in data["targets"]["rows"]}
+    assert targets["undisturbed: max |y - y_passive| [mm]"]["new_1ms"] <= 0.1
+    assert targets["undisturbed: |W+| + |W-| of the motor [J]"]["new_1ms"] <= 0.01
+    assert all(row["beats_thesis_4ms"] for row in data["targets"]["rows"])
+    largest = {name: sweep["largest_rejecting_step"] for name, sweep in data["step_sweep"].items()}
+    assert largest["predictive"] > largest["force"]
     report = (out / "report.md").read_text()
     assert "## The thesis's claims" in report and "Criterion:" in report and "## Reflected inertia" in report
+    assert "## The predictive law: its targets" in report and "What stands in the way on the drop" in report
+    assert "## Communication step" in report and "### Predictive law" in report
     assert not any(name.endswith(".part") for name in names)
     # The defaults are the sweep's best point (the report would say otherwise).
     assert "The defaults are this point." in report
