@@ -52,6 +52,9 @@ _NON_NEGATIVE = ("actuator_rest_length", "correction_limit", "unload_force", "to
 # the leg spring alone (the stiffest case, so the loop never pushes harder than planned).
 _ESTIMATE_MIN_TRAVEL = 2.0e-3
 _ESTIMATE_MIN_FORCE = 20.0
+# Height the toe must have risen above the ground it left before the retract may extend the
+# leg faster than the body rises [m].
+_TOE_CLEARANCE = 0.01
 # Softest series stiffness the estimate may report, as a share of k (c_g up to 4/k).
 _ESTIMATE_MIN_SHARE = 0.2
 
@@ -170,6 +173,8 @@ class PredictiveMemory(NamedTuple):
         Index of the period whose stance window already saw a liftoff (no second search), -1 none.
     hold : float
         Hold period the next torque is computed for [s].
+    liftoff_toe : float
+        Estimated toe height at the last liftoff, where the ground was [m], NaN before one.
     """
 
     sample_time: float
@@ -180,6 +185,7 @@ class PredictiveMemory(NamedTuple):
     touchdown_leg: float
     lifted_hop: int
     hold: float
+    liftoff_toe: float = math.nan
 
 
 class PredictiveOutput(NamedTuple):
@@ -233,7 +239,7 @@ class PredictiveForceController:
     def initial_memory(self) -> PredictiveMemory:
         """At rest at the apex y0 at t = 0, no sample taken yet."""
         p = self.parameters
-        return PredictiveMemory(math.nan, 0.0, 0.0, p.initial_body_height, 0.0, math.nan, -1, p.initial_hold)
+        return PredictiveMemory(math.nan, 0.0, 0.0, p.initial_body_height, 0.0, math.nan, -1, p.initial_hold, math.nan)
 
     def restore(self, memory: PredictiveMemory) -> None:
         """Go back to a saved :attr:`memory`."""
@@ -415,17 +421,23 @@ class PredictiveForceController:
             # theta'(h) = -gain (theta(h) - theta0), theta(h) from the mean of both velocities.
             target = -gain * (motor_angle + motor_velocity * hold / 2.0 - p.initial_motor_angle) / (1.0 + gain * hold / 2.0)
             mode = FORCE_MODE if leaving else FLIGHT_MODE
+            toe = height - p.spring_rest_length - p.actuator_rest_length - rho * motor_angle
+            if velocity > 0.0 and toe - memory.liftoff_toe < _TOE_CLEARANCE:
+                # Rising off a ground the leg was shortened for: extend no faster than the body
+                # rises, or the toe would strike it again.
+                target = min(target, velocity / rho)
         torque = self._torque_for_velocity(target, motor_velocity, force, force_rate, stiffness, contact, hold)
         limit = p.motor_torque_limit
         torque = min(max(torque, -limit), limit)
-        lifted = memory.lifted_hop
+        lifted, liftoff_toe = memory.lifted_hop, memory.liftoff_toe
         if memory.spring_deflection > 0.0 and not contact:
+            liftoff_toe = height - p.spring_rest_length - p.actuator_rest_length - rho * motor_angle
             # A liftoff inside a window ends that window's stance: no second search.
             now = time - math.floor(time / nominal.period) * nominal.period - nominal.fall_time
             if 0.0 < now < nominal.stance_duration:
                 lifted = math.floor(time / nominal.period)
         self._pending = (time, PredictiveMemory(time, spring_deflection, spring_deflection_rate, height, velocity,
-                                                touchdown_leg, lifted, hold))
+                                                touchdown_leg, lifted, hold, liftoff_toe))
         return PredictiveOutput(torque, max(planned, 0.0), mode, height, velocity, stiffness)
 
     def advance(self, time: float, step_size: float) -> None:

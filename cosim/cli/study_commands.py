@@ -69,7 +69,10 @@ def sweep_command(args: argparse.Namespace) -> int:
             study = sensitivity_study(args.scenario, args.controller, steps, executor, args.coupling, assignments)
             files = write_sensitivity(study, out)
             print(f"{len(steps)} step sizes on {where} ({time.perf_counter() - started:.1f} s); wrote {', '.join(map(str, files))}")
-            print(f"observed order of convergence: {study['order_rms']:.2f} (RMS CoM error), {study['order_max']:.2f} (max)")
+            if study.get("sampled_reference"):
+                print("the reference samples and holds this law at each step too: the errors are the co-simulation chain's alone")
+            else:
+                print(f"observed order of convergence: {study['order_rms']:.2f} (RMS CoM error), {study['order_max']:.2f} (max)")
             largest = study["largest_rejecting_step"]
             print(f"largest step that still rejects the disturbance ({study['criterion']}): "
                   + (f"{largest:g} s" if largest else "none of the steps"))

@@ -1,5 +1,5 @@
 """Step-size sensitivity: one scenario through the FMUs at each communication step, against the
-monolithic reference run once.
+monolithic reference (run once for a continuous law, at each step for the sampled predictive law).
 
 It measures what the step does to the answer: CoM, toe-force, peak-force and event-time errors,
 motor work, wall time, the observed order of convergence (least-squares slope of log error
@@ -18,7 +18,7 @@ from cosim.analysis.cases import reference_case
 from cosim.analysis.claims import drop_is_rejected, soft_is_rejected
 from cosim.analysis.comparison import event_errors, trajectory_errors
 from cosim.analysis.metrics import compute_metrics
-from cosim.analysis.reference import simulate_reference
+from cosim.analysis.reference import ReferenceOptions, simulate_reference
 from cosim.files import save_figure, write_csv_atomically
 from cosim.result import SimulationResult
 from cosim.studies.tasks import CosimTask, run_cosim_task
@@ -49,12 +49,23 @@ def sensitivity_study(scenario: str, controller: str, step_sizes: list[float], e
         ``rows`` (one dict per step, ascending step), ``order_rms`` and ``order_max`` (observed
         orders), ``largest_rejecting_step`` (None if no step rejects) and ``criterion``.
     """
+    from cosim.system.presets import CONTROLLERS
+
     steps = sorted(set(float(h) for h in step_sizes))
     reference_assignments = [a for a in assignments if not a.startswith("ground.scenario")]
-    case = reference_case(scenario, "force", reference_assignments)
+    kind = CONTROLLERS[controller].reference if controller in CONTROLLERS else "force"
+    case = reference_case(scenario, kind, reference_assignments if kind != "passive" else
+                          [a for a in reference_assignments if not a.startswith("controller.")])
     stop = 3.0 * case.nominal.period
-    reference = simulate_reference(case.plant, case.schedule, case.controller, stop)
-    reference_metrics = compute_metrics(reference, case.nominal, case.plant.motor_torque_limit)
+    # A continuous law has one reference, the limit of small steps; a sampled law (the
+    # predictive one) is sampled and held in its reference too, at each step: its errors are
+    # then the co-simulation chain's alone, and no order of convergence is observed.
+    sampled = kind == "predictive"
+    references = {}
+    for h in steps if sampled else (None,):
+        options = ReferenceOptions(controller_period=h) if sampled else ReferenceOptions()
+        result = simulate_reference(case.plant, case.schedule, case.controller, stop, options)
+        references[h] = (result, compute_metrics(result, case.nominal, case.plant.motor_torque_limit))
     passive_case = reference_case(scenario, "passive", [a for a in reference_assignments if not a.startswith("controller.")])
     passive = compute_metrics(simulate_reference(passive_case.plant, passive_case.schedule, None, stop), passive_case.nominal)
     tasks = [CosimTask(scenario, controller, h, coupling, tuple(assignments), None, True) for h in steps]
@@ -66,6 +77,7 @@ def sensitivity_study(scenario: str, controller: str, step_sizes: list[float], e
             rows.append({"step_size": h, "error": outcome.error})
             continue
         run = _result_of(outcome.trajectory)
+        reference, reference_metrics = references[h if sampled else None]
         errors = trajectory_errors(run, reference)
         metrics = compute_metrics(run, case.nominal, case.plant.motor_torque_limit)
         events = event_errors(metrics, reference_metrics)
@@ -92,8 +104,9 @@ def sensitivity_study(scenario: str, controller: str, step_sizes: list[float], e
     rejecting = [r["step_size"] for r in good if r["disturbance_rejected"]]
     return {
         "scenario": scenario, "controller": controller, "coupling": coupling, "rows": rows,
-        "order_rms": observed_order([r["step_size"] for r in good], [r["rms_body_error_mm"] for r in good]),
-        "order_max": observed_order([r["step_size"] for r in good], [r["max_body_error_mm"] for r in good]),
+        "order_rms": float("nan") if sampled else observed_order([r["step_size"] for r in good], [r["rms_body_error_mm"] for r in good]),
+        "order_max": float("nan") if sampled else observed_order([r["step_size"] for r in good], [r["max_body_error_mm"] for r in good]),
+        "sampled_reference": sampled,
         "largest_rejecting_step": max(rejecting) if rejecting else None,
         "criterion": {"drop": "claim 3 of the report", "soft": "claim 5 of the report",
                       "undisturbed": "claim 1: within 1 % of the hop amplitude of the passive hopper"}.get(scenario, ""),
@@ -127,9 +140,10 @@ def write_sensitivity(study: dict, out_dir: Path) -> list[Path]:
         axis.scatter([1e3 * r["step_size"] for r in rejected], [r["max_body_error_mm"] for r in rejected],
                      facecolors="none", edgecolors="tab:green", s=160, label="disturbance rejected")
     largest = study["largest_rejecting_step"]
-    text = (f"observed order: {study['order_rms']:.2f} (RMS), {study['order_max']:.2f} (max)\n"
-            f"largest step that still rejects: {1e3 * largest:g} ms" if largest else
-            f"observed order: {study['order_rms']:.2f} (RMS), {study['order_max']:.2f} (max)\nno step rejects the disturbance")
+    order = ("reference sampled at each step: errors of the chain alone" if study.get("sampled_reference") else
+             f"observed order: {study['order_rms']:.2f} (RMS), {study['order_max']:.2f} (max)")
+    text = (f"{order}\nlargest step that still rejects: {1e3 * largest:g} ms" if largest else
+            f"{order}\nno step rejects the disturbance")
     axis.text(0.03, 0.97, text, transform=axis.transAxes, va="top", fontsize=9,
               bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"})
     axis.set(xlabel="communication step h [ms]", ylabel="CoM error vs monolithic reference [mm]")
