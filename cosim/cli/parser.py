@@ -69,7 +69,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     reference = commands.add_parser("reference", help="monolithic reference run (one stiff ODE) to CSV")
     reference.add_argument("scenario", help="undisturbed, drop or soft")
-    reference.add_argument("--controller", default="force", help="passive (locked motor) or force (default)")
+    reference.add_argument("--controller", default="force",
+                           help="passive (locked motor), force (the thesis law, continuous; default) or predictive "
+                                "(the predictive law, sampled and held every --step-size)")
+    reference.add_argument("--step-size", type=positive_float, default=1e-3,
+                           help="sample-and-hold period of the predictive law [s] (default 1e-3)")
     reference.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
     reference.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")
     _add_output_file(reference, "result (.csv, .npz or .mat, by extension)")

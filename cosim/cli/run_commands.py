@@ -15,7 +15,7 @@ __all__ = ["run_command", "reference_command", "scenarios_command"]
 
 def reference_command(args: argparse.Namespace) -> int:
     from cosim.analysis.cases import reference_case
-    from cosim.analysis.reference import simulate_reference
+    from cosim.analysis.reference import ReferenceOptions, simulate_reference
     from cosim.cli.summaries import format_summary
 
     output = output_file(args.output, formats=RESULT_FORMATS)
@@ -25,7 +25,7 @@ def reference_command(args: argparse.Namespace) -> int:
         raise BadInput(str(error)) from error
     stop = args.stop_time if args.stop_time is not None else 3.0 * case.nominal.period
     started = time.perf_counter()
-    result = simulate_reference(case.plant, case.schedule, case.controller, stop)
+    result = simulate_reference(case.plant, case.schedule, case.controller, stop, ReferenceOptions(controller_period=args.step_size))
     elapsed = time.perf_counter() - started
     path = result.save(output)
     print(f"wrote {path} ({len(result.time)} rows, {elapsed:.2f} s)")
