@@ -34,16 +34,42 @@ class Outputs:
     """What the README's commands wrote, in the folder they ran in."""
 
     def __init__(self, folder: Path) -> None:
+        self.folder = folder
         self.metrics = json.loads((folder / "reproduction" / "metrics.json").read_text())
         with open(folder / "sens" / "sensitivity.csv") as stream:
             self.sensitivity = sorted(csv.DictReader(stream), key=lambda row: float(row["step_size"]))
+        self.terrain = {}
+        for controller, name in (("force", "terrain"), ("predictive", "terrain-predictive")):
+            with open(folder / name / "sweep.csv") as stream:
+                self.terrain[controller] = sorted(csv.DictReader(stream), key=lambda row: int(row["terrain_seed"]))
 
-    def claim(self, source: str, number: str) -> dict:
-        return next(c for c in self.metrics["claims"][source] if c["number"] == number)
+    def claim(self, source: str, number: str, controller: str = "force") -> dict:
+        return next(c for c in self.metrics["claims"][controller][source] if c["number"] == number)
 
-    def measured(self, source: str, number: str) -> list[float]:
+    def measured(self, source: str, number: str, controller: str = "force") -> list[float]:
         """The numbers of a claim's "measured" text, in order."""
-        return [float(x) for x in re.findall(r"[-+]?\d+\.?\d*(?:e[-+]?\d+)?", self.claim(source, number)["measured"])]
+        return [float(x) for x in re.findall(r"[-+]?\d+\.?\d*(?:e[-+]?\d+)?", self.claim(source, number, controller)["measured"])]
+
+    def target(self, name: str) -> dict:
+        return next(row for row in self.metrics["targets"]["rows"] if row["name"].startswith(name))
+
+    def limit(self, key: str) -> float:
+        return self.metrics["targets"]["physical_limits"][key]
+
+    def terrain_errors(self, controller: str) -> np.ndarray:
+        return np.array([float(row["max_body_error_mm"]) for row in self.terrain[controller]])
+
+    def terrain_valid(self, controller: str) -> int:
+        return sum(row["physically_valid"] == "1" for row in self.terrain[controller])
+
+    def columns(self, name: str) -> dict[str, np.ndarray]:
+        with open(self.folder / name) as stream:
+            rows = list(csv.reader(stream))
+        data = np.array(rows[1:], dtype=float)
+        return {column: data[:, i] for i, column in enumerate(rows[0])}
+
+    def predictive_inertia(self, inertia: float) -> dict:
+        return next(p for p in self.metrics["predictive_sweeps"]["inertias"] if p["reflected_inertia"] == inertia)
 
     def run(self, name: str, source: str, key: str) -> float:
         return self.metrics["runs"][name][source][key]
@@ -99,22 +125,86 @@ FIGURES: list[tuple[str, object]] = [
     (rf"\({_NUMBER} mm CoM error at 40 Hz\) but drives the leg hard into the\s+lowered ground \({_NUMBER} mm",
      lambda o: [o.gain_point(40.0, 10.0)["soft_max_body_error_mm"], o.gain_point(40.0, 10.0)["drop_max_body_error_mm"]]),
     (rf"\({_NUMBER} mm at\s+10 Hz\)", lambda o: [o.gain_point(10.0, 10.0)["drop_max_body_error_mm"]]),
+    # The predictive law: the introduction, the reproduction table, its section.
+    (rf"passive one: {_NUMBER} mm, {_NUMBER} J of\s+motor work, where the thesis law drifts {_NUMBER} mm\), rejects soft ground "
+     rf"to {_NUMBER} mm and the 5 cm drop\s+to {_NUMBER} mm",
+     lambda o: [o.target("undisturbed: max")["new_1ms"], o.target("undisturbed: |W+|")["new_1ms"],
+                o.target("undisturbed: max")["thesis_1ms"], o.target("soft: max CoM")["new_1ms"], o.target("drop: max CoM")["new_1ms"]]),
+    (rf"\| reproduced \| reproduced \({_NUMBER} mm, {_NUMBER} J\) \|", lambda o: o.measured("cosim", "1", "predictive")),
+    (rf"\| reproduced \| reproduced \({_NUMBER} vs {_NUMBER} mm, {_NUMBER} vs {_NUMBER} ms\) \|",
+     lambda o: [o.run("drop/predictive", "cosim", "max_body_error_mm"), o.run("drop/passive", "cosim", "max_body_error_mm"),
+                o.run("drop/predictive", "cosim", "last_apex_phase_shift_ms"), o.run("drop/passive", "cosim", "last_apex_phase_shift_ms")]),
+    (rf"\| reproduced \| reproduced \({_NUMBER} vs {_NUMBER} mm\) \|",
+     lambda o: [o.run("soft/predictive", "cosim", "max_body_error_mm"), o.run("soft/passive", "cosim", "max_body_error_mm")]),
+    (rf"on the drop the spring does {_NUMBER} % of the positive work",
+     lambda o: [100 * o.run("drop/predictive", "cosim", "spring_work_share")]),
+    (rf"passive one with {_NUMBER} /\s+{_NUMBER} J of motor work",
+     lambda o: [o.run("undisturbed/force", "cosim", "motor_positive_work"), o.run("undisturbed/force", "cosim", "motor_negative_work")]),
+    *[(re.escape(f"| {label} | {bound} |") + rf" \**{_NUMBER}{re.escape(unit)}\** \| {_NUMBER}{re.escape(unit)} \| {_NUMBER}{re.escape(unit)} \|",
+       lambda o, name=name: [o.target(name)[k] for k in ("new_1ms", "new_4ms", "thesis_1ms")])
+      for label, bound, unit, name in (
+          ("undisturbed: max \\|y - y_passive\\|", "0.1 mm", " mm", "undisturbed: max"),
+          ("undisturbed: \\|W+\\| + \\|W-\\|", "0.01 J", " J", "undisturbed: |W+|"),
+          ("drop: max CoM deviation", "10 mm", " mm", "drop: max CoM"),
+          ("drop: apex after the drop hop", "2 mm from y0", " mm", "drop: largest |apex"),
+          ("drop: last apex", "2 ms", " ms", "drop: |phase"),
+          ("drop: peak toe force", "1.1 F*_pk", " F*_pk", "drop: peak"),
+          ("soft: max CoM deviation", "10 mm", " mm", "soft: max CoM"),
+          ("soft: apex after a soft hop", "2 mm from y0", " mm", "soft: largest |apex"),
+          ("soft: last apex", "2 ms", " ms", "soft: |phase"),
+          ("soft: peak toe force", "1.1 F*_pk", " F*_pk", "soft: peak"))],
+    (rf"torque limit, {_NUMBER} m/s2 \(the reflected inertia moves like {_NUMBER} kg at the toe\), so closing the\s+5 cm takes "
+     rf"at least {_NUMBER} ms even without braking, and the toe touched down {_NUMBER} ms late",
+     lambda o: [o.limit(k) for k in ("leg_acceleration", "leg_mass", "fastest_search_ms", "search_delay_ms")]),
+    (rf"at the plan's force cap for {_NUMBER} ms of the stance", lambda o: [o.limit("time_at_cap_ms")]),
+    (rf"{_NUMBER} mm at 0.3 kg.m2, {_NUMBER} mm at 0.03 kg.m2",
+     lambda o: [o.predictive_inertia(i)["drop_max_body_error_mm"] for i in (0.3, 0.03)]),
+    (rf"on\s+the drop the motor does \+{_NUMBER} J and the spring {_NUMBER} % of the positive work",
+     lambda o: [o.run("drop/predictive", "cosim", "motor_positive_work"), 100 * o.run("drop/predictive", "cosim", "spring_work_share")]),
+    (rf"smaller than the thesis law's on\s+{_NUMBER} of 100 \(median {_NUMBER} mm against {_NUMBER} mm, worst {_NUMBER} mm against "
+     rf"{_NUMBER} mm\), and it stays\s+physically valid on {_NUMBER} of them against {_NUMBER}",
+     lambda o: [int((o.terrain_errors("predictive") < o.terrain_errors("force")).sum()),
+                float(np.median(o.terrain_errors("predictive"))), float(np.median(o.terrain_errors("force"))),
+                float(o.terrain_errors("predictive").max()), float(o.terrain_errors("force").max()),
+                o.terrain_valid("predictive"), o.terrain_valid("force")]),
+    (rf"rejects both\s+disturbances up to {_NUMBER} ms \(the thesis law up to {_NUMBER} ms",
+     lambda o: [1e3 * o.metrics["step_sweep"][c]["largest_rejecting_step"] for c in ("predictive", "force")]),
+    (rf"bandwidths, {_NUMBER} Hz force loop and {_NUMBER} Hz CoM loop, are the best of its sweep",
+     lambda o: [o.metrics["predictive_sweeps"]["best"]["force_hz"], o.metrics["predictive_sweeps"]["best"]["retract_hz"]]),
+    (rf"within\s+{_NUMBER} mm of the body on the first run",
+     lambda o: [1e3 * _estimate_error(o.columns("drop-predictive.csv"))]),
+    (rf"\({_NUMBER} mm after three hops at 1 ms\), although the drop run still\s+stays within {_NUMBER} mm of the nominal",
+     lambda o: [1e3 * _estimate_error(o.columns("drop-predictive-jacobi.csv")), 1e3 * _nominal_error(o.columns("drop-predictive-jacobi.csv"))]),
 ]
 
 
+def _estimate_error(columns: dict) -> float:
+    return float(np.abs(columns["controller.body_height_estimate"] - columns["plant.body_height"]).max())
+
+
+def _nominal_error(columns: dict) -> float:
+    return float(np.abs(columns["plant.body_height"] - _DEFAULTS.nominal().body_height_array(columns["time"])).max())
+
+
+_TABLE_HEADER = ("| claim | thesis law: reference (continuous) | thesis law: co-simulation, 1 ms | "
+                 "predictive law: reference (sampled, 1 ms) | predictive law: co-simulation, 1 ms |")
+_TABLE_COLUMNS = (("force", "reference"), ("force", "cosim"), ("predictive", "reference"), ("predictive", "cosim"))
+
+
 def _verdict_mismatches(readme: str, out: Outputs) -> list[str]:
-    """The reproduction table's verdicts (reference and co-simulation column) against the report's."""
-    section = readme.split("| claim | reference (continuous controller) | co-simulation, 1 ms |")[1].split("\n\n")[0]
+    """The reproduction table's verdicts (each controller's reference and co-simulation column)
+    against the report's."""
+    section = readme.split(_TABLE_HEADER)[1].split("\n\n")[0]
     rows = [line.split(" | ") for line in section.strip().splitlines()[1:]]
     found = []
     for cells in rows:
         number = cells[0].lstrip("| ").split()[0]
-        for source, cell in (("reference", cells[1]), ("cosim", cells[2])):
+        for (controller, source), cell in zip(_TABLE_COLUMNS, cells[1:], strict=True):
             says = not cell.strip().startswith("not reproduced")
-            if says != out.claim(source, number)["holds"]:
-                found.append(f"claim {number} ({source}): the README says {'reproduced' if says else 'not reproduced'}")
-    if len(rows) != len(out.metrics["claims"]["reference"]):
-        found.append(f"the README's table has {len(rows)} claims, the report {len(out.metrics['claims']['reference'])}")
+            if says != out.claim(source, number, controller)["holds"]:
+                found.append(f"claim {number} ({controller}, {source}): the README says {'reproduced' if says else 'not reproduced'}")
+    if len(rows) != len(out.metrics["claims"]["force"]["reference"]):
+        found.append(f"the README's table has {len(rows)} claims, the report {len(out.metrics['claims']['force']['reference'])}")
     return found
 
 
