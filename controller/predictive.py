@@ -106,6 +106,11 @@ class PredictiveControllerParameters:
     initial_hold : float
         The hold assumed for the first step, before a step was taken [s]; afterwards the law
         uses the last step it was stepped with.
+    measurement_delay_steps : int
+        0 when the measurements of a communication point arrive at that point (Gauss-Seidel with
+        the plant first), 1 when they arrive one step late (Jacobi, or a container FMU that steps
+        its parts in parallel): the law then predicts them to the present over the torque it
+        held, and dates its body estimate right.
     """
 
     body_mass: float = 10.0
@@ -129,6 +134,7 @@ class PredictiveControllerParameters:
     retract_bandwidth: float = 30.0
     loop_gain_per_step: float = 0.5
     initial_hold: float = 1.0e-3
+    measurement_delay_steps: int = 0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -139,9 +145,11 @@ class PredictiveControllerParameters:
                 raise ValueError(f"PredictiveControllerParameters.{f.name} must be > 0, got {value!r}")
             if f.name in _NON_NEGATIVE and value < 0.0:
                 raise ValueError(f"PredictiveControllerParameters.{f.name} must be >= 0, got {value!r}")
-            object.__setattr__(self, f.name, float(value))
+            object.__setattr__(self, f.name, int(value) if f.name == "measurement_delay_steps" and value == int(value) else float(value))
         if self.authority_share > 1.0:
             raise ValueError(f"PredictiveControllerParameters.authority_share must be <= 1, got {self.authority_share!r}")
+        if self.measurement_delay_steps not in (0, 1):
+            raise ValueError(f"PredictiveControllerParameters.measurement_delay_steps must be 0 or 1, got {self.measurement_delay_steps!r}")
         if self.force_cap_ratio < 1.0:
             raise ValueError(f"PredictiveControllerParameters.force_cap_ratio must be >= 1, got {self.force_cap_ratio!r}")
 
@@ -175,6 +183,9 @@ class PredictiveMemory(NamedTuple):
         Hold period the next torque is computed for [s].
     liftoff_toe : float
         Estimated toe height at the last liftoff, where the ground was [m], NaN before one.
+    torque : float
+        The torque output at the last sample [N.m]: held until the next, it is what a delayed
+        measurement is predicted over.
     """
 
     sample_time: float
@@ -186,6 +197,7 @@ class PredictiveMemory(NamedTuple):
     lifted_hop: int
     hold: float
     liftoff_toe: float = math.nan
+    torque: float = 0.0
 
 
 class PredictiveOutput(NamedTuple):
@@ -239,7 +251,7 @@ class PredictiveForceController:
     def initial_memory(self) -> PredictiveMemory:
         """At rest at the apex y0 at t = 0, no sample taken yet."""
         p = self.parameters
-        return PredictiveMemory(math.nan, 0.0, 0.0, p.initial_body_height, 0.0, math.nan, -1, p.initial_hold, math.nan)
+        return PredictiveMemory(math.nan, 0.0, 0.0, p.initial_body_height, 0.0, math.nan, -1, p.initial_hold, math.nan, 0.0)
 
     def restore(self, memory: PredictiveMemory) -> None:
         """Go back to a saved :attr:`memory`."""
@@ -316,6 +328,40 @@ class PredictiveForceController:
         # small enough to leave the body nearly ballistic.
         return (-p.unload_force if window_time > 0.5 * self.nominal.stance_duration else p.touch_force), 0.0
 
+    def _predict(self, span: float, torque: float, deflection: float, deflection_rate: float, angle: float,
+                 angular_velocity: float, height: float, velocity: float, stiffness: float) -> tuple:
+        """Measurements and body state ``span`` seconds on, under ``torque`` held [SI units].
+
+        In stance the leg overlap obeys d'' = -W^2 d + g + (rho/J) tau (exact while in
+        contact; a liftoff inside the span leaves the toe unloaded); in flight the motor is a free
+        inertia and the body falls (a touchdown inside the span is not foreseen).
+        """
+        p, rho, inertia, m, g = self.parameters, self._rho, self._inertia, self.parameters.body_mass, self.parameters.gravity
+        tau = min(max(torque, -p.motor_torque_limit), p.motor_torque_limit)
+        if deflection <= 0.0:
+            angle += angular_velocity * span + tau * span * span / (2.0 * inertia)
+            angular_velocity += tau * span / inertia
+            height += velocity * span - g * span * span / 2.0
+            return 0.0, 0.0, angle, angular_velocity, height, velocity - g * span
+        k = p.spring_stiffness
+        w2 = stiffness * (1.0 / m + rho * rho / inertia)
+        w = math.sqrt(w2)
+        c, sn = math.cos(w * span), math.sin(w * span)
+        d0, r0 = k * deflection / stiffness, k * deflection_rate / stiffness
+        drive = g + rho * tau / inertia
+        overlap = d0 * c + r0 * sn / w + drive * (1.0 - c) / w2
+        rate = -d0 * w * sn + r0 * c + drive * sn / w
+        area = d0 * sn / w + r0 * (1.0 - c) / w2 + drive * (span - sn / w) / w2  # int_0^span d
+        moment = d0 * (1.0 - c) / w2 + r0 * (span - sn / w) / w2 + drive * (span * span / 2.0 - (1.0 - c) / w2) / w2  # int int d
+        angular = angular_velocity + (tau * span - rho * stiffness * area) / inertia
+        angle += angular_velocity * span + (tau * span * span / 2.0 - rho * stiffness * moment) / inertia
+        body_velocity = velocity + stiffness * area / m - g * span
+        height += velocity * span + stiffness * moment / m - g * span * span / 2.0
+        if overlap <= 0.0:
+            return 0.0, 0.0, angle, angular, height, body_velocity
+        ratio = stiffness / k
+        return ratio * overlap, ratio * rate, angle, angular, height, body_velocity
+
     def _force_rate_command(self, error: float, force: float, stiffness: float, hold: float) -> float:
         """The correction of a force error [N] as a force rate [N/s]: linear for small errors,
         then the fastest rate from which the force still stops at its target."""
@@ -376,16 +422,26 @@ class PredictiveForceController:
         """
         p, nominal, memory = self.parameters, self.nominal, self.memory
         k, m, rho, hold = p.spring_stiffness, p.body_mass, self._rho, memory.hold
-        height, velocity = self.body_state(time, spring_deflection, spring_deflection_rate)
-        force, force_rate = k * spring_deflection, k * spring_deflection_rate
+        measured = (spring_deflection, spring_deflection_rate, motor_angle, motor_velocity)
+        # When the measurements are a step old, they are dated (for the body estimate) and
+        # then predicted to the present over the torque held since (for the control).
+        delay = hold if p.measurement_delay_steps and not math.isnan(memory.sample_time) else 0.0
+        sampled = time - delay
+        height, velocity = self.body_state(sampled, spring_deflection, spring_deflection_rate)
+        sampled_height, sampled_velocity = height, velocity
         contact = spring_deflection > 0.0
         leg = rho * motor_angle - height
         touchdown_leg = memory.touchdown_leg
         if contact and math.isnan(touchdown_leg):
-            touchdown_leg = leg - force / k
+            touchdown_leg = leg - spring_deflection
         if not contact:
             touchdown_leg = math.nan
-        stiffness = self._series_stiffness(force, leg, touchdown_leg) if contact else k
+        stiffness = self._series_stiffness(k * spring_deflection, leg, touchdown_leg) if contact else k
+        if delay > 0.0:
+            (spring_deflection, spring_deflection_rate, motor_angle, motor_velocity, height,
+             velocity) = self._predict(delay, memory.torque, *measured, height, velocity, stiffness)
+            contact = spring_deflection > 0.0
+        force, force_rate = k * spring_deflection, k * spring_deflection_rate
         # The references are those of the end of the hold: the torque acts over all of it.
         end = time + hold
         period = math.floor(end / nominal.period)
@@ -430,14 +486,14 @@ class PredictiveForceController:
         limit = p.motor_torque_limit
         torque = min(max(torque, -limit), limit)
         lifted, liftoff_toe = memory.lifted_hop, memory.liftoff_toe
-        if memory.spring_deflection > 0.0 and not contact:
-            liftoff_toe = height - p.spring_rest_length - p.actuator_rest_length - rho * motor_angle
+        if memory.spring_deflection > 0.0 and not measured[0] > 0.0:
+            liftoff_toe = sampled_height - p.spring_rest_length - p.actuator_rest_length - rho * measured[2]
             # A liftoff inside a window ends that window's stance: no second search.
-            now = time - math.floor(time / nominal.period) * nominal.period - nominal.fall_time
+            now = sampled - math.floor(sampled / nominal.period) * nominal.period - nominal.fall_time
             if 0.0 < now < nominal.stance_duration:
-                lifted = math.floor(time / nominal.period)
-        self._pending = (time, PredictiveMemory(time, spring_deflection, spring_deflection_rate, height, velocity,
-                                                touchdown_leg, lifted, hold, liftoff_toe))
+                lifted = math.floor(sampled / nominal.period)
+        self._pending = (time, PredictiveMemory(sampled, measured[0], measured[1], sampled_height, sampled_velocity,
+                                                touchdown_leg, lifted, hold, liftoff_toe, torque))
         return PredictiveOutput(torque, max(planned, 0.0), mode, height, velocity, stiffness)
 
     def advance(self, time: float, step_size: float) -> None:

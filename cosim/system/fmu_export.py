@@ -74,8 +74,10 @@ def export_fmu(system: SystemSpec, output: str | Path, build_dir: Path | None = 
         When the system does not check (the checks a run makes), uses what the container
         cannot do (multi-rate components, scaled connections), or the container build fails.
     """
+    from cosim.system.presets import date_measurements
     from cosim.system.wiring import check_system, open_components
 
+    system = date_measurements(system, CONTAINER_COUPLING)
     components = open_components(system, build_dir)
     check_system(system, components)
     problems = [f"component {spec.name!r}: step_multiple = {spec.step_multiple}; the container steps every component "

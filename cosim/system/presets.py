@@ -17,7 +17,7 @@ from cosim.system.spec import COUPLINGS, SHIPPED_SYSTEMS, SystemSpec, load_syste
 from ground import SCENARIOS as GROUND_SCENARIOS
 from plant import PlantParameters
 
-__all__ = ["ControllerPreset", "check_scenario_value", "CONTROLLERS", "CONTROLLER_SYSTEMS", "COUPLINGS", "SCENARIO_NAMES", "DISTURBANCES",
+__all__ = ["ControllerPreset", "check_scenario_value", "date_measurements", "CONTROLLERS", "CONTROLLER_SYSTEMS", "COUPLINGS", "SCENARIO_NAMES", "DISTURBANCES",
            "controller_help", "split_assignment", "parse_value", "prepare_system", "nominal_from_start_values"]
 
 
@@ -247,6 +247,7 @@ def prepare_system(
     if stop_time is None and system.experiment.stop is None:
         stop_time = 3.0 * period
     system = system.with_experiment(step=step_size, stop=stop_time, coupling=coupling)
+    system = date_measurements(system, system.experiment.coupling)
     if plant is not None and system.experiment.step > period:
         # Not wrong for FMI, but a step longer than a whole hop skips touchdowns and liftoffs
         # alike: almost surely a typo (5 for 5e-3), so it is refused rather than run.
@@ -254,6 +255,25 @@ def prepare_system(
         raise SystemDescriptionError(f"{said}: a communication step of {system.experiment.step:g} s is longer than a whole "
                                      f"hop (the nominal period is {period:.4g} s); the controller would act once a hop at most")
     return system
+
+
+# The predictive law's FMU and the parameter that tells it its measurements come a step late.
+PREDICTIVE_FMU = "builtin:PredictiveController"
+DELAY_PARAMETER = "measurement_delay_steps"
+
+
+def date_measurements(system: SystemSpec, coupling: str) -> SystemSpec:
+    """``system`` with ``measurement_delay_steps = 1`` on every predictive-law component that does
+    not set it, when ``coupling`` hands each component the outputs of the previous point (Jacobi,
+    and the parallel container of ``export-fmu``): the law then predicts its measurements to the
+    present instead of taking them for current."""
+    if coupling != "jacobi":
+        return system
+    starts = {f"{c.name}.{DELAY_PARAMETER}": 1 for c in system.components
+              if c.fmu == PREDICTIVE_FMU and DELAY_PARAMETER not in c.start}
+    if not starts:
+        return system
+    return system.with_start_values(starts, {key: "the jacobi coupling (measurements one step late)" for key in starts})
 
 
 def nominal_from_start_values(plant_start: dict) -> NominalHopper:

@@ -48,6 +48,8 @@ PARAMETERS = [
     Var("retract_bandwidth", "Real", "parameter", "Flight retract loop bandwidth [Hz]", _DEFAULTS.retract_bandwidth),
     Var("loop_gain_per_step", "Real", "parameter", "Largest loop gain times hold of the force and retract loops [1]", _DEFAULTS.loop_gain_per_step),
     Var("initial_hold", "Real", "parameter", "Hold assumed for the first step; later the last step size [s]", _DEFAULTS.initial_hold),
+    Var("measurement_delay_steps", "Integer", "parameter",
+        "Steps the measurements arrive late: 0 Gauss-Seidel (plant first), 1 Jacobi or a parallel container", _DEFAULTS.measurement_delay_steps),
 ]
 INPUTS = [
     Var("spring_deflection", "Real", "input", "Measured spring compression x; F_m = k x [m]", 0.0),

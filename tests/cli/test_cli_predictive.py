@@ -67,3 +67,27 @@ def test_reproduce_with_one_controller_and_a_wrong_name(tmp_path, build_env, cap
     assert main(["reproduce", "--controller", "predictiv", "--out-dir", str(tmp_path / "x")]) == 2
     assert "did you mean 'predictive'" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_jacobi_tells_the_law_its_measurements_are_late():
+    """``run --coupling jacobi`` (and the parallel container of export-fmu) set the predictive
+    law's ``measurement_delay_steps`` to 1 unless the user set it; Gauss-Seidel leaves it 0."""
+    from cosim.system.presets import date_measurements, prepare_system
+
+    def delay(system):
+        return dict(system.component("controller").start).get("measurement_delay_steps")
+
+    assert delay(prepare_system("drop", "predictive", coupling="jacobi")) == 1
+    assert delay(prepare_system("drop", "predictive")) is None
+    kept = prepare_system("drop", "predictive", coupling="jacobi", assignments=["controller.measurement_delay_steps=0"])
+    assert delay(kept) == 0
+    assert delay(prepare_system("drop", "force", coupling="jacobi")) is None  # the thesis law has no such parameter
+    system = prepare_system("drop", "predictive")
+    assert date_measurements(system, "gauss-seidel") is system
+
+
+def test_under_jacobi_it_still_rejects_the_drop(tmp_path, build_env):
+    assert main(["run", "drop", "--controller", "predictive", "--coupling", "jacobi", "--output", str(tmp_path / "j.csv")]) == 0
+    run = _columns(tmp_path / "j.csv")
+    assert np.abs(run["plant.body_height"] - NOMINAL.body_height_array(run["time"])).max() < 0.010
+    assert np.abs(run["controller.body_height_estimate"] - run["plant.body_height"]).max() < 2e-5

@@ -54,10 +54,12 @@ def run_predictive(
     controller_parameters,
     step_size: float,
     steps: int,
+    late: bool = False,
 ) -> dict[str, np.ndarray]:
     """:func:`run_sampled` with the predictive law (``PredictiveControllerParameters``): the law
-    reads the plant's outputs at each point and is advanced after the plant's step. Extra
-    columns: the law's body estimates, its desired force, the plant's toe force peak so far."""
+    reads the plant's outputs at each point and is advanced after the plant's step; with
+    ``late``, as under Jacobi, it reads those of the previous point. Extra columns: the law's
+    body estimates, its desired force, the plant's toe force peak so far."""
     from controller import PredictiveForceController
 
     plant = HopperPlant(plant_parameters)
@@ -66,11 +68,14 @@ def run_predictive(
     surface = ground.update(0.0, False, plant.outputs().toe_height)
     plant.reset(None, surface.height, surface.compliance)
     rows, events, inputs = [], [], []
+    previous = plant.outputs()
     for n in range(steps + 1):
         t = n * step_size
         out = plant.outputs()
         surface = ground.update(t, out.in_contact, out.toe_height)
-        measured = (out.spring_deflection, out.spring_deflection_rate, out.motor_angle, out.motor_velocity)
+        seen = previous if late else out
+        previous = out
+        measured = (seen.spring_deflection, seen.spring_deflection_rate, seen.motor_angle, seen.motor_velocity)
         command = law.evaluate(t, *measured)
         inputs.append((t, *measured))
         rows.append((t, out.body_height, out.body_velocity, out.motor_angle, out.motor_velocity, out.spring_force,

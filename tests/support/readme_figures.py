@@ -173,8 +173,10 @@ FIGURES: list[tuple[str, object]] = [
      lambda o: [o.metrics["predictive_sweeps"]["best"]["force_hz"], o.metrics["predictive_sweeps"]["best"]["retract_hz"]]),
     (rf"within\s+{_NUMBER} mm of the body on the first run",
      lambda o: [1e3 * _estimate_error(o.columns("drop-predictive.csv"))]),
-    (rf"\({_NUMBER} mm after three hops at 1 ms\), although the drop run still\s+stays within {_NUMBER} mm of the nominal",
-     lambda o: [1e3 * _estimate_error(o.columns("drop-predictive-jacobi.csv")), 1e3 * _nominal_error(o.columns("drop-predictive-jacobi.csv"))]),
+    (rf"\(the second run: within {_NUMBER} mm of the nominal, estimate\s+within {_NUMBER} mm\)",
+     lambda o: [1e3 * _nominal_error(o.columns("drop-predictive-jacobi.csv")), 1e3 * _estimate_error(o.columns("drop-predictive-jacobi.csv"))]),
+    (rf"the stance impulse times one step per hop, {_NUMBER} mm after three hops",
+     lambda o: [1e3 * _estimate_error(o.columns("drop-undated.csv"))]),
 ]
 
 

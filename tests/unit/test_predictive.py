@@ -197,3 +197,20 @@ def test_the_torque_is_chosen_for_the_end_of_the_hold():
 def test_parameters_name_what_is_wrong(name, value, message):
     with pytest.raises(ValueError, match=f"PredictiveControllerParameters.{message}"):
         replace(DEFAULTS, **{name: value})
+
+
+def test_measurements_a_step_late_are_dated_and_predicted():
+    """As under Jacobi: taken for current, measurements one step old cost the undisturbed hopper
+    millimetres; dated and predicted over the held torque (``measurement_delay_steps = 1``),
+    the hopper is the passive one again and the estimate follows the body."""
+    passive = run_sampled(PlantParameters(motor_locked=True), scenario("undisturbed"), None, 1e-3, STEPS)
+    undated = run_predictive(PlantParameters(), scenario("undisturbed"), DEFAULTS, 1e-3, STEPS, late=True)
+    dated = run_predictive(PlantParameters(), scenario("undisturbed"), replace(DEFAULTS, measurement_delay_steps=1), 1e-3,
+                           STEPS, late=True)
+    assert np.abs(undated["body_height"] - passive["body_height"]).max() > 5e-3
+    assert np.abs(dated["body_height"] - passive["body_height"]).max() < 1e-4
+    assert np.abs(dated["body_height_estimate"] - dated["body_height"]).max() < 1e-5
+    soft = run_predictive(PlantParameters(), scenario("soft"), replace(DEFAULTS, measurement_delay_steps=1), 1e-3, STEPS, late=True)
+    assert np.abs(soft["body_height"] - NOMINAL.body_height_array(soft["time"])).max() < 2e-3
+    with pytest.raises(ValueError, match="measurement_delay_steps must be 0 or 1, got 2"):
+        replace(DEFAULTS, measurement_delay_steps=2)
