@@ -12,12 +12,11 @@ The law is memoryless: the output at time t is a function of t and the measureme
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import NamedTuple
 
 from .gains import DEFAULT_FORCE_BANDWIDTH_HZ, DEFAULT_RETRACT_BANDWIDTH_HZ, critically_damped_gains
-from .nominal import NominalHopper
+from .model import NominalModelParameters, check_numbers
 
 __all__ = ["ForceControllerParameters", "ForceController", "ControlOutput", "FLIGHT_MODE", "FORCE_MODE"]
 
@@ -28,11 +27,7 @@ _DEFAULT_ROTOR_INERTIA = 1.0 / 17.25**2
 _DEFAULT_FORCE_KP, _DEFAULT_FORCE_KD = critically_damped_gains(_DEFAULT_ROTOR_INERTIA, DEFAULT_FORCE_BANDWIDTH_HZ)
 _DEFAULT_RETRACT_KP, _DEFAULT_RETRACT_KD = critically_damped_gains(_DEFAULT_ROTOR_INERTIA, DEFAULT_RETRACT_BANDWIDTH_HZ)
 
-_POSITIVE = (
-    "body_mass", "gravity", "spring_stiffness", "spring_rest_length", "initial_body_height",
-    "output_radius", "gear_ratio", "reflected_inertia",
-)
-_NON_NEGATIVE = ("actuator_rest_length", "motor_torque_limit", "force_kp", "force_kd", "retract_kp", "retract_kd")
+_NON_NEGATIVE = ("force_kp", "force_kd", "retract_kp", "retract_kd")
 
 
 class ControlOutput(NamedTuple):
@@ -54,65 +49,29 @@ class ControlOutput(NamedTuple):
 
 
 @dataclass(frozen=True)
-class ForceControllerParameters:
-    """Nominal-model parameters and gains of the force controller.
-
-    The nominal-model parameters mirror the plant's (same names, same defaults); they are the
-    controller's own belief, so a mismatch with the plant is a modelling choice, not a bug.
+class ForceControllerParameters(NominalModelParameters):
+    """Nominal-model parameters (:class:`~controller.model.NominalModelParameters`: m, g, k, l_s,
+    l_a, y0, theta0, r, G, I, tau_lim) and the gains of the force controller.
 
     Parameters
     ----------
-    body_mass, gravity, spring_stiffness : float
-        Nominal m [kg], g [m/s2], k [N/m].
-    spring_rest_length, actuator_rest_length : float
-        l_s, l_a [m].
-    initial_body_height : float
-        Nominal apex y0 [m].
-    initial_motor_angle : float
-        theta0 [rad], the retract target.
-    output_radius, gear_ratio : float
-        r [m], G [1].
-    reflected_inertia : float
-        I [kg.m2], for :meth:`with_bandwidths`.
-    motor_torque_limit : float
-        Saturation +-tau_lim [N.m].
     force_kp, force_kd : float
         Force-mode PD gains, motor side [N.m/rad], [N.m.s/rad].
     retract_kp, retract_kd : float
         Flight-mode retract PD gains [N.m/rad], [N.m.s/rad].
+
+    Notes
+    -----
+    ``reflected_inertia`` serves :meth:`with_bandwidths` only: the gains are explicit.
     """
 
-    body_mass: float = 10.0
-    gravity: float = 9.81
-    spring_stiffness: float = 1.0e4
-    spring_rest_length: float = 0.10
-    actuator_rest_length: float = 0.05
-    initial_body_height: float = 0.2275
-    initial_motor_angle: float = 0.0
-    output_radius: float = 0.40
-    gear_ratio: float = 17.25
-    reflected_inertia: float = 1.0
-    motor_torque_limit: float = 25.0
     force_kp: float = _DEFAULT_FORCE_KP
     force_kd: float = _DEFAULT_FORCE_KD
     retract_kp: float = _DEFAULT_RETRACT_KP
     retract_kd: float = _DEFAULT_RETRACT_KD
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"ForceControllerParameters.{f.name} must be a finite number, got {value!r}")
-            if f.name in _POSITIVE and value <= 0.0:
-                raise ValueError(f"ForceControllerParameters.{f.name} must be > 0, got {value!r}")
-            if f.name in _NON_NEGATIVE and value < 0.0:
-                raise ValueError(f"ForceControllerParameters.{f.name} must be >= 0, got {value!r}")
-            object.__setattr__(self, f.name, float(value))
-
-    @property
-    def rotor_inertia(self) -> float:
-        """J = I / G**2 [kg.m2]."""
-        return self.reflected_inertia / self.gear_ratio**2
+        check_numbers(self, non_negative=_NON_NEGATIVE)
 
     def with_bandwidths(self, force_hz: float, retract_hz: float) -> "ForceControllerParameters":
         """A copy with critically damped gains for the given bandwidths [Hz] on J."""
@@ -121,11 +80,6 @@ class ForceControllerParameters:
         kp, kd = critically_damped_gains(self.rotor_inertia, force_hz)
         rkp, rkd = critically_damped_gains(self.rotor_inertia, retract_hz)
         return replace(self, force_kp=kp, force_kd=kd, retract_kp=rkp, retract_kd=rkd)
-
-    def nominal(self) -> NominalHopper:
-        """The ideal passive hopper these parameters describe."""
-        leg = self.spring_rest_length + self.actuator_rest_length + self.output_radius / self.gear_ratio * self.initial_motor_angle
-        return NominalHopper(self.body_mass, self.gravity, self.spring_stiffness, leg, self.initial_body_height)
 
 
 class ForceController:

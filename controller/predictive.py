@@ -34,20 +34,17 @@ FMU can save and restore it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import NamedTuple
 
 from .force import FLIGHT_MODE, FORCE_MODE
-from .nominal import NominalHopper
+from .model import NominalModelParameters, check_numbers
 
 __all__ = ["PredictiveControllerParameters", "PredictiveForceController", "PredictiveOutput", "PredictiveMemory"]
 
-_POSITIVE = (
-    "body_mass", "gravity", "spring_stiffness", "spring_rest_length", "initial_body_height", "output_radius",
-    "gear_ratio", "reflected_inertia", "motor_torque_limit", "force_bandwidth", "com_bandwidth",
-    "retract_bandwidth", "loop_gain_per_step", "authority_share", "initial_hold",
-)
-_NON_NEGATIVE = ("actuator_rest_length", "correction_limit", "unload_force", "touch_force")
+_POSITIVE = ("motor_torque_limit", "force_bandwidth", "com_bandwidth", "retract_bandwidth", "loop_gain_per_step",
+             "authority_share", "initial_hold")
+_NON_NEGATIVE = ("correction_limit", "unload_force", "touch_force")
 # The stiffness estimate needs this much leg travel and force to be trusted [m], [N]; below,
 # the leg spring alone (the stiffest case, so the loop never pushes harder than planned).
 _ESTIMATE_MIN_TRAVEL = 2.0e-3
@@ -60,25 +57,14 @@ _ESTIMATE_MIN_SHARE = 0.2
 
 
 @dataclass(frozen=True)
-class PredictiveControllerParameters:
-    """Nominal model, limits and loop settings of the predictive law.
+class PredictiveControllerParameters(NominalModelParameters):
+    """Nominal model (:class:`~controller.model.NominalModelParameters`: m, g, k, l_s, l_a, y0
+    (where the body estimate starts, at rest), theta0, r, G, I (the law predicts with
+    J = I / G**2), tau_lim (also what the force loop counts on to stop the force)), limits and
+    loop settings of the predictive law.
 
     Parameters
     ----------
-    body_mass, gravity, spring_stiffness : float
-        Nominal m [kg], g [m/s2], k [N/m] (k is also the force sensor's gain).
-    spring_rest_length, actuator_rest_length : float
-        l_s, l_a [m].
-    initial_body_height : float
-        Nominal apex y0 [m]; also where the body estimate starts, at rest.
-    initial_motor_angle : float
-        theta0 [rad], the retract target.
-    output_radius, gear_ratio : float
-        r [m], G [1].
-    reflected_inertia : float
-        I [kg.m2]; the law predicts with the rotor inertia J = I / G**2.
-    motor_torque_limit : float
-        Saturation +-tau_lim [N.m]; also what the force loop counts on to stop the force.
     force_bandwidth : float
         Force-loop bandwidth for small errors [Hz]. The default, 80 Hz, is the best of the
         reproduction's sweep; at a 1 ms hold it is also where ``loop_gain_per_step`` takes over.
@@ -113,17 +99,6 @@ class PredictiveControllerParameters:
         held, and dates its body estimate right.
     """
 
-    body_mass: float = 10.0
-    gravity: float = 9.81
-    spring_stiffness: float = 1.0e4
-    spring_rest_length: float = 0.10
-    actuator_rest_length: float = 0.05
-    initial_body_height: float = 0.2275
-    initial_motor_angle: float = 0.0
-    output_radius: float = 0.40
-    gear_ratio: float = 17.25
-    reflected_inertia: float = 1.0
-    motor_torque_limit: float = 25.0
     force_bandwidth: float = 80.0
     com_bandwidth: float = 2.5
     force_cap_ratio: float = 1.06
@@ -137,31 +112,13 @@ class PredictiveControllerParameters:
     measurement_delay_steps: int = 0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"PredictiveControllerParameters.{f.name} must be a finite number, got {value!r}")
-            if f.name in _POSITIVE and value <= 0.0:
-                raise ValueError(f"PredictiveControllerParameters.{f.name} must be > 0, got {value!r}")
-            if f.name in _NON_NEGATIVE and value < 0.0:
-                raise ValueError(f"PredictiveControllerParameters.{f.name} must be >= 0, got {value!r}")
-            object.__setattr__(self, f.name, int(value) if f.name == "measurement_delay_steps" and value == int(value) else float(value))
+        check_numbers(self, _POSITIVE, _NON_NEGATIVE, integers=("measurement_delay_steps",))
         if self.authority_share > 1.0:
             raise ValueError(f"PredictiveControllerParameters.authority_share must be <= 1, got {self.authority_share!r}")
         if self.measurement_delay_steps not in (0, 1):
             raise ValueError(f"PredictiveControllerParameters.measurement_delay_steps must be 0 or 1, got {self.measurement_delay_steps!r}")
         if self.force_cap_ratio < 1.0:
             raise ValueError(f"PredictiveControllerParameters.force_cap_ratio must be >= 1, got {self.force_cap_ratio!r}")
-
-    @property
-    def rotor_inertia(self) -> float:
-        """J = I / G**2 [kg.m2]."""
-        return self.reflected_inertia / self.gear_ratio**2
-
-    def nominal(self) -> NominalHopper:
-        """The ideal passive hopper these parameters describe."""
-        leg = self.spring_rest_length + self.actuator_rest_length + self.output_radius / self.gear_ratio * self.initial_motor_angle
-        return NominalHopper(self.body_mass, self.gravity, self.spring_stiffness, leg, self.initial_body_height)
 
 
 class PredictiveMemory(NamedTuple):

@@ -22,29 +22,14 @@ except ImportError:  # pragma: no cover - exercised inside built FMUs
 Var = support.Var
 _DEFAULTS = ForceControllerParameters()
 
-PARAMETERS = [
-    Var("body_mass", "Real", "parameter", "Nominal body mass m [kg]", _DEFAULTS.body_mass),
-    Var("gravity", "Real", "parameter", "Nominal gravitational acceleration g [m/s2]", _DEFAULTS.gravity),
-    Var("spring_stiffness", "Real", "parameter", "Leg spring stiffness k, also the force sensor's gain [N/m]", _DEFAULTS.spring_stiffness),
-    Var("spring_rest_length", "Real", "parameter", "Unstretched leg spring length l_s [m]", _DEFAULTS.spring_rest_length),
-    Var("actuator_rest_length", "Real", "parameter", "Actuator length l_a at motor angle 0 [m]", _DEFAULTS.actuator_rest_length),
-    Var("initial_body_height", "Real", "parameter", "Nominal apex height y0 [m]", _DEFAULTS.initial_body_height),
-    Var("initial_motor_angle", "Real", "parameter", "Retract target theta0 [rad]", _DEFAULTS.initial_motor_angle),
-    Var("output_radius", "Real", "parameter", "Transmission output radius r [m]", _DEFAULTS.output_radius),
-    Var("gear_ratio", "Real", "parameter", "Transmission ratio G [1]", _DEFAULTS.gear_ratio),
-    Var("reflected_inertia", "Real", "parameter", "Reflected inertia I, for reference only (gains are explicit) [kg.m2]", _DEFAULTS.reflected_inertia),
-    Var("motor_torque_limit", "Real", "parameter", "Saturation of the command [N.m]", _DEFAULTS.motor_torque_limit),
+PARAMETERS = support.nominal_model_parameters(
+    _DEFAULTS, reflected_inertia="Reflected inertia I, for reference only (gains are explicit) [kg.m2]") + [
     Var("force_kp", "Real", "parameter", "Force-mode proportional gain, motor side [N.m/rad]", _DEFAULTS.force_kp),
     Var("force_kd", "Real", "parameter", "Force-mode derivative gain, motor side [N.m.s/rad]", _DEFAULTS.force_kd),
     Var("retract_kp", "Real", "parameter", "Flight retract proportional gain [N.m/rad]", _DEFAULTS.retract_kp),
     Var("retract_kd", "Real", "parameter", "Flight retract derivative gain [N.m.s/rad]", _DEFAULTS.retract_kd),
 ]
-INPUTS = [
-    Var("spring_deflection", "Real", "input", "Measured spring compression x; F_m = k x [m]", 0.0),
-    Var("spring_deflection_rate", "Real", "input", "Measured compression rate x' [m/s]", 0.0),
-    Var("motor_angle", "Real", "input", "Measured motor angle theta [rad]", 0.0),
-    Var("motor_velocity", "Real", "input", "Measured motor velocity theta' [rad/s]", 0.0),
-]
+INPUTS = list(support.MEASUREMENTS)
 OUTPUTS = [
     Var("motor_torque", "Real", "output", "Saturated motor torque command [N.m]"),
     Var("desired_force", "Real", "output", "Desired toe force F_d of the nominal profile [N]"),

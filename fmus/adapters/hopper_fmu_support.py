@@ -20,7 +20,7 @@ from typing import Any, Callable, Sequence
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["Var", "register_table", "FastAccess", "unit_of", "log_error", "log_warning", "check_finite_inputs", "Fmi2Status"]
+__all__ = ["Var", "MEASUREMENTS", "nominal_model_parameters", "register_table", "FastAccess", "unit_of", "log_error", "log_warning", "check_finite_inputs", "Fmi2Status"]
 
 _UNIT = re.compile(r"\[([^\]]+)\]\s*$")
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
@@ -49,6 +49,37 @@ class Var:
     causality: str
     description: str
     start: Any = None
+
+
+# A controller's nominal model (controller.model.NominalModelParameters): name and description.
+_NOMINAL_MODEL = (
+    ("body_mass", "Nominal body mass m [kg]"),
+    ("gravity", "Nominal gravitational acceleration g [m/s2]"),
+    ("spring_stiffness", "Leg spring stiffness k, also the force sensor's gain [N/m]"),
+    ("spring_rest_length", "Unstretched leg spring length l_s [m]"),
+    ("actuator_rest_length", "Actuator length l_a at motor angle 0 [m]"),
+    ("initial_body_height", "Nominal apex y0 [m]"),
+    ("initial_motor_angle", "Retract target theta0 [rad]"),
+    ("output_radius", "Transmission output radius r [m]"),
+    ("gear_ratio", "Transmission ratio G [1]"),
+    ("reflected_inertia", "Reflected inertia I [kg.m2]"),
+    ("motor_torque_limit", "Saturation of the command [N.m]"),
+)
+
+
+# What a force controller measures: its inputs, the same for every controller FMU here.
+MEASUREMENTS = (
+    Var("spring_deflection", "Real", "input", "Measured spring compression x; F_m = k x [m]", 0.0),
+    Var("spring_deflection_rate", "Real", "input", "Measured compression rate x' [m/s]", 0.0),
+    Var("motor_angle", "Real", "input", "Measured motor angle theta [rad]", 0.0),
+    Var("motor_velocity", "Real", "input", "Measured motor velocity theta' [rad/s]", 0.0),
+)
+
+
+def nominal_model_parameters(defaults, **descriptions: str) -> list[Var]:
+    """The parameter variables of a controller's nominal model, started at ``defaults``' values;
+    ``descriptions`` replaces the description of some (each still ends with its unit)."""
+    return [Var(name, "Real", "parameter", descriptions.get(name, text), getattr(defaults, name)) for name, text in _NOMINAL_MODEL]
 
 
 def unit_of(description: str) -> str | None:

@@ -26,18 +26,10 @@ except ImportError:  # pragma: no cover - exercised inside built FMUs
 Var = support.Var
 _DEFAULTS = PredictiveControllerParameters()
 
-PARAMETERS = [
-    Var("body_mass", "Real", "parameter", "Nominal body mass m [kg]", _DEFAULTS.body_mass),
-    Var("gravity", "Real", "parameter", "Nominal gravitational acceleration g [m/s2]", _DEFAULTS.gravity),
-    Var("spring_stiffness", "Real", "parameter", "Leg spring stiffness k, also the force sensor's gain [N/m]", _DEFAULTS.spring_stiffness),
-    Var("spring_rest_length", "Real", "parameter", "Unstretched leg spring length l_s [m]", _DEFAULTS.spring_rest_length),
-    Var("actuator_rest_length", "Real", "parameter", "Actuator length l_a at motor angle 0 [m]", _DEFAULTS.actuator_rest_length),
-    Var("initial_body_height", "Real", "parameter", "Nominal apex y0, where the body estimate starts at rest [m]", _DEFAULTS.initial_body_height),
-    Var("initial_motor_angle", "Real", "parameter", "Retract target theta0 [rad]", _DEFAULTS.initial_motor_angle),
-    Var("output_radius", "Real", "parameter", "Transmission output radius r [m]", _DEFAULTS.output_radius),
-    Var("gear_ratio", "Real", "parameter", "Transmission ratio G [1]", _DEFAULTS.gear_ratio),
-    Var("reflected_inertia", "Real", "parameter", "Reflected inertia I; the law predicts with J = I/G^2 [kg.m2]", _DEFAULTS.reflected_inertia),
-    Var("motor_torque_limit", "Real", "parameter", "Saturation of the command, and the torque the force loop plans with [N.m]", _DEFAULTS.motor_torque_limit),
+PARAMETERS = support.nominal_model_parameters(
+    _DEFAULTS, initial_body_height="Nominal apex y0, where the body estimate starts at rest [m]",
+    reflected_inertia="Reflected inertia I; the law predicts with J = I/G^2 [kg.m2]",
+    motor_torque_limit="Saturation of the command, and the torque the force loop plans with [N.m]") + [
     Var("force_bandwidth", "Real", "parameter", "Force-loop bandwidth for small errors [Hz]", _DEFAULTS.force_bandwidth),
     Var("com_bandwidth", "Real", "parameter", "Centre-of-mass PD bandwidth, critically damped [Hz]", _DEFAULTS.com_bandwidth),
     Var("force_cap_ratio", "Real", "parameter", "Largest planned force as a multiple of the nominal peak [1]", _DEFAULTS.force_cap_ratio),
@@ -51,12 +43,7 @@ PARAMETERS = [
     Var("measurement_delay_steps", "Integer", "parameter",
         "Steps the measurements arrive late: 0 Gauss-Seidel (plant first), 1 Jacobi or a parallel container", _DEFAULTS.measurement_delay_steps),
 ]
-INPUTS = [
-    Var("spring_deflection", "Real", "input", "Measured spring compression x; F_m = k x [m]", 0.0),
-    Var("spring_deflection_rate", "Real", "input", "Measured compression rate x' [m/s]", 0.0),
-    Var("motor_angle", "Real", "input", "Measured motor angle theta [rad]", 0.0),
-    Var("motor_velocity", "Real", "input", "Measured motor velocity theta' [rad/s]", 0.0),
-]
+INPUTS = list(support.MEASUREMENTS)
 OUTPUTS = [
     Var("motor_torque", "Real", "output", "Saturated motor torque to hold over the coming step [N.m]"),
     Var("desired_force", "Real", "output", "The plan's toe force for the end of the hold: nominal profile plus CoM correction [N]"),

@@ -108,12 +108,18 @@ def test_on_random_terrain_it_deviates_less_than_the_thesis_law():
 
 
 def test_it_reads_only_what_the_robot_measures():
-    """No ground height, compliance or schedule: the law's module imports nothing of the plant or
-    the ground, and its one entry point takes the clock and the four measurements."""
+    """No ground height, compliance or schedule: the law's module, and every module of the
+    controller package it can reach, imports nothing but the standard library and its siblings;
+    its one entry point takes the clock and the four measurements."""
     tree = ast.parse(Path(predictive_module.__file__).read_text())
-    modules = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
-    modules |= {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
-    assert modules == {"__future__", "math", "dataclasses", "typing", "force", "nominal"}, modules
+    siblings = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.level == 1}
+    assert siblings == {"force", "model"}, siblings
+    for path in Path(predictive_module.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 else (
+                [alias.name for alias in node.names] if isinstance(node, ast.Import) else [])
+            for name in names:
+                assert name.split(".")[0] in {"__future__", "math", "dataclasses", "typing", "functools", "numpy"}, (path.name, name)
     signature = inspect.signature(PredictiveForceController.evaluate)
     assert list(signature.parameters) == ["self", "time", "spring_deflection", "spring_deflection_rate", "motor_angle",
                                           "motor_velocity"]
