@@ -17,7 +17,8 @@ def resolve_builtin(reference: str, build_dir: Path | None = None) -> Path:
     Parameters
     ----------
     reference : str
-        ``builtin:HopperPlant``, ``builtin:Ground`` or ``builtin:ForceController``.
+        ``builtin:`` and a model name of :data:`fmus.build.FMUS` (``HopperPlant``, ``Ground``,
+        ``ForceController``, ``PredictiveController``, ``ForceControllerC``, ``ForceControllerC3``).
     build_dir : Path, optional
         Where the FMUs live (default: :func:`fmus.build.fmu_cache_dir`).
     """
