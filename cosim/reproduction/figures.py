@@ -69,7 +69,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controll
         for controller in controllers:
             force, reference = runs[scenario, controller, "cosim"], runs[scenario, controller, "reference"]
             axis.plot(force.time, 1e2 * force["plant.body_height"], color=colors[controller], label=f"{_law(controller)} ({label})")
-            axis.plot(reference.time, 1e2 * reference["plant.body_height"], color="0.35", lw=0.8, ls=":",
+            axis.plot(reference.time, 1e2 * reference["plant.body_height"], color=colors[controller], lw=0.9, ls=":", alpha=0.8,
                       label=f"{_law(controller)} (monolithic reference)")
         axis.plot(t, 1e2 * runs[scenario, controllers[0], "cosim"]["ground.ground_height"], color="tab:brown", lw=1, label="ground height")
         axis.set(xlabel="time [s]", ylabel="height [cm]", title=f"Centre-of-mass trajectories, {_TITLES[scenario]}")
@@ -83,7 +83,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controll
         for controller in controllers:
             force, reference = runs[scenario, controller, "cosim"], runs[scenario, controller, "reference"]
             axis.plot(force.time, force["plant.spring_force"], color=colors[controller], label=f"{_law(controller)} ({label})")
-            axis.plot(reference.time, reference["plant.spring_force"], color="0.35", lw=0.8, ls=":",
+            axis.plot(reference.time, reference["plant.spring_force"], color=colors[controller], lw=0.9, ls=":", alpha=0.8,
                       label=f"{_law(controller)} (reference)")
         axis.set(xlabel="time [s]", ylabel="toe force [N]", title=f"Toe-force profiles, {_TITLES[scenario]}")
         _legend_below(axis)
@@ -102,7 +102,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controll
             for controller in controllers:
                 force, reference = runs[scenario, controller, "cosim"], runs[scenario, controller, "reference"]
                 axis.plot(force.time, scale * force[column], color=colors[controller], lw=1, label=f"{_law(controller)} ({label})")
-                axis.plot(reference.time, scale * reference[column], color="0.35", lw=0.8, ls=":", label=f"{_law(controller)} (reference)")
+                axis.plot(reference.time, scale * reference[column], color=colors[controller], lw=0.9, ls=":", alpha=0.8, label=f"{_law(controller)} (reference)")
             axis.set_ylabel(ylabel, fontsize=8)
             axis.grid(alpha=0.3)
         _legend_below(axes[-1], axes[0])
