@@ -1,6 +1,6 @@
 """The thesis's claims (MODEL.md section 5) as yes/no checks with stated criteria.
 
-Each claim is judged on a set of six runs (scenario x controller) with their metrics; the
+Each claim is judged on a set of six runs (scenario x passive or one force controller) with their metrics; the
 criteria are fixed here, in the open, before any run, and printed in the report beside the
 numbers they were applied to.
 """

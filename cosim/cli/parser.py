@@ -125,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
                                 + "; default: force and predictive")
     reproduce.set_defaults(run=study_commands.reproduce_command)
 
-    scenarios = commands.add_parser("scenarios", help="the six reference runs and their key numbers")
+    scenarios = commands.add_parser("scenarios", help="the reference runs of every scenario and controller kind, and their key numbers")
     scenarios.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")
     scenarios.set_defaults(run=run_commands.scenarios_command)
 

@@ -1,1 +1,1 @@
-"""The thesis reproduction: the six runs through the FMUs and the reference, the report and the figures."""
+"""The thesis reproduction: the runs of every controller through the FMUs and the reference, the report and the figures."""
