@@ -2,7 +2,7 @@
 it takes some 35 minutes on two cores).
 
     pip install -e ".[test,mutation]"
-    python tests/mutation.py [--target physics|stepping|all] [--survivors FILE]
+    python tests/mutation.py [--target physics|predictive|stepping|all] [--survivors FILE]
 
 Each target is run in a throw-away copy of the checkout's tracked files (mutmut writes a
 ``mutants/`` folder and rewrites ``pyproject.toml``), so the checkout is left as it was. The
@@ -13,6 +13,8 @@ Targets:
 
 - ``physics``: ``plant/``, ``controller/``, ``ground/``, against ``tests/unit/`` (in-process
   physics, the law, the ground, the reference and the sampled coupling);
+- ``predictive``: ``controller/predictive.py`` and ``controller/model.py``, against the
+  predictive law's and the thesis law's unit tests;
 - ``stepping``: ``cosim/engine/``, against the master's tests on mock components
   (``tests/engine/test_master_mock.py`` and ``test_compiled_pass.py`` but its tests on the
   hopper's FMUs).
@@ -35,6 +37,10 @@ ROOT = Path(__file__).resolve().parents[1]
 TARGETS = {
     "physics": {"source_paths": ["plant/", "controller/", "ground/"], "also_copy": ["cosim/", "fmus/", "tests/"],
                 "tests": ["tests/unit/"]},
+    # The predictive law alone, against its own tests (a few minutes).
+    "predictive": {"source_paths": ["controller/predictive.py", "controller/model.py"],
+                   "also_copy": ["cosim/", "fmus/", "plant/", "ground/", "controller/", "tests/"],
+                   "tests": ["tests/unit/test_predictive.py", "tests/unit/test_controller.py"]},
     "stepping": {"source_paths": ["cosim/engine/"],
                  "also_copy": ["cosim/", "fmus/", "plant/", "controller/", "ground/", "tests/"],
                  # The master on mock components; the tests that build the hopper's FMUs are left
