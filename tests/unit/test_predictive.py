@@ -221,3 +221,83 @@ def test_measurements_a_step_late_are_dated_and_predicted():
     assert np.abs(soft["body_height"] - NOMINAL.body_height_array(soft["time"])).max() < 2e-3
     with pytest.raises(ValueError, match="measurement_delay_steps must be 0 or 1, got 2"):
         replace(DEFAULTS, measurement_delay_steps=2)
+
+
+@pytest.mark.parametrize("compliance", [0.0, 1.0e-4])
+@pytest.mark.parametrize("torque", [-7.0, 3.0, 18.0])
+def test_the_prediction_over_a_held_torque_is_the_exact_plant(torque, compliance):
+    """What a late measurement is predicted over: from a stance state, the plant's exact step
+    under the held torque, and in flight the free fall and free motor, to round-off."""
+    from plant import HopperPlant, PlantState
+
+    law = PredictiveForceController()
+    series = 1.0 / (1.0 / 1.0e4 + compliance)
+    for state in (PlantState(0.0, 0.12, -0.8, 0.4, 3.0, True), PlantState(0.0, 0.20, -0.5, -0.3, 2.0, False)):
+        plant = HopperPlant(PlantParameters())
+        plant.reset(state, 0.0, compliance)
+        before = plant.outputs()
+        plant.step(2e-3, torque, 0.0, compliance)
+        after = plant.outputs()
+        predicted = law._predict(2e-3, torque, before.spring_deflection, before.spring_deflection_rate, before.motor_angle,
+                                 before.motor_velocity, before.body_height, before.body_velocity, series)
+        exact = (after.spring_deflection, after.spring_deflection_rate, after.motor_angle, after.motor_velocity,
+                 after.body_height, after.body_velocity)
+        np.testing.assert_allclose(predicted, exact, rtol=1e-9, atol=1e-12)
+
+
+def test_dead_reckoning_is_exact_for_the_force_it_assumes():
+    """Between two samples: a cubic force (integrated exactly), and a touchdown or liftoff inside
+    the interval with a force linear on the loaded side. The body state after one interval is the
+    analytic one."""
+    k, m, g = DEFAULTS.spring_stiffness, DEFAULTS.body_mass, DEFAULTS.gravity
+    h, y0, v0 = 2e-3, 0.15, -1.2
+
+    def after(force, rate):
+        law = PredictiveForceController()
+        law.restore(law.initial_memory()._replace(sample_time=0.0, spring_deflection=force(0.0) / k,
+                                                  spring_deflection_rate=rate(0.0) / k, body_height=y0, body_velocity=v0))
+        return law.body_state(h, force(h) / k, rate(h) / k)
+
+    def analytic(force):
+        from scipy.integrate import quad
+
+        impulse = quad(force, 0.0, h, points=[0.4 * h], epsabs=1e-15)[0]
+        moment = quad(lambda s: (h - s) * force(s), 0.0, h, points=[0.4 * h], epsabs=1e-15)[0]
+        return y0 + v0 * h + moment / m - g * h * h / 2.0, v0 + impulse / m - g * h
+
+    cubic = (lambda s: 100.0 + 3.0e4 * s - 2.0e6 * s * s + 4.0e8 * s**3, lambda s: 3.0e4 - 4.0e6 * s + 1.2e9 * s * s)
+    touchdown = (lambda s: max(0.0, 1.5e4 * (s - 0.4 * h)), lambda s: 1.5e4 if s > 0.4 * h else 0.0)
+    liftoff = (lambda s: max(0.0, 30.0 - 2.5e4 * s), lambda s: -2.5e4 if 30.0 - 2.5e4 * s > 0.0 else 0.0)
+    for force, rate in (cubic, touchdown, liftoff):
+        np.testing.assert_allclose(after(force, rate), analytic(force), rtol=0.0, atol=1e-13)
+
+
+def test_on_a_raised_ground_it_lands_once_a_hop_and_keeps_the_body_ballistic():
+    """The ground 4 cm higher from the second hop on: the toe finds it early, is held on it
+    with the touch force while the leg gives way, and after liftoff the leg is not extended back
+    into it (one touchdown a hop), so the body stays near the nominal."""
+    from ground import GroundChange, GroundSchedule, GroundSurface
+
+    raised = GroundSchedule(GroundSurface(0.0, 0.0), (GroundChange(GroundSurface(0.04, 0.0), after_liftoff=1),), "raised")
+    run = run_predictive(PlantParameters(), raised, DEFAULTS, 1e-3, STEPS)
+    touchdowns = [e for e in run["events"] if e.kind == "touchdown"]
+    assert len(touchdowns) == 3, [round(e.time, 4) for e in touchdowns]
+    assert np.abs(run["body_height"] - NOMINAL.body_height_array(run["time"])).max() < 0.004
+
+
+def test_in_flight_the_leg_returns_to_its_rest_angle_for_the_next_touchdown(runs):
+    """After the drop hop's stance (the leg extended by about 2 rad), the retract loop brings the
+    motor back to theta0 before the next nominal touchdown."""
+    run = runs["drop"]
+    theta = run["motor_angle"]
+    assert theta.max() > 1.5
+    before_third = np.searchsorted(run["time"], NOMINAL.touchdown_time(3) - 2e-3)
+    assert abs(theta[before_third] - DEFAULTS.initial_motor_angle) < 1e-3
+    assert abs(run["motor_velocity"][before_third]) < 1e-2
+    # At its 30 Hz: within 0.01 rad 60 ms after the liftoff (measured 0.004; at 10 Hz 0.06).
+    liftoff = [e.time for e in run["events"] if e.kind == "liftoff"][1]
+    assert abs(theta[np.searchsorted(run["time"], liftoff + 0.06)] - DEFAULTS.initial_motor_angle) < 0.01
+
+
+def test_the_bounds_of_the_shares_are_allowed():
+    assert replace(DEFAULTS, authority_share=1.0, force_cap_ratio=1.0).authority_share == 1.0
