@@ -13,8 +13,8 @@ Three layers, from the inside out (the README explains them with numbers):
    causes no error. In flight the motor is a free inertia.
 2. **Force-rate loop.** The commanded actuator rate is ``rho theta' = v + F_dot_ref / k_e``: the
    body velocity ``v`` plus the spring rate wanted. ``F_dot_ref`` is the plan's rate plus a
-   correction of the force error that is linear for small errors and grows with the square root
-   of large ones, so that the force can always be stopped at its target with the torque left
+   correction of the force error that is linear for small errors and, for large ones, the
+   fastest rate from which the torque left can still stop the force at its target one hold late
    (no overshoot at a late touchdown). Before the toe finds the ground the same loop extends
    the leg: the search is the force loop with the force still zero, as fast as the motor allows.
    ``k_e`` is the series stiffness of leg and ground, estimated in each stance from the measured
@@ -27,8 +27,8 @@ Three layers, from the inside out (the README explains them with numbers):
 
 Outside the nominal stance window and out of contact, a retract loop returns the motor to
 theta0. The law has memory (the dead-reckoned body state, the last sample, the touchdown leg
-coordinate, a liftoff latch and the hold period), all of it in :class:`PredictiveMemory`, so an
-FMU can save and restore it.
+coordinate, a liftoff latch, the ground it left, the hold period and the torque held), all of
+it in :class:`PredictiveMemory`, so an FMU can save and restore it.
 """
 
 from __future__ import annotations
@@ -153,8 +153,8 @@ class PredictiveMemory(NamedTuple):
     touchdown_leg: float
     lifted_hop: int
     hold: float
-    liftoff_toe: float = math.nan
-    torque: float = 0.0
+    liftoff_toe: float
+    torque: float
 
 
 class PredictiveOutput(NamedTuple):
@@ -201,6 +201,10 @@ class PredictiveForceController:
         self._inertia = p.rotor_inertia
         w = 2.0 * math.pi * p.com_bandwidth
         self._com_kp, self._com_kd = w * w, 2.0 * w
+        self._force_gain = 2.0 * math.pi * p.force_bandwidth
+        self._retract_gain = 2.0 * math.pi * p.retract_bandwidth
+        # W^2 = k_e * this: the stance frequency of the leg overlap with the motor free.
+        self._per_stiffness = 1.0 / p.body_mass + self._rho**2 / self._inertia
         self._force_cap = p.force_cap_ratio * self.nominal.peak_force
         self._pending: tuple[float, PredictiveMemory] | None = None
         self.memory = self.initial_memory()
@@ -275,6 +279,13 @@ class PredictiveForceController:
                 planned, rate = self._force_cap, 0.0
         return planned, rate
 
+    def _window(self, t: float) -> tuple[int, float]:
+        """The nominal period holding ``t`` and the time since its nominal touchdown [s]
+        (negative before its stance window, beyond ``stance_duration`` after it)."""
+        nominal = self.nominal
+        period = math.floor(t / nominal.period)
+        return period, t - period * nominal.period - nominal.fall_time
+
     def _contact_target(self, planned: float, rate: float, window_time: float) -> tuple[float, float]:
         """What a loaded toe aims at when the plan asks for no force."""
         if planned > 0.0:
@@ -301,7 +312,7 @@ class PredictiveForceController:
             height += velocity * span - g * span * span / 2.0
             return 0.0, 0.0, angle, angular_velocity, height, velocity - g * span
         k = p.spring_stiffness
-        w2 = stiffness * (1.0 / m + rho * rho / inertia)
+        w2 = stiffness * self._per_stiffness
         w = math.sqrt(w2)
         c, sn = math.cos(w * span), math.sin(w * span)
         d0, r0 = k * deflection / stiffness, k * deflection_rate / stiffness
@@ -323,8 +334,8 @@ class PredictiveForceController:
         """The correction of a force error [N] as a force rate [N/s]: linear for small errors,
         then the fastest rate from which the force still stops at its target."""
         p = self.parameters
-        gain = min(2.0 * math.pi * p.force_bandwidth, p.loop_gain_per_step / hold)
-        w2 = stiffness * (1.0 / p.body_mass + self._rho**2 / self._inertia)
+        gain = min(self._force_gain, p.loop_gain_per_step / hold)
+        w2 = stiffness * self._per_stiffness
         push = stiffness * self._rho * p.motor_torque_limit / self._inertia
         # The force acceleration the torque limit leaves, against the spring's own dynamics,
         # in the direction that stops the approach.
@@ -350,7 +361,7 @@ class PredictiveForceController:
             # the motor is free for the rest of it.
             impulse = 0.5 * force * min(force / -force_rate, hold) if force_rate < 0.0 else force * hold
             return inertia * (target - motor_velocity) / hold + rho * impulse / hold
-        w2 = stiffness * (1.0 / p.body_mass + rho * rho / inertia)
+        w2 = stiffness * self._per_stiffness
         w = math.sqrt(w2)
         sine = math.sin(w * hold) / w
         versine = (1.0 - math.cos(w * hold)) / w2
@@ -400,9 +411,7 @@ class PredictiveForceController:
             contact = spring_deflection > 0.0
         force, force_rate = k * spring_deflection, k * spring_deflection_rate
         # The references are those of the end of the hold: the torque acts over all of it.
-        end = time + hold
-        period = math.floor(end / nominal.period)
-        window_time = end - period * nominal.period - nominal.fall_time
+        period, window_time = self._window(time + hold)
         in_window = 0.0 < window_time < nominal.stance_duration
         force_mode = contact or (in_window and memory.lifted_hop != period)
         leaving = False
@@ -430,7 +439,7 @@ class PredictiveForceController:
             mode = FORCE_MODE
         if leaving or not force_mode:
             planned = 0.0 if not force_mode else planned
-            gain = min(2.0 * math.pi * p.retract_bandwidth, p.loop_gain_per_step / hold)
+            gain = min(self._retract_gain, p.loop_gain_per_step / hold)
             # theta'(h) = -gain (theta(h) - theta0), theta(h) from the mean of both velocities.
             target = -gain * (motor_angle + motor_velocity * hold / 2.0 - p.initial_motor_angle) / (1.0 + gain * hold / 2.0)
             mode = FORCE_MODE if leaving else FLIGHT_MODE
@@ -446,9 +455,9 @@ class PredictiveForceController:
         if memory.spring_deflection > 0.0 and not measured[0] > 0.0:
             liftoff_toe = sampled_height - p.spring_rest_length - p.actuator_rest_length - rho * measured[2]
             # A liftoff inside a window ends that window's stance: no second search.
-            now = sampled - math.floor(sampled / nominal.period) * nominal.period - nominal.fall_time
+            sampled_period, now = self._window(sampled)
             if 0.0 < now < nominal.stance_duration:
-                lifted = math.floor(sampled / nominal.period)
+                lifted = sampled_period
         self._pending = (time, PredictiveMemory(sampled, measured[0], measured[1], sampled_height, sampled_velocity,
                                                 touchdown_leg, lifted, hold, liftoff_toe, torque))
         return PredictiveOutput(torque, max(planned, 0.0), mode, height, velocity, stiffness)

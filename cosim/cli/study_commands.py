@@ -32,7 +32,9 @@ def reproduce_command(args: argparse.Namespace) -> int:
 
 
 def _column(controller: str, source: str, step_size: float) -> str:
-    law = {"predictive": "predictive"}.get(controller, "thesis" if controller.startswith("force") else controller)
+    from cosim.system.presets import law_name
+
+    law = law_name(controller).split()[0]  # "thesis", "predictive"
     return f"{law}: reference" if source == "reference" else f"{law}: co-sim h = {step_size:g} s"
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from cosim.files import save_figure
+from cosim.system.presets import law_name
 
 __all__ = ["write_figures", "FIGURES"]
 
@@ -27,11 +28,6 @@ def _legend_below(axis, handles_from=None) -> None:
 
 
 _COLORS = ("tab:red", "tab:green", "tab:purple", "tab:orange")
-_LAWS = {"force": "thesis law", "force-c": "thesis law (C)", "force-c3": "thesis law (C, FMI 3)", "predictive": "predictive law"}
-
-
-def _law(controller: str) -> str:
-    return _LAWS.get(controller, controller)
 
 
 def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controllers=("force",)) -> list[Path]:
@@ -68,9 +64,9 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controll
         axis.plot(passive.time, 1e2 * passive["plant.body_height"], color="tab:blue", label="passive spring-mass")
         for controller in controllers:
             force, reference = runs[scenario, controller, "cosim"], runs[scenario, controller, "reference"]
-            axis.plot(force.time, 1e2 * force["plant.body_height"], color=colors[controller], label=f"{_law(controller)} ({label})")
+            axis.plot(force.time, 1e2 * force["plant.body_height"], color=colors[controller], label=f"{law_name(controller)} ({label})")
             axis.plot(reference.time, 1e2 * reference["plant.body_height"], color=colors[controller], lw=0.9, ls=":", alpha=0.8,
-                      label=f"{_law(controller)} (monolithic reference)")
+                      label=f"{law_name(controller)} (monolithic reference)")
         axis.plot(t, 1e2 * runs[scenario, controllers[0], "cosim"]["ground.ground_height"], color="tab:brown", lw=1, label="ground height")
         axis.set(xlabel="time [s]", ylabel="height [cm]", title=f"Centre-of-mass trajectories, {_TITLES[scenario]}")
         _legend_below(axis)
@@ -82,9 +78,9 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controll
         axis.plot(passive.time, passive["plant.spring_force"], color="tab:blue", label="passive spring-mass")
         for controller in controllers:
             force, reference = runs[scenario, controller, "cosim"], runs[scenario, controller, "reference"]
-            axis.plot(force.time, force["plant.spring_force"], color=colors[controller], label=f"{_law(controller)} ({label})")
+            axis.plot(force.time, force["plant.spring_force"], color=colors[controller], label=f"{law_name(controller)} ({label})")
             axis.plot(reference.time, reference["plant.spring_force"], color=colors[controller], lw=0.9, ls=":", alpha=0.8,
-                      label=f"{_law(controller)} (reference)")
+                      label=f"{law_name(controller)} (reference)")
         axis.set(xlabel="time [s]", ylabel="toe force [N]", title=f"Toe-force profiles, {_TITLES[scenario]}")
         _legend_below(axis)
         axis.grid(alpha=0.3)
@@ -101,8 +97,8 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controll
         for axis, (column, scale, ylabel) in zip(axes, panels):
             for controller in controllers:
                 force, reference = runs[scenario, controller, "cosim"], runs[scenario, controller, "reference"]
-                axis.plot(force.time, scale * force[column], color=colors[controller], lw=1, label=f"{_law(controller)} ({label})")
-                axis.plot(reference.time, scale * reference[column], color=colors[controller], lw=0.9, ls=":", alpha=0.8, label=f"{_law(controller)} (reference)")
+                axis.plot(force.time, scale * force[column], color=colors[controller], lw=1, label=f"{law_name(controller)} ({label})")
+                axis.plot(reference.time, scale * reference[column], color=colors[controller], lw=0.9, ls=":", alpha=0.8, label=f"{law_name(controller)} (reference)")
             axis.set_ylabel(ylabel, fontsize=8)
             axis.grid(alpha=0.3)
         _legend_below(axes[-1], axes[0])
@@ -115,7 +111,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controll
     axes[0].plot(passive.time, 1e2 * passive["plant.body_height"], color="tab:blue", label="passive")
     for controller in controllers:
         force = runs["undisturbed", controller, "cosim"]
-        axes[0].plot(force.time, 1e2 * force["plant.body_height"], color=colors[controller], ls="--", label=f"{_law(controller)} ({label})")
+        axes[0].plot(force.time, 1e2 * force["plant.body_height"], color=colors[controller], ls="--", label=f"{law_name(controller)} ({label})")
         axes[1].plot(force.time, force["plant.motor_power"], color=colors[controller], lw=1)
     axes[0].set_ylabel("height [cm]")
     axes[0].set_title("Undisturbed: force-controlled vs passive hopper")

@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from cosim.system.presets import law_name
+
 __all__ = ["render_report"]
 
 
@@ -39,17 +41,10 @@ def _verdict(holds: bool) -> str:
     return "reproduced" if holds else "**not reproduced**"
 
 
-_LAWS = {"force": "thesis law", "force-c": "thesis law (C)", "force-c3": "thesis law (C, FMI 3)", "predictive": "predictive law"}
-
-
-def _law(name: str) -> str:
-    return _LAWS.get(name, name)
-
-
 def _claims_table(claims: dict) -> list[str]:
     """The claims, each controller's measured numbers and verdicts side by side."""
     names = list(claims)
-    header = "| # | claim | criterion |" + "".join(f" measured ({_law(n)}, reference) | {_law(n)}: reference | {_law(n)}: co-simulation |" for n in names)
+    header = "| # | claim | criterion |" + "".join(f" measured ({law_name(n)}, reference) | {law_name(n)}: reference | {law_name(n)}: co-simulation |" for n in names)
     lines = [header, "|---|---|---|" + "---|---|---|" * len(names)]
     first = claims[names[0]]["reference"]
     for i, claim in enumerate(first):
@@ -68,7 +63,7 @@ def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points
     lines = [
         "# Reproduction of Koepl (2009), chapter 6, and a predictive law beyond it",
         "",
-        f"The passive hopper and {', '.join(_law(n) for n in names)} in the undisturbed, drop and soft scenarios, through the "
+        f"The passive hopper and {', '.join(law_name(n) for n in names)} in the undisturbed, drop and soft scenarios, through the "
         f"FMUs (Gauss-Seidel, h = {s['step_size']:g} s) and through the monolithic reference (Radau, rtol {s['reference']['rtol']:g}). "
         f"Thesis law: {g['force_bandwidth_hz']:.3g} Hz force loop (Kp = {g['force_kp']:.4g} N.m/rad, "
         f"Kd = {g['force_kd']:.4g} N.m.s/rad), {g['retract_bandwidth_hz']:.3g} Hz retract loop "
@@ -87,7 +82,7 @@ def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points
     lines += _claims_table(claims)
     for name in names:
         failing = [c.number for c in claims[name]["reference"] if not c.holds]
-        lines += ["", f"{_law(name).capitalize()}: " + ("every claim holds in the reference." if not failing else
+        lines += ["", f"{law_name(name).capitalize()}: " + ("every claim holds in the reference." if not failing else
                   f"not reproduced in the reference: {', '.join(failing)}.")]
     lines += ["", "The sweeps below show how the outcome depends on the gains and the reflected inertia."]
     lines += ["", "## Runs", "", "| run | source | peak force per hop [N] | stance per hop [s] | apex lag per hop [ms] | "
@@ -253,7 +248,7 @@ def _step_section(data: dict, step_points: dict) -> list[str]:
              "against the passive hopper."]
     for name, points in step_points.items():
         largest = data["step_sweep"][name]["largest_rejecting_step"] if "step_sweep" in data else None
-        lines += ["", f"### {_law(name).capitalize()}", "",
+        lines += ["", f"### {law_name(name).capitalize()}", "",
                   "| h [ms] | undisturbed max \\|y - y_passive\\| [mm] | undisturbed \\|W+\\| + \\|W-\\| [J] | drop / soft max CoM "
                   "error [mm] | drop / soft last-apex shift [ms] | drop / soft peak force [N] | drop / soft rejected |",
                   "|---|---|---|---|---|---|---|"]

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from cosim.analysis.claims import drop_is_rejected, soft_is_rejected
+from cosim.analysis.comparison import trajectory_errors
 from cosim.analysis.metrics import RunMetrics
 
 __all__ = ["Target", "StepPoint", "evaluate_targets", "step_point", "largest_rejecting_step", "physical_limits"]
@@ -62,8 +63,7 @@ def _peak_force(metrics: RunMetrics) -> float:
 
 
 def _undisturbed_deviation_mm(result, passive) -> float:
-    grid = result.time
-    return 1e3 * float(np.abs(result["plant.body_height"] - np.interp(grid, passive.time, passive["plant.body_height"])).max())
+    return trajectory_errors(result, passive)["max_body_error_mm"]
 
 
 def _commanded_torque(result) -> float:

@@ -18,7 +18,7 @@ from ground import SCENARIOS as GROUND_SCENARIOS
 from plant import PlantParameters
 
 __all__ = ["ControllerPreset", "check_scenario_value", "date_measurements", "CONTROLLERS", "CONTROLLER_SYSTEMS", "COUPLINGS", "SCENARIO_NAMES", "DISTURBANCES",
-           "controller_help", "split_assignment", "parse_value", "prepare_system", "nominal_from_start_values"]
+           "controller_help", "law_name", "split_assignment", "parse_value", "prepare_system", "nominal_from_start_values"]
 
 
 @dataclass(frozen=True)
@@ -38,6 +38,8 @@ class ControllerPreset:
     reference : str
         The reference's kind of controller for this law (``passive``, ``force`` or
         ``predictive``: :data:`cosim.analysis.cases.CONTROLLERS`).
+    law : str
+        What the reports, figures and tables call it ("thesis law", "predictive law").
     """
 
     name: str
@@ -45,21 +47,28 @@ class ControllerPreset:
     fmu: str | None
     help: str
     reference: str
+    law: str
 
 
 CONTROLLERS = {preset.name: preset for preset in (
-    ControllerPreset("passive", "passive", None, "locked motor", "passive"),
-    ControllerPreset("force", "force", None, "thesis law, Python FMU", "force"),
-    ControllerPreset("force-c", "force", "builtin:ForceControllerC", "thesis law, C, FMI 2", "force"),
-    ControllerPreset("force-c3", "force", "builtin:ForceControllerC3", "thesis law, C, FMI 3", "force"),
+    ControllerPreset("passive", "passive", None, "locked motor", "passive", "passive"),
+    ControllerPreset("force", "force", None, "thesis law, Python FMU", "force", "thesis law"),
+    ControllerPreset("force-c", "force", "builtin:ForceControllerC", "thesis law, C, FMI 2", "force", "thesis law (C)"),
+    ControllerPreset("force-c3", "force", "builtin:ForceControllerC3", "thesis law, C, FMI 3", "force", "thesis law (C, FMI 3)"),
     ControllerPreset("predictive", "force", "builtin:PredictiveController", "predictive sampled law (beyond the thesis), Python FMU",
-                     "predictive"),
+                     "predictive", "predictive law"),
 )}
 CONTROLLER_SYSTEMS = {name: SHIPPED_SYSTEMS[preset.system] for name, preset in CONTROLLERS.items()}
 # The disturbance scenarios of MODEL.md (the reference and the reproduction run these) and the
 # seeded random terrain, which only the co-simulation's ground FMU has.
 DISTURBANCES = tuple(GROUND_SCENARIOS)
 SCENARIO_NAMES = (*DISTURBANCES, "random")
+
+
+def law_name(controller: str) -> str:
+    """What reports call a ``--controller`` name's law ("thesis law", "predictive law"); an
+    unknown name is returned as it is."""
+    return CONTROLLERS[controller].law if controller in CONTROLLERS else controller
 
 
 def controller_help(default: str | None = "force") -> str:

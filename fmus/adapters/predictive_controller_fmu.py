@@ -133,7 +133,7 @@ class PredictiveController(support.FastAccess, Fmi2Slave):
     def _set_fmu_state(self, saved: dict) -> None:
         for name, value in {**saved["parameters"], **saved["inputs"]}.items():
             setattr(self, name, value)
-        self._law = PredictiveForceController(PredictiveControllerParameters(**saved["parameters"]))
+        self._law = PredictiveForceController(self._parameters())
         self._law.restore(PredictiveMemory(*saved["memory"]))
         self._time = saved["time"]
         self._memo_key = None
