@@ -1,44 +1,20 @@
-"""Files written whole or not at all: bytes, CSV columns and figures, through a temporary file
-in the same folder and a rename, so an interrupted write never leaves a truncated file under
-the final name."""
+"""Result files written whole or not at all: CSV tables and figures, through
+:mod:`toolchain.atomic` (a temporary file in the same folder, then a rename), so an interrupted
+write never leaves a truncated file under the final name. ``write_atomically`` and
+``replace_atomically`` are that module's, named here for the layers above."""
 
 from __future__ import annotations
 
 import io
 import os
-import uuid
 from pathlib import Path
-from typing import BinaryIO, Callable
+from typing import BinaryIO
 
 import numpy as np
 
+from toolchain.atomic import replace_atomically, write_atomically
+
 __all__ = ["write_atomically", "write_csv_atomically", "save_figure", "replace_atomically"]
-
-
-def replace_atomically(path: str | os.PathLike, write: Callable[[BinaryIO], None]) -> Path:
-    """Call ``write`` with a binary stream on a temporary file beside ``path``, then rename it
-    to ``path``; on any exception the temporary file is removed and ``path`` is untouched.
-
-    The temporary file is created with ``open(..., "xb")`` rather than ``mkstemp``, so the
-    result gets the mode of any new file (0666 less the umask), not mkstemp's 0600.
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    temporary = target.with_name(f".{target.name}.{os.getpid()}-{uuid.uuid4().hex[:12]}.part")
-    try:
-        with open(temporary, "xb") as stream:
-            write(stream)
-        os.replace(temporary, target)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
-    return target
-
-
-def write_atomically(path: str | os.PathLike, data: bytes | str) -> Path:
-    """Write ``data`` to ``path`` whole or not at all (see :func:`replace_atomically`)."""
-    payload = data.encode() if isinstance(data, str) else data
-    return replace_atomically(path, lambda stream: stream.write(payload))
 
 
 def save_figure(figure, path: str | os.PathLike) -> Path:

@@ -13,7 +13,7 @@ __all__ = ["build_command", "validate_command", "host_check_command", "export_ss
 
 
 def build_command(args: argparse.Namespace) -> int:
-    from fmus.build import build_fmus
+    from fmus.packaging import build_fmus
 
     out = output_folder(args.out, "--out-dir").resolve()
     started = time.perf_counter()

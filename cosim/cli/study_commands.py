@@ -50,7 +50,7 @@ def sweep_command(args: argparse.Namespace) -> int:
     from cosim.studies.executors import bundle_fmus, make_executor
     from cosim.studies.grid import grid_study, invalid_runs, parse_grid, parse_seeds, write_grid
     from cosim.studies.sensitivity import sensitivity_study, write_sensitivity
-    from fmus.build import FMUS
+    from fmus.packaging import FMUS
 
     fmus = [resolve_builtin(f"builtin:{spec.model_name}") for spec in FMUS]
     steps = args.step_sizes or [1e-3]

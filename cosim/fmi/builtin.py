@@ -17,12 +17,12 @@ def resolve_builtin(reference: str, build_dir: Path | None = None) -> Path:
     Parameters
     ----------
     reference : str
-        ``builtin:`` and a model name of :data:`fmus.build.FMUS` (``HopperPlant``, ``Ground``,
+        ``builtin:`` and a model name of :data:`fmus.packaging.FMUS` (``HopperPlant``, ``Ground``,
         ``ForceController``, ``PredictiveController``, ``ForceControllerC``, ``ForceControllerC3``).
     build_dir : Path, optional
-        Where the FMUs live (default: :func:`fmus.build.fmu_cache_dir`).
+        Where the FMUs live (default: :func:`fmus.packaging.fmu_cache_dir`).
     """
-    from fmus.build import FMUS, build_fmus, fmu_cache_dir, is_fresh
+    from fmus.packaging import FMUS, build_fmus, fmu_cache_dir, is_fresh
 
     name = reference[len(BUILTIN_PREFIX):]
     specs = {spec.model_name: spec for spec in FMUS}

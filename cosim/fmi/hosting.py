@@ -16,6 +16,10 @@ import sysconfig
 from dataclasses import dataclass
 from pathlib import Path
 
+from toolchain.atomic import write_atomically
+from toolchain.cache import native_dir
+from toolchain.compiler import CompilationError, compile_c
+
 __all__ = ["libpython_path", "is_missing_python_symbol", "native_host_hint", "HostCheck", "check_native_host"]
 
 _LOADER = r"""
@@ -74,25 +78,20 @@ class HostCheck:
         return self.preloaded == "loaded"
 
 
-def _loader(compiler: str) -> Path:
-    """The compiled native test host, built once per source into the FMU cache (beside the
+def _loader() -> Path:
+    """The compiled native test host, built once per source into the cache (beside the
     compiled pass's library), not into the temporary folder where it would stay behind."""
     import hashlib
 
-    from fmus.build import fmu_cache_dir
-
     digest = hashlib.sha256(_LOADER.encode()).hexdigest()[:16]
-    folder = fmu_cache_dir() / "native"
-    folder.mkdir(parents=True, exist_ok=True)
-    executable = folder / f"load-fmu-binary-{digest}"
+    executable = native_dir() / f"load-fmu-binary-{digest}"
     if not executable.exists():
-        source = folder / f"load-fmu-binary-{digest}.c"
-        source.write_text(_LOADER)
-        partial = f"{executable}.{os.getpid()}.part"
-        built = subprocess.run([compiler, "-o", partial, str(source), "-ldl"], capture_output=True, text=True)
-        if built.returncode != 0:
-            raise RuntimeError(f"cannot build the native test host: {built.stderr.strip()}")
-        os.replace(partial, executable)
+        source = executable.with_name(f"load-fmu-binary-{digest}.c")
+        write_atomically(source, _LOADER)
+        try:
+            compile_c([source], executable, libraries=["-ldl"], what="the native test host")
+        except CompilationError as error:
+            raise RuntimeError(f"cannot build the native test host: {error}") from None
     return executable
 
 
@@ -107,12 +106,7 @@ def check_native_host(fmu: Path) -> HostCheck:
     from fmpy import platform, platform_tuple, sharedLibraryExtension
 
     from cosim.fmi.archive import extract_archive
-    from fmus.build.compiler import c_compiler
-
-    compiler = c_compiler()
-    if compiler is None:
-        raise RuntimeError("no C compiler to build the native test host (install gcc or set CC)")
-    loader = _loader(compiler)
+    loader = _loader()
     folder = extract_archive(Path(fmu), prefix="hopper-cosim-host-")
     try:
         # FMI 2 names the platform folder linux64, FMI 3 x86_64-linux.

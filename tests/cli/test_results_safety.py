@@ -58,6 +58,7 @@ def test_csv_writer_replaces_atomically(tmp_path, monkeypatch):
     import builtins
 
     import cosim.files as result_module
+    import toolchain.atomic as atomic_module
 
     target = tmp_path / "r.csv"
     target.write_text("old, whole content\n")
@@ -81,7 +82,7 @@ def test_csv_writer_replaces_atomically(tmp_path, monkeypatch):
         def __exit__(self, *exc):
             self.stream.close()
 
-    monkeypatch.setattr(result_module, "open", lambda *a, **k: Interrupted(builtins.open(*a, **k)), raising=False)
+    monkeypatch.setattr(atomic_module, "open", lambda *a, **k: Interrupted(builtins.open(*a, **k)), raising=False)
     with pytest.raises(KeyboardInterrupt):
         result_module.write_csv_atomically(target, ["a"], [np.arange(100.0)])
     assert len(writes) == 2  # the header went to the temporary file, then the interrupt

@@ -227,7 +227,7 @@ def test_without_a_compiler_the_master_falls_back(monkeypatch, tmp_path):
     monkeypatch.setattr(native, "_loaded", {})
     monkeypatch.setenv("HOPPER_COSIM_BUILD_DIR", str(tmp_path))
     monkeypatch.setenv("CC", "/bin/false")
-    monkeypatch.setattr("fmus.build.compiler.c_compiler", lambda: "/bin/false")
+    monkeypatch.setattr("toolchain.compiler.c_compiler", lambda: "/bin/false")
     assert native.load() is None and "compiling gauss_seidel.c failed" in native.unavailable_reason()
     assert not list((tmp_path / "native").glob("*"))  # no half-written library left behind
     spec, parts = hopper_like()

@@ -203,7 +203,7 @@ def test_an_fmu_copied_outside_the_repo_runs_from_its_own_resources(built_fmus, 
 
 
 def test_built_fmus_carry_their_source_digest(built_fmus):
-    from fmus.build import FMUS, is_fresh
+    from fmus.packaging import FMUS, is_fresh
 
     for spec in FMUS:
         assert is_fresh(built_fmus[spec.model_name], spec)

@@ -21,7 +21,7 @@ def test_only_the_model_knows_the_variables_by_name():
     """The C glue is generic: instance.c and the FMI 2 and FMI 3 glue name no variable of the
     controller, so another model can stand behind them (only model.c reads the table)."""
     from fmus.adapters import force_controller_fmu as table
-    from fmus.build.specs import C_DIR
+    from fmus.packaging.specs import C_DIR
 
     names = [var.name for var in table.PARAMETERS + table.INPUTS + table.OUTPUTS]
     for generic in ("instance.h", "instance.c", "fmi2_glue.c", "fmi3_glue.c"):

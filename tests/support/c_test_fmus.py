@@ -464,7 +464,7 @@ def _description(version: int, name: str, token: str) -> bytes:
 def _compile_and_pack(name: str, version: int, source: str, description: bytes, folder: Path) -> Path:
     import fmpy
 
-    from fmus.build.compiler import c_compiler
+    from toolchain.compiler import c_compiler
 
     folder.mkdir(parents=True, exist_ok=True)
     c_file = folder / f"{name}.c"

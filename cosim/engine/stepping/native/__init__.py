@@ -13,9 +13,10 @@ import ctypes
 import hashlib
 import os
 import platform
-import subprocess
-import tempfile
 from pathlib import Path
+
+from toolchain.cache import native_dir
+from toolchain.compiler import compile_c
 
 __all__ = ["DISABLE_VARIABLE", "SOURCE", "load", "unavailable_reason"]
 
@@ -27,11 +28,9 @@ _reasons: dict[str, str] = {}
 
 
 def _library_path() -> Path:
-    from fmus.build import fmu_cache_dir
-
     digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16]
     # The machine type in the name: a home folder shared by different machines keeps one each.
-    return fmu_cache_dir() / "native" / f"{SOURCE.stem}-{platform.system()}-{platform.machine()}-{digest}.so"
+    return native_dir() / f"{SOURCE.stem}-{platform.system()}-{platform.machine()}-{digest}.so"
 
 
 def _compile(target: Path) -> None:
@@ -40,24 +39,8 @@ def _compile(target: Path) -> None:
     ``-ffp-contract=off`` keeps ``value * factor + offset`` two roundings, as in Python, so the
     compiled pass gives bit-identical results.
     """
-    from fmus.build.compiler import c_compiler
-
-    compiler = c_compiler()
-    if compiler is None:
-        raise RuntimeError("no C compiler found (set CC, or install gcc)")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    handle, partial = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
-    os.close(handle)
-    try:
-        command = [compiler, "-shared", "-fPIC", "-O2", "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra",
-                   str(SOURCE), "-o", partial, "-lm"]
-        compiled = subprocess.run(command, capture_output=True, text=True)
-        if compiled.returncode != 0:
-            raise RuntimeError(f"compiling {SOURCE.name} failed:\n{' '.join(command)}\n{compiled.stderr}")
-        os.replace(partial, target)
-    finally:
-        if os.path.exists(partial):
-            os.unlink(partial)
+    compile_c([SOURCE], target, ["-shared", "-fPIC", "-O2", "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra"], ["-lm"],
+              what=SOURCE.name)
 
 
 def load(name: str = "hc_run") -> ctypes.CDLL | None:

@@ -20,7 +20,7 @@
  * report; the caller (the Python master) turns it into the same error or warning as its
  * Python pass.
  *
- * Compiled at first use by cosim/native/__init__.py; links libc and libm only.
+ * Compiled at first use by cosim/engine/stepping/native/__init__.py; links libc and libm only.
  */
 
 #include <math.h>

@@ -7,29 +7,31 @@ so a stale FMU can be told from a fresh one without rebuilding.
 from __future__ import annotations
 
 import hashlib
-import os
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from toolchain.cache import cache_dir as fmu_cache_dir
+
 __all__ = ["FmuSpec", "FMUS", "ROOT", "FMUS_DIR", "ADAPTERS_DIR", "C_DIR", "DIGEST_ENTRY", "c_sources",
            "fmu_cache_dir", "source_digest", "is_fresh"]
 
-BUILD_DIR = Path(__file__).resolve().parent
-FMUS_DIR = BUILD_DIR.parent
+PACKAGING_DIR = Path(__file__).resolve().parent
+FMUS_DIR = PACKAGING_DIR.parent
 ROOT = FMUS_DIR.parent
 ADAPTERS_DIR = FMUS_DIR / "adapters"
 C_DIR = FMUS_DIR / "c"
+TOOLCHAIN_DIR = ROOT / "toolchain"
 DIGEST_ENTRY = "resources/source-digest.txt"
 # Files every FMU's digest covers: the build itself (a change to how an FMU is made is a change
 # to the FMU) and the adapters' shared support module.
-_COMMON_SOURCES = ("build/specs.py", "build/descriptions.py", "build/units.py", "adapters/hopper_fmu_support.py")
+_COMMON_SOURCES = ("packaging/specs.py", "packaging/descriptions.py", "packaging/units.py", "adapters/hopper_fmu_support.py")
 
 
 def c_sources() -> list[Path]:
     """The C files, the variable table they are generated from and their build (the digest covers them)."""
-    return (sorted(C_DIR.glob("*.[ch]")) + [ADAPTERS_DIR / "force_controller_fmu.py", BUILD_DIR / "c_fmu.py",
-                                              BUILD_DIR / "compiler.py"])
+    return (sorted(C_DIR.glob("*.[ch]")) + [ADAPTERS_DIR / "force_controller_fmu.py", PACKAGING_DIR / "c_fmu.py",
+                                              TOOLCHAIN_DIR / "compiler.py"])
 
 
 @dataclass(frozen=True)
@@ -54,7 +56,7 @@ class FmuSpec:
         if self.kind in ("c", "c3"):
             return files + c_sources()
         package = ROOT / self.package
-        files += [self.script, BUILD_DIR / "python_fmu.py"]
+        files += [self.script, PACKAGING_DIR / "python_fmu.py"]
         files += sorted(p for p in package.rglob("*.py") if "__pycache__" not in p.parts)
         return files
 
@@ -67,21 +69,6 @@ FMUS = (
     FmuSpec("ForceControllerC", "force_controller_fmu", "controller", kind="c"),
     FmuSpec("ForceControllerC3", "force_controller_fmu", "controller", kind="c3"),
 )
-
-
-def fmu_cache_dir() -> Path:
-    """Where the runs keep the FMUs they build: ``$HOPPER_COSIM_BUILD_DIR``, else
-    ``$XDG_CACHE_HOME/hopper-cosim/fmus`` (``~/.cache/...``).
-
-    The same for every kind of install (a checkout, an editable or a plain install), so a
-    command never depends on where the package happens to sit. ``hopper-cosim build`` writes
-    FMUs for other tools to a folder of the user's instead (``./build/fmus`` by default).
-    """
-    configured = os.environ.get("HOPPER_COSIM_BUILD_DIR")
-    if configured:
-        return Path(configured).expanduser()
-    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return cache / "hopper-cosim" / "fmus"
 
 
 def source_digest(spec: FmuSpec) -> str:

@@ -1,16 +1,16 @@
 """Build this project's FMUs: the list, the build of each kind, and freshness by source digest.
 
-``build_fmus`` is the entry point; :mod:`fmus.build.specs` lists the FMUs and their sources,
-:mod:`fmus.build.python_fmu` builds the pythonfmu ones, :mod:`fmus.build.c_fmu` the C ones,
-:mod:`fmus.build.descriptions` completes model descriptions, :mod:`fmus.build.compiler` finds
-the C compiler.
+``build_fmus`` is the entry point; :mod:`fmus.packaging.specs` lists the FMUs and their sources,
+:mod:`fmus.packaging.python_fmu` builds the pythonfmu ones, :mod:`fmus.packaging.c_fmu` the C ones,
+:mod:`fmus.packaging.descriptions` completes model descriptions; the C compiler and atomic
+writes are :mod:`toolchain`'s.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from fmus.build.specs import FMUS, FmuSpec, fmu_cache_dir, is_fresh, source_digest
+from fmus.packaging.specs import FMUS, FmuSpec, fmu_cache_dir, is_fresh, source_digest
 
 __all__ = ["FMUS", "FmuSpec", "build_fmu", "build_fmus", "fmu_cache_dir", "is_fresh", "source_digest"]
 
@@ -19,14 +19,14 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
     """Build one FMU into ``out_dir`` and return its path."""
     out_dir.mkdir(parents=True, exist_ok=True)
     if spec.kind == "c":
-        from fmus.build.c_fmu import build_c_fmu
+        from fmus.packaging.c_fmu import build_c_fmu
 
         return build_c_fmu(out_dir, source_digest(spec))
     if spec.kind == "c3":
-        from fmus.build.c_fmu import build_c3_fmu
+        from fmus.packaging.c_fmu import build_c3_fmu
 
         return build_c3_fmu(out_dir, source_digest(spec))
-    from fmus.build.python_fmu import build_python_fmu
+    from fmus.packaging.python_fmu import build_python_fmu
 
     return build_python_fmu(spec, out_dir)
 

@@ -3,22 +3,21 @@
 pythonfmu packs each adapter with the physics package it wraps (and the shared support
 module) into ``resources/``, so an FMU runs in any Python process that has numpy and the
 pythonfmu runtime, from any working directory. Its model description is then completed
-(:mod:`fmus.build.descriptions`) and the source digest added.
+(:mod:`fmus.packaging.descriptions`) and the source digest added.
 """
 
 from __future__ import annotations
 
 import importlib
 import io
-import os
 import shutil
 import tempfile
 import zipfile
 from pathlib import Path
 
-from fmus.build.descriptions import complete_model_description
-from fmus.build.placing import place_atomically
-from fmus.build.specs import ADAPTERS_DIR, DIGEST_ENTRY, ROOT, FmuSpec, source_digest
+from fmus.packaging.descriptions import complete_model_description
+from fmus.packaging.specs import ADAPTERS_DIR, DIGEST_ENTRY, ROOT, FmuSpec, source_digest
+from toolchain.atomic import write_atomically
 
 __all__ = ["build_python_fmu"]
 
@@ -33,7 +32,7 @@ def _rewrite(fmu: Path, target: Path, description: bytes, digest: str) -> None:
             result.writestr(item.filename, source.read(item.filename))
         result.writestr("modelDescription.xml", description)
         result.writestr(DIGEST_ENTRY, digest + "\n")
-    place_atomically(buffer.getvalue(), target)
+    write_atomically(target, buffer.getvalue())
 
 
 def build_python_fmu(spec: FmuSpec, out_dir: Path) -> Path:

@@ -32,9 +32,9 @@ def complete_model_description(xml: bytes, direct_feedthrough: bool) -> bytes:
     Raises
     ------
     ValueError
-        If a Real variable's description names a unit that :mod:`fmus.build.units` does not define.
+        If a Real variable's description names a unit that :mod:`fmus.packaging.units` does not define.
     """
-    from fmus.build.units import BASE_UNITS
+    from fmus.packaging.units import BASE_UNITS
 
     root = ET.fromstring(xml)
     variables = root.find("ModelVariables").findall("ScalarVariable")
@@ -47,7 +47,7 @@ def complete_model_description(xml: bytes, direct_feedthrough: bool) -> bytes:
         if unit is None:
             continue
         if unit not in BASE_UNITS:
-            raise ValueError(f"variable {variable.get('name')!r}: unit {unit!r} has no definition in fmus/build/units.py")
+            raise ValueError(f"variable {variable.get('name')!r}: unit {unit!r} has no definition in fmus/packaging/units.py")
         real.set("unit", unit)
         if unit not in used:
             used.append(unit)
