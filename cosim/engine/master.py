@@ -41,11 +41,9 @@ from typing import Callable
 import numpy as np
 
 from cosim.engine.recorder import Recorder
-from cosim.engine.stepping.compiled import COMPILED_BLOCK, compiled_pass, run_compiled
-from cosim.engine.stepping.general import iterate
 from cosim.engine.stepping.ports import Port, input_values, wire
-from cosim.engine.stepping.retries import step_with_retries
-from cosim.engine.stepping.single_rate import hoisted_pass
+from cosim.engine.stepping.selection import choose_pass
+from cosim.engine.stepping.state import RunState, SteppingPass
 from cosim.errors import ComponentError, StepFailedError, SystemDescriptionError, TerminationRequested, did_you_mean
 from cosim.fmi import Component
 from cosim.result import SimulationResult
@@ -124,20 +122,15 @@ class Master:
         self.start, self.stop, self.step_size = float(experiment.start), float(experiment.stop), float(experiment.step)
         self.coupling = experiment.coupling
         self.steps = time_grid_length(self.start, self.stop, self.step_size)
-        self.index = 0
         self._initialized = False
         self._closed = False
         # Set when an FMU asked to end the simulation: {"instance": name, "time": last complete point [s]}.
         self.terminated_by: dict | None = None
         self._instantiated: list[Component] = []
-        # Run state the passes share (cosim.engine.stepping): ports by instance, the newest
-        # published outputs, outputs of multi-rate steps not yet visible, the result table.
-        self.ports: dict[str, Port] = {}
-        self.published: dict[str, list] = {}
-        self.pending: dict[str, tuple[int, list]] = {}
-        self.recorder: Recorder | None = None
-        self.hoisted: Callable[[float, float], None] | None = None
-        self.compiled = None
+        self.state: RunState | None = None
+        """The run state the pass advances (:mod:`cosim.engine.stepping.state`; after :meth:`initialize`)."""
+        self.stepper: SteppingPass | None = None
+        """The pass that steps the run (after :meth:`initialize`)."""
         self._use_compiled = compiled
         self.stepping = "python"
         """``compiled`` or ``python``: which pass steps the run (known after :meth:`initialize`)."""
@@ -156,9 +149,19 @@ class Master:
         return self.stop if index >= self.steps else self.start + index * self.step_size
 
     @property
+    def index(self) -> int:
+        """The current sample (0 before :meth:`initialize`)."""
+        return self.state.index if self.state is not None else 0
+
+    @property
     def time(self) -> float:
         """Current time [s]."""
         return self.time_at(self.index)
+
+    @property
+    def ports(self) -> dict[str, Port]:
+        """The components as the passes see them (after :meth:`initialize`)."""
+        return self.state.ports if self.state is not None else {}
 
     # -- life cycle -------------------------------------------------------------------------
     def initialize(self) -> None:
@@ -192,32 +195,27 @@ class Master:
             component.setup(self.start, self.stop)
         for component in self.components.values():
             component.exit_initialization()
-        self.ports = wire(self.system, self.components)
-        for name, port in self.ports.items():
-            self.published[name] = port.read()
+        ports = wire(self.system, self.components)
+        published = {name: port.read() for name, port in ports.items()}
         # Settle the start values along the order, so feedthrough outputs see their inputs.
         settled = {}
         for name in self.order:
-            port = self.ports[name]
+            port = ports[name]
             if port.inputs:
-                settled[name] = input_values(port, self.published)
+                settled[name] = input_values(port, published)
                 port.write(settled[name])
-                self.published[name] = port.read()
-        self.hoisted = hoisted_pass(self)
-        self.compiled, why = compiled_pass(self) if self._use_compiled else (None, "compiled=False was asked for")
-        if self.compiled is not None:
-            for index, spec in enumerate(self.system.components):
-                if spec.name in settled:
-                    self.compiled.hold_inputs(index, settled[spec.name])
-        self.stepping = "compiled" if self.compiled is not None else "python"
-        self.stepping_reason = why
-        self.recorder = Recorder(self.column_names(), self.steps + 1)
+                published[name] = port.read()
+        columns = [f"{name}.{output}" for name, port in ports.items() for output in port.outputs]
         # String and Binary outputs: text columns read at every recorded point (the Python pass only).
-        self.text_columns = [f"{spec.name}.{name}" for spec in self.system.components for name in self.ports[spec.name].texts]
-        self._text_readers = [self.ports[spec.name].read_texts for spec in self.system.components if self.ports[spec.name].texts]
-        self.text_rows: list[list[str]] = []
+        self.text_columns = [f"{name}.{text}" for name, port in ports.items() for text in port.texts]
+        self.state = RunState(ports, list(self.order), self.coupling, self.start, self.stop, self.step_size, self.steps,
+                              Recorder(columns, self.steps + 1), self.warnings, self.stop_on_warning, self.step_timeout,
+                              published=published,
+                              text_readers=[port.read_texts for port in ports.values() if port.texts])
+        self.stepper, self.stepping_reason = choose_pass(self.state, settled, self.discard_retries, self._use_compiled)
+        self.stepping = "python" if self.stepping_reason is not None else "compiled"
         self._initialized = True
-        self._record()
+        self.state.record()
 
     def step(self) -> float:
         """Advance one base step; returns the new time [s]."""
@@ -225,40 +223,26 @@ class Master:
             raise RuntimeError("Master.step needs an initialized, open master")
         if self.index >= self.steps:
             raise RuntimeError(f"Master.step: already at the stop time {self.stop!r} s")
-        if self.compiled is not None:
-            run_compiled(self, 1)
-            return self.time
-        if self.discard_retries:
-            step_with_retries(self)
-        elif self.hoisted is not None:
-            start = self.start + self.index * self.step_size
-            self.hoisted(start, self.time_at(self.index + 1) - start)
-        else:
-            iterate(self, self.index)
-        self.index += 1
-        self._record()
+        self.stepper.advance(self.state, 1)
         return self.time
 
     def run_until(self, time: float, progress: Callable[[float], None] | None = None) -> float:
         """Step while the next sample is at or before ``time`` [s]; returns the time reached.
 
-        ``progress`` is called with the fraction done after each step (after each block of
-        512 steps with the compiled pass); an exception it raises stops the run between two
-        steps.
+        ``progress`` is called with the fraction done after each call into the pass (after each
+        step with a Python pass, each block of 512 steps with the compiled pass); an exception it
+        raises stops the run between two steps.
         """
+        if not self._initialized or self._closed:
+            raise RuntimeError("Master.run_until needs an initialized, open master")
         limit = time + 1e-12 * max(1.0, abs(time))
-        if self.compiled is not None and not self._closed:
-            # The last sample at or before the limit (time_at is increasing in the index).
-            last = bisect.bisect_right(range(self.index + 1, self.steps + 1), limit, key=self.time_at) + self.index
-            while self.index < last:
-                run_compiled(self, min(COMPILED_BLOCK, last - self.index))
-                if progress is not None:
-                    progress(self.index / self.steps)
-            return self.time
-        while self.index < self.steps and self.time_at(self.index + 1) <= limit:
-            self.step()
+        state, block = self.state, self.stepper.block
+        # The last sample at or before the limit (time_at is increasing in the index).
+        last = bisect.bisect_right(range(state.index + 1, self.steps + 1), limit, key=self.time_at) + state.index
+        while state.index < last:
+            self.stepper.advance(state, min(block, last - state.index))
             if progress is not None:
-                progress(self.index / self.steps)
+                progress(state.index / self.steps)
         return self.time
 
     def run(self, progress: Callable[[float], None] | None = None) -> SimulationResult:
@@ -331,32 +315,24 @@ class Master:
         """Set ``instance.variable`` on the component now (a connection overwrites it at the next step)."""
         component, variable = self._split(reference)
         component.writer([variable])([value])
-        if self.compiled is not None:
-            self.compiled.forget_inputs()  # the compiled pass skips sets of unchanged inputs
+        if self.stepper is not None:
+            self.stepper.inputs_changed()
 
     # -- results ----------------------------------------------------------------------------
-    def _record(self) -> None:
-        row = [self.time]
-        for spec in self.system.components:
-            row.extend(self.published[spec.name])
-        self.recorder.record(row)
-        if self._text_readers:
-            self.text_rows.append([text for read in self._text_readers for text in read()])
-
     def column_names(self) -> list[str]:
         """``instance.variable`` for every recorded output, in column order."""
-        return [f"{spec.name}.{name}" for spec in self.system.components for name in self.ports[spec.name].outputs]
+        return list(self.state.recorder.columns) if self.state is not None else []
 
     def result(self) -> SimulationResult:
         """The samples so far; ``complete`` once the stop time is reached."""
-        if self.recorder is None:
+        if self.state is None:
             return Recorder([], 0).result(False, {})
         metadata = {"coupling": self.coupling, "step_size": self.step_size, "order": list(self.order),
                     "warnings": list(self.warnings),
                     "stepping": self.stepping if self.stepping_reason is None else f"python: {self.stepping_reason}"}
         if self.terminated_by is not None:
             metadata["terminated_by"] = dict(self.terminated_by)
-        result = self.recorder.result(self.index >= self.steps or self.terminated_by is not None, metadata)
+        result = self.state.recorder.result(self.index >= self.steps or self.terminated_by is not None, metadata)
         for position, name in enumerate(self.text_columns):
-            result.columns[name] = np.array([row[position] for row in self.text_rows[:len(result.time)]], dtype=object)
+            result.columns[name] = np.array([row[position] for row in self.state.text_rows[:len(result.time)]], dtype=object)
         return result

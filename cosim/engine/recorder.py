@@ -27,13 +27,18 @@ class Recorder:
         self.filled = 0
 
     def reserve(self, count: int) -> np.ndarray:
-        """Room for ``count`` more rows, as a view to fill (the caller then adds to ``filled``)."""
+        """Room for ``count`` more rows, as a view to fill (the caller then :meth:`commit` s the
+        rows it filled)."""
         needed = self.filled + count
         if needed > len(self.table):
             grown = np.empty((min(max(needed, 2 * len(self.table)), self.capacity), self.table.shape[1]))
             grown[:self.filled] = self.table[:self.filled]
             self.table = grown
         return self.table[self.filled:needed]
+
+    def commit(self, count: int) -> None:
+        """The first ``count`` rows of the last :meth:`reserve` are filled: they are the table's now."""
+        self.filled += count
 
     def record(self, row: list) -> None:
         """Append one row."""

@@ -1,2 +1,3 @@
-"""The passes that advance a system one base step or many: general (any coupling and rate),
-single-rate, discard retries, per-step time limit, and the compiled pass with its C source."""
+"""The passes that advance a run, under one contract (:mod:`cosim.engine.stepping.state`):
+the general Python pass (any coupling and rate, a per-step time limit), the hoisted single-rate
+pass, discard retries, and the compiled pass with its C source; :mod:`.selection` picks one."""

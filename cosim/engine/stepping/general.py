@@ -1,8 +1,7 @@
 """The general Python pass: Gauss-Seidel or Jacobi, single- or multi-rate, with or without a
 per-step time limit. The other passes must give exactly what this one gives.
 
-The functions take the :class:`~cosim.engine.master.Master` whose run state they advance
-(``ports``, ``published``, ``pending``, the clock and its options).
+Its functions take the :class:`~cosim.engine.stepping.state.RunState` they advance.
 """
 
 from __future__ import annotations
@@ -11,22 +10,23 @@ import math
 
 from cosim.engine.stepping.outcomes import fail_non_finite, record_warning
 from cosim.engine.stepping.ports import Port, input_values
+from cosim.engine.stepping.state import RunState, SteppingPass
 from cosim.engine.stepping.timeout import timed_step
 
-__all__ = ["do_step", "step_component", "iterate"]
+__all__ = ["GeneralPass", "do_step", "step_component", "iterate"]
 
 
-def do_step(master, name: str, port: Port, start: float, length: float, values: dict[str, list]) -> list:
+def do_step(state: RunState, name: str, port: Port, start: float, length: float, values: dict[str, list]) -> list:
     """Set inputs from ``values``, step one component, read and check its outputs."""
     if port.write is not None:
         port.write(input_values(port, values))
     component = port.component
-    if master.step_timeout:
-        status = timed_step(component, start, length, master.step_timeout)
+    if state.step_timeout:
+        status = timed_step(component, start, length, state.step_timeout)
     else:
         status = component.do_step(start, length)
     if status == 1:
-        record_warning(master.warnings, master.stop_on_warning, name, port, start)
+        record_warning(state.warnings, state.stop_on_warning, name, port, start)
     outputs = port.read()
     # One sum finds any NaN or infinity among the Reals (an overflowing sum is re-checked).
     if not math.isfinite(sum([outputs[i] for i in port.real_positions])):
@@ -34,34 +34,34 @@ def do_step(master, name: str, port: Port, start: float, length: float, values: 
     return outputs
 
 
-def step_component(master, name: str, port: Port, begin: int, end: int, values: dict[str, list]) -> list:
+def step_component(state: RunState, name: str, port: Port, begin: int, end: int, values: dict[str, list]) -> list:
     """Step ``name`` from sample ``begin`` to sample ``end``; returns its outputs."""
-    start = master.time_at(begin)
-    outputs = do_step(master, name, port, start, master.time_at(end) - start, values)
+    start = state.time_at(begin)
+    outputs = do_step(state, name, port, start, state.time_at(end) - start, values)
     port.last_end = end
     return outputs
 
 
-def iterate(master, n: int) -> None:
-    """One base step of the coupling algorithm, from sample n to n + 1."""
-    final = master.steps
-    ports, published, pending = master.ports, master.published, master.pending
-    if master.coupling == "jacobi":
+def iterate(state: RunState, n: int) -> None:
+    """One base step of the coupling algorithm, from sample n to n + 1 (the clock and the
+    recording are the caller's)."""
+    final = state.steps
+    ports, published, pending = state.ports, state.published, state.pending
+    if state.coupling == "jacobi":
         snapshot = {name: list(values) for name, values in published.items()}
-        for spec in master.system.components:
-            port = ports[spec.name]
+        for name, port in ports.items():
             if n % port.multiple == 0:
                 end = min(n + port.multiple, final)
-                pending[spec.name] = (end, step_component(master, spec.name, port, n, end, snapshot))
+                pending[name] = (end, step_component(state, name, port, n, end, snapshot))
     else:
-        for name in master.order:
+        for name in state.order:
             port = ports[name]
             if port.steps_at_end:
                 if (n + 1) % port.multiple == 0 or n + 1 == final:
-                    published[name] = step_component(master, name, port, port.last_end, n + 1, published)
+                    published[name] = step_component(state, name, port, port.last_end, n + 1, published)
             elif n % port.multiple == 0:
                 end = min(n + port.multiple, final)
-                outputs = step_component(master, name, port, n, end, published)
+                outputs = step_component(state, name, port, n, end, published)
                 if end == n + 1:
                     published[name] = outputs
                 else:
@@ -70,3 +70,14 @@ def iterate(master, n: int) -> None:
         if end == n + 1:
             published[name] = outputs
             del pending[name]
+
+
+class GeneralPass(SteppingPass):
+    """Any coupling, any rates, with or without a per-step time limit: :func:`iterate`, a base
+    step at a time."""
+
+    def advance(self, state: RunState, count: int) -> None:
+        for _ in range(count):
+            iterate(state, state.index)
+            state.index += 1
+            state.record()

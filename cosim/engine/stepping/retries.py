@@ -4,45 +4,63 @@
 from __future__ import annotations
 
 from cosim.engine.stepping.single_rate import single_rate_pass
+from cosim.engine.stepping.state import RunState, SteppingPass
 from cosim.errors import ComponentError, TerminationRequested
 
-__all__ = ["step_with_retries"]
+__all__ = ["RetryingPass", "step_with_retries"]
 
 
-def step_with_retries(master) -> None:
-    """Base step ``master.index`` with up to ``master.discard_retries`` halvings.
+def step_with_retries(state: RunState, retries: int) -> None:
+    """Base step ``state.index`` with up to ``retries`` halvings (the clock and the recording
+    are the caller's).
 
     Raises
     ------
     ComponentError
         When the last level fails too, or on any failure other than a Discard.
     """
-    start, end = master.time_at(master.index), master.time_at(master.index + 1)
-    saved = {name: c.save_state() for name, c in master.components.items()}
-    published = {name: list(values) for name, values in master.published.items()}
+    start, end = state.time_at(state.index), state.time_at(state.index + 1)
+    components = {name: port.component for name, port in state.ports.items()}
+    saved = {name: c.save_state() for name, c in components.items()}
+    published = {name: list(values) for name, values in state.published.items()}
     try:
-        for level in range(master.discard_retries + 1):
+        for level in range(retries + 1):
             pieces = 2**level
             try:
                 for piece in range(pieces):
                     a = start + (end - start) * piece / pieces
                     b = end if piece == pieces - 1 else start + (end - start) * (piece + 1) / pieces
-                    single_rate_pass(master, a, b - a)
+                    single_rate_pass(state, a, b - a)
                 if level:
-                    master.warnings.append(f"t = {start!r} s: step retried as {pieces} sub-steps after a Discard")
+                    state.warnings.append(f"t = {start!r} s: step retried as {pieces} sub-steps after a Discard")
                 return
             except ComponentError as error:
                 # A Discard that asks to end the simulation is not retried: the run ends.
-                if error.status != 2 or isinstance(error, TerminationRequested) or level == master.discard_retries:
+                if error.status != 2 or isinstance(error, TerminationRequested) or level == retries:
                     raise
-                for name, component in master.components.items():
+                for name, component in components.items():
                     component.restore_state(saved[name])
-                # In place: the hoisted and compiled passes hold this dictionary.
-                master.published.clear()
-                master.published.update({name: list(values) for name, values in published.items()})
+                state.published.clear()
+                state.published.update({name: list(values) for name, values in published.items()})
     finally:
-        for name, component in master.components.items():
+        for name, component in components.items():
             try:
                 component.discard_state(saved[name])
             except ComponentError:
                 pass
+
+
+class RetryingPass(SteppingPass):
+    """Single-rate, every component able to save its state: each base step is retried as 2, 4,
+    ... sub-steps after a Discard, up to ``retries`` halvings."""
+
+    def __init__(self, retries: int) -> None:
+        self.retries = retries
+
+    def advance(self, state: RunState, count: int) -> None:
+        for _ in range(count):
+            step_with_retries(state, self.retries)
+            state.index += 1
+            for port in state.ports.values():
+                port.last_end = state.index
+            state.record()
