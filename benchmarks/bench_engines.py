@@ -23,7 +23,7 @@ from pathlib import Path
 from _common import best_of, machine
 
 from cosim.engine.master import Master
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 from cosim.system.ssp import PARAMETER_SET, export_ssp, load_ssp
 
 STEP, STOP = 1e-3, 10.0

@@ -24,7 +24,7 @@ from _common import best_of, machine
 from cosim.engine.master import Master
 from cosim.engine.stepping.general import GeneralPass
 from cosim.engine.stepping.native.gauss_seidel import ELEMENT_TYPES
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 
 CALLS = 20_000
 

@@ -18,7 +18,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from cosim.engine.master import Master
 from cosim.fmi.builtin import resolve_builtin
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 
 STEP, STOP = 1e-3, 1.0989935259408077
 

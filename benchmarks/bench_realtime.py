@@ -19,7 +19,7 @@ from _common import best_of, machine
 from cosim.analysis.cases import reference_case
 from cosim.analysis.reference import simulate_reference
 from cosim.engine.master import Master
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 
 SCENARIOS = ("undisturbed", "drop", "soft")
 CONTROLLERS = ("passive", "force")

@@ -16,7 +16,7 @@ from pathlib import Path
 from _common import best_of, machine
 
 from cosim.engine.master import Master
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 
 
 def _cell(value: float) -> str:

@@ -5,9 +5,10 @@ Layers, each importing only those below it (checked by ``lint-imports``):
 - :mod:`cosim.cli`: the ``hopper-cosim`` command line;
 - :mod:`cosim.reproduction`: the thesis's runs, report and figures;
 - :mod:`cosim.studies`: step-size and parameter sweeps, gain and inertia sweeps, the executors;
-- :mod:`cosim.analysis` (the monolithic reference, metrics, claims) and :mod:`cosim.engine`
-  (the master and its stepping passes);
-- :mod:`cosim.system`: system files, SSP, presets, the wiring checks;
+- :mod:`cosim.analysis` (the monolithic reference, metrics, claims), :mod:`cosim.engine`
+  (the master and its stepping passes) and :mod:`cosim.hopper` (this project's controllers,
+  scenarios and the system a command's words describe);
+- :mod:`cosim.system`: system files, SSP, overrides and the ``--set`` grammar, the wiring checks;
 - :mod:`cosim.fmi`: opening FMI 2 and FMI 3 FMUs;
 - :mod:`cosim.result`, :mod:`cosim.files`, :mod:`cosim.errors`, :mod:`cosim.scratch`.
 
@@ -30,7 +31,7 @@ __all__ = ["Master", "SimulationResult", "SystemSpec", "load_system", "load_ssp"
 _WHERE = {
     "Master": "cosim.engine.master", "SimulationResult": "cosim.result", "SystemSpec": "cosim.system.spec",
     "load_system": "cosim.system.spec", "load_ssp": "cosim.system.ssp", "export_ssp": "cosim.system.ssp",
-    "prepare_system": "cosim.system.presets", "simulate_reference": "cosim.analysis.reference",
+    "prepare_system": "cosim.hopper.systems", "simulate_reference": "cosim.analysis.reference",
     "CosimError": "cosim.errors", "SystemDescriptionError": "cosim.errors", "ConnectionCheckError": "cosim.errors",
     "ComponentError": "cosim.errors", "StepFailedError": "cosim.errors",
 }

@@ -6,7 +6,7 @@ import numpy as np
 
 from .schedule import GroundChange, GroundSchedule, GroundSurface
 
-__all__ = ["SCENARIOS", "scenario", "undisturbed", "drop", "soft", "random_terrain"]
+__all__ = ["SCENARIOS", "DISTURBANCES", "SCENARIO_NAMES", "scenario", "undisturbed", "drop", "soft", "random_terrain"]
 
 
 def undisturbed() -> GroundSchedule:
@@ -38,6 +38,11 @@ def soft(soft_compliance: float = 1.0e-4) -> GroundSchedule:
 
 
 SCENARIOS = {"undisturbed": undisturbed, "drop": drop, "soft": soft}
+# The disturbance scenarios of docs/physics.md section 4 (the reference and the reproduction run
+# these), and every scenario the Ground FMU takes: those and the seeded random terrain. The one
+# list of names; the FMU numbers them in this order (scenario_number 0 to 3).
+DISTURBANCES = tuple(SCENARIOS)
+SCENARIO_NAMES = (*DISTURBANCES, "random")
 
 
 def scenario(name: str, **options: float) -> GroundSchedule:

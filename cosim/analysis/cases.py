@@ -11,7 +11,7 @@ from dataclasses import dataclass, fields, replace
 
 from controller import ForceControllerParameters, NominalHopper, PredictiveControllerParameters
 from cosim.errors import did_you_mean
-from cosim.system.presets import parse_value, split_assignment
+from cosim.system.assignments import parse_value, split_assignment
 from ground import SCENARIOS, GroundSchedule, scenario
 from plant import PlantParameters
 

@@ -6,7 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
-from cosim.system.presets import COUPLINGS
+from cosim.system.spec import COUPLINGS
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "BadInput", "positive_float",
            "non_negative_int", "add_system_options", "output_folder", "output_file"]

@@ -53,7 +53,7 @@ def validate_command(args: argparse.Namespace) -> int:
 
 def export_ssp_command(args: argparse.Namespace) -> int:
     from cosim.errors import SystemDescriptionError
-    from cosim.system.presets import prepare_system
+    from cosim.hopper.systems import prepare_system
     from cosim.system.ssp import export_ssp
 
     output = output_file(args.output)
@@ -69,8 +69,8 @@ def export_ssp_command(args: argparse.Namespace) -> int:
 
 def export_fmu_command(args: argparse.Namespace) -> int:
     from cosim.errors import SystemDescriptionError
-    from cosim.system.fmu_export import export_fmu
-    from cosim.system.presets import prepare_system
+    from cosim.hopper.fmu_export import export_fmu
+    from cosim.hopper.systems import prepare_system
 
     output = output_file(args.output)
     try:

@@ -6,7 +6,8 @@ import argparse
 
 from cosim.cli import fmu_commands, run_commands, study_commands
 from cosim.cli.common import add_system_options, non_negative_int, positive_float
-from cosim.system.presets import COUPLINGS, controller_help
+from cosim.hopper.controllers import controller_help
+from cosim.system.spec import COUPLINGS
 
 __all__ = ["build_parser"]
 

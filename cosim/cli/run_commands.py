@@ -38,7 +38,7 @@ def run_command(args: argparse.Namespace) -> int:
     from cosim.cli.progress import ProgressBar
     from cosim.engine.master import Master
     from cosim.errors import StepFailedError, SystemDescriptionError
-    from cosim.system.presets import prepare_system
+    from cosim.hopper.systems import prepare_system
 
     output = output_file(args.output, formats=RESULT_FORMATS)
     try:

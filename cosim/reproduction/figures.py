@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from cosim.files import save_figure
-from cosim.system.presets import law_name
+from cosim.hopper.controllers import law_name
 
 __all__ = ["write_figures", "FIGURES"]
 

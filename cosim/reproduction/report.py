@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from cosim.system.presets import law_name
+from cosim.hopper.controllers import law_name
 
 __all__ = ["render_report"]
 

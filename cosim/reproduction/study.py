@@ -25,12 +25,13 @@ from cosim.analysis.reference import ReferenceOptions
 from cosim.engine.master import Master
 from cosim.errors import SystemDescriptionError, did_you_mean
 from cosim.files import write_atomically
+from cosim.hopper.scenarios import DISTURBANCES
+from cosim.hopper.systems import prepare_system
 from cosim.reproduction.figures import write_figures
 from cosim.reproduction.report import render_report
 from cosim.reproduction.targets import evaluate_targets, largest_rejecting_step, physical_limits, step_point
 from cosim.studies.executors import LocalExecutor, Progress
 from cosim.studies.gains import SWEEP_OPTIONS, ReferenceJob, gain_sweep, inertia_sweep, run_reference_job
-from cosim.system.presets import DISTURBANCES, prepare_system
 
 __all__ = ["reproduce", "check_controllers", "FORCE_BANDWIDTHS", "RETRACT_BANDWIDTHS", "INERTIAS", "FORCE_CONTROLLERS",
            "PREDICTIVE_FORCE_BANDWIDTHS", "PREDICTIVE_COM_BANDWIDTHS", "STEP_SIZES"]
@@ -76,7 +77,7 @@ def check_controllers(controllers) -> tuple[str, ...]:
     SystemDescriptionError
         For a name that is not a force controller (with the nearest one), or none at all.
     """
-    from cosim.system.presets import CONTROLLERS as PRESETS
+    from cosim.hopper.controllers import CONTROLLERS as PRESETS
 
     chosen = tuple(dict.fromkeys(controllers))
     for name in chosen:
@@ -109,7 +110,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     end of each stage; ``progress`` (an executor's progress callback) follows the sweeps' runs.
     """
     from controller import ForceControllerParameters, PredictiveControllerParameters, bandwidth_of_gains
-    from cosim.system.presets import CONTROLLERS as PRESETS
+    from cosim.hopper.controllers import CONTROLLERS as PRESETS
 
     controllers = check_controllers(controllers)
     started = time.perf_counter()

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from cosim.engine.master import Master
 from cosim.errors import ComponentError, SystemDescriptionError
-from cosim.system.presets import check_scenario_value, prepare_system
+from cosim.hopper.scenarios import check_scenario_value
+from cosim.hopper.systems import prepare_system
 from cosim.system.spec import SystemSpec
 
 __all__ = ["check_sweep"]

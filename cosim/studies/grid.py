@@ -12,7 +12,7 @@ from cosim.analysis.physical import CHECK_NAMES
 from cosim.errors import SystemDescriptionError
 from cosim.files import save_figure, write_atomically
 from cosim.studies.tasks import CosimTask, run_cosim_task
-from cosim.system.presets import parse_value, split_assignment
+from cosim.system.assignments import parse_value, split_assignment
 
 __all__ = ["parse_grid", "parse_seeds", "grid_study", "write_grid", "GRID_METRICS", "invalid_runs", "is_physically_valid"]
 

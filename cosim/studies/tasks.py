@@ -10,7 +10,8 @@ from cosim.analysis.metrics import compute_metrics
 from cosim.analysis.physical import invalid_durations
 from cosim.engine.master import Master
 from cosim.errors import CosimError
-from cosim.system.presets import nominal_from_start_values, prepare_system
+from cosim.hopper.model import nominal_from_start_values
+from cosim.hopper.systems import prepare_system
 
 __all__ = ["CosimTask", "CosimOutcome", "run_cosim_task", "KEPT_COLUMNS"]
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from cosim.errors import SystemDescriptionError, did_you_mean
+from cosim.system.overrides import Overrides
 
 __all__ = ["ComponentSpec", "ConnectionSpec", "Experiment", "SystemSpec", "load_system", "COUPLINGS", "SHIPPED_SYSTEMS"]
 
@@ -127,39 +128,50 @@ class SystemSpec:
                 return component
         raise KeyError(name)
 
+    def with_overrides(self, overrides: Overrides) -> "SystemSpec":
+        """A copy with ``overrides`` applied: FMUs swapped, start values added or replaced,
+        experiment fields changed, and what the user typed for each kept for messages.
+
+        This is the one place a system is changed from outside its file; :meth:`with_fmu`,
+        :meth:`with_start_values` and :meth:`with_experiment` are short forms of it.
+
+        Raises
+        ------
+        SystemDescriptionError
+            Listing every override of an unknown instance and every invalid experiment field.
+        """
+        problems = []
+        names = [c.name for c in self.components]
+        for instance, (_, origin) in overrides.fmus.items():
+            if instance not in names:
+                problems.append(f"{origin or f'fmu of {instance!r}'}: no component {instance!r}; components: {', '.join(names)}")
+        for key in overrides.starts:
+            instance, _, variable = key.partition(".")
+            if instance not in names or not variable:
+                problems.append(f"start value {key!r}: unknown instance {instance!r}{did_you_mean(instance, names)}; "
+                                f"instances: {', '.join(names)}")
+        experiment = overrides.experiment_of(self.experiment)
+        _check_experiment(experiment, f"{self.source}: [experiment]", problems)
+        if problems:
+            raise SystemDescriptionError(problems)
+        components = tuple(replace(c, fmu=overrides.fmu_of(c), start=overrides.start_of(c)) for c in self.components)
+        return replace(self, components=components, experiment=experiment, origins={**self.origins, **overrides.origins()})
+
     def with_fmu(self, instance: str, fmu: str, origin: str | None = None) -> "SystemSpec":
-        """A copy with the FMU of ``instance`` replaced (the one-option controller swap);
+        """A copy with the FMU of ``instance`` replaced (KeyError for an unknown instance);
         ``origin`` is what the user typed, for messages."""
         self.component(instance)
-        origins = {**self.origins, f"fmu:{instance}": origin} if origin else self.origins
-        return replace(self, components=tuple(replace(c, fmu=fmu) if c.name == instance else c for c in self.components),
-                       origins=origins)
+        return self.with_overrides(Overrides(fmus={instance: (fmu, origin or "")}))
 
     def with_start_values(self, values: dict[str, object], origins: dict[str, str] | None = None) -> "SystemSpec":
         """A copy with start values ``{"inst.var": value}`` added or overridden; ``origins``
         (``{"inst.var": "--set inst.var=TEXT"}``) say what the user typed, for messages."""
-        problems = []
-        updated = {c.name: dict(c.start) for c in self.components}
-        for key, value in values.items():
-            instance, _, variable = key.partition(".")
-            if instance not in updated or not variable:
-                problems.append(f"start value {key!r}: unknown instance {instance!r}{did_you_mean(instance, updated)}; "
-                                f"instances: {', '.join(updated)}")
-                continue
-            updated[instance][variable] = value
-        if problems:
-            raise SystemDescriptionError(problems)
-        said = {**self.origins, **{f"start:{key}": text for key, text in (origins or {}).items()}}
-        return replace(self, components=tuple(replace(c, start=updated[c.name]) for c in self.components), origins=said)
+        origins = origins or {}
+        return self.with_overrides(Overrides(starts={key: (value, origins.get(key, "")) for key, value in values.items()}))
 
     def with_experiment(self, **changes) -> "SystemSpec":
         """A copy with experiment fields changed (None values are ignored)."""
-        changes = {k: v for k, v in changes.items() if v is not None}
-        experiment = replace(self.experiment, **changes)
-        _check_experiment(experiment, f"{self.source}: [experiment]", problems := [])
-        if problems:
-            raise SystemDescriptionError(problems)
-        return replace(self, experiment=experiment)
+        return self.with_overrides(Overrides(experiment=changes))
 
     def resolve_fmu(self, component: ComponentSpec) -> str:
         """The FMU path of ``component`` (``builtin:`` kept as is for the caller to build)."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
-from ground import GroundModel, random_terrain, scenario
+from ground import SCENARIO_NAMES, GroundModel, random_terrain, scenario
 
 try:
     from . import hopper_fmu_support as support
@@ -18,7 +18,6 @@ except ImportError:  # pragma: no cover - exercised inside built FMUs
     import hopper_fmu_support as support
 
 Var = support.Var
-SCENARIO_NAMES = ("undisturbed", "drop", "soft", "random")
 
 PARAMETERS = [
     Var("scenario", "String", "parameter", "Ground schedule: undisturbed, drop, soft or random", "undisturbed"),

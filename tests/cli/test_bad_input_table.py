@@ -192,7 +192,7 @@ def test_parameter_refused_by_the_ground_fmu_is_bad_input(tmp_path, capsys):
 def test_python_api_arguments_are_checked():
     from cosim.engine.master import Master
     from cosim.errors import SystemDescriptionError
-    from cosim.system.presets import prepare_system
+    from cosim.hopper.systems import prepare_system
     from plant import HopperPlant, PlantParameters
 
     with pytest.raises(SystemDescriptionError, match="step_timeout"):

@@ -72,7 +72,8 @@ def test_reproduce_with_one_controller_and_a_wrong_name(tmp_path, build_env, cap
 def test_jacobi_tells_the_law_its_measurements_are_late():
     """``run --coupling jacobi`` (and the parallel container of export-fmu) set the predictive
     law's ``measurement_delay_steps`` to 1 unless the user set it; Gauss-Seidel leaves it 0."""
-    from cosim.system.presets import date_measurements, prepare_system
+    from cosim.hopper.measurements import date_measurements
+    from cosim.hopper.systems import prepare_system
 
     def delay(system):
         return dict(system.component("controller").start).get("measurement_delay_steps")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from cosim.cli import main
-from cosim.system.presets import CONTROLLERS
+from cosim.hopper.controllers import CONTROLLERS
 
 
 @pytest.mark.parametrize("command", ["run", "sweep", "export-ssp", "export-fmu"])

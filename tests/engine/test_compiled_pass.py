@@ -12,7 +12,7 @@ from support.native_mocks import CallbackComponent, without_repeated_sets
 from cosim.engine.master import Master
 from cosim.engine.stepping import native
 from cosim.errors import StepFailedError
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 from cosim.system.spec import ComponentSpec, ConnectionSpec, Experiment, SystemSpec
 
 pytestmark = pytest.mark.skipif(native.load() is None, reason=f"compiled pass unavailable: {native.unavailable_reason()}")

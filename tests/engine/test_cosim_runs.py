@@ -19,7 +19,7 @@ from cosim.analysis.cases import reference_case
 from cosim.analysis.metrics import compute_metrics
 from cosim.analysis.reference import simulate_reference
 from cosim.engine.master import Master
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 
 README = Path(__file__).resolve().parents[2] / "README.md"
 NOMINAL = NominalHopper()

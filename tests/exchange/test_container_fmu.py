@@ -15,8 +15,8 @@ import pytest
 
 from cosim.cli import main
 from cosim.engine.master import Master
-from cosim.system.fmu_export import SCENARIO_NUMBERS, export_fmu, whole_step_stop
-from cosim.system.presets import prepare_system
+from cosim.hopper.fmu_export import SCENARIO_NUMBERS, export_fmu, whole_step_stop
+from cosim.hopper.systems import prepare_system
 
 STEP = 1e-3
 

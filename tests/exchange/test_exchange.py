@@ -9,7 +9,7 @@ import pytest
 from cosim.cli import main
 from cosim.engine.master import Master
 from cosim.errors import SystemDescriptionError
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 from cosim.system.spec import ComponentSpec, ConnectionSpec, SystemSpec
 from cosim.system.ssp import NAMESPACES, export_ssp, load_ssp
 

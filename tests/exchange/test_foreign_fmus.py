@@ -15,7 +15,7 @@ from support.c_test_fmus import build_pass_through_fmu, build_types_fmu
 
 from cosim.cli import main
 from cosim.engine.master import Master
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 
 STEP = 0.1
 # Start values of every settable type (Binary is set from its start value in the description).

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from cosim.engine.master import Master
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 from cosim.system.ssp import PARAMETER_SET, export_ssp, load_ssp
 
 STEP = 1e-3

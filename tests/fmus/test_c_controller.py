@@ -9,7 +9,7 @@ from fmpy.validation import validate_fmu
 
 from cosim.cli import main
 from cosim.engine.master import Master
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 
 
 @pytest.fixture

@@ -7,7 +7,7 @@ from fmpy.validation import validate_fmu
 
 from controller import ForceController
 from cosim.engine.master import Master
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 
 
 @pytest.fixture

@@ -9,7 +9,7 @@ from support.physics_loop import run_predictive
 
 from controller import NominalHopper, PredictiveControllerParameters
 from cosim.engine.master import Master
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 from ground import scenario
 from plant import PlantParameters
 

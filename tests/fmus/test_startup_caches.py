@@ -7,7 +7,7 @@ import sys
 from cosim.engine.master import Master
 from cosim.fmi import FmuComponent, caches
 from cosim.fmi.caches import read_description
-from cosim.system.presets import prepare_system
+from cosim.hopper.systems import prepare_system
 
 
 def test_a_model_description_is_parsed_once_per_fmu_file_version(built_fmus, tmp_path):

@@ -23,9 +23,9 @@ from pathlib import Path
 
 from cosim.errors import SystemDescriptionError
 from cosim.files import write_atomically
+from cosim.hopper.scenarios import SCENARIO_NAMES as GROUND_SCENARIOS
 from cosim.scratch import scratch_folder
 from cosim.system.spec import SystemSpec
-from fmus.adapters.ground_fmu import SCENARIO_NAMES as GROUND_SCENARIOS
 
 __all__ = ["export_fmu", "whole_step_stop", "SCENARIO_NUMBERS", "CONTAINER_COUPLING"]
 
@@ -74,7 +74,7 @@ def export_fmu(system: SystemSpec, output: str | Path, build_dir: Path | None = 
         When the system does not check (the checks a run makes), uses what the container
         cannot do (multi-rate components, scaled connections), or the container build fails.
     """
-    from cosim.system.presets import date_measurements
+    from cosim.hopper.measurements import date_measurements
     from cosim.system.wiring import check_system, open_components
 
     system = date_measurements(system, CONTAINER_COUPLING)

@@ -1,0 +1,32 @@
+"""When the predictive law's measurements were taken: a step late under Jacobi coupling."""
+
+from __future__ import annotations
+
+from cosim.system.overrides import Overrides
+from cosim.system.spec import SystemSpec
+
+__all__ = ["PREDICTIVE_FMU", "DELAY_PARAMETER", "measurement_dating", "date_measurements"]
+
+# The predictive law's FMU and the parameter that tells it its measurements come a step late.
+PREDICTIVE_FMU = "builtin:PredictiveController"
+DELAY_PARAMETER = "measurement_delay_steps"
+_WHY = "the jacobi coupling (measurements one step late)"
+
+
+def measurement_dating(system: SystemSpec, overrides: Overrides, coupling: str) -> Overrides:
+    """The start values that date the measurements of ``system`` once ``overrides`` apply:
+    ``measurement_delay_steps = 1`` on every predictive-law component that does not set it, when
+    ``coupling`` hands each component the outputs of the previous point (Jacobi, and the
+    parallel container of ``export-fmu``). The law then predicts its measurements to the present
+    instead of taking them for current. Empty for any other coupling."""
+    if coupling != "jacobi":
+        return Overrides()
+    return Overrides(starts={f"{c.name}.{DELAY_PARAMETER}": (1, _WHY) for c in system.components
+                             if overrides.fmu_of(c) == PREDICTIVE_FMU and DELAY_PARAMETER not in overrides.start_of(c)})
+
+
+def date_measurements(system: SystemSpec, coupling: str) -> SystemSpec:
+    """``system`` with its predictive-law measurements dated for ``coupling`` (see
+    :func:`measurement_dating`)."""
+    dating = measurement_dating(system, Overrides(), coupling)
+    return system.with_overrides(dating) if dating.starts else system

@@ -1,0 +1,117 @@
+"""The system a command's words describe: a controller or a system file, a scenario, ``--set``,
+``--fmu`` and experiment options, made into one :class:`~cosim.system.overrides.Overrides` and
+applied once.
+
+Every command that runs the hopper (``run``, ``sweep``, ``export-ssp``, ``export-fmu``,
+``reproduce``) goes through :func:`prepare_system`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from cosim.errors import SystemDescriptionError, did_you_mean
+from cosim.hopper.controllers import CONTROLLER_SYSTEMS, CONTROLLERS
+from cosim.hopper.measurements import measurement_dating
+from cosim.hopper.model import nominal_from_start_values
+from cosim.hopper.scenarios import check_scenario_name, check_scenario_value
+from cosim.system.assignments import parse_fmu_swaps, parse_start_values
+from cosim.system.overrides import Overrides
+from cosim.system.spec import SystemSpec, load_system
+
+__all__ = ["prepare_system"]
+
+
+def _load(system_path: str | Path) -> SystemSpec:
+    if str(system_path).lower().endswith(".ssp"):
+        from cosim.system.ssp import load_ssp
+
+        return load_ssp(system_path)
+    return load_system(system_path)
+
+
+def _command_line_overrides(system: SystemSpec, system_path, scenario: str | None, controller: str,
+                            assignments: list[str], fmu_overrides: list[str]) -> Overrides:
+    """What the words say, before anything derived from them: the controller's FMU, the
+    scenario, ``--set`` values and ``--fmu`` swaps, each with what the user typed."""
+    fmus = {}
+    preset = CONTROLLERS.get(controller)
+    if preset is not None and preset.fmu is not None and system_path == CONTROLLER_SYSTEMS[controller]:
+        fmus["controller"] = (preset.fmu, f"--controller {controller}")
+    typed = parse_start_values(list(assignments))
+    starts = dict(typed)
+    if scenario is not None:
+        check_scenario_name(scenario)
+        if "ground" not in [c.name for c in system.components]:
+            raise SystemDescriptionError(f"{system.source}: no 'ground' component to take the scenario {scenario!r}")
+        # The scenario first, so that a --set ground.scenario given too takes its place and wins.
+        starts = {"ground.scenario": typed.get("ground.scenario", (scenario, f"scenario {scenario!r}")), **typed}
+    check_scenario_value(system, {key: value for key, (value, _) in starts.items()},
+                         {key: origin for key, (_, origin) in starts.items()})
+    for instance, (path, origin) in parse_fmu_swaps(list(fmu_overrides)).items():
+        fmus[instance] = (path if path.startswith("builtin:") else str(Path(path).expanduser().resolve()), origin)
+    return Overrides(fmus, starts)
+
+
+def prepare_system(
+    scenario: str | None,
+    controller: str = "force",
+    system_path: str | Path | None = None,
+    step_size: float | None = None,
+    stop_time: float | None = None,
+    coupling: str | None = None,
+    assignments: list[str] = (),
+    fmu_overrides: list[str] = (),
+) -> SystemSpec:
+    """The system a ``run`` command describes.
+
+    Parameters
+    ----------
+    scenario : str or None
+        Sets ``ground.scenario`` (undisturbed, drop, soft, random); None keeps the file's.
+    controller : str
+        A key of :data:`~cosim.hopper.controllers.CONTROLLERS`: which shipped system (and
+        controller FMU) to use when ``system_path`` is None.
+    system_path : path, optional
+        A system file of one's own (TOML or SSP).
+    step_size, stop_time : float, optional
+        Override the experiment [s]; the default stop time is three nominal periods of the
+        plant's start values.
+    coupling : str, optional
+        ``gauss-seidel`` or ``jacobi``.
+    assignments : list of str
+        ``instance.variable=value`` start values.
+    fmu_overrides : list of str
+        ``instance=PATH``: swap a component's FMU (for example another controller).
+
+    Raises
+    ------
+    SystemDescriptionError
+        With every problem found in the options.
+    """
+    if system_path is None:
+        if controller not in CONTROLLERS:
+            raise SystemDescriptionError(f"--controller {controller!r}: unknown{did_you_mean(controller, CONTROLLERS)}; "
+                                         f"known: {', '.join(CONTROLLERS)}")
+        system_path = CONTROLLER_SYSTEMS[controller]
+    system = _load(system_path)
+    overrides = _command_line_overrides(system, system_path, scenario, controller, assignments, fmu_overrides)
+    # Derived from the words and the file: the default stop time, then the dating of the
+    # predictive law's measurements under the coupling that will run.
+    plant = next((c for c in system.components if c.name == "plant"), None)
+    try:
+        period = nominal_from_start_values(overrides.start_of(plant) if plant else {}).period
+    except ValueError as error:
+        raise SystemDescriptionError(str(error)) from None
+    if stop_time is None and system.experiment.stop is None:
+        stop_time = 3.0 * period
+    overrides = overrides.merged(Overrides(experiment={"step": step_size, "stop": stop_time, "coupling": coupling}))
+    overrides = overrides.merged(measurement_dating(system, overrides, coupling or system.experiment.coupling))
+    system = system.with_overrides(overrides)
+    if plant is not None and system.experiment.step > period:
+        # Not wrong for FMI, but a step longer than a whole hop skips touchdowns and liftoffs
+        # alike: almost surely a typo (5 for 5e-3), so it is refused rather than run.
+        said = f"--step-size {step_size:g}" if step_size is not None else f"{system.source}: [experiment] step"
+        raise SystemDescriptionError(f"{said}: a communication step of {system.experiment.step:g} s is longer than a whole "
+                                     f"hop (the nominal period is {period:.4g} s); the controller would act once a hop at most")
+    return system
