@@ -1,7 +1,7 @@
 """Nominal passive hopper, the thesis force controller and the predictive sampled law
 (numpy-free, stdlib only).
 
-See ``MODEL.md`` sections 2 and 3 for the first two, :mod:`controller.predictive` for the third.
+See ``docs/physics.md`` sections 2 and 3 for the first two, :mod:`controller.predictive` for the third.
 """
 
 from .force import FLIGHT_MODE, FORCE_MODE, ControlOutput, ForceController, ForceControllerParameters

@@ -1,4 +1,4 @@
-"""The thesis's force controller as a sampled law (MODEL.md section 3).
+"""The thesis's force controller as a sampled law (docs/physics.md section 3).
 
 Motor torque (motor side) ``tau = tau_compensate + tau_error + tau_retract``, saturated:
 
@@ -88,7 +88,7 @@ class ForceController:
     Parameters
     ----------
     parameters : ForceControllerParameters, optional
-        Defaults are the project's (MODEL.md plus the default bandwidths).
+        Defaults are the project's (docs/physics.md plus the default bandwidths).
     """
 
     def __init__(self, parameters: ForceControllerParameters | None = None) -> None:

@@ -47,7 +47,7 @@ def check_numbers(record, positive: tuple[str, ...] = (), non_negative: tuple[st
 
 @dataclass(frozen=True)
 class NominalModelParameters:
-    """The nominal model of a controller (MODEL.md section 1's names and defaults).
+    """The nominal model of a controller (docs/physics.md section 1's names and defaults).
 
     Parameters
     ----------

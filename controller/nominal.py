@@ -1,4 +1,4 @@
-"""The ideal passive hopper: the analytic nominal trajectory and toe-force profile (MODEL.md section 2).
+"""The ideal passive hopper: the analytic nominal trajectory and toe-force profile (docs/physics.md section 2).
 
 A point mass on a linear leg spring bouncing on rigid flat ground at height 0, released at rest
 from ``initial_body_height``. Its motion is periodic and closed-form; the force controller tracks

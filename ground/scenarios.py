@@ -1,4 +1,4 @@
-"""The thesis's ground scenarios (MODEL.md section 4) and seeded random terrain."""
+"""The thesis's ground scenarios (docs/physics.md section 4) and seeded random terrain."""
 
 from __future__ import annotations
 

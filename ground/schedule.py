@@ -3,7 +3,7 @@
 The ground is a massless linear spring at height ``y_g`` with compliance ``c_g = 1/k_g`` (0 is
 rigid). A :class:`GroundSchedule` is the immutable description (an initial surface and a list of
 changes); a :class:`GroundModel` plays it: it is fed samples of whether the toe is in contact,
-counts liftoffs, and applies a liftoff-triggered change only while the toe is unloaded (MODEL.md
+counts liftoffs, and applies a liftoff-triggered change only while the toe is unloaded (docs/physics.md
 section 4), a time-triggered change at the first sample at or after its time.
 
 **Reading.** "Only while the toe is unloaded" must also hold *after* the change: a surface that

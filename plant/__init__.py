@@ -1,6 +1,6 @@
 """Hopper mechanics: parameters and the exact event-locating stepper (numpy-free, stdlib only).
 
-See ``MODEL.md`` section 1 for the equations this package implements.
+See ``docs/physics.md`` section 1 for the equations this package implements.
 """
 
 from .hopper import EVENT_KINDS, HopperPlant, PlantEvent, PlantOutputs, PlantState

@@ -1,4 +1,4 @@
-"""The exact event-locating stepper of the hopper plant (MODEL.md section 1).
+"""The exact event-locating stepper of the hopper plant (docs/physics.md section 1).
 
 :class:`HopperPlant` advances the state over a step with the inputs held (motor torque command,
 ground height, ground compliance). Inside the step it goes from closed-form segment to
@@ -149,7 +149,7 @@ class HopperPlant:
     Parameters
     ----------
     parameters : PlantParameters, optional
-        Mechanical parameters; the defaults are MODEL.md's.
+        Mechanical parameters; the defaults are docs/physics.md's.
 
     Examples
     --------

@@ -1,4 +1,4 @@
-"""Parameters of the series-elastic hopper plant (MODEL.md section 1).
+"""Parameters of the series-elastic hopper plant (docs/physics.md section 1).
 
 All quantities are SI. Names match the FMU parameter names of the interface contract, so that
 ``PlantParameters(**fmu_parameters)`` is the whole mapping between the FMU and the physics.
@@ -74,7 +74,7 @@ class PlantParameters:
     reflected_inertia : float
         Motor plus transmission inertia I reflected to the transmission output [kg.m2].
         **Reading** of the thesis's "I = 1 rad/(N.m.s2)": 1 kg.m2 at the output, so the rotor
-        (motor-side) inertia is ``I / G**2`` (MODEL.md section 1).
+        (motor-side) inertia is ``I / G**2`` (docs/physics.md section 1).
     output_radius : float
         Transmission output radius r [m].
     gear_ratio : float

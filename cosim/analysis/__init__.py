@@ -1,1 +1,1 @@
-"""Judging results: the monolithic reference, the metrics of MODEL.md section 6, the claims, physical validity."""
+"""Judging results: the monolithic reference, the metrics of docs/physics.md section 6, the claims, physical validity."""

@@ -1,4 +1,4 @@
-"""The thesis's claims (MODEL.md section 5) as yes/no checks with stated criteria.
+"""The thesis's claims (docs/physics.md section 5) as yes/no checks with stated criteria.
 
 Each claim is judged on a set of six runs (scenario x passive or one force controller) with their metrics; the
 criteria are fixed here, in the open, before any run, and printed in the report beside the
@@ -14,7 +14,7 @@ import numpy as np
 from cosim.analysis.metrics import RunMetrics
 from cosim.result import SimulationResult
 
-__all__ = ["Claim", "evaluate_claims", "Runs", "drop_is_rejected", "soft_is_rejected", "gain_dependent_claims",
+__all__ = ["Claim", "verdict", "evaluate_claims", "Runs", "drop_is_rejected", "soft_is_rejected", "gain_dependent_claims",
            "soft_stance_motor_angles"]
 
 Runs = dict[tuple[str, str], tuple[SimulationResult, RunMetrics]]
@@ -29,7 +29,7 @@ class Claim:
     number : str
         ``"1"`` to ``"7"``; the two shortcomings of claim 7 are ``"7a"`` and ``"7b"``.
     text : str
-        The claim as MODEL.md states it.
+        The claim as docs/physics.md states it.
     criterion : str
         What was checked, with its thresholds.
     measured : str
@@ -42,6 +42,14 @@ class Claim:
     criterion: str
     measured: str
     holds: bool
+
+
+def verdict(number: str, holds: bool) -> str:
+    """The word for a claim's verdict: ``reproduced`` or ``not reproduced``; for a known
+    shortcoming (7a, 7b) ``shown`` or ``not shown``, since a shortcoming that holds means the
+    flaw appears, which "reproduced" would read as a success."""
+    word = "shown" if number.startswith("7") else "reproduced"
+    return word if holds else f"not {word}"
 
 
 def drop_is_rejected(force: RunMetrics, passive: RunMetrics) -> bool:

@@ -1,4 +1,4 @@
-"""Metrics of a run against the nominal passive hopper (MODEL.md section 6).
+"""Metrics of a run against the nominal passive hopper (docs/physics.md section 6).
 
 Works on any :class:`~cosim.result.SimulationResult` with ``plant.*`` columns, from the
 reference or from a co-simulation. Event times come from the result's events where it has
@@ -17,7 +17,7 @@ from cosim.result import SimulationResult
 
 __all__ = ["HopMetrics", "RunMetrics", "compute_metrics", "OVERSHOOT_WINDOW"]
 
-OVERSHOOT_WINDOW = 0.020  # [s] after an actual touchdown, MODEL.md section 6
+OVERSHOOT_WINDOW = 0.020  # [s] after an actual touchdown, docs/physics.md section 6
 
 
 @dataclass

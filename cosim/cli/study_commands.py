@@ -39,7 +39,9 @@ def _column(controller: str, source: str, step_size: float) -> str:
 
 
 def _verdict(claim: dict) -> str:
-    return "reproduced" if claim["holds"] else "NOT reproduced"
+    from cosim.analysis.claims import verdict
+
+    return verdict(claim["number"], claim["holds"]).replace("not ", "NOT ")
 
 
 def sweep_command(args: argparse.Namespace) -> int:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from cosim.analysis.claims import verdict
 from cosim.hopper.controllers import law_name
 
 __all__ = ["render_report"]
@@ -37,8 +38,24 @@ def _cell(text: str) -> str:
     return str(text).replace("|", "\\|")
 
 
-def _verdict(holds: bool) -> str:
-    return "reproduced" if holds else "**not reproduced**"
+def _verdict(claim) -> str:
+    said = verdict(claim.number, claim.holds)
+    return said if claim.holds else f"**{said}**"
+
+
+def _and(items: list[str]) -> str:
+    """``a``, ``a and b``, ``a, b and c``."""
+    return items[0] if len(items) == 1 else f"{', '.join(items[:-1])} and {items[-1]}"
+
+
+def _summary(reference: list) -> str:
+    """One line on the reference's verdicts: the claims not reproduced, the shortcomings not shown."""
+    failing = [c.number for c in reference if not c.holds and not c.number.startswith("7")]
+    absent = [c.number for c in reference if not c.holds and c.number.startswith("7")]
+    said = [f"not reproduced in the reference: {', '.join(failing)}" if failing else "every claim reproduced in the reference"]
+    if absent:
+        said.append(f"shortcoming{'s' if len(absent) > 1 else ''} not shown: {', '.join(absent)}")
+    return "; ".join(said) + "."
 
 
 def _claims_table(claims: dict) -> list[str]:
@@ -51,7 +68,7 @@ def _claims_table(claims: dict) -> list[str]:
         row = f"| {claim.number} | {_cell(claim.text)} | {_cell(claim.criterion)} |"
         for name in names:
             ref, co = claims[name]["reference"][i], claims[name]["cosim"][i]
-            row += f" {_cell(ref.measured)} | {_verdict(ref.holds)} | {_verdict(co.holds)} |"
+            row += f" {_cell(ref.measured)} | {_verdict(ref)} | {_verdict(co)} |"
         lines.append(row)
     return lines
 
@@ -63,7 +80,7 @@ def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points
     lines = [
         "# Reproduction of Koepl (2009), chapter 6, and a predictive law beyond it",
         "",
-        f"The passive hopper and {', '.join(law_name(n) for n in names)} in the undisturbed, drop and soft scenarios, through the "
+        f"{_and(['The passive hopper'] + ['the ' + law_name(n) for n in names])} in the undisturbed, drop and soft scenarios, through the "
         f"FMUs (Gauss-Seidel, h = {s['step_size']:g} s) and through the monolithic reference (Radau, rtol {s['reference']['rtol']:g}). "
         f"Thesis law: {g['force_bandwidth_hz']:.3g} Hz force loop (Kp = {g['force_kp']:.4g} N.m/rad, "
         f"Kd = {g['force_kd']:.4g} N.m.s/rad), {g['retract_bandwidth_hz']:.3g} Hz retract loop "
@@ -81,9 +98,7 @@ def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points
     ]
     lines += _claims_table(claims)
     for name in names:
-        failing = [c.number for c in claims[name]["reference"] if not c.holds]
-        lines += ["", f"{law_name(name).capitalize()}: " + ("every claim holds in the reference." if not failing else
-                  f"not reproduced in the reference: {', '.join(failing)}.")]
+        lines += ["", f"{law_name(name).capitalize()}: {_summary(claims[name]['reference'])}"]
     lines += ["", "The sweeps below show how the outcome depends on the gains and the reflected inertia."]
     lines += ["", "## Runs", "", "| run | source | peak force per hop [N] | stance per hop [s] | apex lag per hop [ms] | "
               "max / RMS CoM error [mm] | RMS force error [N] | motor work +/- [J] | spring share |", "|---|---|---|---|---|---|---|---|---|"]

@@ -2,8 +2,8 @@
 thesis law and the predictive law side by side.
 
 Writes into the output folder: figures 6.1 to 6.6 (and an undisturbed overview) as PNG, every
-force controller overlaid; ``metrics.json`` (MODEL.md section 6 per run and per hop, for the
-co-simulation and the reference) and ``report.md`` (the claims of MODEL.md section 5 with
+force controller overlaid; ``metrics.json`` (docs/physics.md section 6 per run and per hop, for the
+co-simulation and the reference) and ``report.md`` (the claims of docs/physics.md section 5 with
 criteria, numbers and verdicts per controller; co-simulation versus reference errors; the gain
 sweeps behind the default gains; the reflected-inertia sweeps; the step-size sweep; the
 predictive law's targets). Every file is written through a temporary name and renamed.

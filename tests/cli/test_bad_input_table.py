@@ -1,4 +1,4 @@
-"""One test per row of the README's table "Bad input and what you see".
+"""One test per row of the table in docs/bad-input.md, "Bad input and what you see".
 
 Each row: what the user gives, the exit code, and a fragment of the one-line message.
 """

@@ -1,7 +1,8 @@
-"""Every shell command of the README, run as written, in order, in a fresh folder.
+"""Every shell command of the README and of the pages in ``docs/``, run as written, in order, in
+a fresh folder.
 
-The README's ``sh`` blocks are the commands a new user types; templates with placeholders
-live in ``text`` blocks. The stand-ins the commands name (``MyController.fmu``,
+The ``sh`` blocks are the commands a new user types; templates with placeholders live in
+``text`` blocks. The pages are read in the order the README's documentation table links them. The stand-ins the commands name (``MyController.fmu``,
 ``my_system.toml``) are made here first. Three lines are not run as they stand:
 
 - the quick start's ``python3 -m venv ... && pip install ... &&`` prefix: this test runs in an
@@ -23,8 +24,20 @@ from pathlib import Path
 
 from support.readme_figures import check_readme_figures
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+ROOT = Path(__file__).resolve().parents[2]
+README = ROOT / "README.md"
 _INSTALL = re.compile(r"^python3 -m venv \S+ && \. \S+/bin/activate && pip install \S+ && ")
+
+
+def documentation() -> list[Path]:
+    """The README, then every page of ``docs/`` it links, in the order it links them."""
+    linked = re.findall(r"\]\((docs/[\w.-]+\.md)\)", README.read_text())
+    return [README, *(ROOT / name for name in dict.fromkeys(linked))]
+
+
+def documentation_text() -> str:
+    """The README and the pages it links, one after the other."""
+    return "\n\n".join(path.read_text() for path in documentation())
 
 
 def readme_commands(text: str) -> list[str]:
@@ -65,8 +78,19 @@ PROMISED = {
 }
 
 
+def test_every_page_of_docs_is_linked_from_the_readme():
+    pages = sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "docs").glob("*.md"))
+    linked = sorted(p.relative_to(ROOT).as_posix() for p in documentation()[1:])
+    assert pages == linked, "a page the README does not link would escape this test"
+    assert all(p.exists() for p in documentation())
+
+
+def test_the_readme_stays_a_front_door():
+    assert len(README.read_text().splitlines()) <= 250
+
+
 def test_the_readme_has_the_commands_this_test_expects():
-    commands = readme_commands(README.read_text())
+    commands = readme_commands(documentation_text())
     assert len(commands) >= 20
     assert sum(_INSTALL.match(c) is not None for c in commands) == 2  # the two quick-start commands
     assert not [c for c in commands if "..." in c or "<" in c.split("#")[0]], "placeholders belong in text blocks"
@@ -82,7 +106,7 @@ def test_every_readme_command_runs_as_written(tmp_path, built_fmus):
     environment = {**os.environ, "PATH": bin_dir + os.pathsep + os.environ.get("PATH", ""),
                    "HOPPER_COSIM_BUILD_DIR": str(cache), "TMPDIR": str(tmp_path)}
     ran = 0
-    for command in readme_commands(README.read_text()):
+    for command in readme_commands(documentation_text()):
         line = runnable(command)
         if line is None:
             continue
@@ -99,5 +123,5 @@ def test_every_readme_command_runs_as_written(tmp_path, built_fmus):
                  "terrain/sweep.csv", "soft.ssp", "drop.csv", "soft.csv", "plant.csv"):
         assert (folder / name).exists(), name
     # And the figures the README quotes are what those commands wrote (tests/support/readme_figures.py).
-    mismatches = check_readme_figures(README.read_text(), folder)
+    mismatches = check_readme_figures(documentation_text(), folder)
     assert not mismatches, "\n".join(mismatches)

@@ -186,7 +186,7 @@ def test_a_sweep_flags_physically_invalid_runs_in_the_table_and_the_terminal(tmp
     with open(out / "sweep.csv") as stream:
         rows = {r["plant.reflected_inertia"]: r for r in csv.DictReader(stream)}
     # 0.03 kg.m2 with the default gains drives the actuator out of its travel and the body
-    # through the ground (MODEL.md's validity checks); 1 kg.m2 (the thesis's value) stays valid.
+    # through the ground (docs/physics.md's validity checks); 1 kg.m2 (the thesis's value) stays valid.
     assert rows["0.03"]["physically_valid"] == "0" and float(rows["0.03"]["body_below_ground_s"]) > 0.1
     assert rows["1"]["physically_valid"] == "1"
     assert all(float(rows["1"][f"{c}_s"]) == 0 for c in ("spring_bottomed", "actuator_out_of_travel", "body_below_ground"))

@@ -1,6 +1,6 @@
 """The thesis's six runs through the real FMUs and the master.
 
-Passive runs must reproduce MODEL.md exactly at any step (the plant is exact and the ground
+Passive runs must reproduce docs/physics.md exactly at any step (the plant is exact and the ground
 switches in flight). Force-controlled runs converge to the monolithic reference; the tolerance
 is derived from the runs themselves: the coupling error is first order in the step, so the error
 at h/2 is about the difference between the runs at h and h/2 (a factor 2 covers an observed
@@ -21,7 +21,7 @@ from cosim.analysis.reference import simulate_reference
 from cosim.engine.master import Master
 from cosim.hopper.systems import prepare_system
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+STUDIES = Path(__file__).resolve().parents[2] / "docs" / "studies.md"
 NOMINAL = NominalHopper()
 T = NOMINAL.period
 
@@ -86,9 +86,9 @@ def test_gauss_seidel_is_no_worse_than_jacobi(built_fmus):
         y_reference = np.interp(result.time, reference.time, reference["plant.body_height"])
         errors[coupling] = np.abs(result["plant.body_height"] - y_reference).max()
     assert errors["gauss-seidel"] <= errors["jacobi"], errors
-    # The README quotes both, as printed there (rounded to its digits).
-    quoted = re.search(r"max CoM error ([\d.]+) mm against ([\d.]+) mm on the soft run at 1 ms", README.read_text())
-    assert quoted, "the README no longer quotes the Gauss-Seidel and Jacobi errors"
+    # docs/studies.md quotes both, as printed there (rounded to its digits).
+    quoted = re.search(r"max CoM error ([\d.]+) mm against ([\d.]+) mm on the soft run at 1 ms", STUDIES.read_text())
+    assert quoted, "docs/studies.md no longer quotes the Gauss-Seidel and Jacobi errors"
     assert reads_as(quoted.group(1), 1e3 * errors["gauss-seidel"]), (quoted.group(0), errors)
     assert reads_as(quoted.group(2), 1e3 * errors["jacobi"]), (quoted.group(0), errors)
 

@@ -1,6 +1,7 @@
-"""The README's figures, read from its text and compared with what the README's own commands wrote.
+"""The figures of the README and of docs/, read from their text and compared with what their own
+commands wrote.
 
-Each entry of :data:`FIGURES` is a pattern in the README whose groups are printed numbers, and a
+Each entry of :data:`FIGURES` is a pattern in that text whose groups are printed numbers, and a
 function of the commands' outputs giving the values they stand for. A printed number matches
 when the value, rounded as the README prints it (same decimals, or same significant digits in
 ``e`` notation), reads as that number: so the README may round, but not drift.
@@ -107,7 +108,7 @@ FIGURES: list[tuple[str, object]] = [
     (rf"reproduced \({_NUMBER}-{_NUMBER} %\)",
      lambda o: [100 * min(o.run(f"{s}/force", "reference", "spring_work_share") for s in ("undisturbed", "drop", "soft")),
                 100 * max(o.run(f"{s}/force", "reference", "spring_work_share") for s in ("undisturbed", "drop", "soft"))]),
-    (rf"reproduced \({_NUMBER} N\)", lambda o: o.measured("reference", "7a")[:1]),
+    (rf"shown \({_NUMBER} N\)", lambda o: o.measured("reference", "7a")[:1]),
     (rf"the apex after the second soft hop is {_NUMBER} mm \*higher\*", lambda o: o.measured("reference", "7b")[1:2]),
     # Step-size sensitivity (the README's sweep command, 16 ms down to 0.25 ms).
     (rf"observed order {_NUMBER} \(RMS\) and {_NUMBER} \(max\)",
@@ -202,7 +203,7 @@ def _verdict_mismatches(readme: str, out: Outputs) -> list[str]:
     for cells in rows:
         number = cells[0].lstrip("| ").split()[0]
         for (controller, source), cell in zip(_TABLE_COLUMNS, cells[1:], strict=True):
-            says = not cell.strip().startswith("not reproduced")
+            says = not cell.strip().startswith(("not reproduced", "not shown"))
             if says != out.claim(source, number, controller)["holds"]:
                 found.append(f"claim {number} ({controller}, {source}): the README says {'reproduced' if says else 'not reproduced'}")
     if len(rows) != len(out.metrics["claims"]["force"]["reference"]):

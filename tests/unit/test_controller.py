@@ -110,9 +110,9 @@ def test_array_forms_equal_the_scalar_ones():
     assert NOMINAL.body_height_array(t) == pytest.approx([NOMINAL.body_height(v) for v in t], abs=1e-12)
 
 
-# ---- the law's size, against MODEL.md section 3 computed here from the raw numbers ----------
+# ---- the law's size, against docs/physics.md section 3 computed here from the raw numbers ----------
 # Nothing below comes from the controller package except the law under test: the defaults are
-# MODEL.md's parameters and the README's bandwidths (12 Hz force loop, 10 Hz retract loop).
+# docs/physics.md's parameters and the README's bandwidths (12 Hz force loop, 10 Hz retract loop).
 _K, _R, _G, _M, _GRAVITY = 1.0e4, 0.40, 17.25, 10.0, 9.81
 _J = 1.0 / _G**2  # I = 1 kg.m2 reflected to the output, J = I / G^2 on the motor side
 _KP, _KD = _J * (2 * math.pi * 12.0) ** 2, 2 * _J * (2 * math.pi * 12.0)
@@ -121,7 +121,7 @@ _RHO = _R / _G
 
 
 def _nominal_force_and_rate(s: float) -> tuple[float, float]:
-    """F*(s) and its rate s after the nominal touchdown (MODEL.md section 2)."""
+    """F*(s) and its rate s after the nominal touchdown (docs/physics.md section 2)."""
     fall = math.sqrt(2 * (0.2275 - 0.15) / _GRAVITY)
     w = math.sqrt(_K / _M)
     static = _GRAVITY / w**2

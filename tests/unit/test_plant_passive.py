@@ -1,8 +1,8 @@
-"""The locked-motor plant against the analytic passive hopper (MODEL.md sections 2 and 4).
+"""The locked-motor plant against the analytic passive hopper (docs/physics.md sections 2 and 4).
 
 Tolerances: the stepper evaluates closed forms and solves event times analytically, so its
 error is round-off: about 1e-15 relative per step, a few 1e-12 after thousands of steps. The
-MODEL.md values are printed to 7 significant digits, so they are checked to half a unit of the
+docs/physics.md values are printed to 7 significant digits, so they are checked to half a unit of the
 last digit shown; the stepper is checked against our own closed forms to 1e-9.
 """
 

@@ -12,7 +12,7 @@ P = PlantParameters()
 
 
 def integrate(state, torque, ground_height, compliance, duration, contact):
-    """Independent numerical solution of MODEL.md's equations with a held torque (DOP853)."""
+    """Independent numerical solution of docs/physics.md's equations with a held torque (DOP853)."""
     k_e = 1.0 / (1.0 / P.spring_stiffness + compliance)
     rho, J = P.transmission, P.rotor_inertia
     rest = P.actuator_rest_length + P.spring_rest_length
@@ -235,7 +235,7 @@ def test_the_validity_flags_say_when_the_actuator_leaves_its_travel_and_the_body
 
 def test_motor_work_is_the_energy_the_motor_put_in():
     """With the motor free, the only energy that enters is the motor's: over any run the
-    mechanical energy grows by exactly the motor work (MODEL.md: power tau_a theta'). A run of
+    mechanical energy grows by exactly the motor work (docs/physics.md: power tau_a theta'). A run of
     hops with a different held torque each step, from a motor angle away from 0."""
     rng = np.random.default_rng(3)
     plant = HopperPlant(P)

@@ -66,7 +66,7 @@ def test_it_rejects_the_drop_and_the_soft_ground(runs):
     nominal = NOMINAL.body_height_array(runs["drop"]["time"])
     drop = np.abs(runs["drop"]["body_height"] - nominal).max()
     soft = np.abs(runs["soft"]["body_height"] - nominal).max()
-    # Passive: 97 and 120 mm; the thesis law in the reference 38 and 48 mm (MODEL.md, report).
+    # Passive: 97 and 120 mm; the thesis law in the reference 38 and 48 mm (docs/physics.md, report).
     assert drop < 0.012 and soft < 0.002, (drop, soft)
     for name in ("drop", "soft"):
         assert runs[name]["stance_peak_force"].max() <= 1.1 * NOMINAL.peak_force

@@ -1,9 +1,9 @@
 """The monolithic reference against the analytic passive hopper, and force = passive undisturbed.
 
 The reference runs Radau at rtol 1e-10, atol 1e-12 with events located by scipy's root finder
-on the dense output. The analytic values are computed here in closed form (MODEL.md sections 2
+on the dense output. The analytic values are computed here in closed form (docs/physics.md sections 2
 and 4), not taken from the code under test, and compared at the solver's own accuracy: 1e-7 N on
-peak forces (2e-10 of 500 N), 1e-9 s on durations and lags, 1e-9 m on apex heights. MODEL.md's
+peak forces (2e-10 of 500 N), 1e-9 s on durations and lags, 1e-9 m on apex heights. docs/physics.md's
 rounded figures are checked against the same closed form to the digits it prints.
 """
 
@@ -26,7 +26,7 @@ M, G, K, LEG, Y0 = 10.0, 9.81, 1.0e4, 0.15, 0.2275
 
 def _passive_stance(fall_height: float, stiffness: float) -> tuple[float, float, float]:
     """Peak force [N], stance duration [s] and fall time [s] of a passive stance after a fall of
-    ``fall_height`` [m] onto a leg of series stiffness ``stiffness`` [N/m] (MODEL.md section 2)."""
+    ``fall_height`` [m] onto a leg of series stiffness ``stiffness`` [N/m] (docs/physics.md section 2)."""
     v = math.sqrt(2.0 * G * fall_height)
     w = math.sqrt(stiffness / M)
     x_static = G / w**2

@@ -25,7 +25,7 @@ def result_columns(
     plant: PlantParameters, ode: HopperOde, time: np.ndarray, values: np.ndarray,
     modes: list[Mode],
 ) -> dict:
-    """The result's columns from the solver's states and each sample's mode (MODEL.md's
+    """The result's columns from the solver's states and each sample's mode (docs/physics.md's
     outputs, computed again from the state as the FMUs compute theirs)."""
     law = ode.law
     k, rho = plant.spring_stiffness, plant.transmission

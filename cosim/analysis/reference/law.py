@@ -1,5 +1,5 @@
 """The thesis's continuous force controller and its nominal profile, written out again from
-MODEL.md sections 2 and 3 for the reference alone.
+docs/physics.md sections 2 and 3 for the reference alone.
 
 The reference is a check of the controller package, so it must not run that package's code: it
 takes only the parameter values from :class:`controller.ForceControllerParameters` (a frozen
@@ -21,7 +21,7 @@ FORCE = 1
 
 
 class NominalProfile:
-    """The ideal passive hopper of MODEL.md section 2, in closed form.
+    """The ideal passive hopper of docs/physics.md section 2, in closed form.
 
     Parameters
     ----------
@@ -62,7 +62,7 @@ class NominalProfile:
 
 class ThesisLaw:
     """tau = (r/G) F_m + Kp e + Kd e' in force mode, Kp_r (theta0 - theta) - Kd_r theta' in
-    flight, clipped at +-tau_lim (MODEL.md section 3).
+    flight, clipped at +-tau_lim (docs/physics.md section 3).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""The reference's right-hand side: MODEL.md's plant, ground contact and continuous controller
+"""The reference's right-hand side: docs/physics.md's plant, ground contact and continuous controller
 written out as one ODE in the state (y, y', theta, theta', motor work), mode by mode.
 
 A :class:`Mode` is what stays fixed over one integration segment (contact, control branch,

@@ -1,7 +1,7 @@
 """Monolithic reference: plant, ground and continuous controller in one stiff ODE.
 
 This is an *independent* check of everything else, as the thesis simulated with ode15s: the
-equations of MODEL.md are written out here again (the plant's in :mod:`.model`, not taken from
+equations of docs/physics.md are written out here again (the plant's in :mod:`.model`, not taken from
 the exact stepper; the controller's in :mod:`.law`, the ground's in :mod:`.terrain`, not taken
 from the packages they check, of which only parameter records are read), solved by
 ``scipy.integrate.solve_ivp`` with the Radau method at tight tolerances, and every place where

@@ -1,4 +1,4 @@
-"""The ground of MODEL.md section 4 as the reference plays it, written out again here.
+"""The ground of docs/physics.md section 4 as the reference plays it, written out again here.
 
 The reference must not run the ground package's player (:class:`ground.GroundModel`), which it
 checks: it reads the :class:`ground.GroundSchedule` as data (an initial surface and a list of
