@@ -10,13 +10,14 @@ from pathlib import Path
 
 from cosim.fmi.caches import read_description
 from cosim.fmi.component import Component, VariableInfo
-from cosim.fmi.fmi2 import FmuComponent
+from cosim.fmi.fmi2 import Fmu2Component, FmuComponent
 from cosim.fmi.fmi3 import Fmu3Component
+from cosim.fmi.fmu_base import FmuBase
 
-__all__ = ["Component", "VariableInfo", "FmuComponent", "Fmu3Component", "open_fmu_component"]
+__all__ = ["Component", "VariableInfo", "FmuBase", "Fmu2Component", "FmuComponent", "Fmu3Component", "open_fmu_component"]
 
 
-def open_fmu_component(name: str, path: str | Path) -> FmuComponent:
+def open_fmu_component(name: str, path: str | Path) -> FmuBase:
     """A component for the FMU at ``path``, FMI 2.0 or 3.0 (model description read, nothing instantiated).
 
     Raises
@@ -25,5 +26,5 @@ def open_fmu_component(name: str, path: str | Path) -> FmuComponent:
         When the file is not a readable FMI 2.0 or 3.0 co-simulation FMU.
     """
     description = read_description(Path(path))
-    kind = Fmu3Component if description.fmiVersion == "3.0" else FmuComponent
+    kind = Fmu3Component if description.fmiVersion == "3.0" else Fmu2Component
     return kind(name, Path(path), description)

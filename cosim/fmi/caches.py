@@ -40,10 +40,17 @@ def signatures_cached(slave_class: type) -> type:
     """``slave_class`` (fmpy's FMU2Slave or FMU3Slave) made to bind its C functions from a
     per-class table. fmpy derives each function's argument types with ``inspect.signature`` on
     every instance, about 1 ms an FMU; the table is taken from the first instance and reused.
-    Should fmpy's internals differ, the subclass falls back to fmpy's own binding."""
+
+    This leans on fmpy 0.3's private ``_loadFunctions`` and ``_functions`` (the version range in
+    ``pyproject.toml`` is pinned for it, and ``tests/fmus/test_startup_caches.py`` fails on an
+    fmpy without them). Should they be missing anyway, fmpy's own binding is used as it is: the
+    master's per-step calls do not depend on them (:mod:`cosim.fmi.binding`)."""
     fast = _FAST_SLAVES.get(slave_class)
     if fast is not None:
         return fast
+    if not callable(getattr(slave_class, "_loadFunctions", None)):
+        _FAST_SLAVES[slave_class] = slave_class
+        return slave_class
     signatures: dict[str, tuple] = {}
 
     def _loadFunctions(self) -> None:
@@ -55,9 +62,9 @@ def signatures_cached(slave_class: type) -> type:
                     self._functions[name] = function
                 return
             except AttributeError:  # a library without one of the functions: let fmpy say so
-                self._functions.clear()
+                getattr(self, "_functions", {}).clear()
         slave_class._loadFunctions(self)
-        if not signatures:
+        if not signatures and isinstance(getattr(self, "_functions", None), dict):
             signatures.update({name: (getattr(f, "argnames", None), f.argtypes, f.restype)
                                for name, f in self._functions.items()})
 

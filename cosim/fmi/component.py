@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Any, Callable
+from types import MappingProxyType
+from typing import Any, Callable, Mapping
 
 from cosim.errors import ComponentError, TerminationRequested
 
@@ -50,11 +51,23 @@ class Component(ABC):
     name : str
         Instance name.
     variables : dict of str to VariableInfo
-        Every variable, by name.
+        Every variable, by name (an FMI 3 array element by element: ``v[1]``, ``m[2,1]``).
+    arrays : mapping of str to (tuple of int, list of str)
+        FMI 3 arrays by name: their shape and their elements' names in storage order (row-major).
+        Empty for components without arrays.
+    structural : frozenset of str
+        Structural parameters that fix an array's dimension; a start value may not change them.
+    fmi3_types : mapping of str to str
+        The FMI 3 type of each variable (``Float32``, ``Int8``, ``Binary``, ...), so connections
+        check integer widths across FMI versions; empty where the groups of ``variables`` are all
+        there is (FMI 2, mocks).
     """
 
     name: str
     variables: dict[str, VariableInfo]
+    arrays: Mapping[str, tuple[tuple[int, ...], list[str]]] = MappingProxyType({})
+    structural: frozenset[str] = frozenset()
+    fmi3_types: Mapping[str, str] = MappingProxyType({})
 
     @abstractmethod
     def output_dependencies(self) -> dict[str, set[str] | None]:
@@ -82,6 +95,14 @@ class Component(ABC):
         """A function returning the current values of the String (or FMI 3 Binary, as hex)
         outputs ``names`` as text, in that order; such outputs are recorded, never connected."""
         raise NotImplementedError(f"{self.name} has no text outputs")
+
+    def set_string(self, name: str, value: str) -> None:
+        """Set the String parameter or input ``name`` (start values only; strings are never connected)."""
+        raise NotImplementedError(f"{self.name} takes no String values")
+
+    def set_binary(self, name: str, value: bytes) -> None:
+        """Set the FMI 3 Binary parameter or input ``name`` (start values only)."""
+        raise NotImplementedError(f"{self.name} takes no Binary values")
 
     @abstractmethod
     def do_step(self, time: float, step_size: float) -> int:

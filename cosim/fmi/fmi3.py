@@ -18,7 +18,7 @@ from typing import Callable
 from cosim.errors import SystemDescriptionError
 from cosim.fmi.caches import extracted, signatures_cached
 from cosim.fmi.component import VariableInfo
-from cosim.fmi.fmi2 import LOG_LIMIT, FmuComponent
+from cosim.fmi.fmu_base import FmuBase
 
 __all__ = ["Fmu3Component", "FMI3_TYPES"]
 
@@ -61,7 +61,7 @@ def _typed(text, group: str):
     return float(text) if group == "Real" else int(text)
 
 
-class Fmu3Component(FmuComponent):
+class Fmu3Component(FmuBase):
     """An FMI 3.0 co-simulation FMU."""
 
     def __init__(self, name: str, path: Path, description=None) -> None:
@@ -71,8 +71,8 @@ class Fmu3Component(FmuComponent):
         # Arrays by name: (shape, element names in storage order); structural parameters that
         # fix a dimension, which may not be changed (the array would change shape).
         self.arrays: dict[str, tuple[tuple[int, ...], list[str]]] = {}
-        self.structural = {d.variable.name for v in self.description.modelVariables for d in v.dimensions
-                           if d.variable is not None}
+        self.structural = frozenset(d.variable.name for v in self.description.modelVariables for d in v.dimensions
+                                    if d.variable is not None)
         variables = {}
         for v in self.description.modelVariables:
             group = FMI3_TYPES.get(v.type, (v.type,))[0]
@@ -99,9 +99,7 @@ class Fmu3Component(FmuComponent):
         fmu = self._load(signatures_cached(FMU3Slave))
 
         def log_message(environment, status, category, message):
-            labels = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal"}
-            self._log.append(f"[{labels.get(status, status)}] {message.decode(errors='replace') if message else ''}")
-            del self._log[:-LOG_LIMIT]
+            self._log_message(status, message)
 
         self._call("instantiate", lambda: fmu.instantiate(loggingOn=True, logMessage=log_message))
         self._fmu = fmu

@@ -59,7 +59,7 @@ def expanded_start(start: dict, component: Component) -> dict:
     """Start values with each whole-array value (a list, nested for more dimensions, in
     row-major order) spread over the array's elements ``name[i]``, ``name[i,j]``; anything
     else as given (a list of the wrong length stays whole, for the check to name)."""
-    arrays = getattr(component, "arrays", {})
+    arrays = component.arrays
     expanded = {}
     for name, value in start.items():
         if name in arrays and isinstance(value, (list, tuple)) and len(flat_items(value)) == len(arrays[name][1]):
@@ -82,7 +82,7 @@ def check_start_values(system: SystemSpec, components: dict[str, Component]) -> 
         component = components[spec.name]
         variables = component.variables
         for name, value in expanded_start(spec.start, component).items():
-            if name in getattr(component, "structural", ()):
+            if name in component.structural:
                 problems.append(f"{system.origin(f'start:{spec.name}.{name}', system.source)}: {spec.name}.{name} fixes the "
                                 f"size of an array; changing it is not supported (arrays keep the dimensions of the "
                                 f"model description)")
@@ -117,7 +117,7 @@ _INTEGER_RANGES = {"Int8": (-2**7, 2**7 - 1), "UInt8": (0, 2**8 - 1), "Int16": (
 
 def _integer_type(component: Component, name: str) -> str:
     """The FMI integer type of a variable: FMI 3's own (an enumeration is Int64), FMI 2's Int32."""
-    kind = getattr(component, "fmi3_types", {}).get(name)
+    kind = component.fmi3_types.get(name)
     if kind is None:
         return "Int32"
     return "Int64" if kind == "Enumeration" else kind
@@ -135,8 +135,9 @@ def expand_array_connections(system: SystemSpec, components: dict[str, Component
 
     connections, changed = [], False
     for connection in system.connections:
-        out = getattr(components.get(connection.source_instance), "arrays", {}).get(connection.source_variable)
-        into = getattr(components.get(connection.target_instance), "arrays", {}).get(connection.target_variable)
+        source, target = components.get(connection.source_instance), components.get(connection.target_instance)
+        out = source.arrays.get(connection.source_variable) if source is not None else None
+        into = target.arrays.get(connection.target_variable) if target is not None else None
         if out is None or into is None or out[0] != into[0]:
             connections.append(connection)
             continue
