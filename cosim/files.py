@@ -14,21 +14,26 @@ import numpy as np
 
 from toolchain.atomic import replace_atomically, write_atomically
 
-__all__ = ["write_atomically", "write_csv_atomically", "save_figure", "replace_atomically"]
+__all__ = ["write_atomically", "write_csv_atomically", "figure_png", "save_figure", "replace_atomically"]
 
 
-def save_figure(figure, path: str | os.PathLike) -> Path:
-    """Lay out a finished matplotlib figure, save it as PNG atomically (see
-    :func:`write_atomically`) and close it; returns the path written."""
+def figure_png(figure) -> bytes:
+    """Lay out a finished matplotlib figure, render it as PNG and close it; returns the bytes."""
     import matplotlib.pyplot as plt
 
     try:
         figure.tight_layout()
         buffer = io.BytesIO()
         figure.savefig(buffer, dpi=110, format="png")
-        return write_atomically(path, buffer.getvalue())
+        return buffer.getvalue()
     finally:
         plt.close(figure)
+
+
+def save_figure(figure, path: str | os.PathLike) -> Path:
+    """Lay out a finished matplotlib figure, save it as PNG atomically (see
+    :func:`write_atomically`) and close it; returns the path written."""
+    return write_atomically(path, figure_png(figure))
 
 
 def _by_python(values: np.ndarray) -> np.ndarray:

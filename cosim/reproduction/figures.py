@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cosim.files import save_figure
+from cosim.files import figure_png, write_atomically
 from cosim.hopper.controllers import law_name
 
-__all__ = ["write_figures", "FIGURES"]
+__all__ = ["write_figures", "render_figures", "FIGURES"]
 
 FIGURES = {
     "drop": ("fig6_1_drop_com.png", "fig6_2_drop_toe_force.png", "fig6_3_drop_motor.png"),
@@ -31,7 +31,13 @@ _COLORS = ("tab:red", "tab:green", "tab:purple", "tab:orange")
 
 
 def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controllers=("force",)) -> list[Path]:
-    """Write the PNG figures into ``out_dir``; returns their paths.
+    """Write the PNG figures into ``out_dir`` (see :func:`render_figures`); returns their paths."""
+    return [write_atomically(Path(out_dir) / name, png) for name, png in render_figures(runs, nominal, step_size, controllers).items()]
+
+
+def render_figures(runs: dict, nominal, step_size: float, controllers=("force",)) -> dict[str, bytes]:
+    """The PNG figures, by file name, in memory (the reproduction renders them while its sweeps
+    run and writes them with its other files at the end).
 
     Parameters
     ----------
@@ -49,7 +55,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controll
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    written = []
+    written = {}
     label = f"co-sim, h = {1e3 * step_size:g} ms"
     colors = dict(zip(controllers, _COLORS))
     for scenario in ("drop", "soft"):
@@ -71,7 +77,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controll
         axis.set(xlabel="time [s]", ylabel="height [cm]", title=f"Centre-of-mass trajectories, {_TITLES[scenario]}")
         _legend_below(axis)
         axis.grid(alpha=0.3)
-        written.append(save_figure(figure, out_dir / com_name))
+        written[com_name] = figure_png(figure)
 
         figure, axis = plt.subplots(figsize=(9, 4.6))
         axis.plot(t, f_desired, "k--", lw=1, label="desired (ideal passive hopper)")
@@ -84,7 +90,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controll
         axis.set(xlabel="time [s]", ylabel="toe force [N]", title=f"Toe-force profiles, {_TITLES[scenario]}")
         _legend_below(axis)
         axis.grid(alpha=0.3)
-        written.append(save_figure(figure, out_dir / force_name))
+        written[force_name] = figure_png(figure)
 
         panels = [
             ("plant.applied_motor_torque", 1.0, "torque [N.m]"),
@@ -104,7 +110,7 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controll
         _legend_below(axes[-1], axes[0])
         axes[0].set_title(f"Force-controlled motor, {_TITLES[scenario]}")
         axes[-1].set_xlabel("time [s]")
-        written.append(save_figure(figure, out_dir / motor_name))
+        written[motor_name] = figure_png(figure)
 
     passive = runs["undisturbed", "passive", "cosim"]
     figure, axes = plt.subplots(2, 1, figsize=(9, 6.4), sharex=True)
@@ -119,5 +125,5 @@ def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controll
     _legend_below(axes[1], axes[0])
     for axis in axes:
         axis.grid(alpha=0.3)
-    written.append(save_figure(figure, out_dir / FIGURES["undisturbed"][0]))
+    written[FIGURES["undisturbed"][0]] = figure_png(figure)
     return written

@@ -27,11 +27,20 @@ from cosim.errors import SystemDescriptionError, did_you_mean
 from cosim.files import write_atomically
 from cosim.hopper.scenarios import DISTURBANCES
 from cosim.hopper.systems import prepare_system
-from cosim.reproduction.figures import write_figures
+from cosim.reproduction.figures import render_figures
 from cosim.reproduction.report import render_report
 from cosim.reproduction.targets import evaluate_targets, largest_rejecting_step, physical_limits, step_point
 from cosim.studies.executors import LocalExecutor, Progress
-from cosim.studies.gains import SWEEP_OPTIONS, ReferenceJob, gain_sweep, inertia_sweep, run_reference_job
+from cosim.studies.gains import (
+    SWEEP_OPTIONS,
+    ReferenceJob,
+    best_point,
+    gain_settings,
+    inertia_settings,
+    run_reference_job,
+    sweep_jobs,
+    sweep_points,
+)
 
 __all__ = ["reproduce", "check_controllers", "FORCE_BANDWIDTHS", "RETRACT_BANDWIDTHS", "INERTIAS", "FORCE_CONTROLLERS",
            "PREDICTIVE_FORCE_BANDWIDTHS", "PREDICTIVE_COM_BANDWIDTHS", "STEP_SIZES"]
@@ -100,6 +109,31 @@ def _cosim_runs(controller: str, step_size: float, build_dir, nominal, limit) ->
     return runs
 
 
+def _job_cost(job: ReferenceJob) -> int:
+    """How long a reference run takes, as a rank: the predictive law's (sampled and held every
+    step, about 0.5 s) over the thesis law's (0.1 s) over the passive hopper's; the tighter
+    tolerance of the main runs over the sweeps'. For ordering only."""
+    return 10 * {"predictive": 2, "force": 1}.get(job.controller, 0) + (job.options.rtol < SWEEP_OPTIONS.rtol)
+
+
+def _sweep_plans(sweep: bool, full_sweep: bool, thesis, predictive, force_hz: float, retract_hz: float,
+                 predictive_defaults, sweep_options) -> dict:
+    """The reference sweeps of a reproduction: ``{key: (settings, controller, options)}``."""
+    plans = {}
+    if sweep and thesis:
+        plans["gains"] = (gain_settings(list(FORCE_BANDWIDTHS), list(RETRACT_BANDWIDTHS)), "force", SWEEP_OPTIONS)
+        plans["inertias"] = (inertia_settings(list(INERTIAS), force_hz, retract_hz), "force", SWEEP_OPTIONS)
+        for inertia in INERTIAS if full_sweep else ():
+            if inertia != 1.0:
+                plans["best", inertia] = (gain_settings(list(FORCE_BANDWIDTHS), [retract_hz], inertia), "force", SWEEP_OPTIONS)
+    if sweep and predictive:
+        plans["predictive gains"] = (gain_settings(list(PREDICTIVE_FORCE_BANDWIDTHS), list(PREDICTIVE_COM_BANDWIDTHS)),
+                                     "predictive", sweep_options)
+        plans["predictive inertias"] = (inertia_settings(list(INERTIAS), predictive_defaults.force_bandwidth,
+                                                         predictive_defaults.com_bandwidth), "predictive", sweep_options)
+    return plans
+
+
 def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = None, processes: int | None = None,
               sweep: bool = True, full_sweep: bool = False, log=print, progress: Progress | None = None,
               controllers=FORCE_CONTROLLERS) -> dict:
@@ -131,13 +165,19 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     jobs = [ReferenceJob(s, kind, options=options) for s in SCENARIOS for kind in kinds_run]
     nominal = defaults.nominal()
     limit = defaults.motor_torque_limit
-    # Reference runs and sweeps go to worker processes while the FMUs run here.
+    plans = _sweep_plans(sweep, full_sweep, thesis, predictive, force_hz, retract_hz, predictive_defaults, sweep_options)
+    plan_jobs = {key: sweep_jobs(settings, controller, plan_options) for key, (settings, controller, plan_options) in plans.items()}
+    # Every distinct reference run once (the sweeps share their passive runs, and each inertia
+    # sweep's point at 1 kg.m2 is a point of its gain grid when the bandwidths are the same), all
+    # submitted now so that the two workers are never idle between stages. The longest first:
+    # the runs the figures need, then the predictive law's (sampled every step), then the rest.
+    sweep_runs = sorted(dict.fromkeys(job for found in plan_jobs.values() for job in found), key=_job_cost, reverse=True)
     pool = LocalExecutor(None, processes)
-    pool.progress = progress
-    sweep_data = predictive_sweeps = None
     step_sweeps: dict[str, list] = {}
     try:
-        pending = [pool.submit(run_reference_job, job) for job in jobs]
+        pending = {job: pool.submit(run_reference_job, job) for job in sorted(jobs, key=_job_cost, reverse=True)}
+        pending_sweeps = {job: pool.submit(run_reference_job, job) for job in sweep_runs}
+        # The co-simulation runs here while the workers run the reference.
         by_controller = {name: _cosim_runs(name, step_size, build_dir, nominal, limit) for name in names}
         log(f"co-simulation: {3 * len(names)} runs at h = {step_size:g} s ({time.perf_counter() - started:.1f} s)")
         steps = STEP_SIZES if sweep else (TARGET_STEP,) if predictive else ()
@@ -146,30 +186,30 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
                                  for h in steps]
         if step_sweeps:
             log(f"step sizes: {sum(len(v) for v in step_sweeps.values())} x 3 runs ({time.perf_counter() - started:.1f} s)")
-        outcomes = [f.result() for f in pending]
+        outcomes = [pending[job].result() for job in jobs]
         log(f"reference: {len(jobs)} runs ({time.perf_counter() - started:.1f} s)")
-        if sweep and thesis:
-            points, best = gain_sweep(list(FORCE_BANDWIDTHS), list(RETRACT_BANDWIDTHS), executor=pool)
-            inertias = inertia_sweep(list(INERTIAS), force_hz, retract_hz, executor=pool)
-            inertia_best = []
-            for inertia in INERTIAS if full_sweep else ():
-                top = best if inertia == 1.0 else gain_sweep(list(FORCE_BANDWIDTHS), [retract_hz], inertia, pool)[1]
-                inertia_best.append((inertia, top))
-            sweep_data = (points, best, inertias, inertia_best)
-            log(f"sweeps, thesis law: {len(points)} gain settings, {len(INERTIAS)} inertias ({time.perf_counter() - started:.1f} s)")
-        if sweep and predictive:
-            points, best = gain_sweep(list(PREDICTIVE_FORCE_BANDWIDTHS), list(PREDICTIVE_COM_BANDWIDTHS), executor=pool,
-                                      controller="predictive", options=sweep_options)
-            inertias = inertia_sweep(list(INERTIAS), predictive_defaults.force_bandwidth, predictive_defaults.com_bandwidth,
-                                     executor=pool, controller="predictive", options=sweep_options)
-            predictive_sweeps = (points, best, inertias)
-            log(f"sweeps, predictive law: {len(points)} settings, {len(INERTIAS)} inertias ({time.perf_counter() - started:.1f} s)")
+        reference_by_kind = {(job.scenario, job.controller): outcome for job, outcome in zip(jobs, outcomes)}
+        cosim = {(s, name): by_controller[name][s][0] for name in names for s in SCENARIOS}
+        reference = {(s, name): reference_by_kind[s, kinds[name]][0] for name in names for s in SCENARIOS}
+        # Drawn while the sweeps run; written with the other files at the end.
+        figures = render_figures({**{(s, c, "cosim"): r for (s, c), r in cosim.items()},
+                                  **{(s, c, "reference"): r for (s, c), r in reference.items()}}, nominal, step_size, controllers)
+        pool.progress = progress
+        done = dict(zip(pending_sweeps, pool.gather(list(pending_sweeps.values()))))
     finally:
         pool.close()
-    reference_by_kind = {(job.scenario, job.controller): outcome for job, outcome in zip(jobs, outcomes)}
-    cosim = {(s, name): by_controller[name][s][0] for name in names for s in SCENARIOS}
+    points = {key: sweep_points(plans[key][0], [done[job] for job in found], plans[key][1]) for key, found in plan_jobs.items()}
+    sweep_data = predictive_sweeps = None
+    if "gains" in points:
+        best = best_point(points["gains"])
+        inertia_best = [(inertia, best if inertia == 1.0 else best_point(points["best", inertia])) for inertia in INERTIAS if full_sweep]
+        sweep_data = (points["gains"], best, points["inertias"], inertia_best)
+        log(f"sweeps, thesis law: {len(points['gains'])} gain settings, {len(INERTIAS)} inertias ({time.perf_counter() - started:.1f} s)")
+    if "predictive gains" in points:
+        predictive_sweeps = (points["predictive gains"], best_point(points["predictive gains"]), points["predictive inertias"])
+        log(f"sweeps, predictive law: {len(points['predictive gains'])} settings, {len(INERTIAS)} inertias "
+            f"({time.perf_counter() - started:.1f} s)")
     cosim_metrics = {(s, name): by_controller[name][s][1] for name in names for s in SCENARIOS}
-    reference = {(s, name): reference_by_kind[s, kinds[name]][0] for name in names for s in SCENARIOS}
     reference_metrics = {(s, name): reference_by_kind[s, kinds[name]][1] for name in names for s in SCENARIOS}
 
     amplitude = nominal.initial_body_height - nominal.minimum_body_height
@@ -183,9 +223,6 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
                                      amplitude, peak_energy, nominal.initial_body_height, name),
         }
 
-    figures = write_figures(out_dir, {**{(s, c, "cosim"): r for (s, c), r in cosim.items()},
-                                      **{(s, c, "reference"): r for (s, c), r in reference.items()}}, nominal, step_size,
-                            controllers)
     comparison = {
         f"{s}/{c}": {**trajectory_errors(cosim[s, c], reference[s, c]), **_event_errors(cosim_metrics[s, c], reference_metrics[s, c])}
         for s in SCENARIOS for c in names
@@ -242,6 +279,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
         limits = physical_limits(cosim["drop", predictive], cosim_metrics["drop", predictive], nominal, predictive_defaults)
         data["targets"] = {"controller": predictive, "compared_with": thesis, "step_size": step_size, "target_step": TARGET_STEP,
                            "rows": [asdict(t) for t in targets], "physical_limits": limits}
+    figures = [write_atomically(out_dir / name, png) for name, png in figures.items()]
     write_atomically(out_dir / "metrics.json", json.dumps(_clean(data), indent=1))
     elapsed = time.perf_counter() - started
     write_atomically(out_dir / "report.md", render_report(data, claims, sweep_data, predictive_sweeps, step_points, targets, figures, elapsed))

@@ -105,6 +105,16 @@ class SweepExecutor(ABC):
         """One task, started now (at once on workers, else when its result is asked for);
         returns an object whose ``result()`` gives what ``function`` returned."""
 
+    def gather(self, futures: list) -> list:
+        """The results of ``futures`` (each from :meth:`submit`), in their order; ``progress``
+        is told of each as it finishes. Work submitted up front this way keeps the workers busy
+        across what would otherwise be separate maps, each ending with idle workers."""
+        results = []
+        for future in futures:
+            results.append(future.result())
+            self._report(len(results), len(futures), results[-1])
+        return results
+
     def close(self) -> None:
         """Release workers."""
 
@@ -154,6 +164,18 @@ class LocalExecutor(SweepExecutor):
         if self._pool is not None:
             return self._pool.submit(_call_with_installed_bundle, function, task)
         return _Deferred(lambda: function(task, install_bundle(self.bundle)))
+
+    def gather(self, futures: list) -> list:
+        if self._pool is None:
+            return super().gather(futures)
+        try:
+            for done, future in enumerate(as_completed(futures), 1):
+                self._report(done, len(futures), future.result())
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+        return [future.result() for future in futures]
 
     def close(self) -> None:
         if self._pool is not None:

@@ -20,7 +20,8 @@ from cosim.analysis.metrics import RunMetrics, compute_metrics
 from cosim.analysis.reference import ReferenceOptions, simulate_reference
 from cosim.studies.executors import LocalExecutor, SweepExecutor, default_processes
 
-__all__ = ["ReferenceJob", "run_reference_job", "run_jobs", "SweepPoint", "gain_sweep", "inertia_sweep", "SWEEP_OPTIONS"]
+__all__ = ["ReferenceJob", "run_reference_job", "run_jobs", "SweepPoint", "gain_sweep", "inertia_sweep", "SWEEP_OPTIONS",
+           "gain_settings", "inertia_settings", "sweep_jobs", "sweep_points", "best_point"]
 
 SWEEP_OPTIONS = ReferenceOptions(rtol=1e-6, atol=1e-8, sample_interval=5e-4)
 
@@ -89,16 +90,38 @@ class SweepPoint:
         return self.drop.motor_positive_work + self.soft.motor_positive_work
 
 
-def _points(settings: list[tuple[float, float, float]], executor: SweepExecutor | None, controller: str = "force",
-            options: ReferenceOptions = SWEEP_OPTIONS) -> list[SweepPoint]:
-    jobs = []
-    for scenario in ("drop", "soft"):
-        jobs.append(ReferenceJob(scenario, "passive", options=options, keep_result=False))
+Setting = tuple[float, float, float]  # (first bandwidth [Hz], second bandwidth [Hz], reflected inertia [kg.m2])
+
+
+def gain_settings(force_bandwidths: list[float], retract_bandwidths: list[float], inertia: float = 1.0) -> list[Setting]:
+    """The points of a bandwidth grid at one reflected inertia."""
+    return [(f, r, inertia) for f in force_bandwidths for r in retract_bandwidths]
+
+
+def inertia_settings(inertias: list[float], force_hz: float, retract_hz: float) -> list[Setting]:
+    """The points of a reflected-inertia sweep at fixed bandwidths."""
+    return [(force_hz, retract_hz, inertia) for inertia in inertias]
+
+
+def sweep_jobs(settings: list[Setting], controller: str = "force", options: ReferenceOptions = SWEEP_OPTIONS) -> list[ReferenceJob]:
+    """The reference runs a sweep needs, in the order :func:`sweep_points` reads them: the
+    passive hopper on the drop and the soft ground, then each setting's drop and soft run.
+    Jobs are equal when their runs are, so sweeps that share runs can run them once."""
+    jobs = [ReferenceJob(scenario, "passive", options=options, keep_result=False) for scenario in ("drop", "soft")]
     for force_hz, retract_hz, inertia in settings:
         assignments = (f"plant.reflected_inertia={inertia}", f"controller.reflected_inertia={inertia}")
         for scenario in ("drop", "soft"):
             jobs.append(ReferenceJob(scenario, controller, assignments, (force_hz, retract_hz), options, False))
-    outcomes = run_jobs(jobs, executor)
+    return jobs
+
+
+def _points(settings: list[Setting], executor: SweepExecutor | None, controller: str = "force",
+            options: ReferenceOptions = SWEEP_OPTIONS) -> list[SweepPoint]:
+    return sweep_points(settings, run_jobs(sweep_jobs(settings, controller, options), executor), controller)
+
+
+def sweep_points(settings: list[Setting], outcomes: list, controller: str = "force") -> list[SweepPoint]:
+    """The sweep's points from the outcomes of its :func:`sweep_jobs`, in that order."""
     passive = {"drop": outcomes[0][1], "soft": outcomes[1][1]}  # a locked motor does not see the inertia
     nominal = reference_case("drop", "passive").nominal
     points = []
@@ -118,10 +141,13 @@ def gain_sweep(force_bandwidths: list[float], retract_bandwidths: list[float], i
     """A grid of the two bandwidths [Hz] (thesis law: critically damped gains of the force and
     retract loops; ``controller="predictive"``: its force and CoM loops); returns all points
     and the best (lowest score, then least positive motor work)."""
-    settings = [(f, r, inertia) for f in force_bandwidths for r in retract_bandwidths]
-    points = _points(settings, executor, controller, options)
-    best = min(points, key=lambda p: (round(p.score, 6), p.motor_work))
-    return points, best
+    points = _points(gain_settings(force_bandwidths, retract_bandwidths, inertia), executor, controller, options)
+    return points, best_point(points)
+
+
+def best_point(points: list[SweepPoint]) -> SweepPoint:
+    """The lowest score, then the least positive motor work."""
+    return min(points, key=lambda p: (round(p.score, 6), p.motor_work))
 
 
 def inertia_sweep(inertias: list[float], force_hz: float, retract_hz: float, executor: SweepExecutor | None = None,
@@ -129,4 +155,4 @@ def inertia_sweep(inertias: list[float], force_hz: float, retract_hz: float, exe
     """Drop and soft at each reflected inertia [kg.m2], at the given bandwidths: the thesis
     law's gains critically damped on its J (so the loop dynamics are the same and only the
     motor's mass changes); the predictive law predicts with the J it is given."""
-    return _points([(force_hz, retract_hz, inertia) for inertia in inertias], executor, controller, options)
+    return _points(inertia_settings(inertias, force_hz, retract_hz), executor, controller, options)

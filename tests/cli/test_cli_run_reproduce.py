@@ -51,19 +51,19 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys
     import cosim.reproduction.figures as figures
 
     overlaps = []
-    real_save = figures.save_figure
+    real_render = figures.figure_png
 
-    def checked_save(figure, path):
-        # Laid out as save_figure lays it out, no legend may cover any axes' plotting area.
+    def checked_render(figure):
+        # Laid out as figure_png lays it out, no legend may cover any axes' plotting area.
         figure.tight_layout()
         renderer = figure.canvas.get_renderer()
         for legend in (a.get_legend() for a in figure.axes):
             if legend is not None:
                 box = legend.get_window_extent(renderer)
-                overlaps.extend(path.name for a in figure.axes if box.overlaps(a.get_window_extent(renderer)))
-        return real_save(figure, path)
+                overlaps.extend(figure.axes[0].get_title() for a in figure.axes if box.overlaps(a.get_window_extent(renderer)))
+        return real_render(figure)
 
-    monkeypatch.setattr(figures, "save_figure", checked_save)
+    monkeypatch.setattr(figures, "figure_png", checked_render)
     out = tmp_path / "reproduction"
     assert main(["reproduce", "--out-dir", str(out)]) == 0
     assert overlaps == []
