@@ -12,17 +12,8 @@ __all__ = ["Fmu2Component", "FmuComponent", "LOG_LIMIT"]
 
 
 class Fmu2Component(FmuBase):
-    """An FMI 2.0 co-simulation FMU, driven through fmpy's low-level calls.
-
-    Parameters
-    ----------
-    name : str
-        Instance name.
-    path : Path
-        The FMU file.
-    description : fmpy ModelDescription, optional
-        Its parsed model description (read from ``path`` when not given).
-    """
+    """An FMI 2.0 co-simulation FMU, driven through fmpy's low-level calls (parameters as
+    :class:`~cosim.fmi.fmu_base.FmuBase`)."""
 
     _VERSION, _DO_STEP = 2, "fmi2DoStep"
     # Element types of the compiled pass's buffers, by the master's group of an FMI 2 variable.

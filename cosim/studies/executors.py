@@ -150,15 +150,7 @@ class LocalExecutor(SweepExecutor):
                 results.append(function(task, folder))
                 self._report(len(results), len(tasks), results[-1])
             return results
-        futures = [self._pool.submit(_call_with_installed_bundle, function, task) for task in tasks]
-        try:
-            for done, future in enumerate(as_completed(futures), 1):
-                self._report(done, len(tasks), future.result())
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
-        return [future.result() for future in futures]
+        return self.gather([self._pool.submit(_call_with_installed_bundle, function, task) for task in tasks])
 
     def submit(self, function: Callable, task):
         if self._pool is not None:
