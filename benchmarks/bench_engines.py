@@ -4,7 +4,9 @@ and libcosim (libcosimpy), in one run; best of 3 each, with the ratios.
 Ours: the master alone in both couplings, and what ``hopper-cosim run --system SSP --output
 x.csv`` does (load, run, write the CSV), in process and as the command itself in a fresh
 process (interpreter start and imports included). ecos and libcosim step the SSP with no output
-at all (what they do fastest), in process and, for ecos, in a fresh process too. ecospy needs
+at all (what they do fastest), in process and, for ecos, in a fresh process too; the ecos
+command line (the native C++ program in the ecospy wheel) runs the SSP in a bare environment,
+its FMUs stepped in parallel threads and in one thread, with its CSV and without. ecospy needs
 the Debian package libtbb12.
 
     python benchmarks/bench_engines.py
@@ -57,11 +59,23 @@ def libcosim(ssp: Path) -> None:
     execution.simulate_until(int(round(STOP * 1e9)))
 
 
-def in_a_fresh_process(command: list[str], folder: Path) -> float:
+def in_a_fresh_process(command: list[str], folder: Path, environment: dict | None = None) -> float:
     """Wall time [s] of one command, interpreter start included."""
     started = time.perf_counter()
-    subprocess.run(command, cwd=folder, check=True, capture_output=True)
+    subprocess.run(command, cwd=folder, check=True, capture_output=True, env=environment)
     return time.perf_counter() - started
+
+
+def ecos_cli(folder: Path) -> Path | None:
+    """The ecos command line from the ecospy wheel, with its execute bits (the wheel drops them)."""
+    try:
+        import ecospy
+    except (ImportError, OSError):
+        return None
+    for name in ("ecos", "proxyfmu", "libecosc.so"):
+        shutil.copy2(Path(ecospy.__file__).parent / "binaries" / name, folder / name)
+        os.chmod(folder / name, 0o755)
+    return folder / "ecos"
 
 
 _ECOS_SCRIPT = f"""
@@ -97,6 +111,17 @@ def main() -> None:
                 times[name] = best_of(lambda: engine(ssp), 3)
             except (ImportError, OSError) as error:
                 print(f"{name}: not available ({error})")
+        cli = ecos_cli(folder)
+        if cli is not None:
+            bare = {"PATH": "/usr/bin:/bin", "HOME": str(folder), "TMPDIR": str(folder)}
+            base = [str(cli), "simulate", "--path", str(ssp), "--stepSize", repr(STEP), "--stopTime", repr(STOP),
+                    "--parameterSet", PARAMETER_SET]
+            for label, options in (("threads", []), ("one thread", ["--noParallel"])):
+                for output, more in (("its CSV", []), ("no output", ["--noCsv"])):
+                    command = base + options + more
+                    in_a_fresh_process(command, folder, bare)
+                    times[f"ecos command line, bare environment, {label}, {output}"] = min(
+                        in_a_fresh_process(command, folder, bare) for _ in range(3))
         if "ecos (ecospy), no output" in times:
             ecos_command = [sys.executable, "-c", _ECOS_SCRIPT, str(ssp)]
             times["ecos (ecospy), no output (a fresh process)"] = min(in_a_fresh_process(ecos_command, folder) for _ in range(3))

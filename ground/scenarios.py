@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from .schedule import GroundChange, GroundSchedule, GroundSurface
 
 __all__ = ["SCENARIOS", "DISTURBANCES", "SCENARIO_NAMES", "scenario", "undisturbed", "drop", "soft", "random_terrain"]
@@ -82,6 +80,8 @@ def random_terrain(
     for name, (low, high) in (("height_range", height_range), ("compliance_range", compliance_range)):
         if not low <= high:
             raise ValueError(f"random_terrain.{name} must be (low, high) with low <= high, got {(low, high)!r}")
+    import numpy as np  # here: the other scenarios, and so an FMU that runs only those, need no numpy
+
     rng = np.random.default_rng(seed)
     heights = rng.uniform(height_range[0], height_range[1], size=hops)
     compliances = rng.uniform(compliance_range[0], compliance_range[1], size=hops)

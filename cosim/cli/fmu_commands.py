@@ -99,15 +99,16 @@ def host_check_command(args: argparse.Namespace) -> int:
             print(f"{name}: cannot check: {error}")
             status = EXIT_FAILED
             continue
-        if check.loads:
-            print(f"{name}: loads in a native host")
+        if check.steps:
+            print(f"{name}: loads and steps in a native host (bare environment)")
             continue
-        print(f"{name}: fails in a native host: {check.plain}")
-        if is_missing_python_symbol(check.plain):
+        status = EXIT_FAILED
+        print(f"{name}: fails in a native host (bare environment): {check.outcome}")
+        for line in check.log[-5:]:
+            print(f"{name}:   logged: {line}")
+        if is_missing_python_symbol(check.outcome):
             hint = True
-            print(f"{name}: with libpython preloaded: {'loads' if check.loads_with_preload else check.preloaded}")
-        if not check.loads_with_preload:
-            status = EXIT_FAILED
+            print(f"{name}: with libpython preloaded: {'steps' if check.steps_with_preload else check.preloaded}")
     if hint:
         print(f"hint: {native_host_hint()}")
     return EXIT_BAD_INPUT if missing else status

@@ -43,6 +43,8 @@ class FmuSpec:
     module: str
     package: str
     kind: str = "python"
+    needs: tuple[str, ...] = ()
+    """Python packages the FMU imports besides what it carries (found where the build found them)."""
 
     @property
     def script(self) -> Path:
@@ -56,14 +58,14 @@ class FmuSpec:
         if self.kind in ("c", "c3"):
             return files + c_sources()
         package = ROOT / self.package
-        files += [self.script, PACKAGING_DIR / "python_fmu.py"]
+        files += [self.script, PACKAGING_DIR / "python_fmu.py", PACKAGING_DIR / "python_host.py", C_DIR / "python_loader.c"]
         files += sorted(p for p in package.rglob("*.py") if "__pycache__" not in p.parts)
         return files
 
 
 FMUS = (
     FmuSpec("HopperPlant", "hopper_plant_fmu", "plant"),
-    FmuSpec("Ground", "ground_fmu", "ground"),
+    FmuSpec("Ground", "ground_fmu", "ground", needs=("numpy",)),  # numpy for the random terrain only
     FmuSpec("ForceController", "force_controller_fmu", "controller"),
     FmuSpec("PredictiveController", "predictive_controller_fmu", "controller"),
     FmuSpec("ForceControllerC", "force_controller_fmu", "controller", kind="c"),
@@ -72,10 +74,15 @@ FMUS = (
 
 
 def source_digest(spec: FmuSpec) -> str:
-    """SHA-256 over the sources of one FMU and the pythonfmu version."""
+    """SHA-256 over the sources of one FMU, the pythonfmu version and, for a Python FMU, the
+    record of the Python it is built for (another Python makes another FMU)."""
     import pythonfmu
 
     digest = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
+    if spec.kind == "python":
+        from fmus.packaging.python_host import host_record
+
+        digest.update(host_record(spec.needs).encode())
     for path in spec.sources:
         digest.update(path.relative_to(ROOT).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
     return digest.hexdigest()

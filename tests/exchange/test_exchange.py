@@ -144,14 +144,20 @@ def test_an_archive_without_ssd_is_refused(tmp_path):
         load_ssp(path)
 
 
-def test_host_check_explains_what_a_native_engine_needs(built_fmus, capsys):
-    assert main(["host-check", *(str(built_fmus[name]) for name in ("HopperPlant", "ForceControllerC", "ForceControllerC3"))]) == 0
+def test_host_check_steps_every_built_fmu_in_a_bare_native_host(built_fmus, capsys):
+    assert main(["host-check", *map(str, built_fmus.values())]) == 0
     out = capsys.readouterr().out
-    assert "ForceControllerC3.fmu: loads in a native host" in out  # FMI 3's binaries/x86_64-linux
-    assert "HopperPlant.fmu: fails in a native host" in out and "undefined symbol" in out
-    assert "with libpython preloaded: loads" in out
-    assert "ForceControllerC.fmu: loads in a native host" in out
-    assert "hint: pythonfmu FMUs call into Python" in out and "LD_PRELOAD=" in out
+    for name in built_fmus:  # the Python ones, the C ones, FMI 3's binaries/x86_64-linux
+        assert f"{name}.fmu: loads and steps in a native host (bare environment)" in out, out
+
+
+def test_host_check_fails_a_pythonfmu_fmu_without_our_loader_and_says_what_it_needs(misbehaving_fmu, capsys):
+    # An FMU straight from pythonfmu, as another project would make it.
+    assert main(["host-check", str(misbehaving_fmu)]) == 1
+    out = capsys.readouterr().out
+    assert "fails in a native host (bare environment): cannot load:" in out and "undefined symbol" in out
+    assert "with libpython preloaded:" in out
+    assert "hint: pythonfmu FMUs made elsewhere call into Python" in out and "LD_PRELOAD=" in out
 
 
 def test_fmpy_simulates_the_c_controller_alone(built_fmus):

@@ -1,0 +1,112 @@
+"""Other tools' native programs run our FMUs in a bare environment: the ecos command-line
+simulator (C++, shipped in the ecospy wheel) runs the exported soft SSP and the one-FMU export,
+with its FMUs stepped in parallel threads and in one thread, and gives our Jacobi run's body
+height at every sample to the 6 decimals its CSV prints; the FMU Compliance Checker (built from
+../shared/tools/fmucheck) simulates each Python FMU 20 times in a row without an error."""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import stat
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from support.native import PYTHON_FMUS, bare_environment
+
+from cosim.engine.master import Master
+from cosim.hopper.systems import prepare_system
+from cosim.system.ssp import PARAMETER_SET, export_ssp
+
+STEP, STOP = 1e-3, 1.0
+FMUCHECK = Path(__file__).resolve().parents[3] / "shared" / "tools" / "fmucheck" / "build.sh"
+
+
+@pytest.fixture(scope="module")
+def ecos(tmp_path_factory) -> Path:
+    """The ecos CLI from the ecospy wheel, copied with its execute bits (the wheel drops them)."""
+    try:
+        import ecospy
+    except (ImportError, OSError) as error:
+        pytest.skip(f"ecospy cannot load ({error}); it needs the Debian package libtbb12, which .ci/run installs")
+    folder = tmp_path_factory.mktemp("ecos")
+    for name in ("ecos", "proxyfmu", "libecosc.so"):
+        shutil.copy2(Path(ecospy.__file__).parent / "binaries" / name, folder / name)
+        (folder / name).chmod((folder / name).stat().st_mode | stat.S_IXUSR)
+    return folder / "ecos"
+
+
+def _ecos_run(ecos: Path, model: Path, folder: Path, parallel: bool, *options: str) -> dict[str, np.ndarray]:
+    # TMPDIR only keeps ecos's SSP extraction in the test's folder (it leaves it behind); it
+    # plays no part in finding Python.
+    environment = {**bare_environment(folder), "TMPDIR": str(folder)}
+    command = [str(ecos), "simulate", "--path", str(model), "--stepSize", repr(STEP), "--stopTime", repr(STOP), *options]
+    done = subprocess.run(command + ([] if parallel else ["--noParallel"]), cwd=folder, env=environment,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    with open(folder / f"{model.stem}.csv") as stream:
+        rows = list(csv.reader(stream, skipinitialspace=True))
+    return {name: np.array([float(row[i]) for row in rows[1:]]) for i, name in enumerate(rows[0]) if name.endswith("[REAL]")}
+
+
+def _jacobi(system):
+    return Master(system.with_experiment(coupling="jacobi", stop=STOP)).run()
+
+
+def _same_to_the_printed_digits(theirs: np.ndarray, ours: np.ndarray) -> None:
+    # ecos prints %f: 6 decimals. Its clock sums floats, so it may stop one step short of STOP.
+    assert len(theirs) >= round(STOP / STEP) - 1
+    assert np.abs(theirs - ours[:len(theirs)]).max() <= 0.5e-6 + 1e-12
+
+
+@pytest.mark.parametrize("parallel", [True, False], ids=["threads", "one-thread"])
+def test_ecos_cli_runs_the_exported_soft_ssp(ecos, built_fmus, tmp_path, parallel):
+    build = next(iter(built_fmus.values())).parent
+    system = prepare_system("soft", "force", step_size=STEP)
+    ssp = export_ssp(system, tmp_path / "soft.ssp", build)
+    columns = _ecos_run(ecos, ssp, tmp_path, parallel, "--parameterSet", PARAMETER_SET)
+    ours = _jacobi(system)
+    # Row k of ecos's CSV is after its k-th step (its first row is the start).
+    _same_to_the_printed_digits(columns["plant::body_height[REAL]"], ours["plant.body_height"])
+
+
+@pytest.mark.parametrize("parallel", [True, False], ids=["threads", "one-thread"])
+def test_ecos_cli_runs_the_one_fmu_export(ecos, built_fmus, tmp_path, parallel):
+    from cosim.hopper.fmu_export import export_fmu
+
+    build = next(iter(built_fmus.values())).parent
+    system = prepare_system("soft", "force", step_size=STEP, coupling="jacobi")
+    fmu, _ = export_fmu(system, tmp_path / "Hopper.fmu", build)
+    columns = _ecos_run(ecos, fmu, tmp_path, parallel)
+    _same_to_the_printed_digits(columns["instance::plant.body_height[REAL]"], _jacobi(system)["plant.body_height"])
+
+
+@pytest.fixture(scope="module")
+def fmucheck(tmp_path_factory) -> Path:
+    if not FMUCHECK.exists():
+        pytest.skip(f"the FMU Compliance Checker's sources are not beside this clone ({FMUCHECK} is absent)")
+    folder = tmp_path_factory.mktemp("fmucheck") / "build"
+    # The system's tools first: fmpy's dependency on pip's cmake 4 puts one first on a
+    # virtualenv's PATH, and cmake 4 does not build the checker's old CMake project.
+    path = os.pathsep.join(["/usr/bin", "/bin", os.environ.get("PATH", "")])
+    done = subprocess.run(["bash", str(FMUCHECK), str(folder)], capture_output=True, text=True, timeout=900,
+                          env={**os.environ, "PATH": path})
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    return folder / "install" / "fmuCheck.linux64"
+
+
+@pytest.mark.parametrize("name", PYTHON_FMUS)
+def test_the_compliance_checker_simulates_each_python_fmu_20_times(fmucheck, built_fmus, name, tmp_path):
+    # Twenty in a row: an interpreter finalized at exit from freed memory crashed about half
+    # the runs of the ground before our loader (exit 134 after the results were written).
+    for run in range(20):
+        log, out = tmp_path / f"{run}.log", tmp_path / f"{run}.csv"
+        done = subprocess.run([str(fmucheck), "-h", repr(STEP), "-s", repr(STOP), "-o", str(out), "-e", str(log), str(built_fmus[name])],
+                              env=bare_environment(tmp_path), capture_output=True, text=True, timeout=120)
+        text = log.read_text()
+        assert done.returncode == 0, f"run {run}: exit {done.returncode}\n{text[-3000:]}"
+        assert "Simulation finished successfully" in text and "[ERROR]" not in text and "[FATAL]" not in text, text[-3000:]
+        assert float(out.read_text().splitlines()[-1].split(",")[0]) == pytest.approx(STOP), run  # it reached the stop time

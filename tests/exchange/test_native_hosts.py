@@ -1,0 +1,77 @@
+"""Our Python FMUs in a native host with a bare environment (no LD_PRELOAD, PYTHONPATH,
+PYTHONHOME or virtualenv): a plain C host of ours runs each one's FMI 2 calling sequence and
+gives fmpy's numbers, and every way of lacking the right Python is a logged message and a NULL
+instance, never a crash."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from support.native import PYTHON_FMUS, build_host, run_in_host, with_record
+
+
+@pytest.fixture(scope="module")
+def host(tmp_path_factory):
+    return build_host(tmp_path_factory.mktemp("host"))
+
+
+@pytest.mark.parametrize("name", PYTHON_FMUS)
+def test_each_python_fmu_runs_in_a_plain_c_host_with_fmpys_numbers(host, built_fmus, name, tmp_path):
+    from fmpy import simulate_fmu
+
+    done, columns = run_in_host(host, built_fmus[name], tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr
+    ours = np.loadtxt(io.StringIO(done.stdout), delimiter=",", ndmin=2)
+    theirs = simulate_fmu(str(built_fmus[name]), step_size=1e-3, output_interval=1e-3, stop_time=1.0, output=columns)
+    assert ours.shape == (1001, 1 + len(columns)) and len(theirs) == 1001
+    assert np.array_equal(ours[:, 0], theirs["time"])
+    for position, column in enumerate(columns, 1):
+        assert np.array_equal(ours[:, position], theirs[column].astype(float)), column
+
+
+def test_the_random_terrain_finds_numpy_where_the_build_found_it(host, built_fmus, tmp_path):
+    # Only the ground's random scenario imports numpy; the build recorded where it was.
+    import zipfile
+
+    record = zipfile.ZipFile(built_fmus["Ground"]).read("resources/python-host.txt").decode()
+    assert "modules=numpy" in record
+    done, _ = run_in_host(host, built_fmus["Ground"], tmp_path)
+    assert done.returncode == 0, done.stderr
+
+
+def _refused(host, fmu, tmp_path, environment=None):
+    from support.native import bare_environment
+
+    done, _ = run_in_host(host, fmu, tmp_path, environment={**bare_environment(tmp_path), **(environment or {})})
+    assert done.returncode == 3, (done.returncode, done.stderr)  # fmi2Instantiate returned NULL: no crash
+    assert "Traceback" not in done.stderr
+    return done.stderr
+
+
+def test_no_cpython_found_is_a_message_and_no_instance(host, built_fmus, tmp_path):
+    fmu = with_record(built_fmus["ForceController"], tmp_path / "Elsewhere.fmu",
+                      library="/nonexistent/lib/libpython3.11.so.1.0", soname="libpython3.99.so.1.0")
+    said = _refused(host, fmu, tmp_path)
+    assert "needs the CPython 3.11 shared library it was built with; not found" in said
+    assert "/nonexistent/lib/libpython3.11.so.1.0" in said and "set HOPPER_COSIM_LIBPYTHON" in said
+
+
+def test_a_library_the_user_names_must_exist(host, built_fmus, tmp_path):
+    said = _refused(host, built_fmus["ForceController"], tmp_path, {"HOPPER_COSIM_LIBPYTHON": "/nowhere/libpython3.11.so"})
+    assert "tried: /nowhere/libpython3.11.so;" in said
+
+
+def test_another_cpython_minor_version_is_a_message_and_no_instance(host, built_fmus, tmp_path):
+    # The FMU says it was built for 3.10; the CPython it finds is this one (3.11).
+    fmu = with_record(built_fmus["HopperPlant"], tmp_path / "Old.fmu", version="3.10")
+    said = _refused(host, fmu, tmp_path)
+    assert "is CPython 3.11" in said and "this FMU was built for CPython 3.10" in said and "HOPPER_COSIM_LIBPYTHON" in said
+
+
+def test_a_missing_package_is_a_message_and_no_instance(host, built_fmus, tmp_path):
+    fmu = with_record(built_fmus["Ground"], tmp_path / "Needy.fmu", modules="hopper_cosim_no_such_package")
+    said = _refused(host, fmu, tmp_path)
+    assert "needs the Python package hopper_cosim_no_such_package" in said and "HOPPER_COSIM_PYTHONPATH" in said
