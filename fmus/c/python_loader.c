@@ -225,15 +225,31 @@ static int check_modules(Python *py, const Recorded *recorded, char *why, size_t
     return 0;
 }
 
+/* With the interpreter lock held: the recorded folders and $HOPPER_COSIM_PYTHONPATH at the end
+ * of sys.path (each once), then the packages the FMU needs must import. 0, or -1 with the reason. */
+static int prepare_modules(Python *py, const Recorded *recorded, char *why, size_t size) {
+    static char code[3 * TEXT];
+    snprintf(code, sizeof code, "import sys\nsys.path.extend(p for p in [");
+    add_paths(code, sizeof code, recorded->paths);
+    add_paths(code, sizeof code, getenv("HOPPER_COSIM_PYTHONPATH"));
+    strncat(code, "] if p not in sys.path)\n", sizeof code - strlen(code) - 1);
+    if (py->RunSimpleString(code) != 0) {
+        snprintf(why, size, "setting up the module search path of the CPython in this process failed");
+        return -1;
+    }
+    return check_modules(py, recorded, why, size);
+}
+
 /* An interpreter in this process, started here if need be; 0, or -1 with the reason in 'why'. */
 static int ensure_python(const Recorded *recorded, char *why, size_t size) {
     Python py;
     if (bind_python(&py, RTLD_DEFAULT) == 0 && py.IsInitialized()) {
-        /* A Python host, or another FMU brought one in: use it as it is. */
+        /* A Python host, or another of our FMUs brought one in: use it, with this FMU's folders
+         * added (appended: a host's own packages come first). */
         int state = py.GILStateEnsure();
-        int found = check_modules(&py, recorded, why, size);
+        int prepared = prepare_modules(&py, recorded, why, size);
         py.GILStateRelease(state);
-        return found;
+        return prepared;
     }
     const char *given = getenv("HOPPER_COSIM_LIBPYTHON");
     const char *candidates[3] = {given && *given ? given : NULL, recorded->library[0] ? recorded->library : NULL,
@@ -280,15 +296,9 @@ static int ensure_python(const Recorded *recorded, char *why, size_t size) {
         snprintf(why, size, "CPython at %s did not initialize (home %s)", used, home ? home : "its default");
         return -1;
     }
-    static char code[3 * TEXT];
-    snprintf(code, sizeof code, "import sys\nsys.path.extend(p for p in [");
-    add_paths(code, sizeof code, recorded->paths);
-    add_paths(code, sizeof code, getenv("HOPPER_COSIM_PYTHONPATH"));
-    strncat(code, "] if p not in sys.path)\n", sizeof code - strlen(code) - 1);
-    int failed = py.RunSimpleString(code) != 0 || check_modules(&py, recorded, why, size) != 0;
-    if (failed && !why[0]) snprintf(why, size, "setting up the module search path of CPython at %s failed", used);
+    int prepared = prepare_modules(&py, recorded, why, size);
     py.SaveThread(); /* release the lock; pythonfmu takes it around every call, from any thread */
-    return failed ? -1 : 0;
+    return prepared;
 }
 
 /* pythonfmu's library beside this one (pythonfmu/<model>.so); 0, or -1 with the reason. */

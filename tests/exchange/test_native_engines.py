@@ -84,6 +84,33 @@ def test_ecos_cli_runs_the_one_fmu_export(ecos, built_fmus, tmp_path, parallel):
     _same_to_the_printed_digits(columns["instance::plant.body_height[REAL]"], _jacobi(system)["plant.body_height"])
 
 
+def test_an_fmu_after_the_first_finds_its_packages_too(ecos, built_fmus, tmp_path):
+    # The plant, first in the SSP, starts the interpreter; the ground comes second and must
+    # still get the folders its record names. Here it says it needs fmpy, which this
+    # virtualenv has and the base interpreter the FMUs run on does not.
+    import sys
+    import zipfile
+
+    from support.native import with_record
+
+    base = Path(sys.base_prefix) / "bin" / f"python{sys.version_info.major}.{sys.version_info.minor}"
+    if subprocess.run([str(base), "-c", "import fmpy"], capture_output=True).returncode == 0:
+        pytest.skip(f"{base} imports fmpy itself: it cannot show that the recorded folder is added")
+    build = next(iter(built_fmus.values())).parent
+    system = prepare_system("soft", "force", step_size=STEP)
+    exported = export_ssp(system, tmp_path / "exported.ssp", build)
+    ssp = tmp_path / "needy.ssp"
+    with zipfile.ZipFile(exported) as source, zipfile.ZipFile(ssp, "w") as copy:
+        for item in source.infolist():
+            data = source.read(item.filename)
+            if item.filename.endswith("_Ground.fmu"):
+                (tmp_path / "ground.fmu").write_bytes(data)
+                data = with_record(tmp_path / "ground.fmu", tmp_path / "needy.fmu", modules="numpy,fmpy").read_bytes()
+            copy.writestr(item, data)
+    columns = _ecos_run(ecos, ssp, tmp_path, False, "--parameterSet", PARAMETER_SET)
+    _same_to_the_printed_digits(columns["plant::body_height[REAL]"], _jacobi(system)["plant.body_height"])
+
+
 @pytest.fixture(scope="module")
 def fmucheck(tmp_path_factory) -> Path:
     if not FMUCHECK.exists():
