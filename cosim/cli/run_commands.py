@@ -100,7 +100,7 @@ def _keep_partial(result, path: Path) -> None:
     if len(result.time):
         result.complete = False
         result.save(path)
-        print(f"hopper-cosim: samples up to t = {result.time[-1]!r} s kept in {path} (marked incomplete)", file=sys.stderr)
+        print(f"hopper-cosim: samples up to t = {float(result.time[-1])!r} s kept in {path} (marked incomplete)", file=sys.stderr)
 
 
 def scenarios_command(args: argparse.Namespace) -> int:

@@ -2,6 +2,7 @@
 
 import math
 import os
+import re
 import signal
 import subprocess
 import time
@@ -52,6 +53,10 @@ def test_an_interrupted_run_keeps_its_samples_marked_incomplete(tmp_path, env):
     assert partial[0].startswith("# INCOMPLETE") and partial[1].startswith("time,")
     assert len(partial) > 10
     assert not list(tmp_path.glob("*.part"))
+    # A time is printed as a number, the one of the last sample kept.
+    kept = re.search(r"samples up to t = ([0-9.e-]+) s kept in", err)
+    assert kept and "np.float64" not in err, err
+    assert float(kept.group(1)) == float(partial[-1].split(",")[0])
 
 
 def test_csv_writer_replaces_atomically(tmp_path, monkeypatch):
