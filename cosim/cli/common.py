@@ -43,6 +43,8 @@ def add_system_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--step-size", type=positive_float, help="communication step [s] (default: the system's)")
     parser.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
     parser.add_argument("--coupling", choices=COUPLINGS, help="coupling scheme (default: the system's)")
+    parser.add_argument("--tolerance", type=positive_float,
+                        help="relative tolerance passed to every FMU at its setup (default: the system's, else each FMU's own default)")
     parser.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value (repeatable)")
     parser.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU (repeatable)")
 

@@ -165,7 +165,8 @@ class Master:
 
     # -- life cycle -------------------------------------------------------------------------
     def initialize(self) -> None:
-        """Instantiate, set start values, initialize, and settle the values at the start time."""
+        """Instantiate, set up the experiment, set start values, initialize, and settle the values
+        at the start time."""
         if self._initialized:
             raise RuntimeError("Master.initialize called twice")
         try:
@@ -174,11 +175,23 @@ class Master:
             self.close()
             raise
 
+    def tolerances(self) -> dict[str, float | None]:
+        """The relative tolerance passed to each component at its setup: its own in the system,
+        else the experiment's, else the FMU's default experiment's, else none."""
+        experiment = self.system.experiment.tolerance
+        return {spec.name: next((t for t in (spec.tolerance, experiment, self.components[spec.name].default_tolerance())
+                                 if t is not None), None) for spec in self.system.components}
+
     def _initialize(self) -> None:
         for spec in self.system.components:
             component = self.components[spec.name]
             component.instantiate()
             self._instantiated.append(component)
+        # As fmpy and libcosim do: the experiment first, then the start values (some tools' FMUs
+        # reset every variable to its default in fmi2SetupExperiment), then initialization mode.
+        tolerances = self.tolerances()
+        for spec in self.system.components:
+            self.components[spec.name].setup_experiment(self.start, self.stop, tolerances[spec.name])
         for spec in self.system.components:
             component = self.components[spec.name]
             start = expanded_start(spec.start, component)
@@ -191,8 +204,8 @@ class Master:
                     component.set_string(name, value)
                 elif groups[name] == "Binary":
                     component.set_binary(name, bytes.fromhex(value))
-        for component in self.components.values():
-            component.setup(self.start, self.stop)
+        for spec in self.system.components:
+            self.components[spec.name].enter_initialization()
         for component in self.components.values():
             component.exit_initialization()
         ports = wire(self.system, self.components)
@@ -328,7 +341,7 @@ class Master:
         if self.state is None:
             return Recorder([], 0).result(False, {})
         metadata = {"coupling": self.coupling, "step_size": self.step_size, "order": list(self.order),
-                    "warnings": list(self.warnings),
+                    "tolerances": self.tolerances(), "warnings": list(self.warnings),
                     "stepping": self.stepping if self.stepping_reason is None else f"python: {self.stepping_reason}"}
         if self.terminated_by is not None:
             metadata["terminated_by"] = dict(self.terminated_by)

@@ -80,6 +80,22 @@ class Component(ABC):
     def setup(self, start_time: float, stop_time: float) -> None:
         """Set up the experiment and enter initialization mode."""
 
+    def setup_experiment(self, start_time: float, stop_time: float, tolerance: float | None = None) -> None:
+        """The experiment's times [s] and relative tolerance, before any start value is set (FMI
+        2's ``fmi2SetupExperiment``, which some tools' FMUs answer by resetting every variable to
+        its default). Components without that call keep them for :meth:`enter_initialization`."""
+        self._experiment = (start_time, stop_time, tolerance)
+
+    def enter_initialization(self) -> None:
+        """Enter initialization mode, after the start values are set (default: :meth:`setup`
+        with the times :meth:`setup_experiment` kept)."""
+        start_time, stop_time, _ = self._experiment
+        self.setup(start_time, stop_time)
+
+    def default_tolerance(self) -> float | None:
+        """The relative tolerance the model description's default experiment gives, if any."""
+        return None
+
     @abstractmethod
     def exit_initialization(self) -> None: ...
 

@@ -45,8 +45,14 @@ class Fmu2Component(FmuBase):
         self._fmu = fmu
 
     def setup(self, start_time: float, stop_time: float) -> None:
+        self.setup_experiment(start_time, stop_time)
+        self.enter_initialization()
+
+    def setup_experiment(self, start_time: float, stop_time: float, tolerance: float | None = None) -> None:
         self._time = start_time
-        self._call("setupExperiment", lambda: self._fmu.setupExperiment(startTime=start_time, stopTime=stop_time))
+        self._call("setupExperiment", lambda: self._fmu.setupExperiment(tolerance=tolerance, startTime=start_time, stopTime=stop_time))
+
+    def enter_initialization(self) -> None:
         self._call("enterInitializationMode", self._fmu.enterInitializationMode)
 
     def _groups(self, names: list[str]):

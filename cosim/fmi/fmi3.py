@@ -105,9 +105,15 @@ class Fmu3Component(FmuBase):
         self._fmu = fmu
 
     def setup(self, start_time: float, stop_time: float) -> None:
+        self.setup_experiment(start_time, stop_time)
+        self.enter_initialization()
+
+    def enter_initialization(self) -> None:
+        # FMI 3 has no setupExperiment: times and tolerance go with initialization mode.
+        start_time, stop_time, tolerance = self._experiment
         self._time = start_time
         self._call("enterInitializationMode",
-                   lambda: self._fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time))
+                   lambda: self._fmu.enterInitializationMode(tolerance=tolerance, startTime=start_time, stopTime=stop_time))
 
     _passes_value_count = True
 

@@ -292,6 +292,10 @@ class FmuBase(Component):
     def log_messages(self) -> list[str]:
         return list(self._log)
 
+    def default_tolerance(self) -> float | None:
+        experiment = self.description.defaultExperiment
+        return None if experiment is None or experiment.tolerance is None else float(experiment.tolerance)
+
     @property
     def can_save_state(self) -> bool:
         return bool(self.description.coSimulation.canGetAndSetFMUstate)

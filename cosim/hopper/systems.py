@@ -62,6 +62,7 @@ def prepare_system(
     coupling: str | None = None,
     assignments: list[str] = (),
     fmu_overrides: list[str] = (),
+    tolerance: float | None = None,
 ) -> SystemSpec:
     """The system a ``run`` command describes.
 
@@ -83,6 +84,8 @@ def prepare_system(
         ``instance.variable=value`` start values.
     fmu_overrides : list of str
         ``instance=PATH``: swap a component's FMU (for example another controller).
+    tolerance : float, optional
+        Relative tolerance passed to every FMU at its setup (``--tolerance``).
 
     Raises
     ------
@@ -105,7 +108,8 @@ def prepare_system(
         raise SystemDescriptionError(str(error)) from None
     if stop_time is None and system.experiment.stop is None:
         stop_time = 3.0 * period
-    overrides = overrides.merged(Overrides(experiment={"step": step_size, "stop": stop_time, "coupling": coupling}))
+    overrides = overrides.merged(Overrides(experiment={"step": step_size, "stop": stop_time, "coupling": coupling,
+                                                       "tolerance": tolerance}))
     overrides = overrides.merged(measurement_dating(system, overrides, coupling or system.experiment.coupling))
     system = system.with_overrides(overrides)
     if plant is not None and system.experiment.step > period:

@@ -42,12 +42,15 @@ class ComponentSpec:
         Start values of parameters and inputs, by variable name.
     step_multiple : int
         The component steps every ``step_multiple`` base steps.
+    tolerance : float or None
+        The relative tolerance passed to this FMU alone, over the experiment's.
     """
 
     name: str
     fmu: str
     start: dict = field(default_factory=dict)
     step_multiple: int = 1
+    tolerance: float | None = None
 
 
 @dataclass(frozen=True)
@@ -92,6 +95,10 @@ class Experiment:
         ``gauss-seidel`` or ``jacobi``.
     order : tuple of str or None
         Explicit Gauss-Seidel order; None derives it from the FMUs' direct feedthrough.
+    tolerance : float or None
+        Relative tolerance passed to every FMU at its setup (FMUs with an internal
+        variable-step solver use it); None passes each FMU's own default tolerance, if its
+        model description gives one.
     """
 
     start: float = 0.0
@@ -99,6 +106,7 @@ class Experiment:
     step: float = 1e-3
     coupling: str = "gauss-seidel"
     order: tuple[str, ...] | None = None
+    tolerance: float | None = None
 
 
 @dataclass(frozen=True)
@@ -202,6 +210,8 @@ def _check_experiment(experiment: Experiment, where: str, problems: list[str]) -
         problems.append(f"{where} stop = {experiment.stop!r}: must be after start = {experiment.start!r}")
     if not _number(experiment.step) or not experiment.step > 0:
         problems.append(f"{where} step = {experiment.step!r}: must be a finite number > 0")
+    if experiment.tolerance is not None and (not _number(experiment.tolerance) or not experiment.tolerance > 0):
+        problems.append(f"{where} tolerance = {experiment.tolerance!r}: must be a finite number > 0")
     if experiment.coupling not in COUPLINGS:
         problems.append(f"{where} coupling = {experiment.coupling!r}: must be one of {', '.join(COUPLINGS)}")
     if experiment.order is not None and (
@@ -231,7 +241,7 @@ def parse_system(data: dict, base_dir: Path, source: str) -> SystemSpec:
         if not isinstance(raw, dict):
             problems.append(f"{where}: must be a table")
             continue
-        _unknown_keys(raw, {"name", "fmu", "start", "step_multiple"}, where, problems)
+        _unknown_keys(raw, {"name", "fmu", "start", "step_multiple", "tolerance"}, where, problems)
         name, fmu = raw.get("name"), raw.get("fmu")
         if not isinstance(name, str) or not _NAME.match(name):
             problems.append(f"{where}: name = {name!r} must be an identifier (letters, digits, _)")
@@ -256,7 +266,12 @@ def parse_system(data: dict, base_dir: Path, source: str) -> SystemSpec:
         multiple = raw.get("step_multiple", 1)
         if isinstance(multiple, bool) or not isinstance(multiple, int) or multiple < 1:
             problems.append(f"{where}: step_multiple = {multiple!r} must be an integer >= 1")
-        components.append(ComponentSpec(name, fmu if isinstance(fmu, str) else "", dict(start), multiple))
+        tolerance = raw.get("tolerance")
+        if tolerance is not None and (not _number(tolerance) or not tolerance > 0):
+            problems.append(f"{where}: tolerance = {tolerance!r} must be a finite number > 0")
+            tolerance = None
+        components.append(ComponentSpec(name, fmu if isinstance(fmu, str) else "", dict(start), multiple,
+                                        float(tolerance) if tolerance is not None else None))
 
     connections = []
     raw_connections = data.get("connections", [])
@@ -287,7 +302,7 @@ def parse_system(data: dict, base_dir: Path, source: str) -> SystemSpec:
     if not isinstance(raw_experiment, dict):
         problems.append(f"{source}: [experiment] must be a table")
         raw_experiment = {}
-    _unknown_keys(raw_experiment, {"start", "stop", "step", "coupling", "order"}, f"{source}: [experiment]", problems)
+    _unknown_keys(raw_experiment, {"start", "stop", "step", "coupling", "order", "tolerance"}, f"{source}: [experiment]", problems)
     order = raw_experiment.get("order")
     experiment = Experiment(
         start=raw_experiment.get("start", 0.0),
@@ -295,6 +310,7 @@ def parse_system(data: dict, base_dir: Path, source: str) -> SystemSpec:
         step=raw_experiment.get("step", 1e-3),
         coupling=raw_experiment.get("coupling", "gauss-seidel"),
         order=tuple(order) if isinstance(order, list) else order,
+        tolerance=raw_experiment.get("tolerance"),
     )
     _check_experiment(experiment, f"{source}: [experiment]", problems)
     if problems:

@@ -20,6 +20,7 @@ from pathlib import Path
 from cosim.errors import SystemDescriptionError
 from cosim.fmi.archive import extract_archive
 from cosim.system.spec import SystemSpec, parse_system
+from toolchain.atomic import replace_atomically
 
 __all__ = ["export_ssp", "load_ssp", "PARAMETER_SET", "NAMESPACES"]
 
@@ -105,21 +106,21 @@ def export_ssp(system: SystemSpec, output: str | Path, build_dir: Path | None = 
     default_element = ET.SubElement(root, _q("ssd", "DefaultExperiment"), default)
     annotations = ET.SubElement(default_element, _q("ssd", "Annotations"))
     annotation = ET.SubElement(annotations, _q("ssc", "Annotation"), {"type": ANNOTATION})
-    ET.SubElement(annotation, "Experiment", {"step": repr(float(experiment.step)), "coupling": experiment.coupling,
-                                             **({"order": " ".join(experiment.order)} if experiment.order else {})})
+    ours = ET.SubElement(annotation, "Experiment", {"step": repr(float(experiment.step)), "coupling": experiment.coupling,
+                                                    **({"order": " ".join(experiment.order)} if experiment.order else {}),
+                                                    **({"tolerance": repr(experiment.tolerance)} if experiment.tolerance else {})})
+    for spec in system.components:  # a tolerance of one FMU alone
+        if spec.tolerance is not None:
+            ET.SubElement(ours, "Component", {"name": spec.name, "tolerance": repr(spec.tolerance)})
     ET.indent(root)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    temporary = output.with_name(f".{output.name}.part")
-    try:
-        with zipfile.ZipFile(temporary, "w", zipfile.ZIP_DEFLATED) as archive:
+
+    def write(stream) -> None:
+        with zipfile.ZipFile(stream, "w", zipfile.ZIP_DEFLATED) as archive:
             archive.writestr("SystemStructure.ssd", b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8"))
             for source, path in sources.items():
                 archive.write(path, source)
-        temporary.replace(output)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
-    return output
+
+    return replace_atomically(output, write)
 
 
 def _value(element: ET.Element, where: str, problems: list[str]):
@@ -246,6 +247,20 @@ def load_ssp(path: str | Path) -> SystemSpec:
                 experiment["coupling"] = ours.get("coupling", "gauss-seidel")
                 if ours.get("order"):
                     experiment["order"] = ours.get("order").split()
+                tolerances = {"": ours.get("tolerance"), **{c.get("name"): c.get("tolerance") for c in ours.iterfind("Component")}}
+                for name, text in tolerances.items():
+                    if text is None:
+                        continue
+                    try:
+                        value = float(text)
+                    except ValueError:
+                        problems.append(f"{where}: annotation tolerance {text!r} is not a number")
+                        continue
+                    if not name:
+                        experiment["tolerance"] = value
+                    for component in components:
+                        if component["name"] == name:
+                            component["tolerance"] = value
     if problems:
         workspace.cleanup()
         raise SystemDescriptionError(problems)

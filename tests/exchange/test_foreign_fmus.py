@@ -184,3 +184,156 @@ def test_a_binary_start_value_must_be_hex(fmus, tmp_path):
     system = one_component_system(fmus[3], tmp_path)
     with pytest.raises(SystemDescriptionError, match=r"Binary_in is Binary; the value does not fit \(give its bytes as hex"):
         Master(prepare_system(None, system_path=system, assignments=["m.Binary_in=xyz"]))
+
+
+@pytest.fixture(scope="module")
+def resetter(tmp_path_factory):
+    from support.c_test_fmus import build_resetter_fmu
+
+    return build_resetter_fmu(tmp_path_factory.mktemp("resetter"))
+
+
+def _resetter_system(fmu, folder, experiment="", component=""):
+    path = folder / "r.toml"
+    path.write_text(f'[experiment]\nstep = {STEP}\nstop = 1.0\n{experiment}\n\n[[components]]\nname = "r"\nfmu = "{fmu}"\n'
+                    f'start = {{ k = 3.0 }}\n{component}\n')
+    return path
+
+
+def test_start_values_are_set_after_setup_experiment_as_fmpy_sets_them(resetter, tmp_path):
+    # The FMU resets k to 1 in fmi2SetupExperiment: a start value set before it would be lost.
+    from fmpy import simulate_fmu
+
+    from cosim.system.spec import load_system
+
+    ours = Master(load_system(_resetter_system(resetter, tmp_path))).run()
+    theirs = simulate_fmu(str(resetter), step_size=STEP, output_interval=STEP, stop_time=1.0, start_values={"k": 3.0},
+                          output=["y", "tolerance"])
+    assert ours["r.y"][0] == 3.0
+    assert np.array_equal(ours["r.y"], theirs["y"]) and np.array_equal(ours.time, theirs["time"])
+    assert np.array_equal(ours["r.tolerance"], theirs["tolerance"])  # both passed the default experiment's 1e-6
+
+
+def test_the_fmus_default_tolerance_is_passed_unless_the_system_or_the_component_says_otherwise(resetter, tmp_path):
+    from cosim.system.spec import load_system
+
+    cases = [("", "", 1e-6), ("tolerance = 1e-4", "", 1e-4), ("tolerance = 1e-4", "tolerance = 1e-3", 1e-3)]
+    for experiment, component, expected in cases:
+        result = Master(load_system(_resetter_system(resetter, tmp_path, experiment, component))).run()
+        assert set(result["r.tolerance"]) == {expected}, (experiment, component)
+        assert result.metadata["tolerances"] == {"r": expected}
+
+
+def test_tolerance_on_the_command_line_and_through_an_ssp(resetter, tmp_path):
+    from cosim.system.spec import load_system
+    from cosim.system.ssp import export_ssp, load_ssp
+
+    def ran_with(system) -> set:
+        assert main(["run", "--system", str(system), "--tolerance", "2e-5", "--output", str(tmp_path / "r.csv")]) == 0
+        with open(tmp_path / "r.csv") as stream:
+            return {float(row["r.tolerance"]) for row in csv.DictReader(stream)}
+
+    assert ran_with(_resetter_system(resetter, tmp_path, "tolerance = 1e-4")) == {2e-5}  # over the file's experiment
+    assert ran_with(_resetter_system(resetter, tmp_path, component="tolerance = 1e-3")) == {1e-3}  # the component's own wins
+    spec = load_system(_resetter_system(resetter, tmp_path, "tolerance = 1e-4", "tolerance = 1e-3"))
+    back = load_ssp(export_ssp(spec, tmp_path / "r.ssp"))
+    assert back.experiment.tolerance == 1e-4 and back.component("r").tolerance == 1e-3
+    assert Master(back).run().metadata["tolerances"] == {"r": 1e-3}
+    with pytest.raises(SystemExit) as refused:
+        main(["run", "--system", str(tmp_path / "r.toml"), "--tolerance", "0", "--output", str(tmp_path / "x.csv")])
+    assert refused.value.code == 2
+
+
+@pytest.fixture(scope="module")
+def mixer(tmp_path_factory):
+    from support.c_test_fmus import build_mixer_fmu
+
+    return build_mixer_fmu(tmp_path_factory.mktemp("mixer"))
+
+
+def _loop_system(fmu, folder, coupling, order=""):
+    path = folder / f"loop-{coupling}.toml"
+    path.write_text(f'[experiment]\nstep = {STEP}\nstop = 1.0\ncoupling = "{coupling}"\n{order}\n\n'
+                    f'[[components]]\nname = "a"\nfmu = "{fmu}"\n\n'
+                    f'[[components]]\nname = "b"\nfmu = "{fmu}"\nstart = {{ gain = -0.25 }}\n\n'
+                    '[[connections]]\nfrom = "a.y"\nto = "b.u"\n\n[[connections]]\nfrom = "b.y"\nto = "a.u"\n')
+    return path
+
+
+def _fmpy_jacobi_loop(fmu, steps):
+    """Two Mixers feeding each other, by hand with fmpy: the start values settled in
+    declaration order, then every input from the values at the start of the step."""
+    import shutil
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    description = read_model_description(str(fmu))
+    folder = extract(str(fmu))
+    units = {name: FMU2Slave(guid=description.guid, unzipDirectory=folder, modelIdentifier="Mixer", instanceName=name)
+             for name in ("a", "b")}
+    try:
+        for name, unit in units.items():
+            unit.instantiate()
+            unit.setupExperiment(startTime=0.0, stopTime=1.0)
+            if name == "b":
+                unit.setReal([0], [-0.25])
+            unit.enterInitializationMode()
+            unit.exitInitializationMode()
+        y = {name: unit.getReal([2])[0] for name, unit in units.items()}
+        for name, other in (("a", "b"), ("b", "a")):  # settled along the order, each seeing the newest
+            units[name].setReal([1], [y[other]])
+            y[name] = units[name].getReal([2])[0]
+        rows = [(0.0, y["a"], y["b"])]
+        for n in range(steps):
+            start, end = n * STEP, (n + 1) * STEP if n + 1 < steps else 1.0
+            held = dict(y)
+            for name, other in (("a", "b"), ("b", "a")):
+                units[name].setReal([1], [held[other]])
+                units[name].doStep(currentCommunicationPoint=start, communicationStepSize=end - start)
+                y[name] = units[name].getReal([2])[0]
+            rows.append((end, y["a"], y["b"]))
+        return np.array(rows)
+    finally:
+        for unit in units.values():
+            unit.terminate()
+            unit.freeInstance()
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
+def test_jacobi_runs_an_algebraic_loop_as_a_hand_written_fmpy_loop(mixer, tmp_path, compiled):
+    from cosim.system.spec import load_system
+
+    ours = Master(load_system(_loop_system(mixer, tmp_path, "jacobi")), compiled=compiled).run()
+    theirs = _fmpy_jacobi_loop(mixer, len(ours.time) - 1)
+    assert ours.complete and len(ours.time) == 11
+    assert np.array_equal(ours.time, theirs[:, 0])
+    assert np.array_equal(ours["a.y"], theirs[:, 1]) and np.array_equal(ours["b.y"], theirs[:, 2])
+
+
+def test_gauss_seidel_refuses_a_loop_naming_it_and_both_ways_out(mixer, tmp_path, capsys):
+    from cosim.errors import SystemDescriptionError
+    from cosim.system.spec import load_system
+
+    with pytest.raises(SystemDescriptionError) as refused:
+        Master(load_system(_loop_system(mixer, tmp_path, "gauss-seidel")))
+    said = str(refused.value)
+    assert "algebraic loop: a, b feed each other through direct feedthrough" in said
+    assert "--coupling jacobi" in said and "--order" in said and "[experiment] order" in said
+
+
+def test_an_explicit_order_runs_a_loop_in_gauss_seidel_from_a_file_or_the_command_line_for_an_ssp(mixer, tmp_path):
+    from cosim.system.spec import load_system
+    from cosim.system.ssp import export_ssp
+
+    ordered = Master(load_system(_loop_system(mixer, tmp_path, "gauss-seidel", 'order = ["b", "a"]'))).run()
+    assert ordered.complete and ordered.metadata["order"] == ["b", "a"]
+    ssp = export_ssp(load_system(_loop_system(mixer, tmp_path, "jacobi")), tmp_path / "loop.ssp")
+    assert main(["run", "--system", str(ssp), "--output", str(tmp_path / "j.csv")]) == 0  # the SSP's own coupling: Jacobi
+    assert main(["run", "--system", str(ssp), "--coupling", "gauss-seidel", "--order", "b,a", "--output", str(tmp_path / "g.csv")]) == 0
+    with open(tmp_path / "g.csv") as stream:
+        rows = list(csv.DictReader(stream))
+    assert [float(row["a.y"]) for row in rows] == list(ordered["a.y"])
+    assert main(["run", "--system", str(ssp), "--coupling", "gauss-seidel", "--output", str(tmp_path / "x.csv")]) == 2
+    assert main(["run", "--system", str(ssp), "--coupling", "gauss-seidel", "--order", "b,c", "--output", str(tmp_path / "x.csv")]) == 2

@@ -558,3 +558,163 @@ _PASS_THROUGH_XML = b"""<?xml version="1.0" encoding="UTF-8"?>
 def build_pass_through_fmu(folder: Path) -> Path:
     """``PassThrough.fmu``: FMI 2, ``y = u`` with direct feedthrough, no units."""
     return _compile_and_pack("PassThrough", 2, _PASS_THROUGH, _PASS_THROUGH_XML, folder)
+
+
+# An FMI 2 FMU that behaves as one tool's FMUs do: fmi2SetupExperiment resets every variable to
+# its default, so a start value set before it is lost. It also reports the tolerance it was
+# given (-1 for none); its model description's default experiment gives 1e-6.
+_RESETTER = """
+#include <stdlib.h>
+#include <string.h>
+#include "fmi2Functions.h"
+typedef struct { double k, y, tolerance; } Instance;
+#define TOKEN "{3d8c1f52-7a4b-4e0c-9b1d-2f6e8a9c0b13}"
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String k[]) { return fmi2OK; }
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
+        const fmi2CallbackFunctions *f, fmi2Boolean visible, fmi2Boolean logging) {
+    if (!guid || strcmp(guid, TOKEN) != 0) return NULL;
+    Instance *m = calloc(1, sizeof(Instance)); m->k = 1.0; m->tolerance = -2.0; return m; }
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean defined, fmi2Real tolerance, fmi2Real t0, fmi2Boolean e, fmi2Real t1) {
+    Instance *m = c; m->k = 1.0; m->tolerance = defined ? tolerance : -1.0; return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { Instance *m = c; m->y = m->k; return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean p) { Instance *m = c; m->y = m->k * (t + h + 1.0); return fmi2OK; }
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    Instance *m = c;
+    for (size_t i = 0; i < n; i++) { if (vr[i] > 2) return fmi2Error; v[i] = vr[i] == 0 ? m->k : vr[i] == 1 ? m->y : m->tolerance; }
+    return fmi2OK; }
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 0) return fmi2Error; ((Instance *)c)->k = v[i]; } return fmi2OK; }
+#define NONE(F, ...) fmi2Status F(__VA_ARGS__) { return fmi2Error; }
+NONE(fmi2GetInteger, fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[])
+NONE(fmi2GetBoolean, fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
+NONE(fmi2GetString, fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
+NONE(fmi2SetInteger, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
+NONE(fmi2SetBoolean, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
+NONE(fmi2SetString, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
+NONE(fmi2CancelStep, fmi2Component c)
+NONE(fmi2GetStatus, fmi2Component c, const fmi2StatusKind s, fmi2Status *v)
+NONE(fmi2GetRealStatus, fmi2Component c, const fmi2StatusKind s, fmi2Real *v)
+NONE(fmi2GetIntegerStatus, fmi2Component c, const fmi2StatusKind s, fmi2Integer *v)
+NONE(fmi2GetBooleanStatus, fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v)
+NONE(fmi2GetStringStatus, fmi2Component c, const fmi2StatusKind s, fmi2String *v)
+NONE(fmi2SetRealInputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[])
+NONE(fmi2GetRealOutputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[])
+NONE(fmi2GetDirectionalDerivative, fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[],
+     size_t nz, const fmi2Real du[], fmi2Real dz[])
+NONE(fmi2GetFMUstate, fmi2Component c, fmi2FMUstate *s)
+NONE(fmi2SetFMUstate, fmi2Component c, fmi2FMUstate s)
+NONE(fmi2FreeFMUstate, fmi2Component c, fmi2FMUstate *s)
+NONE(fmi2SerializedFMUstateSize, fmi2Component c, fmi2FMUstate s, size_t *n)
+NONE(fmi2SerializeFMUstate, fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
+NONE(fmi2DeSerializeFMUstate, fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s)
+"""
+
+_RESETTER_XML = b"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Resetter" guid="{3d8c1f52-7a4b-4e0c-9b1d-2f6e8a9c0b13}"
+    variableNamingConvention="flat">
+  <CoSimulation modelIdentifier="Resetter" canHandleVariableCommunicationStepSize="true"/>
+  <DefaultExperiment startTime="0" stopTime="1" tolerance="1e-6"/>
+  <ModelVariables>
+    <ScalarVariable name="k" valueReference="0" causality="parameter" variability="fixed"><Real start="1"/></ScalarVariable>
+    <ScalarVariable name="y" valueReference="1" causality="output" variability="continuous"><Real/></ScalarVariable>
+    <ScalarVariable name="tolerance" valueReference="2" causality="output" variability="discrete"><Real/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs><Unknown index="2" dependencies=""/><Unknown index="3" dependencies=""/></Outputs>
+    <InitialUnknowns><Unknown index="2" dependencies=""/><Unknown index="3" dependencies=""/></InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_resetter_fmu(folder: Path) -> Path:
+    """``Resetter.fmu``: FMI 2; ``fmi2SetupExperiment`` resets ``k`` to 1 and records the
+    tolerance (``tolerance`` output, -1 for none; the default experiment's is 1e-6); ``y`` is
+    ``k`` after initialization and ``k * (t + 1)`` after a step ending at t."""
+    return _compile_and_pack("Resetter", 2, _RESETTER, _RESETTER_XML, folder)
+
+
+# An FMI 2 FMU whose output depends directly on its input: ``y = gain * u + time`` read live
+# (time is the end of its last step). Two of them feeding each other form an algebraic loop,
+# as a crane and its controller from one tool do.
+_MIXER = """
+#include <stdlib.h>
+#include <string.h>
+#include "fmi2Functions.h"
+typedef struct { double gain, u, time; } Instance;
+#define TOKEN "{8e2b6c4a-1f3d-4a5e-8c7b-5d9e0f1a2b3c}"
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String k[]) { return fmi2OK; }
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
+        const fmi2CallbackFunctions *f, fmi2Boolean visible, fmi2Boolean logging) {
+    if (!guid || strcmp(guid, TOKEN) != 0) return NULL;
+    Instance *m = calloc(1, sizeof(Instance)); m->gain = 0.5; return m; }
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean d, fmi2Real tol, fmi2Real t0, fmi2Boolean e, fmi2Real t1) {
+    ((Instance *)c)->time = t0; return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean p) { ((Instance *)c)->time = t + h; return fmi2OK; }
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    Instance *m = c;
+    for (size_t i = 0; i < n; i++) { if (vr[i] > 2) return fmi2Error;
+        v[i] = vr[i] == 0 ? m->gain : vr[i] == 1 ? m->u : m->gain * m->u + m->time; }
+    return fmi2OK; }
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    Instance *m = c;
+    for (size_t i = 0; i < n; i++) { if (vr[i] == 0) m->gain = v[i]; else if (vr[i] == 1) m->u = v[i]; else return fmi2Error; }
+    return fmi2OK; }
+#define NONE(F, ...) fmi2Status F(__VA_ARGS__) { return fmi2Error; }
+NONE(fmi2GetInteger, fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[])
+NONE(fmi2GetBoolean, fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
+NONE(fmi2GetString, fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
+NONE(fmi2SetInteger, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
+NONE(fmi2SetBoolean, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
+NONE(fmi2SetString, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
+NONE(fmi2CancelStep, fmi2Component c)
+NONE(fmi2GetStatus, fmi2Component c, const fmi2StatusKind s, fmi2Status *v)
+NONE(fmi2GetRealStatus, fmi2Component c, const fmi2StatusKind s, fmi2Real *v)
+NONE(fmi2GetIntegerStatus, fmi2Component c, const fmi2StatusKind s, fmi2Integer *v)
+NONE(fmi2GetBooleanStatus, fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v)
+NONE(fmi2GetStringStatus, fmi2Component c, const fmi2StatusKind s, fmi2String *v)
+NONE(fmi2SetRealInputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[])
+NONE(fmi2GetRealOutputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[])
+NONE(fmi2GetDirectionalDerivative, fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[],
+     size_t nz, const fmi2Real du[], fmi2Real dz[])
+NONE(fmi2GetFMUstate, fmi2Component c, fmi2FMUstate *s)
+NONE(fmi2SetFMUstate, fmi2Component c, fmi2FMUstate s)
+NONE(fmi2FreeFMUstate, fmi2Component c, fmi2FMUstate *s)
+NONE(fmi2SerializedFMUstateSize, fmi2Component c, fmi2FMUstate s, size_t *n)
+NONE(fmi2SerializeFMUstate, fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
+NONE(fmi2DeSerializeFMUstate, fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s)
+"""
+
+_MIXER_XML = b"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Mixer" guid="{8e2b6c4a-1f3d-4a5e-8c7b-5d9e0f1a2b3c}"
+    variableNamingConvention="flat">
+  <CoSimulation modelIdentifier="Mixer" canHandleVariableCommunicationStepSize="true"/>
+  <ModelVariables>
+    <ScalarVariable name="gain" valueReference="0" causality="parameter" variability="fixed"><Real start="0.5"/></ScalarVariable>
+    <ScalarVariable name="u" valueReference="1" causality="input" variability="continuous"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="y" valueReference="2" causality="output" variability="continuous"><Real/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs><Unknown index="3" dependencies="2" dependenciesKind="fixed"/></Outputs>
+    <InitialUnknowns><Unknown index="3" dependencies="2"/></InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_mixer_fmu(folder: Path) -> Path:
+    """``Mixer.fmu``: FMI 2, ``y = gain * u + time`` with direct feedthrough (``gain`` 0.5 by default)."""
+    return _compile_and_pack("Mixer", 2, _MIXER, _MIXER_XML, folder)
