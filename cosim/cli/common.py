@@ -38,11 +38,21 @@ def non_negative_int(text: str) -> int:
     return value
 
 
+def instance_list(text: str) -> tuple[str, ...]:
+    """``--order A,B,C`` as a tuple of instance names."""
+    names = tuple(name.strip() for name in text.split(","))
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"expected instance names separated by commas, got {text!r}")
+    return names
+
+
 def add_system_options(parser: argparse.ArgumentParser) -> None:
     """The options that shape a system, shared by run and export-ssp."""
     parser.add_argument("--step-size", type=positive_float, help="communication step [s] (default: the system's)")
     parser.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
     parser.add_argument("--coupling", choices=COUPLINGS, help="coupling scheme (default: the system's)")
+    parser.add_argument("--order", type=instance_list, metavar="A,B,...",
+                        help="Gauss-Seidel stepping order, every instance once (default: the system's, else derived from direct feedthrough)")
     parser.add_argument("--tolerance", type=positive_float,
                         help="relative tolerance passed to every FMU at its setup (default: the system's, else each FMU's own default)")
     parser.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value (repeatable)")

@@ -63,6 +63,7 @@ def prepare_system(
     assignments: list[str] = (),
     fmu_overrides: list[str] = (),
     tolerance: float | None = None,
+    order: tuple[str, ...] | None = None,
 ) -> SystemSpec:
     """The system a ``run`` command describes.
 
@@ -86,6 +87,8 @@ def prepare_system(
         ``instance=PATH``: swap a component's FMU (for example another controller).
     tolerance : float, optional
         Relative tolerance passed to every FMU at its setup (``--tolerance``).
+    order : tuple of str, optional
+        The Gauss-Seidel stepping order (``--order``), every instance once.
 
     Raises
     ------
@@ -109,7 +112,7 @@ def prepare_system(
     if stop_time is None and system.experiment.stop is None:
         stop_time = 3.0 * period
     overrides = overrides.merged(Overrides(experiment={"step": step_size, "stop": stop_time, "coupling": coupling,
-                                                       "tolerance": tolerance}))
+                                                       "tolerance": tolerance, "order": order}))
     overrides = overrides.merged(measurement_dating(system, overrides, coupling or system.experiment.coupling))
     system = system.with_overrides(overrides)
     if plant is not None and system.experiment.step > period:

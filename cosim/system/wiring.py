@@ -219,14 +219,17 @@ def check_connections(system: SystemSpec, components: dict[str, Component]) -> l
     return warnings
 
 
-def derive_order(components: dict[str, Component], connections: tuple[ConnectionSpec, ...], declared: list[str]) -> list[str]:
+def derive_order(components: dict[str, Component], connections: tuple[ConnectionSpec, ...], declared: list[str],
+                 coupling: str = "gauss-seidel") -> list[str]:
     """Gauss-Seidel order: a source comes before every component whose outputs depend on the
-    input it feeds. Ties keep the declaration order.
+    input it feeds. Ties keep the declaration order. Under Jacobi an algebraic loop is no
+    obstacle: its components follow in declaration order.
 
     Raises
     ------
     SystemDescriptionError
-        When direct feedthrough closes a loop (an algebraic loop; give the order explicitly).
+        For Gauss-Seidel, when direct feedthrough closes a loop (an algebraic loop), naming the
+        two ways out.
     """
     after: dict[str, set[str]] = {name: set() for name in declared}
     for connection in connections:
@@ -241,9 +244,14 @@ def derive_order(components: dict[str, Component], connections: tuple[Connection
     while remaining:
         ready = [name for name in remaining if after[name] <= set(order)]
         if not ready:
+            if coupling == "jacobi":
+                # Jacobi takes every input from the start of the step, so a loop needs no order;
+                # the order only settles the start values, here the loop in declaration order.
+                return order + remaining
             raise SystemDescriptionError(
-                f"algebraic loop: {', '.join(remaining)} feed each other through direct feedthrough; "
-                "give [experiment] order explicitly"
+                f"algebraic loop: {', '.join(remaining)} feed each other through direct feedthrough, so Gauss-Seidel "
+                "has no order to step them in: run with --coupling jacobi (every input from the start of the step), "
+                "or give the order ([experiment] order = [...] in a system file, or --order A,B,... for any system, an SSP too)"
             )
         order.append(ready[0])
         remaining.remove(ready[0])
@@ -254,7 +262,7 @@ def resolve_order(system: SystemSpec, components: dict[str, Component]) -> list[
     """``[experiment] order`` when given (each instance once), else :func:`derive_order`."""
     declared = [c.name for c in system.components]
     if system.experiment.order is None:
-        return derive_order(components, system.connections, declared)
+        return derive_order(components, system.connections, declared, system.experiment.coupling)
     order = list(system.experiment.order)
     if sorted(order) != sorted(declared):
         raise SystemDescriptionError(
