@@ -14,7 +14,8 @@ from cosim.errors import SystemDescriptionError
 from cosim.fmi.archive import check_archive, extract_archive
 from cosim.scratch import scratch_folder
 
-__all__ = ["extracted", "read_description", "signatures_cached", "drop_repeated_path_entries"]
+__all__ = ["extracted", "read_description", "signatures_cached", "drop_repeated_path_entries", "OPTIONAL_FUNCTIONS",
+           "MissingFunction"]
 
 # One extraction per FMU file and process: instances of the same FMU share its (read-only)
 # folder, as FMI allows; a sweep or a reproduction then unpacks each FMU once, not once a run.
@@ -31,6 +32,59 @@ def extracted(path: Path) -> Path:
         folder = extract_archive(path, folder=scratch_folder("fmu"))
         _EXTRACTED[key] = folder
     return folder
+
+
+# Functions the standard makes optional in practice: bound only if the binary exports them, each
+# with the capability flag that asks for it (a binary that lacks them loads, and a call that
+# needs one says which).
+OPTIONAL_FUNCTIONS = {
+    **{f"fmi2{name}": "canGetAndSetFMUstate" for name in ("GetFMUstate", "SetFMUstate", "FreeFMUstate")},
+    **{f"fmi2{name}": "canSerializeFMUstate" for name in ("SerializedFMUstateSize", "SerializeFMUstate", "DeSerializeFMUstate")},
+    "fmi2GetDirectionalDerivative": "providesDirectionalDerivative",
+    "fmi2SetRealInputDerivatives": "canInterpolateInputs", "fmi2GetRealOutputDerivatives": "maxOutputDerivativeOrder",
+    "fmi2CancelStep": "canRunAsynchronuously",
+    **{f"fmi2Get{kind}Status": "canRunAsynchronuously" for kind in ("", "Real", "Integer", "Boolean", "String")},
+    **{f"fmi3{name}": "canGetAndSetFMUState" for name in ("GetFMUState", "SetFMUState", "FreeFMUState")},
+    **{f"fmi3{name}": "canSerializeFMUState" for name in ("SerializedFMUStateSize", "SerializeFMUState", "DeserializeFMUState")},
+    "fmi3GetDirectionalDerivative": "providesDirectionalDerivatives", "fmi3GetAdjointDerivative": "providesAdjointDerivatives",
+    "fmi3GetOutputDerivatives": "maxOutputDerivativeOrder",
+    **{f"fmi3{name}": "clocks" for name in ("GetClock", "SetClock", "GetIntervalDecimal", "GetIntervalFraction",
+                                           "GetShiftDecimal", "GetShiftFraction", "SetIntervalDecimal", "SetIntervalFraction",
+                                           "SetShiftDecimal", "SetShiftFraction", "EvaluateDiscreteStates", "ActivateModelPartition")},
+}
+
+
+class MissingFunction(RuntimeError):
+    """An optional FMI function the FMU's binary does not export was called."""
+
+
+class _Absent:
+    """Stands in for an optional function the binary lacks: fmpy binds it like the others (it
+    sets argnames, argtypes and restype), and a call says what is missing."""
+
+    def __init__(self, name: str, library: str) -> None:
+        self.name, self.library = name, library
+        self.argnames = self.argtypes = self.restype = None
+
+    def __call__(self, *arguments):
+        raise MissingFunction(f"{Path(self.library).name} does not export {self.name}, which the FMU's "
+                              f"{OPTIONAL_FUNCTIONS[self.name]} capability needs; the run cannot use it")
+
+
+class _OptionalLibrary:
+    """The FMU's loaded library as fmpy's binding sees it: optional functions it lacks come back
+    as :class:`_Absent`, every other lookup is the library's own."""
+
+    def __init__(self, library) -> None:
+        self._library = library
+
+    def __getattr__(self, name: str):
+        try:
+            return getattr(self._library, name)
+        except AttributeError:
+            if name in OPTIONAL_FUNCTIONS:
+                return _Absent(name, self._library._name)
+            raise
 
 
 _FAST_SLAVES: dict[type, type] = {}
@@ -51,9 +105,17 @@ def signatures_cached(slave_class: type) -> type:
     if not callable(getattr(slave_class, "_loadFunctions", None)):
         _FAST_SLAVES[slave_class] = slave_class
         return slave_class
+    # Where the optional functions a binary lacks are bound to a stand-in (OPTIONAL_FUNCTIONS).
     signatures: dict[str, tuple] = {}
 
     def _loadFunctions(self) -> None:
+        library, self.dll = self.dll, _OptionalLibrary(self.dll)
+        try:
+            _bind(self)
+        finally:
+            self.dll = library
+
+    def _bind(self) -> None:
         if signatures:
             try:
                 for name, (argnames, argtypes, restype) in signatures.items():
@@ -64,7 +126,8 @@ def signatures_cached(slave_class: type) -> type:
             except AttributeError:  # a library without one of the functions: let fmpy say so
                 getattr(self, "_functions", {}).clear()
         slave_class._loadFunctions(self)
-        if not signatures and isinstance(getattr(self, "_functions", None), dict):
+        if not signatures and isinstance(getattr(self, "_functions", None), dict) \
+                and not any(isinstance(f, _Absent) for f in self._functions.values()):
             signatures.update({name: (getattr(f, "argnames", None), f.argtypes, f.restype)
                                for name, f in self._functions.items()})
 

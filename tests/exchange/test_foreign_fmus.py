@@ -337,3 +337,20 @@ def test_an_explicit_order_runs_a_loop_in_gauss_seidel_from_a_file_or_the_comman
     assert [float(row["a.y"]) for row in rows] == list(ordered["a.y"])
     assert main(["run", "--system", str(ssp), "--coupling", "gauss-seidel", "--output", str(tmp_path / "x.csv")]) == 2
     assert main(["run", "--system", str(ssp), "--coupling", "gauss-seidel", "--order", "b,c", "--output", str(tmp_path / "x.csv")]) == 2
+
+
+def test_a_binary_without_the_optional_state_functions_runs_until_they_are_needed(tmp_path):
+    from support.c_test_fmus import build_stateless_fmu
+
+    from cosim.errors import StepFailedError
+    from cosim.system.spec import load_system
+
+    fmu = build_stateless_fmu(tmp_path / "stateless")
+    path = tmp_path / "s.toml"
+    path.write_text(f'[experiment]\nstep = {STEP}\nstop = 1.0\n\n[[components]]\nname = "s"\nfmu = "{fmu}"\nstart = {{ u = 2.5 }}\n')
+    result = Master(load_system(path)).run()  # no saved states needed: it loads and runs
+    assert result.complete and set(result["s.y"]) == {2.5}
+    with pytest.raises(StepFailedError) as failed:  # discard retries save every state at each step
+        Master(load_system(path), discard_retries=1).run()
+    said = str(failed.value)
+    assert "s" in said and "Stateless.so does not export fmi2GetFMUstate" in said and "canGetAndSetFMUstate" in said

@@ -718,3 +718,16 @@ _MIXER_XML = b"""<?xml version="1.0" encoding="UTF-8"?>
 def build_mixer_fmu(folder: Path) -> Path:
     """``Mixer.fmu``: FMI 2, ``y = gain * u + time`` with direct feedthrough (``gain`` 0.5 by default)."""
     return _compile_and_pack("Mixer", 2, _MIXER, _MIXER_XML, folder)
+
+
+def build_stateless_fmu(folder: Path) -> Path:
+    """``Stateless.fmu``: the pass-through FMU whose binary does not export the six FMU-state
+    functions, while its model description claims ``canGetAndSetFMUstate`` (as some tools'
+    binaries do): it loads only where optional functions are bound when used."""
+    state = ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize",
+             "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate")
+    source = "\n".join(line for line in _PASS_THROUGH.replace("PassThrough", "Stateless").splitlines()
+                       if not any(f"NONE({name}," in line for name in state))
+    description = _PASS_THROUGH_XML.replace(b'modelName="PassThrough"', b'modelName="Stateless"').replace(
+        b'modelIdentifier="PassThrough"', b'modelIdentifier="Stateless" canGetAndSetFMUstate="true"')
+    return _compile_and_pack("Stateless", 2, source, description, folder)
