@@ -12,6 +12,35 @@ import sys
 __all__ = ["main", "console_main", "exit_skipping_library_destructors"]
 
 
+# Options that take one number: a negative value after them (``--step-size -1e-3``) is taken as
+# their value, so the option's own check answers, rather than read by argparse as another option.
+_NUMBER_OPTIONS = ("--step-size", "--stop-time", "--tolerance", "--step-timeout", "--discard-retries", "--processes")
+
+
+def _negative_values_attached(argv: list[str]) -> list[str]:
+    """``--step-size -1e-3`` as ``--step-size=-1e-3``."""
+    joined, skip = [], False
+    for position, token in enumerate(argv):
+        if skip:
+            skip = False
+            continue
+        following = argv[position + 1] if position + 1 < len(argv) else None
+        if token in _NUMBER_OPTIONS and following is not None and following.startswith("-") and _is_number(following):
+            joined.append(f"{token}={following}")
+            skip = True
+        else:
+            joined.append(token)
+    return joined
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     from cosim.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, BadInput
@@ -22,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     if hasattr(sys.stdout, "reconfigure"):
         sys.stdout.reconfigure(line_buffering=True)
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_negative_values_attached(sys.argv[1:] if argv is None else list(argv)))
     from cosim.errors import ComponentError, SystemDescriptionError
 
     try:

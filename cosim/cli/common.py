@@ -70,6 +70,9 @@ def output_folder(name: str | os.PathLike, option: str, given: str | None = None
     """
     folder = Path(name)
     said = f"{option} {given or repr(str(name))}"
+    in_the_way = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
+    if in_the_way is not None:
+        raise BadInput(f"{said}: the file {str(in_the_way)!r} is in the way (a folder of that name is needed)")
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as error:

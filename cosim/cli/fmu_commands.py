@@ -27,20 +27,32 @@ def build_command(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _existing_files(names: list[str]) -> list[str]:
-    """The names that are missing, each reported on standard error."""
-    missing = [name for name in names if not Path(name).is_file()]
-    for name in missing:
-        print(f"hopper-cosim: error: {name}: no such file", file=sys.stderr)
-    return missing
+def _fmu_files(names: list[str]) -> tuple[list[str], list[str]]:
+    """The FMU files ``names`` give (a folder gives every ``.fmu`` in it), and the names that
+    give none, each reported on standard error."""
+    files, missing = [], []
+    for name in names:
+        path = Path(name)
+        if path.is_dir():
+            inside = sorted(str(p) for p in path.glob("*.fmu"))
+            files += inside
+            if not inside:
+                missing.append(name)
+                print(f"hopper-cosim: error: {name}: a folder with no .fmu file in it", file=sys.stderr)
+        elif path.is_file():
+            files.append(name)
+        else:
+            missing.append(name)
+            print(f"hopper-cosim: error: {name}: no such file", file=sys.stderr)
+    return files, missing
 
 
 def validate_command(args: argparse.Namespace) -> int:
     from cosim.fmi.conformance import validate_fmu_file
 
     failed = False
-    missing = _existing_files(args.fmu)
-    for name in (name for name in args.fmu if name not in missing):
+    files, missing = _fmu_files(args.fmu)
+    for name in files:
         problems = validate_fmu_file(Path(name))
         if problems:
             failed = True
@@ -93,8 +105,8 @@ def host_check_command(args: argparse.Namespace) -> int:
 
     status = EXIT_OK
     hint = False
-    missing = _existing_files(args.fmu)
-    for name in (name for name in args.fmu if name not in missing):
+    files, missing = _fmu_files(args.fmu)
+    for name in files:
         try:
             check = check_native_host(Path(name))
         except (RuntimeError, SystemDescriptionError) as error:

@@ -67,6 +67,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     parser.add_argument("--version", action=_VersionAction, help="show the version and exit")
     commands = parser.add_subparsers(dest="command", required=True)
+    # --debug after the command too (``run drop --debug``); SUPPRESS keeps one given before it.
+    debug = argparse.ArgumentParser(add_help=False)
+    debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
+    add_parser = commands.add_parser
+    commands.add_parser = lambda name, **options: add_parser(name, parents=[debug, *options.pop("parents", [])], **options)
 
     reference = commands.add_parser("reference", help="monolithic reference run (one stiff ODE) to CSV")
     reference.add_argument("scenario", help="undisturbed, drop or soft")

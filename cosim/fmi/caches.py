@@ -166,6 +166,10 @@ def read_description(path: Path):
 def _parse_description(path: Path):
     from fmpy import read_model_description
 
+    if path.is_dir():
+        found = sorted(p.name for p in path.glob("*.fmu"))
+        inside = f" (it holds {', '.join(found[:4])}{', ...' if len(found) > 4 else ''})" if found else ""
+        raise SystemDescriptionError(f"{path}: a folder, not an FMU file; give one .fmu file{inside}")
     if not path.is_file():
         raise SystemDescriptionError(f"{path}: no such FMU file")
     names = [entry.filename for entry in check_archive(path)]

@@ -23,6 +23,9 @@ __all__ = ["prepare_system"]
 
 
 def _load(system_path: str | Path) -> SystemSpec:
+    if str(system_path).lower().endswith(".fmu"):
+        raise SystemDescriptionError(f"--system {system_path}: a system is a .toml or .ssp file; an FMU goes to "
+                                     f"--fmu INSTANCE={system_path} (to swap it into a system)")
     if str(system_path).lower().endswith(".ssp"):
         from cosim.system.ssp import load_ssp
 

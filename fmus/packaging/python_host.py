@@ -15,14 +15,15 @@ import sysconfig
 import tempfile
 from pathlib import Path
 
-from fmus.packaging.specs import C_DIR
 from toolchain.compiler import compile_c
 
-__all__ = ["LOADER_PLATFORM", "RECORD_ENTRY", "DOCUMENTATION_ENTRY", "host_record", "loader_entries"]
+__all__ = ["LOADER_PLATFORM", "LOADER_SOURCE", "RECORD_ENTRY", "DOCUMENTATION_ENTRY", "host_record", "loader_entries"]
 
 # The platform the loader is built for; elsewhere the FMU keeps pythonfmu's binary as it is.
 LOADER_PLATFORM = "linux64"
 RECORD_ENTRY = "resources/python-host.txt"
+# The loader's source (fmus/c; named here, not taken from fmus.packaging.specs, whose digest uses this module).
+LOADER_SOURCE = Path(__file__).resolve().parents[1] / "c" / "python_loader.c"
 DOCUMENTATION_ENTRY = "documentation/index.html"
 
 
@@ -99,7 +100,7 @@ def loader_entries(model: str, needs: tuple[str, ...]) -> dict[str, bytes]:
     record = host_record(needs)
     headers = Path(fmpy.__file__).parent / "c-code"
     with tempfile.TemporaryDirectory(prefix="hopper-loader-") as scratch:
-        library = compile_c([C_DIR / "python_loader.c"], Path(scratch) / f"{model}.so",
+        library = compile_c([LOADER_SOURCE], Path(scratch) / f"{model}.so",
                             ["-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", f"-I{headers}", f"-DMODEL_IDENTIFIER={model}"],
                             ["-ldl", "-lpthread"], what=f"the Python loader of {model}")
         binary = library.read_bytes()

@@ -201,3 +201,51 @@ def test_python_api_arguments_are_checked():
         Master(prepare_system("drop"), discard_retries=-1)
     with pytest.raises(ValueError, match="motor_torque must be finite"):
         HopperPlant(PlantParameters()).step(1e-3, math.nan, 0.0, 0.0)
+
+
+def test_a_negative_number_is_the_options_value_and_its_check_answers(capsys):
+    with pytest.raises(SystemExit) as refused:
+        main(["run", "drop", "--step-size", "-1e-3", "--output", "x.csv"])
+    assert refused.value.code == 2
+    assert "argument --step-size: must be a finite number > 0, got '-1e-3'" in capsys.readouterr().err
+
+
+def test_global_options_may_follow_the_command():
+    from cosim.cli.common import BadInput
+    from cosim.errors import SystemDescriptionError
+
+    with pytest.raises((BadInput, SystemDescriptionError), match="unknown scenario 'dorp'"):  # --debug: raised, not exit 2
+        main(["run", "dorp", "--debug", "--output", "x.csv"])
+
+
+def test_a_folder_where_an_fmu_file_belongs_is_named_as_a_folder(built_fmus, tmp_path, capsys):
+    folder = next(iter(built_fmus.values())).parent
+    assert main(["run", "drop", "--fmu", f"controller={folder}", "--output", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err
+    assert f"{folder}: a folder, not an FMU file; give one .fmu file (it holds " in err and "no such" not in err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["validate", str(empty)]) == 2
+    assert f"{empty}: a folder with no .fmu file in it" in capsys.readouterr().err
+
+
+def test_validate_takes_a_folder_as_every_fmu_in_it(built_fmus, capsys):
+    folder = next(iter(built_fmus.values())).parent
+    assert main(["validate", str(folder)]) == 0
+    out = capsys.readouterr().out
+    assert all(f"{name}.fmu: no problems" in out for name in built_fmus)
+
+
+def test_an_fmu_given_as_the_system_says_where_it_goes(built_fmus, tmp_path, capsys):
+    fmu = built_fmus["ForceController"]
+    assert main(["run", "--system", str(fmu), "--output", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "a system is a .toml or .ssp file; an FMU goes to --fmu INSTANCE=" in err and "not valid TOML" not in err
+
+
+def test_a_file_in_the_way_of_an_output_folder_is_named(tmp_path, capsys):
+    in_the_way = tmp_path / "afile"
+    in_the_way.write_text("mine")
+    assert main(["reproduce", "--out-dir", str(in_the_way)]) == 2
+    assert f"the file '{in_the_way}' is in the way (a folder of that name is needed)" in capsys.readouterr().err
+    assert in_the_way.read_text() == "mine"
