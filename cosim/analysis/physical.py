@@ -8,10 +8,13 @@ from cosim.result import SimulationResult
 
 __all__ = ["physical_warnings", "invalid_durations", "CHECK_NAMES"]
 
-# (flag column, what it means, columns whose values the message shows)
+# (flag column, what it means, columns whose values the message shows). The spring's flag says it
+# bottomed out during the step that ends at the sample, whose own deflection may be back to
+# nothing: its message shows the stance's peak force instead, which the plant finds exactly
+# inside steps.
 _CHECKS = (
     ("plant.spring_bottomed", "the leg spring bottomed out (compression reached its rest length)",
-     ("plant.spring_deflection", "plant.spring_force")),
+     ("plant.stance_peak_force",)),
     ("plant.actuator_out_of_travel", "the actuator went out of travel",
      ("plant.actuator_length", "plant.motor_angle")),
     ("plant.body_below_ground", "the body went below the ground surface",
@@ -69,7 +72,8 @@ def physical_warnings(result: SimulationResult) -> list[str]:
             continue
         first = int(starts[0])
         values = ", ".join(f"{name} = {result[name][first]:.6g}" for name in shown if name in result.columns)
+        when = "in the step ending at" if flag == "plant.spring_bottomed" else "at"
         messages.append(
-            f"{meaning} at t = {result.time[first]:.6g} s ({values}); {len(starts)} episode(s), {duration:.4g} s in all"
+            f"{meaning} {when} t = {result.time[first]:.6g} s ({values}); {len(starts)} episode(s), {duration:.4g} s in all"
         )
     return messages

@@ -113,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value for every run")
     sweep.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2)")
     sweep.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
+    sweep.add_argument("--force", action="store_true", help="replace the results of an earlier sweep in --out-dir")
     _add_output_folder(sweep, None, "sensitivity.csv/.png or sweep.csv/.png")
     sweep.set_defaults(run=study_commands.sweep_command)
 

@@ -65,6 +65,16 @@ def sweep_command(args: argparse.Namespace) -> int:
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
     out = output_folder(args.out, "--out-dir")
+    earlier = [name for name in ("sensitivity.csv", "sweep.csv") if (out / name).exists()]
+    if earlier and not args.force:
+        raise BadInput(f"--out-dir {args.out}: holds {earlier[0]} from an earlier sweep; give another folder, or --force to replace it")
+    if args.scheduler:
+        from cosim.studies.executors import scheduler_answers
+
+        try:
+            scheduler_answers(args.scheduler)
+        except SystemDescriptionError as error:
+            raise BadInput(str(error)) from None
     started = time.perf_counter()
     with make_executor(bundle_fmus(fmus), args.scheduler, args.processes) as executor:
         executor.progress = TaskProgress("sweep")
@@ -76,7 +86,9 @@ def sweep_command(args: argparse.Namespace) -> int:
             if study.get("sampled_reference"):
                 print("the reference samples and holds this law at each step too: the errors are the co-simulation chain's alone")
             else:
-                print(f"observed order of convergence: {study['order_rms']:.2f} (RMS CoM error), {study['order_max']:.2f} (max)")
+                from cosim.studies.sensitivity import format_order
+
+                print(f"observed order of convergence: {format_order(study, 'RMS CoM error')}")
             largest = study["largest_rejecting_step"]
             print(f"largest step that still rejects the disturbance ({study['criterion']}): "
                   + (f"{largest:g} s" if largest else "none of the steps"))

@@ -149,10 +149,34 @@ def _finished(fmu: bytes, system: SystemSpec) -> bytes:
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as result:
         for item in source.infolist():
+            if item.filename == DOCUMENTATION:
+                continue
             data = ET.tostring(root, encoding="utf-8", xml_declaration=True) if item.filename == "modelDescription.xml" \
                 else source.read(item.filename)
             result.writestr(item, data)
+        result.writestr(DOCUMENTATION, _documentation(system))
     return buffer.getvalue()
+
+
+DOCUMENTATION = "documentation/index.html"
+
+
+def _documentation(system: SystemSpec) -> str:
+    """The container's page: its fixed internal step, and what an importer sees at other steps."""
+    step = system.experiment.step
+    names = ", ".join(f"{spec.name} ({spec.fmu.removeprefix('builtin:')})" for spec in system.components)
+    return f"""<!DOCTYPE html>
+<html><head><meta charset="utf-8"><title>Hopper: one FMU of a hopper-cosim system</title></head><body>
+<h1>Hopper</h1>
+<p>A hopper-cosim system as one FMI 2.0 co-simulation FMU: {names}, coupled as Jacobi (every FMU
+steps from the values of the last communication point).</p>
+<p><b>Its step is fixed: {step!r} s</b> (the default experiment's <code>stepSize</code>). Call
+<code>fmi2DoStep</code> with that step or a multiple of it. A finer communication step (fmpy's
+<code>--output-interval {step / 2!r}</code>, say) does not refine anything: the FMUs inside still step every
+{step!r} s and the outputs are held in between, so every other sample repeats the one before.</p>
+<p>Its stop time is the last whole step, {whole_step_stop(system)!r} s by default.</p>
+</body></html>
+"""
 
 
 def _build(description: Path, folder: Path) -> None:

@@ -81,7 +81,7 @@ def prepare_system(
         A system file of one's own (TOML or SSP).
     step_size, stop_time : float, optional
         Override the experiment [s]; the default stop time is three nominal periods of the
-        plant's start values.
+        plant's start values after the start time.
     coupling : str, optional
         ``gauss-seidel`` or ``jacobi``.
     assignments : list of str
@@ -113,7 +113,8 @@ def prepare_system(
     except ValueError as error:
         raise SystemDescriptionError(str(error)) from None
     if stop_time is None and system.experiment.stop is None:
-        stop_time = 3.0 * period
+        # Three hops from the start, wherever the system starts.
+        stop_time = system.experiment.start + 3.0 * period
     overrides = overrides.merged(Overrides(experiment={"step": step_size, "stop": stop_time, "coupling": coupling,
                                                        "tolerance": tolerance, "order": order}))
     overrides = overrides.merged(measurement_dating(system, overrides, coupling or system.experiment.coupling))

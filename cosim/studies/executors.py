@@ -21,7 +21,7 @@ from typing import Callable
 from cosim.scratch import scratch_folder
 
 __all__ = ["FmuBundle", "Progress", "SweepExecutor", "LocalExecutor", "DaskExecutor", "bundle_fmus", "install_bundle",
-           "make_executor", "default_processes"]
+           "make_executor", "default_processes", "scheduler_answers"]
 
 FmuBundle = dict  # {"digest": str, "files": {file name: bytes}}
 
@@ -184,6 +184,7 @@ class DaskExecutor(SweepExecutor):
             from distributed import Client
         except ImportError:
             raise RuntimeError("--scheduler needs dask.distributed: pip install 'hopper-cosim[dask]'") from None
+        scheduler_answers(address)
         self.client = Client(address, timeout="20s")
         self._bundle = self.client.scatter(bundle, broadcast=True) if bundle is not None else None
 
@@ -201,6 +202,31 @@ class DaskExecutor(SweepExecutor):
 
     def close(self) -> None:
         self.client.close()
+
+
+def scheduler_answers(address: str, wait: float = 3.0) -> None:
+    """Whether something listens at the scheduler's ``tcp://HOST:PORT``, asked before dask waits
+    20 s to say it could not connect.
+
+    Raises
+    ------
+    SystemDescriptionError
+        For a malformed address, or nothing listening there within ``wait`` seconds.
+    """
+    import socket
+
+    from cosim.errors import SystemDescriptionError
+
+    host, _, port = address.removeprefix("tcp://").rpartition(":")
+    if not address.startswith("tcp://") or not host or not port.isdigit():
+        raise SystemDescriptionError(f"--scheduler {address}: expected tcp://HOST:PORT")
+    try:
+        with socket.create_connection((host, int(port)), timeout=wait):
+            pass
+    except OSError as error:
+        raise SystemDescriptionError(
+            f"--scheduler {address}: no Dask scheduler answers there ({error.strerror or error}); start one with "
+            f"`dask scheduler --host {host} --port {port}` and workers with `dask worker {address}`") from None
 
 
 def make_executor(bundle: FmuBundle | None, scheduler: str | None = None, processes: int | None = None) -> SweepExecutor:

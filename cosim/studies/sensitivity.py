@@ -23,7 +23,7 @@ from cosim.files import save_figure, write_csv_atomically
 from cosim.result import SimulationResult
 from cosim.studies.tasks import CosimTask, run_cosim_task
 
-__all__ = ["sensitivity_study", "write_sensitivity", "observed_order"]
+__all__ = ["sensitivity_study", "write_sensitivity", "observed_order", "order_caveat", "format_order"]
 
 
 def observed_order(steps: list[float], errors: list[float]) -> float:
@@ -33,6 +33,24 @@ def observed_order(steps: list[float], errors: list[float]) -> float:
         return float("nan")
     x, y = np.array(pairs).T
     return float(np.polyfit(x, y, 1)[0])
+
+
+def order_caveat(steps: list[float], *errors: list[float]) -> str | None:
+    """Why an observed order cannot be read from these runs, or None when it can: three or more
+    steps, and errors that fall as the step shrinks."""
+    if len(steps) < 3:
+        return f"{len(steps)} step size{'s' if len(steps) != 1 else ''}; a slope needs at least three"
+    for series in errors:
+        if observed_order(steps, series) <= 0:
+            return "the errors do not fall as the step shrinks"
+    return None
+
+
+def format_order(study: dict, rms: str = "RMS", maximum: str = "max") -> str:
+    """The observed order as a sentence, or why it cannot be estimated."""
+    if study.get("order_caveat"):
+        return f"cannot be estimated from these runs ({study['order_caveat']})"
+    return f"{study['order_rms']:.2f} ({rms}), {study['order_max']:.2f} ({maximum})"
 
 
 def _result_of(trajectory: dict) -> SimulationResult:
@@ -106,6 +124,8 @@ def sensitivity_study(scenario: str, controller: str, step_sizes: list[float], e
         "scenario": scenario, "controller": controller, "coupling": coupling, "rows": rows,
         "order_rms": float("nan") if sampled else observed_order([r["step_size"] for r in good], [r["rms_body_error_mm"] for r in good]),
         "order_max": float("nan") if sampled else observed_order([r["step_size"] for r in good], [r["max_body_error_mm"] for r in good]),
+        "order_caveat": None if sampled else order_caveat([r["step_size"] for r in good], [r["rms_body_error_mm"] for r in good],
+                                                          [r["max_body_error_mm"] for r in good]),
         "sampled_reference": sampled,
         "largest_rejecting_step": max(rejecting) if rejecting else None,
         "criterion": {"drop": "claim 3 of the report", "soft": "claim 5 of the report",
@@ -141,7 +161,7 @@ def write_sensitivity(study: dict, out_dir: Path) -> list[Path]:
                      facecolors="none", edgecolors="tab:green", s=160, label="disturbance rejected")
     largest = study["largest_rejecting_step"]
     order = ("reference sampled at each step: errors of the chain alone" if study.get("sampled_reference") else
-             f"observed order: {study['order_rms']:.2f} (RMS), {study['order_max']:.2f} (max)")
+             f"observed order: {format_order(study)}")
     text = (f"{order}\nlargest step that still rejects: {1e3 * largest:g} ms" if largest else
             f"{order}\nno step rejects the disturbance")
     axis.text(0.03, 0.97, text, transform=axis.transAxes, va="top", fontsize=9,

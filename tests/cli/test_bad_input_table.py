@@ -249,3 +249,25 @@ def test_a_file_in_the_way_of_an_output_folder_is_named(tmp_path, capsys):
     assert main(["reproduce", "--out-dir", str(in_the_way)]) == 2
     assert f"the file '{in_the_way}' is in the way (a folder of that name is needed)" in capsys.readouterr().err
     assert in_the_way.read_text() == "mine"
+
+
+def test_a_bottoming_spring_is_reported_with_the_values_that_made_it(tmp_path, capsys):
+    # With 0.3 s steps the deflection at the sample is back to 0; the peak force inside the
+    # step says how far the spring went: past k * l_s = 1000 N.
+    import re
+
+    assert main(["run", "drop", "--step-size", "0.3", "--output", str(tmp_path / "b.csv")]) == 0
+    err = capsys.readouterr().err
+    said = re.search(r"the leg spring bottomed out \(compression reached its rest length\) in the step ending at "
+                     r"t = 0\.6 s \(plant\.stance_peak_force = ([0-9.]+)\)", err)
+    assert said and float(said.group(1)) > 1000.0, err
+
+
+def test_the_default_stop_is_three_hops_after_a_systems_own_start(tmp_path):
+    from controller import ForceControllerParameters
+    from cosim.hopper.systems import prepare_system
+
+    period = ForceControllerParameters().nominal().period
+    path = tmp_path / "late.toml"
+    path.write_text(FORCE_TOML.format(experiment="start = 1.0", extra="").replace("stop = 0.05\n", ""))
+    assert prepare_system(None, system_path=path).experiment.stop == 1.0 + 3.0 * period

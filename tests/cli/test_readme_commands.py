@@ -22,6 +22,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from support.commands import console
 from support.readme_figures import check_readme_figures
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -83,6 +84,19 @@ def test_every_page_of_docs_is_linked_from_the_readme():
     linked = sorted(p.relative_to(ROOT).as_posix() for p in documentation()[1:])
     assert pages == linked, "a page the README does not link would escape this test"
     assert all(p.exists() for p in documentation())
+
+
+def test_every_system_file_the_pages_show_runs_as_it_stands(tmp_path, built_fmus):
+    cache = next(iter(built_fmus.values())).parent
+    blocks = re.findall(r"^```toml\n(.*?)^```", documentation_text(), flags=re.S | re.M)
+    assert blocks, "the pages show no system file"
+    environment = {**os.environ, "HOPPER_COSIM_BUILD_DIR": str(cache), "TMPDIR": str(tmp_path)}
+    for number, block in enumerate(blocks):
+        path = tmp_path / f"shown{number}.toml"
+        path.write_text(block)
+        done = subprocess.run([console(), "run", "--system", str(path), "--stop-time", "0.05",
+                               "--output", str(tmp_path / f"shown{number}.csv")], capture_output=True, text=True, env=environment)
+        assert done.returncode == 0, f"{block}\n{done.stderr}"
 
 
 def test_the_readme_stays_a_front_door():

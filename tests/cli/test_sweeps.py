@@ -62,6 +62,22 @@ def test_observed_order_is_the_fitted_slope():
     assert observed_order([1e-3, 2e-3], [1.0, 4.0]) == pytest.approx(2.0)
 
 
+def test_an_order_is_not_claimed_from_two_steps_or_from_errors_that_do_not_fall():
+    from cosim.studies.sensitivity import format_order, order_caveat
+
+    assert order_caveat([1e-3, 2e-3], [1.0, 2.0]) == "2 step sizes; a slope needs at least three"
+    assert order_caveat([1e-3, 2e-3, 4e-3], [1.0, 2.0, 4.0], [3.0, 2.0, 1.0]) == "the errors do not fall as the step shrinks"
+    assert order_caveat([1e-3, 2e-3, 4e-3], [1.0, 2.0, 4.0], [1.0, 2.0, 4.0]) is None
+    assert format_order({"order_caveat": "x", "order_rms": -0.55, "order_max": -0.8}) == "cannot be estimated from these runs (x)"
+    assert format_order({"order_caveat": None, "order_rms": 1.014, "order_max": 0.97}) == "1.01 (RMS), 0.97 (max)"
+
+
+def test_two_step_sweep_says_the_order_cannot_be_estimated(tmp_path, build_env, capsys):
+    assert main(["sweep", "drop", "--step-sizes", "2e-3", "1e-3", "--out", str(tmp_path / "two")]) == 0
+    printed = capsys.readouterr().out
+    assert "observed order of convergence: cannot be estimated from these runs (2 step sizes; a slope needs at least three)" in printed
+
+
 def test_sweep_command_writes_csv_plot_and_the_largest_rejecting_step(tmp_path, build_env, capsys):
     out = tmp_path / "sensitivity"
     assert main(["sweep", "soft", "--controller", "force", "--step-sizes", "8e-3", "4e-3", "1e-3", "--out", str(out)]) == 0
@@ -198,3 +214,31 @@ def test_sweep_progress_is_a_plain_line_when_not_on_a_terminal(tmp_path, build_e
     assert main(["sweep", "drop", "--grid", "plant.reflected_inertia=0.3,1", "--out-dir", str(tmp_path / "g")]) == 0
     err = capsys.readouterr().err
     assert "sweep: 2/2 runs" in err and "0 failed" in err and "\r" not in err
+
+
+def test_no_scheduler_at_the_address_is_one_line_of_bad_input_within_seconds(tmp_path, build_env, capsys):
+    import socket
+    import time
+
+    with socket.socket() as unused:  # a port nothing listens on
+        unused.bind(("127.0.0.1", 0))
+        port = unused.getsockname()[1]
+    started = time.perf_counter()
+    assert main(["sweep", "soft", "--step-sizes", "4e-3", "2e-3", "--scheduler", f"tcp://127.0.0.1:{port}",
+                 "--out", str(tmp_path / "dask")]) == 2
+    err = capsys.readouterr().err
+    assert f"--scheduler tcp://127.0.0.1:{port}: no Dask scheduler answers there" in err and "dask scheduler --host" in err
+    assert "simulation failed" not in err and time.perf_counter() - started < 15
+    assert not (tmp_path / "dask" / "sensitivity.csv").exists()
+
+
+def test_a_sweep_does_not_overwrite_an_earlier_one_without_force(tmp_path, build_env, capsys):
+    out = tmp_path / "grid"
+    argv = ["sweep", "drop", "--grid", "plant.body_mass=9,10", "--step-sizes", "2e-3", "--out", str(out)]
+    assert main(argv) == 0
+    first = (out / "sweep.csv").read_bytes()
+    capsys.readouterr()
+    assert main(argv) == 2
+    assert "holds sweep.csv from an earlier sweep; give another folder, or --force to replace it" in capsys.readouterr().err
+    assert (out / "sweep.csv").read_bytes() == first
+    assert main([*argv, "--force"]) == 0

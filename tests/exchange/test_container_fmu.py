@@ -116,3 +116,20 @@ def test_the_shipped_gauss_seidel_system_in_a_container_is_the_jacobi_run(tmp_pa
     assert any("jacobi" in note for note in notes)
     theirs = simulate_fmu(str(path), output_interval=STEP)
     assert np.abs(theirs["plant.body_height"] - ours("soft", build)["plant.body_height"]).max() < 1e-12
+
+
+def test_the_container_documents_its_fixed_step_and_fmpy_holds_its_outputs_at_a_finer_one(containers):
+    import zipfile
+
+    from fmpy import read_model_description, simulate_fmu
+
+    path = containers["soft"]
+    assert float(read_model_description(str(path)).defaultExperiment.stepSize) == STEP
+    page = zipfile.ZipFile(path).read("documentation/index.html").decode()
+    assert f"Its step is fixed: {STEP!r} s" in page and "every other sample repeats" in page
+    # What the page says fmpy then does: at half the step every other sample repeats.
+    finer = simulate_fmu(str(path), output_interval=STEP / 2, stop_time=20 * STEP, output=["plant.body_height"])
+    heights = finer["plant.body_height"]
+    pairs = len(heights) // 2
+    assert np.array_equal(heights[0:2 * pairs:2], heights[1:2 * pairs:2])  # held over the half step the container did not take
+    assert np.all(heights[1:2 * pairs - 1:2] != heights[2:2 * pairs:2])  # and a new value at each whole step
