@@ -76,6 +76,7 @@ class TaskProgress:
         self.every = every
         self.failed = 0
         self._started = self._ended = time.monotonic()
+        self._first: float | None = None  # when this map's first run finished
         self._previous = 0
         self._last = float("-inf")
 
@@ -83,7 +84,9 @@ class TaskProgress:
         now = time.monotonic()
         starting = self._previous == 0  # a map begins (the reproduction maps several times)
         if starting:
-            self._started, self.failed = self._ended, 0
+            self._started, self.failed, self._first = self._ended, 0, None
+        if self._first is None and done >= 1:
+            self._first = now
         self._previous = done
         if getattr(result, "error", None):
             self.failed += 1
@@ -94,9 +97,11 @@ class TaskProgress:
             return
         self._last = now
         elapsed = now - self._started
-        left = elapsed / done * (total - done) if done else float("nan")
-        line = (f"{self.label}: {done}/{total} runs, {elapsed:.1f} s"
-                + ("" if finished else f", about {left:.0f} s left") + f", {self.failed} failed")
+        # The time left from the pace of finished runs only, once two have finished: the first
+        # one's time includes starting workers and whatever ran before this map.
+        pace = (now - self._first) / (done - 1) if done >= 2 and self._first is not None else None
+        left = "" if finished else f", about {pace * (total - done):.0f} s left" if pace else ", estimating the time left"
+        line = f"{self.label}: {done}/{total} runs, {elapsed:.1f} s{left}, {self.failed} failed"
         if self.terminal:
             self.stream.write(f"\r{line}\033[K" + ("\n" if finished else ""))
         else:

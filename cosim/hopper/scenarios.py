@@ -7,7 +7,7 @@ from cosim.errors import SystemDescriptionError, did_you_mean
 from cosim.system.spec import SystemSpec
 from ground import DISTURBANCES, SCENARIO_NAMES
 
-__all__ = ["DISTURBANCES", "SCENARIO_NAMES", "check_scenario_name", "check_scenario_value"]
+__all__ = ["DISTURBANCES", "SCENARIO_NAMES", "check_scenario_name", "check_scenario_value", "check_ground_reach"]
 
 
 def check_scenario_name(scenario: str) -> None:
@@ -21,6 +21,35 @@ def check_scenario_name(scenario: str) -> None:
     if scenario not in SCENARIO_NAMES:
         raise SystemDescriptionError(f"unknown scenario {scenario!r}{did_you_mean(scenario, SCENARIO_NAMES)}; "
                                      f"known: {', '.join(SCENARIO_NAMES)}")
+
+
+def check_ground_reach(plant_start: dict, ground_start: dict, origins: dict) -> None:
+    """A ground that rises above the toe at the apex (a negative drop depth, a random terrain's
+    highest surface) cannot be met by the hopper: the leg would start inside it. Refused,
+    naming the option, the height and the limit.
+
+    Raises
+    ------
+    SystemDescriptionError
+        Listing each such value.
+    """
+    from cosim.hopper.model import nominal_from_start_values
+
+    try:
+        nominal = nominal_from_start_values(plant_start)
+    except ValueError:
+        return  # the plant's own check names that
+    clearance = nominal.initial_body_height - nominal.leg_length  # the toe's height at the apex [m]
+    problems = []
+    for name, raised in (("drop_depth", lambda v: -v), ("terrain_height_max", lambda v: v)):
+        value = ground_start.get(name)
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and raised(value) >= clearance:
+            where = origins.get(f"ground.{name}", f"ground.{name} = {value!r}")
+            problems.append(f"{where}: raises the ground {raised(value):g} m, to or above the toe at the apex "
+                            f"({clearance:.4g} m up): the leg would start inside it; the hopper can meet a ground up to "
+                            f"{clearance:.4g} m above the first one")
+    if problems:
+        raise SystemDescriptionError(problems)
 
 
 def check_scenario_value(system: SystemSpec, starts: dict, origins: dict) -> None:

@@ -14,7 +14,7 @@ from cosim.errors import SystemDescriptionError, did_you_mean
 from cosim.hopper.controllers import CONTROLLER_SYSTEMS, CONTROLLERS
 from cosim.hopper.measurements import measurement_dating
 from cosim.hopper.model import nominal_from_start_values
-from cosim.hopper.scenarios import check_scenario_name, check_scenario_value
+from cosim.hopper.scenarios import check_ground_reach, check_scenario_name, check_scenario_value
 from cosim.system.assignments import parse_fmu_swaps, parse_start_values
 from cosim.system.overrides import Overrides
 from cosim.system.spec import SystemSpec, load_system
@@ -118,6 +118,10 @@ def prepare_system(
     overrides = overrides.merged(Overrides(experiment={"step": step_size, "stop": stop_time, "coupling": coupling,
                                                        "tolerance": tolerance, "order": order}))
     overrides = overrides.merged(measurement_dating(system, overrides, coupling or system.experiment.coupling))
+    ground = next((c for c in system.components if c.name == "ground" and overrides.fmu_of(c) == "builtin:Ground"), None)
+    if plant is not None and ground is not None:
+        check_ground_reach(overrides.start_of(plant), overrides.start_of(ground),
+                           {key: origin for key, (_, origin) in overrides.starts.items()})
     system = system.with_overrides(overrides)
     if plant is not None and system.experiment.step > period:
         # Not wrong for FMI, but a step longer than a whole hop skips touchdowns and liftoffs

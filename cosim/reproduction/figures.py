@@ -28,6 +28,25 @@ def _legend_below(axis, handles_from=None) -> None:
 
 
 _COLORS = ("tab:red", "tab:green", "tab:purple", "tab:orange")
+# What each disturbance is, as the shading of the time it lasts is labelled, and how the ground
+# columns tell when it is on.
+_DISTURBED = {"soft": ("soft ground", "ground.ground_compliance", 1.0), "drop": ("ground 5 cm lower", "ground.ground_height", -1.0)}
+
+
+def _shade_disturbance(axis, result, scenario: str, labelled: bool) -> None:
+    """Shade the intervals where ``result``'s ground is disturbed (soft: compliance above 0;
+    drop: height below 0), behind the curves; ``labelled`` gives the legend its entry."""
+    import numpy as np
+
+    if scenario not in _DISTURBED or result is None:
+        return
+    text, column, sign = _DISTURBED[scenario]
+    on = sign * np.asarray(result[column]) > 0
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], on.astype(int), [0]))))
+    last = len(result.time) - 1
+    for k, (begin, end) in enumerate(zip(edges[::2], edges[1::2])):
+        axis.axvspan(result.time[begin], result.time[min(end, last)], color="0.8", alpha=0.45, lw=0, zorder=0,
+                     label=text if labelled and k == 0 else None)
 
 
 def write_figures(out_dir: Path, runs: dict, nominal, step_size: float, controllers=("force",)) -> list[Path]:
@@ -61,6 +80,7 @@ def render_figures(runs: dict, nominal, step_size: float, controllers=("force",)
     for scenario in ("drop", "soft"):
         com_name, force_name, motor_name = FIGURES[scenario]
         passive = runs[scenario, "passive", "cosim"]
+        disturbed = runs[scenario, controllers[0], "cosim"]  # the ground as the first controller met it
         t = runs[scenario, controllers[0], "cosim"].time
         y_nominal = nominal.body_height_array(t)
         f_desired = nominal.desired_force_array(t)
@@ -75,6 +95,7 @@ def render_figures(runs: dict, nominal, step_size: float, controllers=("force",)
                       label=f"{law_name(controller)} (monolithic reference)")
         axis.plot(t, 1e2 * runs[scenario, controllers[0], "cosim"]["ground.ground_height"], color="tab:brown", lw=1, label="ground height")
         axis.set(xlabel="time [s]", ylabel="height [cm]", title=f"Centre-of-mass trajectories, {_TITLES[scenario]}")
+        _shade_disturbance(axis, disturbed, scenario, True)
         _legend_below(axis)
         axis.grid(alpha=0.3)
         written[com_name] = figure_png(figure)
@@ -88,6 +109,7 @@ def render_figures(runs: dict, nominal, step_size: float, controllers=("force",)
             axis.plot(reference.time, reference["plant.spring_force"], color=colors[controller], lw=0.9, ls=":", alpha=0.8,
                       label=f"{law_name(controller)} (reference)")
         axis.set(xlabel="time [s]", ylabel="toe force [N]", title=f"Toe-force profiles, {_TITLES[scenario]}")
+        _shade_disturbance(axis, disturbed, scenario, True)
         _legend_below(axis)
         axis.grid(alpha=0.3)
         written[force_name] = figure_png(figure)
@@ -107,6 +129,7 @@ def render_figures(runs: dict, nominal, step_size: float, controllers=("force",)
                 axis.plot(reference.time, scale * reference[column], color=colors[controller], lw=0.9, ls=":", alpha=0.8, label=f"{law_name(controller)} (reference)")
             axis.set_ylabel(ylabel, fontsize=8)
             axis.grid(alpha=0.3)
+            _shade_disturbance(axis, disturbed, scenario, axis is axes[0])
         _legend_below(axes[-1], axes[0])
         axes[0].set_title(f"Force-controlled motor, {_TITLES[scenario]}")
         axes[-1].set_xlabel("time [s]")

@@ -99,14 +99,29 @@ def check_controllers(controllers) -> tuple[str, ...]:
     return chosen
 
 
-def _cosim_runs(controller: str, step_size: float, build_dir, nominal, limit) -> dict:
-    """``{scenario: (result, metrics)}`` of one controller through the FMUs at one step."""
+def _cosim_runs(controller: str, step_size: float, build_dir, nominal, limit, done=None) -> dict:
+    """``{scenario: (result, metrics)}`` of one controller through the FMUs at one step;
+    ``done`` is called after each run."""
     runs = {}
     for scenario in SCENARIOS:
         system = prepare_system(scenario, controller, step_size=step_size)
         result = Master(system, build_dir=build_dir).run()
         runs[scenario] = (result, compute_metrics(result, nominal, limit))
+        if done is not None:
+            done()
     return runs
+
+
+def _counter(progress: Progress | None, total: int):
+    """A callable that reports one more of ``total`` runs done to ``progress`` each call."""
+    count = [0]
+
+    def one_more() -> None:
+        count[0] += 1
+        if progress is not None:
+            progress(count[0], total, None)
+
+    return one_more
 
 
 def _job_cost(job: ReferenceJob) -> int:
@@ -136,12 +151,14 @@ def _sweep_plans(sweep: bool, full_sweep: bool, thesis, predictive, force_hz: fl
 
 def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = None, processes: int | None = None,
               sweep: bool = True, full_sweep: bool = False, log=print, progress: Progress | None = None,
-              controllers=FORCE_CONTROLLERS) -> dict:
+              controllers=FORCE_CONTROLLERS, stage_progress=None) -> dict:
     """Run the reproduction and write its files; returns the data of ``metrics.json``.
 
     ``controllers`` are the ``--controller`` names of the force controllers compared with the
     passive hopper (default: the thesis law and the predictive law). ``log`` gets a line at the
-    end of each stage; ``progress`` (an executor's progress callback) follows the sweeps' runs.
+    end of each stage, with the time since the start; ``progress`` (an executor's progress
+    callback) follows the reference sweeps' runs; ``stage_progress``, given a stage's name
+    (``co-simulation``, ``reference``), returns such a callback for that stage's runs.
     """
     from controller import ForceControllerParameters, PredictiveControllerParameters, bandwidth_of_gains
     from cosim.hopper.controllers import CONTROLLERS as PRESETS
@@ -178,16 +195,23 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
         pending = {job: pool.submit(run_reference_job, job) for job in sorted(jobs, key=_job_cost, reverse=True)}
         pending_sweeps = {job: pool.submit(run_reference_job, job) for job in sweep_runs}
         # The co-simulation runs here while the workers run the reference.
-        by_controller = {name: _cosim_runs(name, step_size, build_dir, nominal, limit) for name in names}
-        log(f"co-simulation: {3 * len(names)} runs at h = {step_size:g} s ({time.perf_counter() - started:.1f} s)")
         steps = STEP_SIZES if sweep else (TARGET_STEP,) if predictive else ()
-        for name in controllers if sweep else (predictive,) if predictive else ():
-            step_sweeps[name] = [(h, by_controller[name] if h == step_size else _cosim_runs(name, h, build_dir, nominal, limit))
-                                 for h in steps]
+        swept = controllers if sweep else (predictive,) if predictive else ()
+        one_more = _counter(stage_progress("co-simulation") if stage_progress else None,
+                            3 * len(names) + 3 * len(swept) * sum(h != step_size for h in steps))
+        by_controller = {name: _cosim_runs(name, step_size, build_dir, nominal, limit, one_more) for name in names}
+        log(f"co-simulation: {3 * len(names)} runs at h = {step_size:g} s (done at {time.perf_counter() - started:.1f} s)")
+        for name in swept:
+            step_sweeps[name] = [(h, by_controller[name] if h == step_size else
+                                  _cosim_runs(name, h, build_dir, nominal, limit, one_more)) for h in steps]
         if step_sweeps:
-            log(f"step sizes: {sum(len(v) for v in step_sweeps.values())} x 3 runs ({time.perf_counter() - started:.1f} s)")
-        outcomes = [pending[job].result() for job in jobs]
-        log(f"reference: {len(jobs)} runs ({time.perf_counter() - started:.1f} s)")
+            log(f"step sizes: {sum(len(v) for v in step_sweeps.values())} x 3 runs (done at {time.perf_counter() - started:.1f} s)")
+        one_more = _counter(stage_progress("reference") if stage_progress else None, len(jobs))
+        outcomes = []
+        for job in jobs:
+            outcomes.append(pending[job].result())
+            one_more()
+        log(f"reference: {len(jobs)} runs (done at {time.perf_counter() - started:.1f} s)")
         reference_by_kind = {(job.scenario, job.controller): outcome for job, outcome in zip(jobs, outcomes)}
         cosim = {(s, name): by_controller[name][s][0] for name in names for s in SCENARIOS}
         reference = {(s, name): reference_by_kind[s, kinds[name]][0] for name in names for s in SCENARIOS}
@@ -204,11 +228,12 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
         best = best_point(points["gains"])
         inertia_best = [(inertia, best if inertia == 1.0 else best_point(points["best", inertia])) for inertia in INERTIAS if full_sweep]
         sweep_data = (points["gains"], best, points["inertias"], inertia_best)
-        log(f"sweeps, thesis law: {len(points['gains'])} gain settings, {len(INERTIAS)} inertias ({time.perf_counter() - started:.1f} s)")
+        log(f"sweeps, thesis law: {len(points['gains'])} gain settings, {len(INERTIAS)} inertias "
+            f"(done at {time.perf_counter() - started:.1f} s)")
     if "predictive gains" in points:
         predictive_sweeps = (points["predictive gains"], best_point(points["predictive gains"]), points["predictive inertias"])
         log(f"sweeps, predictive law: {len(points['predictive gains'])} settings, {len(INERTIAS)} inertias "
-            f"({time.perf_counter() - started:.1f} s)")
+            f"(done at {time.perf_counter() - started:.1f} s)")
     cosim_metrics = {(s, name): by_controller[name][s][1] for name in names for s in SCENARIOS}
     reference_metrics = {(s, name): reference_by_kind[s, kinds[name]][1] for name in names for s in SCENARIOS}
 
@@ -283,7 +308,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     write_atomically(out_dir / "metrics.json", json.dumps(_clean(data), indent=1))
     elapsed = time.perf_counter() - started
     write_atomically(out_dir / "report.md", render_report(data, claims, sweep_data, predictive_sweeps, step_points, targets, figures, elapsed))
-    log(f"wrote {len(figures)} figures, metrics.json and report.md to {out_dir} ({time.perf_counter() - started:.1f} s)")
+    log(f"wrote {len(figures)} figures, metrics.json and report.md to {out_dir} (done at {time.perf_counter() - started:.1f} s)")
     return data
 
 

@@ -162,8 +162,12 @@ def _grid_figure(study: dict, units: dict[str, str]):
             ticks = sorted({r[x_key] for r in good})
             axis.set_xticks(ticks, [f"{t:g}" for t in ticks])
             axis.minorticks_off()
+        errors = [r["max_body_error_mm"] for r in good]
+        if errors and min(errors) > 0 and max(errors) > 30 * min(errors):
+            # A few runs far off (a leg driven through the ground) would flatten the rest on a linear axis.
+            axis.set_yscale("log")
         axis.set_xlabel(_label(x_key, units))
-        axis.set_ylabel("max CoM deviation from the nominal hopper [mm]")
+        axis.set_ylabel("max CoM deviation from the nominal hopper [mm]" + (" (log scale)" if axis.get_yscale() == "log" else ""))
         axis.set_title(f"Sweep of {' x '.join(keys)}: {what}", fontsize=10)
         axis.legend(fontsize=7, loc="best")
     else:

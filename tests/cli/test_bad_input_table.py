@@ -271,3 +271,10 @@ def test_the_default_stop_is_three_hops_after_a_systems_own_start(tmp_path):
     path = tmp_path / "late.toml"
     path.write_text(FORCE_TOML.format(experiment="start = 1.0", extra="").replace("stop = 0.05\n", ""))
     assert prepare_system(None, system_path=path).experiment.stop == 1.0 + 3.0 * period
+
+
+def test_a_ground_raised_above_the_toe_at_the_apex_is_refused(tmp_path, capsys):
+    assert main(["run", "drop", "--set", "ground.drop_depth=-1", "--output", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "--set ground.drop_depth=-1: raises the ground 1 m, to or above the toe at the apex (0.0775 m up)" in err
+    assert main(["run", "drop", "--set", "ground.drop_depth=-0.05", "--stop-time", "0.05", "--output", str(tmp_path / "y.csv")]) == 0

@@ -53,7 +53,14 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys
     overlaps = []
     real_render = figures.figure_png
 
+    shaded = []
+
     def checked_render(figure):
+        # The time of a disturbance is shaded on every axis of the drop and soft figures.
+        title = figure.axes[0].get_title()
+        if "drop" in title or "soft" in title:
+            shaded.append(all(any(p.get_label() in ("soft ground", "ground 5 cm lower") or p.get_label().startswith("_")
+                                  for p in axis.patches) and axis.patches for axis in figure.axes))
         # Laid out as figure_png lays it out, no legend may cover any axes' plotting area.
         figure.tight_layout()
         renderer = figure.canvas.get_renderer()
@@ -67,7 +74,14 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys
     out = tmp_path / "reproduction"
     assert main(["reproduce", "--out-dir", str(out)]) == 0
     assert overlaps == []
-    printed = capsys.readouterr().out
+    assert shaded == [True] * 6
+    captured = capsys.readouterr()
+    printed = captured.out
+    # Every stage that takes a while shows its runs, each under its own name, and the log says
+    # when each stage was done (times since the start, not per stage).
+    for line in ("co-simulation runs: 39/39 runs", "reference runs: 9/9 runs", "reference sweeps: 86/86 runs"):
+        assert line in captured.err, captured.err
+    assert "co-simulation: 9 runs at h = 0.001 s (done at " in printed
     # Both verdicts per claim and controller, the reference's and the co-simulation's: claim 1
     # differs for the thesis law, holds in both for the predictive law.
     assert "thesis: reference" in printed and "predictive: co-sim h = 0.001 s" in printed

@@ -19,7 +19,8 @@ def test_on_a_terminal_the_line_is_redrawn_with_done_left_and_failures():
     progress(2, 3, SimpleNamespace(error="plant: doStep failed"))
     progress(3, 3, SimpleNamespace(error=None))
     text = stream.getvalue()
-    assert text.startswith("\rsweep: 1/3 runs") and "s left" in text
+    assert text.startswith("\rsweep: 1/3 runs") and "estimating the time left" in text.split("\r")[1]
+    assert "s left" in text.split("\r")[2]  # from the pace of finished runs, once two have finished
     assert "\rsweep: 2/3 runs" in text and "1 failed" in text
     assert text.endswith("1 failed\033[K\n") and "3/3 runs" in text and text.count("\n") == 1
 

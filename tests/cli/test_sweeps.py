@@ -242,3 +242,38 @@ def test_a_sweep_does_not_overwrite_an_earlier_one_without_force(tmp_path, build
     assert "holds sweep.csv from an earlier sweep; give another folder, or --force to replace it" in capsys.readouterr().err
     assert (out / "sweep.csv").read_bytes() == first
     assert main([*argv, "--force"]) == 0
+
+
+def test_a_grid_figure_with_runs_far_off_uses_a_log_axis():
+    from cosim.studies.grid import _grid_figure
+
+    rows = [{"plant.body_mass": m, "max_body_error_mm": e, "error": "", "physically_valid": e < 1000, "step_size": 1e-3,
+             "terrain_seed": ""} for m, e in ((9.0, 2.0), (10.0, 3.0), (11.0, 2000.0))]
+    figure = _grid_figure({"rows": rows, "keys": ["plant.body_mass"], "scenario": "drop", "controller": "force"}, {})
+    assert figure.axes[0].get_yscale() == "log" and "log scale" in figure.axes[0].get_ylabel()
+    rows[2]["max_body_error_mm"] = 4.0
+    figure = _grid_figure({"rows": rows, "keys": ["plant.body_mass"], "scenario": "drop", "controller": "force"}, {})
+    assert figure.axes[0].get_yscale() == "linear"
+
+
+def test_the_sensitivity_figure_labels_the_steps_swept_and_no_minor_ticks(tmp_path):
+    from matplotlib.ticker import NullFormatter
+
+    import cosim.studies.sensitivity as sensitivity
+
+    captured = []
+    real = sensitivity.save_figure if hasattr(sensitivity, "save_figure") else None
+    rows = [{"step_size": h, "max_body_error_mm": 10 * h, "rms_body_error_mm": 5 * h, "disturbance_rejected": 1, "error": ""}
+            for h in (1e-3, 2e-3, 4e-3)]
+    study = {"rows": rows, "order_rms": 1.0, "order_max": 1.0, "order_caveat": None, "largest_rejecting_step": 4e-3,
+             "scenario": "soft", "controller": "force", "coupling": "gauss-seidel"}
+    if real is not None:
+        sensitivity.save_figure = lambda figure, path: captured.append(figure) or real(figure, path)
+    try:
+        sensitivity.write_sensitivity(study, tmp_path)
+    finally:
+        if real is not None:
+            sensitivity.save_figure = real
+    axis = captured[0].axes[0]
+    assert [label.get_text() for label in axis.get_xticklabels()] == ["1", "2", "4"]
+    assert isinstance(axis.xaxis.get_minor_formatter(), NullFormatter)
