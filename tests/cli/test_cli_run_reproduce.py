@@ -59,8 +59,8 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys
         # The time of a disturbance is shaded on every axis of the drop and soft figures.
         title = figure.axes[0].get_title()
         if "drop" in title or "soft" in title:
-            shaded.append(all(any(p.get_label() in ("soft ground", "ground 5 cm lower") or p.get_label().startswith("_")
-                                  for p in axis.patches) and axis.patches for axis in figure.axes))
+            labels = {p.get_label() for axis in figure.axes for p in axis.patches}
+            shaded.append(all(len(axis.patches) > 0 for axis in figure.axes) and bool(labels & {"soft ground", "ground 5 cm lower"}))
         # Laid out as figure_png lays it out, no legend may cover any axes' plotting area.
         figure.tight_layout()
         renderer = figure.canvas.get_renderer()
