@@ -82,10 +82,14 @@ class ComponentError(CosimError, RuntimeError):
 class TerminationRequested(ComponentError):
     """An FMU asked to end the simulation (FMI 2: ``fmi2Discard`` with ``fmi2Terminated`` true;
     FMI 3: ``terminateSimulation``). Not a failure: :meth:`cosim.engine.master.Master.run`
-    ends the run at the last communication point every component completed."""
+    ends the run at the last communication point every component completed. ``completed``: the
+    FMU finished the step before asking (its last successful time is the step's end), so the
+    step's values are recorded too."""
 
-    def __init__(self, instance: str, time: float, status: int | None = None, log: list[str] | None = None) -> None:
+    def __init__(self, instance: str, time: float, status: int | None = None, log: list[str] | None = None,
+                 completed: bool = False) -> None:
         super().__init__(instance, "doStep", time, "the FMU asked to end the simulation", status, log)
+        self.completed = completed
 
 
 class StepFailedError(ComponentError):

@@ -169,11 +169,13 @@ class Component(ABC):
         """The compiled pass advanced (or stopped) this component at ``time`` [s]."""
         self._native_time = time
 
-    def call_failed(self, call: str, status: int) -> ComponentError:
-        """The error of an FMI ``call`` the compiled pass made, which returned ``status``."""
+    def call_failed(self, call: str, status: int, step_end: float | None = None) -> ComponentError:
+        """The error of an FMI ``call`` the compiled pass made, which returned ``status``
+        (``step_end``: where that doStep was to end [s])."""
         return ComponentError(self.name, call, getattr(self, "_native_time", None), f"status {status}", status,
                               self.log_messages())
 
-    def termination_requested(self, status: int) -> ComponentError:
-        """What to raise for a doStep after which the FMU asked to end the simulation."""
-        return TerminationRequested(self.name, getattr(self, "_native_time", None), status, self.log_messages())
+    def termination_requested(self, status: int, completed: bool = False) -> ComponentError:
+        """What to raise for a doStep after which the FMU asked to end the simulation
+        (``completed``: it finished that step first)."""
+        return TerminationRequested(self.name, getattr(self, "_native_time", None), status, self.log_messages(), completed)

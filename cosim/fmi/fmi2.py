@@ -99,6 +99,17 @@ class Fmu2Component(FmuBase):
     def _element(self, group: str, name: str) -> str | None:
         return self._ELEMENTS.get(group)
 
+    def _completed_until(self, end: float) -> bool:
+        """``fmi2LastSuccessfulTime`` at ``end`` (to round-off): the FMU finished the step."""
+        from ctypes import byref, c_double
+
+        value = c_double(float("nan"))
+        try:
+            status = self._raw("fmi2GetRealStatus")(self._fmu.component, 2, byref(value))  # 2: fmi2LastSuccessfulTime
+        except Exception:  # not exported, or the FMU's own error: it did not say it finished
+            return False
+        return status == 0 and value.value >= end - 1e-12 * max(1.0, abs(end))
+
     def text_reader(self, names: list[str]) -> Callable[[], list[str]]:
         vrs = [self.variables[name].value_reference for name in names]
 
@@ -112,6 +123,7 @@ class Fmu2Component(FmuBase):
         self._time = time
         if self._do_step is None:
             self._do_step = self._raw("fmi2DoStep")
+        self._step_end = time + step_size
         status = self._do_step(self._fmu.component, time, step_size, 1)
         if status > 1:
             raise self._failed("doStep", status)

@@ -240,12 +240,17 @@ class Fmu3Component(FmuBase):
         if self._do_step is None:
             self._do_step = self._raw("fmi3DoStep")
         event, terminate, early, last = self._step_flags
+        last.value = time  # the step's start unless the FMU says it got further
         status = self._do_step(self._fmu.component, time, step_size, True, byref(event), byref(terminate),
                                byref(early), byref(last))
         if status > 1:
             raise self._failed("doStep", status)
         if terminate.value:
-            raise self.termination_requested(status)
+            end = time + step_size
+            completed = last.value >= end - 1e-12 * max(1.0, abs(end))  # it finished the step, then asked
+            if completed:
+                self._time = end
+            raise self.termination_requested(status, completed)
         self._time = time + step_size
         return status
 

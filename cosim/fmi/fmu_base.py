@@ -63,6 +63,7 @@ class FmuBase(Component):
         self._log: list[str] = []
         self._callbacks = None
         self._bound: dict[str, Any] = {}
+        self._step_end: float | None = None  # where the doStep under way was to end [s]
         self._time = self.description.defaultExperiment.startTime if self.description.defaultExperiment else 0.0
 
     # -- structure -----------------------------------------------------------------------------
@@ -162,16 +163,25 @@ class FmuBase(Component):
             function = self._bound[name] = bind(self._fmu.dll, name)
         return function
 
-    def _failed(self, call: str, status: int) -> ComponentError:
+    def _failed(self, call: str, status: int, step_end: float | None = None) -> ComponentError:
         if status == 4:
             self._fatal = True
         if call == "doStep" and status == 2 and self._asks_to_terminate():
-            return self.termination_requested(status)
+            end = step_end if step_end is not None else self._step_end
+            completed = end is not None and self._completed_until(end)
+            if completed:
+                self._time = end
+            return self.termination_requested(status, completed)
         return ComponentError(self.name, call, self._time, f"status {status}", status, self._log)
 
     def _asks_to_terminate(self) -> bool:
         """After a Discard of doStep: does the FMU want the simulation to end? (FMI 3 says so in
         doStep's own flag; see the FMI 2 subclass.)"""
+        return False
+
+    def _completed_until(self, end: float) -> bool:
+        """Whether the FMU, asking to end the simulation, had finished its step to ``end`` [s]
+        (see the FMI 2 subclass; FMI 3 says so in doStep's last successful time)."""
         return False
 
     def reader(self, names: list[str]) -> Callable[[], list]:
@@ -259,11 +269,11 @@ class FmuBase(Component):
     def stepped_natively(self, time: float) -> None:
         self._time = time
 
-    def call_failed(self, call: str, status: int) -> ComponentError:
-        return self._failed(call, status)
+    def call_failed(self, call: str, status: int, step_end: float | None = None) -> ComponentError:
+        return self._failed(call, status, step_end)
 
-    def termination_requested(self, status: int) -> ComponentError:
-        return TerminationRequested(self.name, self._time, status, self._log)
+    def termination_requested(self, status: int, completed: bool = False) -> ComponentError:
+        return TerminationRequested(self.name, self._time, status, self._log, completed)
 
     def set_string(self, name: str, value: str) -> None:
         """Set a String parameter or input (start values only; strings are never connected)."""

@@ -306,6 +306,19 @@ def test_an_fmi3_request_to_terminate_ends_the_run_cleanly_the_same_way():
     assert fast_result.time[-1] == slow_result.time[-1] == 0.507
 
 
+@COUPLINGS
+def test_a_request_to_terminate_after_finishing_the_step_records_that_step_in_both_passes(coupling):
+    # As Reference-FMUs' Stair: the plant finishes the step from 0.507 s, then asks to end. The
+    # controller after it (Gauss-Seidel) or beside it (Jacobi) completes that step too, and the
+    # run ends with its row at 0.52 s.
+    (_, _, fast_result, fast_error, _), (_, _, slow_result, slow_error, _) = both(
+        lambda: fmi3_like(plant={"terminate_at": 0.5, "terminate_completed": True}, coupling=coupling))
+    assert fast_error is None and slow_error is None
+    assert identical(fast_result, slow_result) and fast_result.complete
+    assert fast_result.metadata["terminated_by"] == slow_result.metadata["terminated_by"] == {"instance": "plant", "time": 0.52}
+    assert fast_result.time[-1] == 0.52 and fast_result.time[-2] == 0.507
+
+
 def test_64_bit_integers_keep_the_python_pass(built_fmus):
     from cosim.fmi import open_fmu_component
 

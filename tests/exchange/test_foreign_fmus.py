@@ -354,3 +354,45 @@ def test_a_binary_without_the_optional_state_functions_runs_until_they_are_neede
         Master(load_system(path), discard_retries=1).run()
     said = str(failed.value)
     assert "s" in said and "Stateless.so does not export fmi2GetFMUstate" in said and "canGetAndSetFMUstate" in said
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_an_fmu_that_finishes_its_step_then_asks_to_end_keeps_that_sample_as_fmpy_does(fmus, version, tmp_path):
+    # The Reference-FMUs' Stair class: the step ending at 0.6 s is completed (FMI 2:
+    # fmi2LastSuccessfulTime = 0.6 with the Discard; FMI 3: lastSuccessfulTime = 0.6), and fmpy
+    # records the sample at 0.6 s.
+    from fmpy import simulate_fmu
+
+    starts = {"stop_after": 0.5, "finish_stop": 1.0}
+    spec = prepare_system(None, system_path=one_component_system(fmus[version], tmp_path),
+                          assignments=[f"m.{k}={v}" for k, v in starts.items()])
+    ours = Master(spec).run()
+    theirs = simulate_fmu(str(fmus[version]), step_size=STEP, output_interval=STEP, stop_time=1.0, start_values=starts,
+                          output=["steps", "clock", "Float64_out", "Int32_out"])
+    assert len(ours.time) == len(theirs) == 7 and ours.metadata["terminated_by"] == {"instance": "m", "time": ours.time[-1]}
+    assert np.array_equal(ours.time, theirs["time"])
+    for name in ("steps", "clock", "Float64_out", "Int32_out"):
+        assert np.array_equal(ours[f"m.{name}"], theirs[name].astype(float)), name
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
+def test_a_stair_ends_with_fmpys_last_sample_in_both_passes_with_a_follower(tmp_path, compiled):
+    # Alone against fmpy, and with a pass-through after it that must complete the last step too.
+    from fmpy import simulate_fmu
+    from support.c_test_fmus import build_stair_fmu
+
+    from cosim.system.spec import load_system
+
+    stair = build_stair_fmu(tmp_path / "stair")
+    relay = build_pass_through_fmu(tmp_path / "relay")
+    path = tmp_path / "stair.toml"
+    path.write_text(f'[experiment]\nstep = {STEP}\nstop = 1.0\n\n[[components]]\nname = "s"\nfmu = "{stair}"\n\n'
+                    f'[[components]]\nname = "r"\nfmu = "{relay}"\n\n[[connections]]\nfrom = "s.counter"\nto = "r.u"\n')
+    master = Master(load_system(path), compiled=compiled)
+    ours = master.run()
+    assert master.stepping == ("compiled" if compiled else "python")
+    theirs = simulate_fmu(str(stair), step_size=STEP, output_interval=STEP, stop_time=1.0, output=["counter"])
+    assert len(ours.time) == len(theirs) == 6 and np.array_equal(ours.time, theirs["time"])
+    assert np.array_equal(ours["s.counter"], theirs["counter"]) and ours["s.counter"][-1] == 5.0
+    assert np.array_equal(ours["r.y"], ours["s.counter"])  # the relay completed the last step too
+    assert ours.metadata["terminated_by"] == {"instance": "s", "time": ours.time[-1]}

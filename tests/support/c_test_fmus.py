@@ -11,7 +11,8 @@ hand-written model description. It uses what the standard allows and our own FMU
   ``vector_out = gain * vector_in``), ``matrix_out`` (2 x 2 Int32, ``10 steps + 2 i + j``).
 - A request to end the simulation: from the step starting at ``stop_after`` on, FMI 3's
   doStep sets ``terminateSimulation``, FMI 2's returns ``fmi2Discard`` with
-  ``fmi2Terminated`` true.
+  ``fmi2Terminated`` true. With ``finish_stop`` non-zero the FMU first completes that step
+  (its last successful time is the step's end), as the Modelica Reference-FMUs' Stair does.
 
 Each output is a function of its input of the same type, computed in doStep from the inputs
 set before it (no direct feedthrough): ``Float64_out = gain * Float64_in + time``, integers
@@ -58,6 +59,7 @@ def _variables(version: int) -> list[tuple[str, str, str, object]]:
     """(name, type, causality, start) in value-reference order (FMI 3: 0 is time)."""
     table = [("time", "Float64", "independent", None)] if version == 3 else []
     table += [("gain", "Float64", "parameter", 2.0), ("stop_after", "Float64", "parameter", 1e300),
+              ("finish_stop", "Float64", "parameter", 0.0),
               ("label", "String", "parameter", "label")]
     for kind, _, _, fmi2 in _TYPES:
         if version == 3 or fmi2:
@@ -236,7 +238,9 @@ fmi3Status fmi3DoStep(fmi3Instance i, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
         fmi3Boolean *terminate, fmi3Boolean *early, fmi3Float64 *last) {{
     Instance *c = i;
     *event = fmi3False; *early = fmi3False; *terminate = fmi3False;
-    if (t >= c->m.stop_after - 1e-12) {{ *terminate = fmi3True; *last = t; return fmi3OK; }}
+    if (t >= c->m.stop_after - 1e-12) {{
+        if (c->m.finish_stop != 0.0) {{ c->time = t + h; c->m.clock = c->time; c->m.steps += 1; model_compute(&c->m, c->time); }}
+        *terminate = fmi3True; *last = c->time; return fmi3OK; }}
     c->time = t + h; c->m.clock = c->time; c->m.steps += 1;
     model_compute(&c->m, c->time);
     *last = c->time;
@@ -305,7 +309,9 @@ fmi2Status fmi2Terminate(fmi2Component c) {{ return fmi2OK; }}
 fmi2Status fmi2Reset(fmi2Component i) {{ Instance *c = i; model_start(&c->m); c->time = 0; c->terminated = 0; return fmi2OK; }}
 fmi2Status fmi2DoStep(fmi2Component i, fmi2Real t, fmi2Real h, fmi2Boolean no_prior) {{
     Instance *c = i;
-    if (t >= c->m.stop_after - 1e-12) {{ c->terminated = 1; return fmi2Discard; }}
+    if (t >= c->m.stop_after - 1e-12) {{
+        if (c->m.finish_stop != 0.0) {{ c->time = t + h; c->m.clock = c->time; c->m.steps += 1; model_compute(&c->m, c->time); }}
+        c->terminated = 1; return fmi2Discard; }}
     c->time = t + h; c->m.clock = c->time; c->m.steps += 1;
     model_compute(&c->m, c->time);
     return fmi2OK;
@@ -689,3 +695,65 @@ def build_stateless_fmu(folder: Path) -> Path:
     description = _PASS_THROUGH_XML.replace(b'modelName="PassThrough"', b'modelName="Stateless"').replace(
         b'modelIdentifier="PassThrough"', b'modelIdentifier="Stateless" canGetAndSetFMUstate="true"')
     return _compile_and_pack("Stateless", 2, source, description, folder)
+
+
+# The Modelica Reference-FMUs' Stair, in small: a counter that steps by one each step; the step
+# that reaches ``stop_at`` is completed, then the FMU asks to end (fmi2Discard, fmi2Terminated,
+# fmi2LastSuccessfulTime at the step's end). No String output, so the compiled pass runs it.
+_STAIR = """
+#include <stdlib.h>
+#include <string.h>
+#include "fmi2Functions.h"
+typedef struct { double stop_at, counter, time; int terminated; } Instance;
+#define TOKEN "{5b7d9e1f-3a2c-4b6d-8e0f-1a3c5e7b9d2f}"
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String k[]) { return fmi2OK; }
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
+        const fmi2CallbackFunctions *f, fmi2Boolean visible, fmi2Boolean logging) {
+    if (!guid || strcmp(guid, TOKEN) != 0) return NULL;
+    Instance *m = calloc(1, sizeof(Instance)); m->stop_at = 0.5; return m; }
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean d, fmi2Real tol, fmi2Real t0, fmi2Boolean e, fmi2Real t1) {
+    ((Instance *)c)->time = t0; return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean p) {
+    Instance *m = c; m->counter += 1.0; m->time = t + h;
+    if (m->time >= m->stop_at - 1e-12) { m->terminated = 1; return fmi2Discard; }
+    return fmi2OK; }
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    Instance *m = c;
+    for (size_t i = 0; i < n; i++) { if (vr[i] > 1) return fmi2Error; v[i] = vr[i] == 0 ? m->stop_at : m->counter; }
+    return fmi2OK; }
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 0) return fmi2Error; ((Instance *)c)->stop_at = v[i]; } return fmi2OK; }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *v) {
+    if (s != fmi2LastSuccessfulTime) return fmi2Error; *v = ((Instance *)c)->time; return fmi2OK; }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v) {
+    if (s != fmi2Terminated) return fmi2Error; *v = ((Instance *)c)->terminated; return fmi2OK; }
+""" + "\n".join(line for line in _UNSUPPORTED.splitlines()
+                if "NONE(fmi2GetRealStatus," not in line and "NONE(fmi2GetBooleanStatus," not in line)
+
+_STAIR_XML = b"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Stair" guid="{5b7d9e1f-3a2c-4b6d-8e0f-1a3c5e7b9d2f}"
+    variableNamingConvention="flat">
+  <CoSimulation modelIdentifier="Stair" canHandleVariableCommunicationStepSize="true"/>
+  <ModelVariables>
+    <ScalarVariable name="stop_at" valueReference="0" causality="parameter" variability="fixed"><Real start="0.5"/></ScalarVariable>
+    <ScalarVariable name="counter" valueReference="1" causality="output" variability="discrete"><Real/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs><Unknown index="2" dependencies=""/></Outputs>
+    <InitialUnknowns><Unknown index="2" dependencies=""/></InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_stair_fmu(folder: Path) -> Path:
+    """``Stair.fmu``: FMI 2; ``counter`` rises by one each step; the step that reaches
+    ``stop_at`` (0.5 s) is completed, then it asks to end the simulation."""
+    return _compile_and_pack("Stair", 2, _STAIR, _STAIR_XML, folder)

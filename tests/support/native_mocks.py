@@ -62,13 +62,17 @@ class CallbackComponent(MockComponent):
         The buffer element type of variables (default: float64, int32, fmi2Boolean by type).
     terminate_at : float, optional
         From this time on, doStep asks to terminate the simulation (FMI 3).
+    terminate_completed : bool
+        It asks after finishing the step (its last successful time is the step's end), as
+        Reference-FMUs' Stair does; else it asks instead of stepping.
     **options
         As :class:`MockComponent`.
     """
 
     def __init__(self, *args, get_status_at=None, set_status_at=None, version=2, elements=None, terminate_at=None,
-                 **options):
+                 terminate_completed=False, **options):
         super().__init__(*args, **options)
+        self.terminate_completed = terminate_completed
         self.get_status_at, self.set_status_at = get_status_at or {}, set_status_at or {}
         self.version, self.elements, self.terminate_at = version, elements or {}, terminate_at
         self.calls: list[str] = []
@@ -130,7 +134,7 @@ class CallbackComponent(MockComponent):
         self.calls.append("doStep")
         status = super().do_step(time, step_size)
         if self.terminate_at is not None and time >= self.terminate_at - 1e-12:
-            raise TerminationRequested(self.name, time, status, [])
+            raise TerminationRequested(self.name, time, status, [], completed=self.terminate_completed)
         return status
 
     # -- the compiled pass's view ------------------------------------------------------------------
@@ -182,6 +186,8 @@ class CallbackComponent(MockComponent):
                 return self.do_step(time, step_size)
             except ComponentError as error:
                 terminate[0] = isinstance(error, TerminationRequested)
+                if terminate[0] and error.completed:
+                    last[0] = time + step_size
                 return error.status
 
         do_step = DO_STEP3(step3) if self.version == 3 else DO_STEP2(step2)

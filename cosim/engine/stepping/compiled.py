@@ -10,9 +10,11 @@ not, when it does not), and how its reports become the Python pass's warnings, e
 from __future__ import annotations
 
 from cosim.engine.stepping import native
+from cosim.engine.stepping.general import do_step
 from cosim.engine.stepping.native.gauss_seidel import CALL_NAMES, DONE, FAILED, NON_FINITE, TERMINATE, WARNING, CompiledPass
 from cosim.engine.stepping.outcomes import fail_non_finite, record_warning
 from cosim.engine.stepping.state import RunState, SteppingPass
+from cosim.errors import TerminationRequested
 from cosim.system.wiring import TYPE_GROUPS
 
 __all__ = ["COMPILED_BLOCK", "CompiledSteppingPass", "compiled_pass"]
@@ -100,6 +102,38 @@ class CompiledSteppingPass(SteppingPass):
             ports[name].last_end = compiled.last_end(index)
             ports[name].component.stepped_natively(state.time_at(ports[name].last_end))
 
+    def _finish_step(self, state: RunState, failing: str) -> None:
+        """Complete base step ``state.index`` after ``failing`` finished it and asked to end the
+        simulation (single-rate): from Python, what the compiled pass would have done next (the
+        components after it in the stepping order step; Jacobi publishes all at the end), then
+        record the row. :meth:`RunState.record` then raises the request."""
+        ports, n = state.ports, state.index
+        start = state.time_at(n)
+        length = state.time_at(n + 1) - start
+        order = state.declared if self.compiled.jacobi else state.order
+        after = order[order.index(failing) + 1:]
+        fresh = {}
+        for name in order[:order.index(failing) + 1]:  # stepped already: read as they are now
+            if self.compiled.jacobi or name == failing:
+                fresh[name] = ports[name].read()
+                fail_non_finite(name, ports[name], start, fresh[name])
+        if not self.compiled.jacobi:
+            state.published.update(fresh)
+            fresh = {}
+        snapshot = {name: list(values) for name, values in state.published.items()}
+        for name in after:
+            outputs = do_step(state, name, ports[name], start, length, snapshot if self.compiled.jacobi else state.published)
+            if self.compiled.jacobi:
+                fresh[name] = outputs
+            else:
+                state.published[name] = outputs
+        state.published.update(fresh)
+        for port in ports.values():
+            port.last_end = n + 1
+            port.component.stepped_natively(state.time_at(n + 1))
+        state.index = n + 1
+        state.record()
+
     def _raise_failure(self, state: RunState, report) -> None:
         """Raise what the Python pass raises for the failure ``report`` describes, leaving the
         components and published values as it leaves them: inside step ``state.index``, the
@@ -122,10 +156,18 @@ class CompiledSteppingPass(SteppingPass):
         moved = report.code != TERMINATE and (report.code != FAILED or call == "get")
         ports[failing].component.stepped_natively(state.time_at(report.end if moved else report.begin))
         port = ports[failing]
+        end = state.time_at(report.end)
         if report.code == FAILED:
-            raise port.component.call_failed(call, report.status)
+            error = port.component.call_failed(call, report.status, end if call == "doStep" else None)
+            if isinstance(error, TerminationRequested) and state.finished_terminating(port, error):
+                self._finish_step(state, failing)
+            raise error
         if report.code == TERMINATE:
-            raise port.component.termination_requested(report.status)
+            completed = report.last >= end - 1e-12 * max(1.0, abs(end))
+            error = port.component.termination_requested(report.status, completed)
+            if state.finished_terminating(port, error):
+                self._finish_step(state, failing)
+            raise error
         start = state.time_at(report.begin)
         if report.code == NON_FINITE:
             fail_non_finite(failing, port, start, compiled.published(report.component) if report.end == state.index + 1

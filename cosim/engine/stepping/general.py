@@ -12,6 +12,7 @@ from cosim.engine.stepping.outcomes import fail_non_finite, record_warning
 from cosim.engine.stepping.ports import Port, input_values
 from cosim.engine.stepping.state import RunState, SteppingPass
 from cosim.engine.stepping.timeout import timed_step
+from cosim.errors import TerminationRequested
 
 __all__ = ["GeneralPass", "do_step", "step_component", "iterate"]
 
@@ -21,10 +22,15 @@ def do_step(state: RunState, name: str, port: Port, start: float, length: float,
     if port.write is not None:
         port.write(input_values(port, values))
     component = port.component
-    if state.step_timeout:
-        status = timed_step(component, start, length, state.step_timeout)
-    else:
-        status = component.do_step(start, length)
+    try:
+        if state.step_timeout:
+            status = timed_step(component, start, length, state.step_timeout)
+        else:
+            status = component.do_step(start, length)
+    except TerminationRequested as request:
+        if not state.finished_terminating(port, request):
+            raise
+        status = 0  # the step is complete: its outputs are read and recorded, then the run ends
     if status == 1:
         record_warning(state.warnings, state.stop_on_warning, name, port, start)
     outputs = port.read()

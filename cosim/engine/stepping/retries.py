@@ -58,6 +58,7 @@ class RetryingPass(SteppingPass):
         self.retries = retries
 
     def advance(self, state: RunState, count: int) -> None:
+        state.finish_terminating_steps = False  # a sub-step is not the base step a row records
         for _ in range(count):
             step_with_retries(state, self.retries)
             state.index += 1

@@ -13,6 +13,7 @@ import math
 from cosim.engine.stepping.general import do_step
 from cosim.engine.stepping.outcomes import fail_non_finite, record_warning
 from cosim.engine.stepping.state import RunState, SteppingPass
+from cosim.errors import TerminationRequested
 
 __all__ = ["HoistedPass", "hoisted_applies", "single_rate_pass"]
 
@@ -47,7 +48,13 @@ class HoistedPass(SteppingPass):
             for name, port, write, step, read, reals, sources in plan:
                 if write is not None:
                     write([p[i][k] * f + o if scaled else p[i][k] for p, i, k, f, o, scaled in sources])
-                if step(start, length) == 1:
+                try:
+                    warned = step(start, length) == 1
+                except TerminationRequested as request:
+                    if not state.finished_terminating(port, request):
+                        raise
+                    warned = False
+                if warned:
                     record_warning(warnings, stop_on_warning, name, port, start)
                 outputs = read()
                 if not isfinite(sum([outputs[i] for i in reals])):

@@ -56,6 +56,11 @@ class RunState:
         Readers of String and Binary outputs, recorded as text at every point (Python passes).
     text_rows : list of list of str
         The text values per recorded row.
+    terminating : TerminationRequested or None
+        A request to end the simulation from an FMU that finished the current base step: the
+        pass completes the step for the others, records it, then raises this.
+    finish_terminating_steps : bool
+        Whether a pass may complete such a step (not within discard retries' sub-steps).
     """
 
     ports: dict[str, Port]
@@ -74,6 +79,8 @@ class RunState:
     pending: dict[str, tuple[int, list]] = field(default_factory=dict)
     text_readers: list[Callable[[], list[str]]] = field(default_factory=list)
     text_rows: list[list[str]] = field(default_factory=list)
+    terminating: Exception | None = None
+    finish_terminating_steps: bool = True
 
     @property
     def declared(self) -> list[str]:
@@ -90,13 +97,27 @@ class RunState:
         return self.time_at(self.index)
 
     def record(self) -> None:
-        """Append the row of the current sample: its time, then every published output."""
+        """Append the row of the current sample: its time, then every published output; then
+        raise a request to end the simulation that arrived during the step that reached it."""
         row = [self.time]
         for values in self.published.values():
             row.extend(values)
         self.recorder.record(row)
         if self.text_readers:
             self.text_rows.append([text for read in self.text_readers for text in read()])
+        if self.terminating is not None:
+            request, self.terminating = self.terminating, None
+            raise request
+
+    def finished_terminating(self, port: Port, request) -> bool:
+        """Take ``request`` (a :class:`~cosim.errors.TerminationRequested`) as the end of the
+        run after this base step when the FMU finished the step and the step is one base step
+        of a single-rate run; False: raise it now (the run ends at the last complete point)."""
+        if not (request.completed and self.finish_terminating_steps and port.multiple == 1):
+            return False
+        if self.terminating is None:
+            self.terminating = request
+        return True
 
 
 class SteppingPass(ABC):

@@ -88,6 +88,7 @@ typedef struct {
     long steps;    /* base steps completed and recorded */
     long begin;    /* the failing (or warning) component's step: from base step begin ... */
     long end;      /* ... to end */
+    double last;   /* HC_TERMINATE: the FMU's last successful time [s] */
 } hc_report;
 
 static size_t element_size(int type)
@@ -201,14 +202,15 @@ static int get_outputs(const hc_component *c, double *into)
     return 0;
 }
 
-/* doStep; *terminate is set when an FMI 3 FMU asks to end the simulation. */
-static int do_step(const hc_component *c, double time, double length, bool *terminate)
+/* doStep; *terminate is set when an FMI 3 FMU asks to end the simulation, *last to the time it
+ * got to (the step's start unless the FMU says otherwise). */
+static int do_step(const hc_component *c, double time, double length, bool *terminate, double *last)
 {
     *terminate = false;
+    *last = time;
     if (c->version == 3) {
         bool event = false, early = false;
-        double last = 0.0;
-        return ((hc_do_step3)c->do_step)(c->instance, time, length, true, &event, terminate, &early, &last);
+        return ((hc_do_step3)c->do_step)(c->instance, time, length, true, &event, terminate, &early, last);
     }
     return ((hc_do_step2)c->do_step)(c->instance, time, length, 1);
 }
@@ -291,11 +293,14 @@ int hc_run(hc_component *components, int n_components, const int *order, double 
             if (status > 1)
                 return failed(report, HC_FAILED, index, HC_CALL_SET, status, begin, end);
             bool terminate;
-            status = do_step(c, time, length, &terminate);
+            double last;
+            status = do_step(c, time, length, &terminate, &last);
             if (status > 1)
                 return failed(report, HC_FAILED, index, HC_CALL_DO_STEP, status, begin, end);
-            if (terminate)
+            if (terminate) {
+                report->last = last;
                 return failed(report, HC_TERMINATE, index, HC_CALL_DO_STEP, status, begin, end);
+            }
             if (status == 1) {
                 failed(report, HC_WARNING, index, HC_CALL_DO_STEP, 1, begin, end);
                 if (stop_on_warning)

@@ -51,11 +51,13 @@ class _Component(ctypes.Structure):
 class StepReport(ctypes.Structure):
     """How a :meth:`CompiledPass.run` ended: ``code`` (DONE, FAILED, WARNING, NON_FINITE, TERMINATE), the
     ``component`` (declaration index), the ``call`` (index into CALL_NAMES), the FMI ``status``,
-    the number of ``steps`` completed and recorded, and the samples ``begin`` to ``end`` of the
-    step of that component that failed or warned."""
+    the number of ``steps`` completed and recorded, the samples ``begin`` to ``end`` of the
+    step of that component that failed or warned, and for a request to end the simulation the
+    FMU's ``last`` successful time [s]."""
 
     _fields_ = [("code", ctypes.c_int), ("component", ctypes.c_int), ("call", ctypes.c_int),
-                ("status", ctypes.c_int), ("steps", ctypes.c_long), ("begin", ctypes.c_long), ("end", ctypes.c_long)]
+                ("status", ctypes.c_int), ("steps", ctypes.c_long), ("begin", ctypes.c_long), ("end", ctypes.c_long),
+                ("last", ctypes.c_double)]
 
 
 def _array(ctype, values):
