@@ -10,7 +10,7 @@ import numpy as np
 
 from cosim.files import write_atomically, write_csv_atomically
 
-__all__ = ["ResultEvent", "SimulationResult", "RESULT_FORMATS", "matlab_field"]
+__all__ = ["load_result", "ResultEvent", "SimulationResult", "RESULT_FORMATS", "matlab_field"]
 
 # The file formats a result is written in, by the output's extension.
 RESULT_FORMATS = (".csv", ".npz", ".mat")
@@ -153,3 +153,65 @@ class SimulationResult:
         buffer = io.BytesIO()
         savemat(buffer, content, do_compression=True)
         return write_atomically(path, buffer.getvalue())
+
+
+def load_result(path: str | os.PathLike) -> SimulationResult:
+    """A result file as :meth:`SimulationResult.save` writes it (``.csv``, ``.npz``, ``.mat``),
+    or a CSV of another tool's with a ``time`` column first; numeric columns only.
+
+    Raises
+    ------
+    ValueError
+        For an unreadable or unknown format, a file marked incomplete, no ``time`` column, or
+        cells that are not numbers.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if not path.is_file():
+        raise ValueError(f"{path}: no such file")
+    if suffix == ".csv":
+        import csv
+
+        with open(path, newline="") as stream:
+            rows = list(csv.reader(stream))
+        if rows and rows[0] and rows[0][0].startswith("#"):
+            raise ValueError(f"{path}: marked incomplete (a run that stopped early); replay a complete result")
+        if not rows or not rows[0] or rows[0][0].strip() != "time":
+            raise ValueError(f"{path}: the first column must be 'time'")
+        names, body = [name.strip() for name in rows[0]], rows[1:]
+        columns = {}
+        for position, name in enumerate(names):
+            try:
+                columns[name] = np.array([float(row[position]) for row in body])
+            except (ValueError, IndexError):
+                if position == 0:
+                    raise ValueError(f"{path}: the time column holds a cell that is not a number") from None
+                continue  # a text column: not a signal
+        time = columns.pop("time")
+        return SimulationResult(time, columns, [], True, {})
+    if suffix == ".npz":
+        with np.load(path, allow_pickle=False) as archive:
+            arrays = {name: archive[name] for name in archive.files}
+        if "__complete__" in arrays and not bool(arrays.pop("__complete__")):
+            raise ValueError(f"{path}: marked incomplete (a run that stopped early); replay a complete result")
+        if "time" not in arrays:
+            raise ValueError(f"{path}: no 'time' array")
+        time = np.asarray(arrays.pop("time"), dtype=float)
+        return SimulationResult(time, {k: np.asarray(v, dtype=float) for k, v in arrays.items() if v.dtype.kind in "fiub"},
+                                [], True, {})
+    if suffix == ".mat":
+        from scipy.io import loadmat
+
+        content = loadmat(path, simplify_cells=True)
+        if "complete" in content and not bool(content["complete"]):
+            raise ValueError(f"{path}: marked incomplete (a run that stopped early); replay a complete result")
+        if "time" not in content or "columns" not in content:
+            raise ValueError(f"{path}: not a result of hopper-cosim (no 'time' and 'columns')")
+        columns = {}
+        for name, placed in zip(np.atleast_1d(content["columns"]), np.atleast_1d(content["fields"])):
+            instance, _, variable = str(placed).partition(".")
+            value = np.asarray(content[instance][variable])
+            if value.dtype.kind in "fiub":
+                columns[str(name)] = value.astype(float).ravel()
+        return SimulationResult(np.asarray(content["time"], dtype=float).ravel(), columns, [], True, {})
+    raise ValueError(f"{path}: a recorded signal is read from {', '.join(RESULT_FORMATS)}, not {suffix or 'no extension'!r}")

@@ -88,7 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
     run = commands.add_parser("run", help="co-simulate a scenario through the FMUs, to CSV")
     run.add_argument("scenario", nargs="?", help="undisturbed, drop, soft or random (sets ground.scenario)")
     run.add_argument("--controller", default="force", help=controller_help())
-    run.add_argument("--system", help="a system file (TOML) or an SSP 1.0 archive instead of the shipped system")
+    run.add_argument("--system", help="a system file (TOML) or an SSP 1.0 archive instead of the shipped system; in a "
+                                       "TOML file a component may be recorded signals, fmu = \"data:FILE\" (.csv, .npz "
+                                       "or .mat, such as a run's --output), replayed as its outputs")
     add_system_options(run)
     run.add_argument("--step-timeout", type=positive_float, help="per-step time limit of a component [s]")
     run.add_argument("--discard-retries", type=non_negative_int, default=0,

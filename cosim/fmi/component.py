@@ -65,6 +65,7 @@ class Component(ABC):
 
     name: str
     variables: dict[str, VariableInfo]
+    is_data_source: bool = False  # recorded signals (cosim.fmi.data_source), not an FMU
     arrays: Mapping[str, tuple[tuple[int, ...], list[str]]] = MappingProxyType({})
     structural: frozenset[str] = frozenset()
     fmi3_types: Mapping[str, str] = MappingProxyType({})

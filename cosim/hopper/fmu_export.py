@@ -78,6 +78,10 @@ def export_fmu(system: SystemSpec, output: str | Path, build_dir: Path | None = 
     from cosim.system.wiring import check_system, open_components
 
     system = date_measurements(system, CONTAINER_COUPLING)
+    recorded = [spec.name for spec in system.components if spec.fmu.startswith("data:")]
+    if recorded:
+        raise SystemDescriptionError(f"{system.source}: {', '.join(recorded)} is recorded data, which the container "
+                                     "cannot hold (it holds FMUs); export the system with an FMU in its place")
     components = open_components(system, build_dir)
     check_system(system, components)
     problems = [f"component {spec.name!r}: step_multiple = {spec.step_multiple}; the container steps every component "

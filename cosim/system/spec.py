@@ -185,6 +185,9 @@ class SystemSpec:
         """The FMU path of ``component`` (``builtin:`` kept as is for the caller to build)."""
         if component.fmu.startswith("builtin:"):
             return component.fmu
+        if component.fmu.startswith("data:"):  # recorded signals: the file, relative to the system's folder
+            path = Path(component.fmu[len("data:"):]).expanduser()
+            return "data:" + str(path if path.is_absolute() else (self.base_dir / path))
         path = Path(component.fmu).expanduser()
         return str(path if path.is_absolute() else (self.base_dir / path))
 

@@ -58,6 +58,11 @@ def export_ssp(system: SystemSpec, output: str | Path, build_dir: Path | None = 
     """
     from cosim.system.wiring import check_system, open_components
 
+    recorded = [spec.name for spec in system.components if spec.fmu.startswith("data:")]
+    if recorded:
+        raise SystemDescriptionError(f"{system.source}: {', '.join(recorded)} is recorded data ({system.component(recorded[0]).fmu}), "
+                                     "which an SSP cannot carry as a component other tools read; export the system with an FMU "
+                                     "in its place")
     components = open_components(system, build_dir)
     check_system(system, components)  # the checks a run makes, nothing instantiated
     output = Path(output)

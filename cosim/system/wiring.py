@@ -14,6 +14,7 @@ from pathlib import Path
 from cosim.errors import ConnectionCheckError, SystemDescriptionError, did_you_mean
 from cosim.fmi import Component, open_fmu_component
 from cosim.fmi.builtin import BUILTIN_PREFIX, resolve_builtin
+from cosim.fmi.data_source import DATA_PREFIX, DataSource
 from cosim.system.spec import ConnectionSpec, SystemSpec, flat_items
 
 __all__ = ["TYPE_GROUPS", "SETTABLE", "open_components", "check_start_values", "check_connections", "derive_order",
@@ -37,6 +38,9 @@ def open_components(system: SystemSpec, build_dir: Path | None = None) -> dict[s
     for spec in system.components:
         reference = system.resolve_fmu(spec)
         try:
+            if reference.startswith(DATA_PREFIX):
+                components[spec.name] = DataSource(spec.name, Path(reference[len(DATA_PREFIX):]))
+                continue
             path = resolve_builtin(reference, build_dir) if reference.startswith(BUILTIN_PREFIX) else Path(reference)
             components[spec.name] = open_fmu_component(spec.name, path)
         except SystemDescriptionError as error:
@@ -232,13 +236,23 @@ def derive_order(components: dict[str, Component], connections: tuple[Connection
         two ways out.
     """
     after: dict[str, set[str]] = {name: set() for name in declared}
+    fed: dict[str, set[str]] = {name: set() for name in declared}  # inputs each component is given
     for connection in connections:
         source, target = connection.source_instance, connection.target_instance
+        fed[target].add(connection.target_variable)
         if source == target:
             continue
         dependencies = components[target].output_dependencies()
         if any(deps is None or connection.target_variable in deps for deps in dependencies.values()):
             after[target].add(source)
+    # Recorded data steps after the components whose outputs depend on none of their inputs, so
+    # that these take from it the values at the start of their step, as they took them from the
+    # component that was recorded, and before the rest, which take those at its end.
+    plain = [name for name in declared if not components[name].is_data_source
+             and not any(deps is None or deps & fed[name] for deps in components[name].output_dependencies().values())]
+    for name in declared:
+        if components[name].is_data_source:
+            after[name] |= set(plain)
     order: list[str] = []
     remaining = list(declared)
     while remaining:
