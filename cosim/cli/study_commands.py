@@ -69,15 +69,12 @@ def sweep_command(args: argparse.Namespace) -> int:
     earlier = [name for name in ("sensitivity.csv", "sweep.csv") if (out / name).exists()]
     if earlier and not args.force:
         raise BadInput(f"--out-dir {args.out}: holds {earlier[0]} from an earlier sweep; give another folder, or --force to replace it")
-    if args.scheduler:
-        from cosim.studies.executors import scheduler_answers
-
-        try:
-            scheduler_answers(args.scheduler)
-        except SystemDescriptionError as error:
-            raise BadInput(str(error)) from None
+    try:  # a Dask executor first asks whether a scheduler answers at the address
+        executor = make_executor(bundle_fmus(fmus), args.scheduler, args.processes)
+    except SystemDescriptionError as error:
+        raise BadInput(str(error)) from None
     started = time.perf_counter()
-    with make_executor(bundle_fmus(fmus), args.scheduler, args.processes) as executor:
+    with executor:
         executor.progress = TaskProgress("sweep")
         where = args.scheduler or f"{getattr(executor, 'processes', 1)} local process(es)"
         if not grid and not seeds and len(steps) >= 2:

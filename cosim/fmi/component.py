@@ -14,7 +14,12 @@ from typing import Any, Callable, Mapping
 
 from cosim.errors import ComponentError, TerminationRequested
 
-__all__ = ["VariableInfo", "Component"]
+__all__ = ["VariableInfo", "Component", "reached"]
+
+
+def reached(time: float, end: float) -> bool:
+    """Whether an FMU's last successful ``time`` [s] is the step's ``end``, to round-off."""
+    return time >= end - 1e-12 * max(1.0, abs(end))
 
 
 @dataclass(frozen=True)

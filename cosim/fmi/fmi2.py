@@ -6,6 +6,7 @@ from typing import Callable
 
 from cosim.errors import SystemDescriptionError
 from cosim.fmi.caches import drop_repeated_path_entries, extracted, signatures_cached
+from cosim.fmi.component import reached
 from cosim.fmi.fmu_base import LOG_LIMIT, FmuBase
 
 __all__ = ["Fmu2Component", "FmuComponent", "LOG_LIMIT"]
@@ -108,7 +109,7 @@ class Fmu2Component(FmuBase):
             status = self._raw("fmi2GetRealStatus")(self._fmu.component, 2, byref(value))  # 2: fmi2LastSuccessfulTime
         except Exception:  # not exported, or the FMU's own error: it did not say it finished
             return False
-        return status == 0 and value.value >= end - 1e-12 * max(1.0, abs(end))
+        return status == 0 and reached(value.value, end)
 
     def text_reader(self, names: list[str]) -> Callable[[], list[str]]:
         vrs = [self.variables[name].value_reference for name in names]

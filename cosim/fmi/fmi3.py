@@ -17,7 +17,7 @@ from typing import Callable
 
 from cosim.errors import SystemDescriptionError
 from cosim.fmi.caches import extracted, signatures_cached
-from cosim.fmi.component import VariableInfo
+from cosim.fmi.component import VariableInfo, reached
 from cosim.fmi.fmu_base import FmuBase
 
 __all__ = ["Fmu3Component", "FMI3_TYPES"]
@@ -247,7 +247,7 @@ class Fmu3Component(FmuBase):
             raise self._failed("doStep", status)
         if terminate.value:
             end = time + step_size
-            completed = last.value >= end - 1e-12 * max(1.0, abs(end))  # it finished the step, then asked
+            completed = reached(last.value, end)  # it finished the step, then asked
             if completed:
                 self._time = end
             raise self.termination_requested(status, completed)

@@ -30,12 +30,12 @@ _STEPS, _STEP = 10, 1e-3
 
 
 def libpython_path() -> Path | None:
-    """The shared libpython of this interpreter, or None for a statically linked Python."""
-    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
-        return None
-    name = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY")
-    path = Path(sysconfig.get_config_var("LIBDIR") or "") / name
-    return path if path.exists() else None
+    """The shared libpython of this interpreter, or None for a statically linked Python (the
+    library our FMUs' loader records, :func:`fmus.packaging.python_host.libpython`)."""
+    from fmus.packaging.python_host import libpython
+
+    library, _ = libpython()
+    return Path(library) if library else None
 
 
 def is_missing_python_symbol(message: str) -> bool:

@@ -23,22 +23,18 @@ def check_scenario_name(scenario: str) -> None:
                                      f"known: {', '.join(SCENARIO_NAMES)}")
 
 
-def check_ground_reach(plant_start: dict, ground_start: dict, origins: dict) -> None:
+def check_ground_reach(nominal, ground_start: dict, origins: dict) -> None:
     """A ground that rises above the toe at the apex (a negative drop depth, a random terrain's
     highest surface) cannot be met by the hopper: the leg would start inside it. Refused,
     naming the option, the height and the limit.
+
+    ``nominal`` is the :class:`~controller.NominalHopper` of the plant's start values.
 
     Raises
     ------
     SystemDescriptionError
         Listing each such value.
     """
-    from cosim.hopper.model import nominal_from_start_values
-
-    try:
-        nominal = nominal_from_start_values(plant_start)
-    except ValueError:
-        return  # the plant's own check names that
     clearance = nominal.initial_body_height - nominal.leg_length  # the toe's height at the apex [m]
     problems = []
     for name, raised in (("drop_depth", lambda v: -v), ("terrain_height_max", lambda v: v)):

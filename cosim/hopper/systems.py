@@ -109,7 +109,8 @@ def prepare_system(
     # predictive law's measurements under the coupling that will run.
     plant = next((c for c in system.components if c.name == "plant"), None)
     try:
-        period = nominal_from_start_values(overrides.start_of(plant) if plant else {}).period
+        nominal = nominal_from_start_values(overrides.start_of(plant) if plant else {})
+        period = nominal.period
     except ValueError as error:
         raise SystemDescriptionError(str(error)) from None
     if stop_time is None and system.experiment.stop is None:
@@ -120,8 +121,7 @@ def prepare_system(
     overrides = overrides.merged(measurement_dating(system, overrides, coupling or system.experiment.coupling))
     ground = next((c for c in system.components if c.name == "ground" and overrides.fmu_of(c) == "builtin:Ground"), None)
     if plant is not None and ground is not None:
-        check_ground_reach(overrides.start_of(plant), overrides.start_of(ground),
-                           {key: origin for key, (_, origin) in overrides.starts.items()})
+        check_ground_reach(nominal, overrides.start_of(ground), {key: origin for key, (_, origin) in overrides.starts.items()})
     system = system.with_overrides(overrides)
     if plant is not None and system.experiment.step > period:
         # Not wrong for FMI, but a step longer than a whole hop skips touchdowns and liftoffs

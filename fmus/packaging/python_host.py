@@ -17,7 +17,7 @@ from pathlib import Path
 
 from toolchain.compiler import compile_c
 
-__all__ = ["LOADER_PLATFORM", "LOADER_SOURCE", "RECORD_ENTRY", "DOCUMENTATION_ENTRY", "host_record", "loader_entries"]
+__all__ = ["libpython", "LOADER_PLATFORM", "LOADER_SOURCE", "RECORD_ENTRY", "DOCUMENTATION_ENTRY", "host_record", "loader_entries"]
 
 # The platform the loader is built for; elsewhere the FMU keeps pythonfmu's binary as it is.
 LOADER_PLATFORM = "linux64"
@@ -27,7 +27,7 @@ LOADER_SOURCE = Path(__file__).resolve().parents[1] / "c" / "python_loader.c"
 DOCUMENTATION_ENTRY = "documentation/index.html"
 
 
-def _library() -> tuple[str, str]:
+def libpython() -> tuple[str, str]:
     """The absolute path of this CPython's shared library ("" for a static build) and its soname."""
     version = f"{sys.version_info.major}.{sys.version_info.minor}"
     soname = sysconfig.get_config_var("INSTSONAME") or f"libpython{version}.so.1.0"
@@ -51,7 +51,7 @@ def _package_folder(name: str) -> str:
 def host_record(needs: tuple[str, ...]) -> str:
     """``resources/python-host.txt``: the CPython library, its version and home, and the
     packages the FMU needs besides its resources with the folders they were found in."""
-    library, soname = _library()
+    library, soname = libpython()
     paths = list(dict.fromkeys(_package_folder(name) for name in needs))
     lines = [f"library={library}", f"soname={soname}", f"version={sys.version_info.major}.{sys.version_info.minor}",
              f"home={sys.base_prefix}", f"modules={','.join(needs)}", f"paths={':'.join(paths)}"]

@@ -15,6 +15,7 @@ from cosim.engine.stepping.native.gauss_seidel import CALL_NAMES, DONE, FAILED, 
 from cosim.engine.stepping.outcomes import fail_non_finite, record_warning
 from cosim.engine.stepping.state import RunState, SteppingPass
 from cosim.errors import TerminationRequested
+from cosim.fmi.component import reached
 from cosim.system.wiring import TYPE_GROUPS
 
 __all__ = ["COMPILED_BLOCK", "CompiledSteppingPass", "compiled_pass"]
@@ -110,23 +111,23 @@ class CompiledSteppingPass(SteppingPass):
         ports, n = state.ports, state.index
         start = state.time_at(n)
         length = state.time_at(n + 1) - start
-        order = state.declared if self.compiled.jacobi else state.order
-        after = order[order.index(failing) + 1:]
+        jacobi = self.compiled.jacobi
+        order = state.declared if jacobi else state.order
+        k = order.index(failing)
+        # Jacobi: every input from the values at the step's start, every output published at its
+        # end; Gauss-Seidel: each from the newest, each published at once.
+        values = {name: list(v) for name, v in state.published.items()} if jacobi else state.published
         fresh = {}
-        for name in order[:order.index(failing) + 1]:  # stepped already: read as they are now
-            if self.compiled.jacobi or name == failing:
+        for name in order[:k + 1]:  # stepped already (Gauss-Seidel published those before it): read them now
+            if jacobi or name == failing:
                 fresh[name] = ports[name].read()
                 fail_non_finite(name, ports[name], start, fresh[name])
-        if not self.compiled.jacobi:
+        if not jacobi:
             state.published.update(fresh)
             fresh = {}
-        snapshot = {name: list(values) for name, values in state.published.items()}
-        for name in after:
-            outputs = do_step(state, name, ports[name], start, length, snapshot if self.compiled.jacobi else state.published)
-            if self.compiled.jacobi:
-                fresh[name] = outputs
-            else:
-                state.published[name] = outputs
+        for name in order[k + 1:]:
+            outputs = do_step(state, name, ports[name], start, length, values)
+            (fresh if jacobi else state.published)[name] = outputs
         state.published.update(fresh)
         for port in ports.values():
             port.last_end = n + 1
@@ -163,7 +164,7 @@ class CompiledSteppingPass(SteppingPass):
                 self._finish_step(state, failing)
             raise error
         if report.code == TERMINATE:
-            completed = report.last >= end - 1e-12 * max(1.0, abs(end))
+            completed = reached(report.last, end)
             error = port.component.termination_requested(report.status, completed)
             if state.finished_terminating(port, error):
                 self._finish_step(state, failing)
