@@ -18,7 +18,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-__all__ = ["PREFIX", "scratch_folder", "remove_stale_folders"]
+__all__ = ["PREFIX", "scratch_folder", "remove_stale_folders", "remove_own_folders"]
 
 PREFIX = "hopper-cosim-"
 _NAME = re.compile(rf"^{PREFIX}[a-z]+-(\d+)-")
@@ -26,7 +26,9 @@ _MINE: list[Path] = []
 _swept = False
 
 
-def _remove_mine() -> None:
+def remove_own_folders() -> None:
+    """Remove this process's scratch folders now (a process about to end without its exit
+    handlers: an orphaned worker, a process leaving through ``os._exit``)."""
     for folder in _MINE:
         shutil.rmtree(folder, ignore_errors=True)
     _MINE.clear()
@@ -80,13 +82,13 @@ def scratch_folder(kind: str) -> Path:
     if not _swept:
         _swept = True
         remove_stale_folders()
-        atexit.register(_remove_mine)
+        atexit.register(remove_own_folders)
         if "multiprocessing" in sys.modules:
             import multiprocessing.util
 
             # Pool workers end through os._exit after multiprocessing's own exit handlers
             # (a process that never loaded multiprocessing is none: it spares the 9 ms import).
-            multiprocessing.util.Finalize(None, _remove_mine, exitpriority=10)
+            multiprocessing.util.Finalize(None, remove_own_folders, exitpriority=10)
     folder = Path(tempfile.mkdtemp(prefix=f"{PREFIX}{kind}-{os.getpid()}-"))
     _MINE.append(folder)
     return folder

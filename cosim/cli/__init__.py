@@ -14,7 +14,7 @@ __all__ = ["main", "console_main", "exit_skipping_library_destructors"]
 
 # Options that take one number: a negative value after them (``--step-size -1e-3``) is taken as
 # their value, so the option's own check answers, rather than read by argparse as another option.
-_NUMBER_OPTIONS = ("--step-size", "--stop-time", "--tolerance", "--step-timeout", "--discard-retries", "--processes")
+_NUMBER_OPTIONS = ("--step-size", "--stop-time", "--tolerance", "--step-timeout", "--discard-retries", "--processes", "--retries")
 
 
 def _negative_values_attached(argv: list[str]) -> list[str]:
@@ -43,7 +43,9 @@ def _is_number(text: str) -> bool:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
-    from cosim.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, BadInput
+    import signal
+    import threading
+
     from cosim.cli.parser import build_parser
 
     # Line by line even into a pipe or a log, so results and the progress on stderr interleave
@@ -52,21 +54,59 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout.reconfigure(line_buffering=True)
     parser = build_parser()
     args = parser.parse_args(_negative_values_attached(sys.argv[1:] if argv is None else list(argv)))
+    # Ctrl-C raises KeyboardInterrupt as usual, and is remembered: raised inside an FMU's own
+    # Python code it comes back as that FMU's failure, which is then still an interruption.
+    interrupted: list[int] = []
+
+    def interrupt(signum, frame) -> None:
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, interrupt) if in_main_thread else None
+    try:
+        return _run(args, interrupted)
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _run(args, interrupted: list[int]) -> int:
+    """The command, its errors as one-line messages and exit codes (a Ctrl-C, however it
+    surfaces, as exit code 130)."""
+    from cosim.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, BadInput
     from cosim.errors import ComponentError, SystemDescriptionError
 
     try:
         return args.run(args)
+    except KeyboardInterrupt:
+        return _interrupted()
     except (BadInput, SystemDescriptionError) as error:
+        if interrupted:
+            return _interrupted()
         if args.debug:
             raise
         for line in str(error).splitlines():
             print(f"hopper-cosim: error: {line}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (ComponentError, RuntimeError, ArithmeticError, OSError) as error:
+        if interrupted:
+            return _interrupted()
         if args.debug:
             raise
         print(f"hopper-cosim: simulation failed: {error}", file=sys.stderr)
         return EXIT_FAILED
+
+
+def _interrupted() -> int:
+    """One line for Ctrl-C (workers and scratch folders are gone by now), exit code 130."""
+    import signal
+
+    from cosim.cli.common import EXIT_INTERRUPTED
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C while leaving changes nothing
+    print("hopper-cosim: interrupted", file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 def exit_skipping_library_destructors(code: int) -> None:

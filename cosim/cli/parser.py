@@ -116,6 +116,11 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2)")
     sweep.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
     sweep.add_argument("--force", action="store_true", help="replace the results of an earlier sweep in --out-dir")
+    sweep.add_argument("--retries", type=non_negative_int, default=1,
+                       help="times a run whose worker process died (a crashing FMU, a kill) runs again on a fresh one "
+                            "before it is a failed row (default 1; on Dask the scheduler's allowed-failures decides)")
+    sweep.add_argument("--resume", action="store_true",
+                       help="finish an interrupted sweep in --out-dir from its journal: only the missing runs (same arguments)")
     _add_output_folder(sweep, None, "sensitivity.csv/.png or sweep.csv/.png")
     sweep.set_defaults(run=study_commands.sweep_command)
 

@@ -52,7 +52,9 @@ def sweep_command(args: argparse.Namespace) -> int:
     from cosim.studies.checks import check_sweep
     from cosim.studies.executors import bundle_fmus, make_executor
     from cosim.studies.grid import grid_study, invalid_runs, parse_grid, parse_seeds, write_grid
+    from cosim.studies.journal import Journal
     from cosim.studies.sensitivity import sensitivity_study, write_sensitivity
+    from cosim.studies.tasks import lost_run
     from fmus.packaging import FMUS
 
     fmus = [resolve_builtin(f"builtin:{spec.model_name}") for spec in FMUS]
@@ -66,13 +68,26 @@ def sweep_command(args: argparse.Namespace) -> int:
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
     out = output_folder(args.out, "--out-dir")
+    bundle = bundle_fmus(fmus)
+    journal = Journal(out, {"scenario": args.scenario, "controller": args.controller, "grid": grid, "terrain_seeds": args.terrain_seeds,
+                            "step_sizes": steps, "coupling": args.coupling, "set": list(assignments), "fmus": bundle["digest"]})
+    if Journal.exists_in(out) and not (args.resume or args.force):
+        raise BadInput(f"--out-dir {args.out}: holds the journal of an interrupted sweep ({journal.finished_runs()} runs finished); "
+                       f"--resume to run only the missing ones, or --force to start over")
     earlier = [name for name in ("sensitivity.csv", "sweep.csv") if (out / name).exists()]
-    if earlier and not args.force:
+    if earlier and not (args.force or args.resume):
         raise BadInput(f"--out-dir {args.out}: holds {earlier[0]} from an earlier sweep; give another folder, or --force to replace it")
+    try:
+        journal.start(resume=args.resume)
+    except SystemDescriptionError as error:
+        raise BadInput("\n".join(error.problems)) from None
     try:  # a Dask executor first asks whether a scheduler answers at the address
-        executor = make_executor(bundle_fmus(fmus), args.scheduler, args.processes)
+        executor = make_executor(bundle, args.scheduler, args.processes, args.retries)
     except SystemDescriptionError as error:
         raise BadInput(str(error)) from None
+    executor.journal, executor.lost = journal, lost_run
+    if args.resume:
+        print(f"resuming: {journal.finished_runs()} finished runs in {journal.folder}; running the rest")
     started = time.perf_counter()
     with executor:
         executor.progress = TaskProgress("sweep")
@@ -98,6 +113,7 @@ def sweep_command(args: argparse.Namespace) -> int:
             failed = [r for r in study["rows"] if r["error"]]
             invalid = invalid_runs(study)
             print(f"{len(study['rows'])} runs on {where} ({time.perf_counter() - started:.1f} s); wrote {', '.join(map(str, files))}")
+    journal.remove()  # the table holds every run now
     if invalid:
         print(f"hopper-cosim: warning: {len(invalid)} of {len(study['rows'])} runs ended in a physically invalid state "
               f"(columns *_s and physically_valid of sweep.csv; red crosses in sweep.png):", file=sys.stderr)
@@ -105,4 +121,7 @@ def sweep_command(args: argparse.Namespace) -> int:
             print(f"  {line}", file=sys.stderr)
     for row in failed:
         print(f"hopper-cosim: warning: run failed: {row['error']}", file=sys.stderr)
+    if failed:
+        print(f"hopper-cosim: {len(failed)} of {len(study['rows'])} runs failed (rows with an error in the table); exit code {EXIT_FAILED}",
+              file=sys.stderr)
     return EXIT_FAILED if failed else EXIT_OK

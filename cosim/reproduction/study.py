@@ -220,8 +220,10 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
                                   **{(s, c, "reference"): r for (s, c), r in reference.items()}}, nominal, step_size, controllers)
         pool.progress = progress
         done = dict(zip(pending_sweeps, pool.gather(list(pending_sweeps.values()))))
-    finally:
-        pool.close()
+    except BaseException:
+        pool.close(cancel=True)  # Ctrl-C, a failure: stop the workers now, their runs are not needed
+        raise
+    pool.close()
     points = {key: sweep_points(plans[key][0], [done[job] for job in found], plans[key][1]) for key, found in plan_jobs.items()}
     sweep_data = predictive_sweeps = None
     if "gains" in points:

@@ -11,17 +11,22 @@ on either.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 from abc import ABC, abstractmethod
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 from cosim.scratch import scratch_folder
+from cosim.studies.workers import WorkerLost, WorkerPool
+
+if TYPE_CHECKING:
+    from cosim.studies.journal import Journal
 
 __all__ = ["FmuBundle", "Progress", "SweepExecutor", "LocalExecutor", "DaskExecutor", "bundle_fmus", "install_bundle",
-           "make_executor", "default_processes", "scheduler_answers"]
+           "make_executor", "default_processes", "scheduler_answers", "LostRun", "WorkerLost"]
 
 FmuBundle = dict  # {"digest": str, "files": {file name: bytes}}
 
@@ -81,24 +86,68 @@ class _Deferred:
 
 
 Progress = Callable[[int, int, object], None]  # (tasks done, tasks in this map, the result just done)
+LostRun = Callable[[object, str], object]  # (task, why its worker died) -> the result to record
 
 
 class SweepExecutor(ABC):
     """Runs ``function(task, fmu_folder)`` for tasks; results in task order.
 
-    ``progress``, when set, is called by :meth:`map` after each task finishes (in the order
-    they finish) with the number done, the number mapped and that task's result.
+    Attributes
+    ----------
+    progress : Progress or None
+        Called by :meth:`map` and :meth:`gather` after each task finishes (in the order they
+        finish) with the number done, the number mapped and that task's result.
+    journal : Journal or None
+        When set, :meth:`map` takes the results it already holds from it and records each new
+        one as it arrives (:mod:`cosim.studies.journal`).
+    lost : LostRun or None
+        When set, a task whose worker died on every attempt gets ``lost(task, reason)`` as its
+        result (not journaled, so a resumed sweep runs it again); else :meth:`map` raises
+        :class:`WorkerLost`.
     """
 
     progress: Progress | None = None
+    journal: Journal | None = None
+    lost: LostRun | None = None
 
     def _report(self, done: int, total: int, result) -> None:
         if self.progress is not None:
             self.progress(done, total, result)
 
-    @abstractmethod
     def map(self, function: Callable, tasks: list) -> list:
         """Every task, results in task order."""
+        results = self.journal.load(tasks) if self.journal is not None else {}
+        for done, index in enumerate(sorted(results), 1):
+            self._report(done, len(tasks), results[index])
+        pending = {self._start(function, tasks[i]): i for i in range(len(tasks)) if i not in results}
+        try:
+            for future, value, lost_reason in self._finished(list(pending)):
+                index = pending[future]
+                if lost_reason is not None:
+                    if self.lost is None:
+                        raise WorkerLost(tasks[index], lost_reason, 0)
+                    value = self.lost(tasks[index], lost_reason)
+                elif self.journal is not None:
+                    self.journal.record(index, tasks[index], value)
+                results[index] = value
+                self._report(len(results), len(tasks), value)
+        except BaseException:
+            self._cancel(list(pending))
+            raise
+        return [results[i] for i in range(len(tasks))]
+
+    @abstractmethod
+    def _start(self, function: Callable, task):
+        """Start one task for :meth:`map`; returns its future."""
+
+    @abstractmethod
+    def _finished(self, futures: list):
+        """Yield ``(future, result, None)`` as each finishes, ``(future, None, reason)`` for one
+        whose worker died on every attempt; a task that raised raises here."""
+
+    def _cancel(self, futures: list) -> None:
+        for future in futures:
+            future.cancel()
 
     @abstractmethod
     def submit(self, function: Callable, task):
@@ -115,14 +164,14 @@ class SweepExecutor(ABC):
             self._report(len(results), len(futures), results[-1])
         return results
 
-    def close(self) -> None:
-        """Release workers."""
+    def close(self, cancel: bool = False) -> None:
+        """Release workers (``cancel``: at once, stopping what runs)."""
 
     def __enter__(self) -> "SweepExecutor":
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, kind, error, traceback) -> None:
+        self.close(cancel=kind is not None)
 
 
 class LocalExecutor(SweepExecutor):
@@ -134,28 +183,47 @@ class LocalExecutor(SweepExecutor):
         The FMUs the tasks need, or None for tasks that need none.
     processes : int, optional
         Default :func:`default_processes`.
+    retries : int
+        Times a task whose worker died runs again on a fresh worker (:mod:`cosim.studies.workers`).
     """
 
-    def __init__(self, bundle: FmuBundle | None = None, processes: int | None = None) -> None:
+    def __init__(self, bundle: FmuBundle | None = None, processes: int | None = None, retries: int = 1) -> None:
         self.bundle = bundle
         self.processes = processes if processes is not None else default_processes()
-        self._pool = (ProcessPoolExecutor(max_workers=self.processes, initializer=_initialize_worker, initargs=(bundle,))
+        self.retries = retries
+        self._pool = (WorkerPool(self.processes, initializer=_initialize_worker, initargs=(bundle,), retries=retries)
                       if self.processes > 1 else None)
 
-    def map(self, function: Callable, tasks: list) -> list:
+    @property
+    def worker_pids(self) -> list[int]:
+        """The process ids of the live workers (none without a pool)."""
+        return self._pool.pids if self._pool is not None else []
+
+    def _start(self, function: Callable, task):
         if self._pool is None:
-            folder = install_bundle(self.bundle)
-            results = []
-            for task in tasks:
-                results.append(function(task, folder))
-                self._report(len(results), len(tasks), results[-1])
-            return results
-        return self.gather([self._pool.submit(_call_with_installed_bundle, function, task) for task in tasks])
+            return _Deferred(lambda: function(task, install_bundle(self.bundle)))
+        return self._pool.submit(functools.partial(_call_with_installed_bundle, function), task)
+
+    def _finished(self, futures: list):
+        if self._pool is None:
+            for future in futures:
+                yield future, future.result(), None
+            return
+        for future in as_completed(futures):
+            error = future.exception()
+            if isinstance(error, WorkerLost):
+                yield future, None, error.reason
+            elif error is not None:
+                raise error
+            else:
+                yield future, future.result(), None
+
+    def _cancel(self, futures: list) -> None:
+        if self._pool is not None:
+            super()._cancel(futures)
 
     def submit(self, function: Callable, task):
-        if self._pool is not None:
-            return self._pool.submit(_call_with_installed_bundle, function, task)
-        return _Deferred(lambda: function(task, install_bundle(self.bundle)))
+        return self._start(function, task)
 
     def gather(self, futures: list) -> list:
         if self._pool is None:
@@ -169,15 +237,20 @@ class LocalExecutor(SweepExecutor):
             raise
         return [future.result() for future in futures]
 
-    def close(self) -> None:
+    def close(self, cancel: bool = False) -> None:
         if self._pool is not None:
-            self._pool.shutdown()
+            self._pool.close(cancel=cancel)
             self._pool = None
 
 
 class DaskExecutor(SweepExecutor):
     """A dask.distributed cluster at ``address`` (``tcp://HOST:PORT``); the bundle is scattered
-    to every worker once. Workers need this package installed (``pip install hopper-cosim[dask]``)."""
+    to every worker once. Workers need this package installed (``pip install hopper-cosim[dask]``).
+
+    A worker that dies mid-task is Dask's to handle: the scheduler runs its tasks again on other
+    workers, and gives up on a task after its ``distributed.scheduler.allowed-failures`` deaths
+    (default 3); such a task is then lost as on local workers.
+    """
 
     def __init__(self, bundle: FmuBundle | None, address: str) -> None:
         try:
@@ -188,19 +261,25 @@ class DaskExecutor(SweepExecutor):
         self.client = Client(address, timeout="20s")
         self._bundle = self.client.scatter(bundle, broadcast=True) if bundle is not None else None
 
-    def map(self, function: Callable, tasks: list) -> list:
-        from distributed import as_completed as completed_on_cluster
+    def _start(self, function: Callable, task):
+        return self.submit(function, task)
 
-        futures = self.client.map(_call_with_bundle, tasks, function=function, bundle=self._bundle, pure=False)
-        if self.progress is not None:
-            for done, future in enumerate(completed_on_cluster(futures), 1):
-                self._report(done, len(tasks), future.result())
-        return self.client.gather(futures)
+    def _finished(self, futures: list):
+        from distributed import as_completed as completed_on_cluster
+        from distributed.scheduler import KilledWorker
+
+        for future in completed_on_cluster(futures):
+            try:
+                value = future.result()
+            except KilledWorker as error:
+                yield future, None, f"worker died: Dask gave up on the task ({error})"
+            else:
+                yield future, value, None
 
     def submit(self, function: Callable, task):
         return self.client.submit(_call_with_bundle, task, function=function, bundle=self._bundle, pure=False)
 
-    def close(self) -> None:
+    def close(self, cancel: bool = False) -> None:
         self.client.close()
 
 
@@ -229,6 +308,8 @@ def scheduler_answers(address: str, wait: float = 3.0) -> None:
             f"`dask scheduler --host {host} --port {port}` and workers with `dask worker {address}`") from None
 
 
-def make_executor(bundle: FmuBundle | None, scheduler: str | None = None, processes: int | None = None) -> SweepExecutor:
-    """A Dask executor when ``scheduler`` is given, else local worker processes."""
-    return DaskExecutor(bundle, scheduler) if scheduler else LocalExecutor(bundle, processes)
+def make_executor(bundle: FmuBundle | None, scheduler: str | None = None, processes: int | None = None,
+                  retries: int = 1) -> SweepExecutor:
+    """A Dask executor when ``scheduler`` is given, else local worker processes (``retries``:
+    times a run whose worker died runs again)."""
+    return DaskExecutor(bundle, scheduler) if scheduler else LocalExecutor(bundle, processes, retries)

@@ -13,7 +13,7 @@ from cosim.errors import CosimError
 from cosim.hopper.model import nominal_from_start_values
 from cosim.hopper.systems import prepare_system
 
-__all__ = ["CosimTask", "CosimOutcome", "run_cosim_task", "KEPT_COLUMNS"]
+__all__ = ["CosimTask", "CosimOutcome", "run_cosim_task", "lost_run", "KEPT_COLUMNS"]
 
 # The plant columns a trajectory keeps when a task asks for it (what the metrics read).
 KEPT_COLUMNS = ("plant.body_height", "plant.spring_force", "plant.motor_angle", "plant.in_contact", "plant.motor_power", "plant.motor_work",
@@ -68,3 +68,8 @@ def run_cosim_task(task: CosimTask, fmu_folder: Path) -> CosimOutcome:
         trajectory = {"time": result.time, **{name: result[name] for name in KEPT_COLUMNS if name in result.columns}}
     summary = metrics.as_dict() | {"hops": [vars(h) for h in metrics.hops], "invalid": invalid_durations(result)}
     return CosimOutcome(task, summary, wall, trajectory)
+
+
+def lost_run(task: CosimTask, reason: str) -> CosimOutcome:
+    """The outcome of a task whose worker process died on every attempt: a failed run, with why."""
+    return CosimOutcome(task, error=reason)
