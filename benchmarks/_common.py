@@ -29,3 +29,17 @@ def best_of(function, repeats: int = 5) -> float:
         function()
         times.append(time.perf_counter() - started)
     return min(times)
+
+
+def stepping_time(system, compiled: bool = True) -> float:
+    """Wall time [s] of stepping ``system`` from start to stop alone (after initialization,
+    before freeing), with the compiled pass or the Python pass."""
+    from cosim.engine.master import Master
+
+    master = Master(system, compiled=compiled)
+    master.initialize()
+    started = time.perf_counter()
+    master.run_until(master.stop)
+    elapsed = time.perf_counter() - started
+    master.close()
+    return elapsed

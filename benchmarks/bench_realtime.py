@@ -11,10 +11,9 @@ Target: the force-controlled hopper at least 20 times faster than real time at 1
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 
-from _common import best_of, machine
+from _common import best_of, machine, stepping_time
 
 from cosim.analysis.cases import reference_case
 from cosim.analysis.reference import simulate_reference
@@ -29,16 +28,6 @@ def with_slower(system, name: str, multiple: int):
     """``system`` with instance ``name`` stepped every ``multiple`` base steps."""
     return replace(system, components=tuple(replace(c, step_multiple=multiple) if c.name == name else c
                                             for c in system.components))
-
-
-def stepping_time(system) -> float:
-    master = Master(system)  # compiled pass
-    master.initialize()
-    started = time.perf_counter()
-    master.run_until(master.stop)
-    elapsed = time.perf_counter() - started
-    master.close()
-    return elapsed
 
 
 def report(label: str, system, rate: str, repeats: int) -> None:

@@ -57,6 +57,9 @@ def add_system_options(parser: argparse.ArgumentParser) -> None:
                         help="relative tolerance passed to every FMU at its setup (default: the system's, else each FMU's own default)")
     parser.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value (repeatable)")
     parser.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU (repeatable)")
+    parser.add_argument("--isolate", action="append", metavar="INST", default=[],
+                        help="host this component's FMU in a process of its own, so that its crash or hang is a step "
+                             "failure rather than the end of the run (repeatable)")
 
 
 def output_folder(name: str | os.PathLike, option: str, given: str | None = None) -> Path:

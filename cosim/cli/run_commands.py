@@ -43,7 +43,7 @@ def run_command(args: argparse.Namespace) -> int:
     output = output_file(args.output, formats=RESULT_FORMATS)
     try:
         system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
-                                args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance,
+                                args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate),
                                 order=args.order)
         master = Master(system, step_timeout=args.step_timeout, discard_retries=args.discard_retries,
                         stop_on_warning=args.stop_on_warning)
@@ -65,6 +65,10 @@ def run_command(args: argparse.Namespace) -> int:
             raise KeyboardInterrupt
         bar(fraction)
 
+    from cosim.engine.stepping.timeout import set_hang_handler
+
+    # A native FMU hung in this process ends it (nothing can interrupt it): the samples so far first.
+    set_hang_handler(lambda error: _keep_partial(master.result(), incomplete))
     try:
         result = master.run(progress=progress)
     except StepFailedError as error:
@@ -81,6 +85,7 @@ def run_command(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     finally:
         signal.signal(signal.SIGINT, previous)
+        set_hang_handler(None)
     bar.close()
     elapsed = time.perf_counter() - started
     path = result.save(output)

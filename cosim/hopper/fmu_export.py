@@ -94,6 +94,10 @@ def export_fmu(system: SystemSpec, output: str | Path, build_dir: Path | None = 
     if system.experiment.stop is not None and whole_step_stop(system) != system.experiment.stop:
         notes.append(f"the container steps in whole steps of {system.experiment.step:g} s: its default stop time is "
                      f"{whole_step_stop(system)!r} s, the last whole step before {system.experiment.stop!r} s")
+    isolated = [spec.name for spec in system.components if spec.isolate]
+    if isolated:
+        notes.append(f"{', '.join(isolated)}: isolate is not kept: the container loads every FMU into the importing "
+                     f"tool's process (export-ssp keeps it)")
     if system.experiment.coupling != CONTAINER_COUPLING:
         notes.append(f"the container steps as the {CONTAINER_COUPLING} coupling, not {system.experiment.coupling}: "
                      f"compare it with 'run --coupling {CONTAINER_COUPLING}'")

@@ -34,7 +34,7 @@ def _load(system_path: str | Path) -> SystemSpec:
 
 
 def _command_line_overrides(system: SystemSpec, system_path, scenario: str | None, controller: str,
-                            assignments: list[str], fmu_overrides: list[str]) -> Overrides:
+                            assignments: list[str], fmu_overrides: list[str], isolate: tuple[str, ...] = ()) -> Overrides:
     """What the words say, before anything derived from them: the controller's FMU, the
     scenario, ``--set`` values and ``--fmu`` swaps, each with what the user typed."""
     fmus = {}
@@ -53,7 +53,7 @@ def _command_line_overrides(system: SystemSpec, system_path, scenario: str | Non
                          {key: origin for key, (_, origin) in starts.items()})
     for instance, (path, origin) in parse_fmu_swaps(list(fmu_overrides)).items():
         fmus[instance] = (path if path.startswith("builtin:") else str(Path(path).expanduser().resolve()), origin)
-    return Overrides(fmus, starts)
+    return Overrides(fmus, starts, isolate={name: f"--isolate {name}" for name in isolate})
 
 
 def prepare_system(
@@ -67,6 +67,7 @@ def prepare_system(
     fmu_overrides: list[str] = (),
     tolerance: float | None = None,
     order: tuple[str, ...] | None = None,
+    isolate: tuple[str, ...] = (),
 ) -> SystemSpec:
     """The system a ``run`` command describes.
 
@@ -92,6 +93,8 @@ def prepare_system(
         Relative tolerance passed to every FMU at its setup (``--tolerance``).
     order : tuple of str, optional
         The Gauss-Seidel stepping order (``--order``), every instance once.
+    isolate : tuple of str
+        Instances whose FMU runs in a process of its own (``--isolate``).
 
     Raises
     ------
@@ -104,7 +107,7 @@ def prepare_system(
                                          f"known: {', '.join(CONTROLLERS)}")
         system_path = CONTROLLER_SYSTEMS[controller]
     system = _load(system_path)
-    overrides = _command_line_overrides(system, system_path, scenario, controller, assignments, fmu_overrides)
+    overrides = _command_line_overrides(system, system_path, scenario, controller, assignments, fmu_overrides, tuple(isolate))
     # Derived from the words and the file: the default stop time, then the dating of the
     # predictive law's measurements under the coupling that will run.
     plant = next((c for c in system.components if c.name == "plant"), None)

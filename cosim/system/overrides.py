@@ -27,18 +27,22 @@ class Overrides:
     experiment : dict of str to object
         Experiment fields (``start``, ``stop``, ``step``, ``coupling``, ``order``) to replace;
         None values are left out.
+    isolate : dict of str to str
+        Instances to host in a process of their own, and where each was asked for.
     """
 
     fmus: dict[str, tuple[str, str]] = field(default_factory=dict)
     starts: dict[str, tuple[object, str]] = field(default_factory=dict)
     experiment: dict[str, object] = field(default_factory=dict)
+    isolate: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "experiment", {k: v for k, v in self.experiment.items() if v is not None})
 
     def merged(self, later: "Overrides") -> "Overrides":
         """These overrides with ``later``'s on top (a key in both takes ``later``'s value)."""
-        return Overrides({**self.fmus, **later.fmus}, {**self.starts, **later.starts}, {**self.experiment, **later.experiment})
+        return Overrides({**self.fmus, **later.fmus}, {**self.starts, **later.starts}, {**self.experiment, **later.experiment},
+                         {**self.isolate, **later.isolate})
 
     def fmu_of(self, component) -> str:
         """The FMU ``component`` (a :class:`~cosim.system.spec.ComponentSpec`) has once overridden."""

@@ -44,6 +44,9 @@ class ComponentSpec:
         The component steps every ``step_multiple`` base steps.
     tolerance : float or None
         The relative tolerance passed to this FMU alone, over the experiment's.
+    isolate : bool
+        Host this FMU in a child process of its own (:mod:`cosim.fmi.isolation`), so that a crash
+        in it is a step failure, not the end of the master.
     """
 
     name: str
@@ -51,6 +54,7 @@ class ComponentSpec:
     start: dict = field(default_factory=dict)
     step_multiple: int = 1
     tolerance: float | None = None
+    isolate: bool = False
 
 
 @dataclass(frozen=True)
@@ -153,6 +157,10 @@ class SystemSpec:
         for instance, (_, origin) in overrides.fmus.items():
             if instance not in names:
                 problems.append(f"{origin or f'fmu of {instance!r}'}: no component {instance!r}; components: {', '.join(names)}")
+        for instance, origin in overrides.isolate.items():
+            if instance not in names:
+                problems.append(f"{origin or 'isolate'}: no component {instance!r}{did_you_mean(instance, names)}; "
+                                f"components: {', '.join(names)}")
         for key in overrides.starts:
             instance, _, variable = key.partition(".")
             if instance not in names or not variable:
@@ -162,7 +170,8 @@ class SystemSpec:
         _check_experiment(experiment, f"{self.source}: [experiment]", problems)
         if problems:
             raise SystemDescriptionError(problems)
-        components = tuple(replace(c, fmu=overrides.fmu_of(c), start=overrides.start_of(c)) for c in self.components)
+        components = tuple(replace(c, fmu=overrides.fmu_of(c), start=overrides.start_of(c), isolate=c.isolate or c.name in overrides.isolate)
+                           for c in self.components)
         return replace(self, components=components, experiment=experiment, origins={**self.origins, **overrides.origins()})
 
     def with_fmu(self, instance: str, fmu: str, origin: str | None = None) -> "SystemSpec":
@@ -244,7 +253,7 @@ def parse_system(data: dict, base_dir: Path, source: str) -> SystemSpec:
         if not isinstance(raw, dict):
             problems.append(f"{where}: must be a table")
             continue
-        _unknown_keys(raw, {"name", "fmu", "start", "step_multiple", "tolerance"}, where, problems)
+        _unknown_keys(raw, {"name", "fmu", "start", "step_multiple", "tolerance", "isolate"}, where, problems)
         name, fmu = raw.get("name"), raw.get("fmu")
         if not isinstance(name, str) or not _NAME.match(name):
             problems.append(f"{where}: name = {name!r} must be an identifier (letters, digits, _)")
@@ -273,8 +282,12 @@ def parse_system(data: dict, base_dir: Path, source: str) -> SystemSpec:
         if tolerance is not None and (not _number(tolerance) or not tolerance > 0):
             problems.append(f"{where}: tolerance = {tolerance!r} must be a finite number > 0")
             tolerance = None
+        isolate = raw.get("isolate", False)
+        if not isinstance(isolate, bool):
+            problems.append(f"{where}: isolate = {isolate!r} must be true or false")
+            isolate = False
         components.append(ComponentSpec(name, fmu if isinstance(fmu, str) else "", dict(start), multiple,
-                                        float(tolerance) if tolerance is not None else None))
+                                        float(tolerance) if tolerance is not None else None, isolate))
 
     connections = []
     raw_connections = data.get("connections", [])

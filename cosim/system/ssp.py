@@ -114,9 +114,11 @@ def export_ssp(system: SystemSpec, output: str | Path, build_dir: Path | None = 
     ours = ET.SubElement(annotation, "Experiment", {"step": repr(float(experiment.step)), "coupling": experiment.coupling,
                                                     **({"order": " ".join(experiment.order)} if experiment.order else {}),
                                                     **({"tolerance": repr(experiment.tolerance)} if experiment.tolerance else {})})
-    for spec in system.components:  # a tolerance of one FMU alone
-        if spec.tolerance is not None:
-            ET.SubElement(ours, "Component", {"name": spec.name, "tolerance": repr(spec.tolerance)})
+    for spec in system.components:  # a tolerance of one FMU alone; an FMU hosted in a process of its own
+        settings = {**({"tolerance": repr(spec.tolerance)} if spec.tolerance is not None else {}),
+                    **({"isolate": "true"} if spec.isolate else {})}
+        if settings:
+            ET.SubElement(ours, "Component", {"name": spec.name, **settings})
     ET.indent(root)
 
     def write(stream) -> None:
@@ -252,6 +254,13 @@ def load_ssp(path: str | Path) -> SystemSpec:
                 experiment["coupling"] = ours.get("coupling", "gauss-seidel")
                 if ours.get("order"):
                     experiment["order"] = ours.get("order").split()
+                for element in ours.iterfind("Component"):
+                    if element.get("isolate") is not None:
+                        if element.get("isolate") not in ("true", "false"):
+                            problems.append(f"{where}: annotation isolate {element.get('isolate')!r} must be true or false")
+                        for component in components:
+                            if component["name"] == element.get("name"):
+                                component["isolate"] = element.get("isolate") == "true"
                 tolerances = {"": ours.get("tolerance"), **{c.get("name"): c.get("tolerance") for c in ours.iterfind("Component")}}
                 for name, text in tolerances.items():
                     if text is None:

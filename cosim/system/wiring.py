@@ -15,6 +15,7 @@ from cosim.errors import ConnectionCheckError, SystemDescriptionError, did_you_m
 from cosim.fmi import Component, open_fmu_component
 from cosim.fmi.builtin import BUILTIN_PREFIX, resolve_builtin
 from cosim.fmi.data_source import DATA_PREFIX, DataSource
+from cosim.fmi.isolation import IsolatedComponent
 from cosim.system.spec import ConnectionSpec, SystemSpec, flat_items
 
 __all__ = ["TYPE_GROUPS", "SETTABLE", "open_components", "check_start_values", "check_connections", "derive_order",
@@ -39,10 +40,13 @@ def open_components(system: SystemSpec, build_dir: Path | None = None) -> dict[s
         reference = system.resolve_fmu(spec)
         try:
             if reference.startswith(DATA_PREFIX):
+                if spec.isolate:
+                    raise SystemDescriptionError("isolate = true hosts an FMU in a process of its own; recorded signals "
+                                                 "(fmu = \"data:...\") are read in process")
                 components[spec.name] = DataSource(spec.name, Path(reference[len(DATA_PREFIX):]))
                 continue
             path = resolve_builtin(reference, build_dir) if reference.startswith(BUILTIN_PREFIX) else Path(reference)
-            components[spec.name] = open_fmu_component(spec.name, path)
+            components[spec.name] = IsolatedComponent(spec.name, path) if spec.isolate else open_fmu_component(spec.name, path)
         except SystemDescriptionError as error:
             where = system.origin(f"fmu:{spec.name}", f"{system.source}: component {spec.name!r}")
             problems += [f"{where}: {p}" for p in error.problems]

@@ -37,6 +37,9 @@ def compiled_pass(state: RunState, settled: dict[str, list]) -> tuple[CompiledSt
     texts = [name for name in declared if ports[name].texts]
     if texts:
         return None, f"String or Binary outputs of {', '.join(texts)} (read from Python at every point)"
+    isolated = [name for name in declared if getattr(ports[name].component, "isolated", False)]
+    if isolated:
+        return None, f"{', '.join(isolated)} isolated in a process of its own (isolate = true): its calls go over a pipe"
     calls = [ports[name].component.native_calls(ports[name].outputs, ports[name].inputs) for name in declared]
     if any(call is None for call in calls):
         without = [name for name, call in zip(declared, calls) if call is None]
