@@ -757,3 +757,148 @@ def build_stair_fmu(folder: Path) -> Path:
     """``Stair.fmu``: FMI 2; ``counter`` rises by one each step; the step that reaches
     ``stop_at`` (0.5 s) is completed, then it asks to end the simulation."""
     return _compile_and_pack("Stair", 2, _STAIR, _STAIR_XML, folder)
+
+
+# An FMU that fails on purpose, as native code does: from the step that reaches ``fail_at`` on,
+# doStep segfaults (mode 1), aborts (2), hangs (3, sleeping forever) or calls exit(3) (4);
+# mode 0 never fails. ``counter`` rises by one each step. FMI 2 and FMI 3, the same behaviour.
+_FAULT = """
+static void fail(int mode) {
+    if (mode == 1) { volatile int *nowhere = NULL; *nowhere = 1; }
+    if (mode == 2) abort();
+    if (mode == 3) for (;;) sleep(1);
+    if (mode == 4) exit(3);
+}
+"""
+
+_FAULTY2 = """
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+#include "fmi2Functions.h"
+typedef struct { double fail_at, counter, time; int mode; } Instance;
+#define TOKEN "{0c4e6a8b-2d1f-4e3a-9b5c-7d8e9f0a1b2c}"
+""" + _FAULT + """
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String k[]) { return fmi2OK; }
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
+        const fmi2CallbackFunctions *f, fmi2Boolean visible, fmi2Boolean logging) {
+    if (!guid || strcmp(guid, TOKEN) != 0) return NULL;
+    Instance *m = calloc(1, sizeof(Instance)); m->fail_at = 1e300; return m; }
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean d, fmi2Real tol, fmi2Real t0, fmi2Boolean e, fmi2Real t1) {
+    ((Instance *)c)->time = t0; return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean p) {
+    Instance *m = c;
+    if (t + h >= m->fail_at - 1e-12) fail(m->mode);
+    m->counter += 1.0; m->time = t + h; return fmi2OK; }
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    Instance *m = c;
+    for (size_t i = 0; i < n; i++) { if (vr[i] > 1) return fmi2Error; v[i] = vr[i] == 0 ? m->fail_at : m->counter; }
+    return fmi2OK; }
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 0) return fmi2Error; ((Instance *)c)->fail_at = v[i]; } return fmi2OK; }
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 2) return fmi2Error; v[i] = ((Instance *)c)->mode; } return fmi2OK; }
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 2) return fmi2Error; ((Instance *)c)->mode = v[i]; } return fmi2OK; }
+""" + "\n".join(line for line in _UNSUPPORTED.splitlines()
+                if "NONE(fmi2GetInteger," not in line and "NONE(fmi2SetInteger," not in line)
+
+_FAULTY3 = """
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+#include "fmi3Functions.h"
+typedef struct { double fail_at, counter, time; int mode; } Instance;
+#define TOKEN "{0c4e6a8b-2d1f-4e3a-9b5c-7d8e9f0a1b2d}"
+""" + _FAULT + """
+const char *fmi3GetVersion(void) { return fmi3Version; }
+fmi3Status fmi3SetDebugLogging(fmi3Instance i, fmi3Boolean on, size_t n, const fmi3String c[]) { return fmi3OK; }
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String resources, fmi3Boolean visible,
+        fmi3Boolean logging, fmi3Boolean event_mode, fmi3Boolean early_return, const fmi3ValueReference required[],
+        size_t n_required, fmi3InstanceEnvironment env, fmi3LogMessageCallback log, fmi3IntermediateUpdateCallback update) {
+    if (!token || strcmp(token, TOKEN) != 0 || event_mode) return NULL;
+    Instance *m = calloc(1, sizeof(Instance)); m->fail_at = 1e300; return m; }
+fmi3Instance fmi3InstantiateModelExchange(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
+        fmi3InstanceEnvironment f, fmi3LogMessageCallback g) { return NULL; }
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
+        fmi3InstanceEnvironment f, fmi3LogMessageCallback g, fmi3ClockUpdateCallback h, fmi3LockPreemptionCallback k,
+        fmi3UnlockPreemptionCallback l) { return NULL; }
+void fmi3FreeInstance(fmi3Instance i) { free(i); }
+fmi3Status fmi3EnterInitializationMode(fmi3Instance i, fmi3Boolean td, fmi3Float64 tol, fmi3Float64 start, fmi3Boolean sd,
+        fmi3Float64 stop) { ((Instance *)i)->time = start; return fmi3OK; }
+fmi3Status fmi3ExitInitializationMode(fmi3Instance i) { return fmi3OK; }
+fmi3Status fmi3Terminate(fmi3Instance i) { return fmi3OK; }
+fmi3Status fmi3Reset(fmi3Instance i) { return fmi3OK; }
+fmi3Status fmi3DoStep(fmi3Instance i, fmi3Float64 t, fmi3Float64 h, fmi3Boolean no_prior, fmi3Boolean *event,
+        fmi3Boolean *terminate, fmi3Boolean *early, fmi3Float64 *last) {
+    Instance *m = i;
+    *event = fmi3False; *early = fmi3False; *terminate = fmi3False;
+    if (t + h >= m->fail_at - 1e-12) fail(m->mode);
+    m->counter += 1.0; m->time = t + h; *last = m->time; return fmi3OK; }
+fmi3Status fmi3GetFloat64(fmi3Instance i, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[], size_t nv) {
+    Instance *m = i;
+    for (size_t k = 0; k < n; k++) { if (vr[k] == 0) v[k] = m->time; else if (vr[k] == 1) v[k] = m->fail_at;
+        else if (vr[k] == 2) v[k] = m->counter; else return fmi3Error; }
+    return fmi3OK; }
+fmi3Status fmi3SetFloat64(fmi3Instance i, const fmi3ValueReference vr[], size_t n, const fmi3Float64 v[], size_t nv) {
+    for (size_t k = 0; k < n; k++) { if (vr[k] != 1) return fmi3Error; ((Instance *)i)->fail_at = v[k]; } return fmi3OK; }
+fmi3Status fmi3GetInt32(fmi3Instance i, const fmi3ValueReference vr[], size_t n, fmi3Int32 v[], size_t nv) {
+    for (size_t k = 0; k < n; k++) { if (vr[k] != 3) return fmi3Error; v[k] = ((Instance *)i)->mode; } return fmi3OK; }
+fmi3Status fmi3SetInt32(fmi3Instance i, const fmi3ValueReference vr[], size_t n, const fmi3Int32 v[], size_t nv) {
+    for (size_t k = 0; k < n; k++) { if (vr[k] != 3) return fmi3Error; ((Instance *)i)->mode = v[k]; } return fmi3OK; }
+"""
+
+_FAULTY2_XML = b"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="Faulty2" guid="{0c4e6a8b-2d1f-4e3a-9b5c-7d8e9f0a1b2c}"
+    variableNamingConvention="flat">
+  <CoSimulation modelIdentifier="Faulty2" canHandleVariableCommunicationStepSize="true"/>
+  <ModelVariables>
+    <ScalarVariable name="fail_at" valueReference="0" causality="parameter" variability="fixed"><Real start="1e300"/></ScalarVariable>
+    <ScalarVariable name="counter" valueReference="1" causality="output" variability="discrete"><Real/></ScalarVariable>
+    <ScalarVariable name="mode" valueReference="2" causality="parameter" variability="fixed"><Integer start="0"/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs><Unknown index="2" dependencies=""/></Outputs>
+    <InitialUnknowns><Unknown index="2" dependencies=""/></InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+_FAULTY3_XML = b"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="Faulty3" instantiationToken="{0c4e6a8b-2d1f-4e3a-9b5c-7d8e9f0a1b2d}">
+  <CoSimulation modelIdentifier="Faulty3" canHandleVariableCommunicationStepSize="true"/>
+  <ModelVariables>
+    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>
+    <Float64 name="fail_at" valueReference="1" causality="parameter" variability="fixed" start="1e300"/>
+    <Float64 name="counter" valueReference="2" causality="output" variability="discrete"/>
+    <Int32 name="mode" valueReference="3" causality="parameter" variability="fixed" start="0"/>
+  </ModelVariables>
+  <ModelStructure>
+    <Output valueReference="2" dependencies=""/>
+    <InitialUnknown valueReference="2" dependencies=""/>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+FAULT_MODES = {"none": 0, "segfault": 1, "abort": 2, "hang": 3, "exit": 4}
+
+
+def build_faulty_fmu(version: int, folder: Path) -> Path:
+    """``Faulty2.fmu`` or ``Faulty3.fmu``: ``counter`` rises by one each step; from the step
+    that reaches ``fail_at`` [s] on, doStep fails as ``mode`` says (:data:`FAULT_MODES`:
+    segfault, abort, hang, exit(3))."""
+    import fmpy
+
+    if version == 3:
+        header = Path(fmpy.__file__).parent / "c-code" / "fmi3FunctionTypes.h"
+        implemented = {"fmi3SetDebugLogging", "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate",
+                       "fmi3Reset", "fmi3DoStep", "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3SetInt32"}
+        return _compile_and_pack("Faulty3", 3, _FAULTY3 + _unsupported_fmi3(header, implemented), _FAULTY3_XML, folder)
+    return _compile_and_pack("Faulty2", 2, _FAULTY2, _FAULTY2_XML, folder)
