@@ -1,4 +1,8 @@
-"""When the predictive law's measurements were taken: a step late under Jacobi coupling."""
+"""When the predictive law's measurements were taken: a step late under Jacobi coupling.
+
+With the Sensors FMU in between they would be two steps late (each Jacobi connection holds a
+value one step), which the law cannot predict over (it keeps one held torque): that
+combination is refused."""
 
 from __future__ import annotations
 
@@ -21,6 +25,14 @@ def measurement_dating(system: SystemSpec, overrides: Overrides, coupling: str) 
     instead of taking them for current. Empty for any other coupling."""
     if coupling != "jacobi":
         return Overrides()
+    from cosim.errors import SystemDescriptionError
+    from cosim.hopper.sensors import has_sensors
+
+    predictive = [c.name for c in system.components if overrides.fmu_of(c) == PREDICTIVE_FMU]
+    if predictive and has_sensors(system):
+        raise SystemDescriptionError(f"the predictive law ({', '.join(predictive)}) behind the sensors under the jacobi coupling: "
+                                     f"its measurements would be two steps late, and it predicts over one held step only; "
+                                     f"use --coupling gauss-seidel with --sensors")
     return Overrides(starts={f"{c.name}.{DELAY_PARAMETER}": (1, _WHY) for c in system.components
                              if overrides.fmu_of(c) == PREDICTIVE_FMU and DELAY_PARAMETER not in overrides.start_of(c)})
 

@@ -68,6 +68,7 @@ FMUS = (
     FmuSpec("Ground", "ground_fmu", "ground", needs=("numpy",)),  # numpy for the random terrain only
     FmuSpec("ForceController", "force_controller_fmu", "controller"),
     FmuSpec("PredictiveController", "predictive_controller_fmu", "controller"),
+    FmuSpec("Sensors", "sensors_fmu", "plant"),
     FmuSpec("ForceControllerC", "force_controller_fmu", "controller", kind="c"),
     FmuSpec("ForceControllerC3", "force_controller_fmu", "controller", kind="c3"),
 )
