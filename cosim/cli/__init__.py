@@ -14,7 +14,7 @@ __all__ = ["main", "console_main", "exit_skipping_library_destructors"]
 
 # Options that take one number: a negative value after them (``--step-size -1e-3``) is taken as
 # their value, so the option's own check answers, rather than read by argparse as another option.
-_NUMBER_OPTIONS = ("--step-size", "--stop-time", "--tolerance", "--step-timeout", "--discard-retries", "--processes", "--retries")
+_NUMBER_OPTIONS = ("--step-size", "--stop-time", "--tolerance", "--step-timeout", "--discard-retries", "--processes", "--retries", "--samples", "--hops", "--seed")
 
 
 def _negative_values_attached(argv: list[str]) -> list[str]:

@@ -9,7 +9,7 @@ from pathlib import Path
 from cosim.system.spec import COUPLINGS
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "BadInput", "positive_float",
-           "non_negative_int", "add_system_options", "output_folder", "output_file"]
+           "non_negative_int", "positive_int", "add_system_options", "output_folder", "output_file"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -38,6 +38,16 @@ def non_negative_int(text: str) -> int:
     return value
 
 
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
+    return value
+
+
 def instance_list(text: str) -> tuple[str, ...]:
     """``--order A,B,C`` as a tuple of instance names."""
     names = tuple(name.strip() for name in text.split(","))
@@ -49,7 +59,9 @@ def instance_list(text: str) -> tuple[str, ...]:
 def add_system_options(parser: argparse.ArgumentParser) -> None:
     """The options that shape a system, shared by run and export-ssp."""
     parser.add_argument("--step-size", type=positive_float, help="communication step [s] (default: the system's)")
-    parser.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
+    length = parser.add_mutually_exclusive_group()
+    length.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
+    length.add_argument("--hops", type=positive_int, help="run this many nominal periods of the plant's start values")
     parser.add_argument("--coupling", choices=COUPLINGS, help="coupling scheme (default: the system's)")
     parser.add_argument("--order", type=instance_list, metavar="A,B,...",
                         help="Gauss-Seidel stepping order, every instance once (default: the system's, else derived from direct feedthrough)")
@@ -57,6 +69,9 @@ def add_system_options(parser: argparse.ArgumentParser) -> None:
                         help="relative tolerance passed to every FMU at its setup (default: the system's, else each FMU's own default)")
     parser.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value (repeatable)")
     parser.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU (repeatable)")
+    parser.add_argument("--sensors", action="store_true",
+                        help="put the Sensors FMU between the plant's measurements and the controller (ideal unless "
+                             "--set sensors.NAME=VALUE gives errors: offset, gain, noise, quantization, delay)")
     parser.add_argument("--isolate", action="append", metavar="INST", default=[],
                         help="host this component's FMU in a process of its own, so that its crash or hang is a step "
                              "failure rather than the end of the run (repeatable)")

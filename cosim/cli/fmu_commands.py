@@ -71,7 +71,7 @@ def export_ssp_command(args: argparse.Namespace) -> int:
     output = output_file(args.output)
     try:
         system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
-                                args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate),
+                                args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
                                 order=args.order)
         path = export_ssp(system, output)
     except SystemDescriptionError as error:
@@ -88,7 +88,7 @@ def export_fmu_command(args: argparse.Namespace) -> int:
     output = output_file(args.output)
     try:
         system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
-                                args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate),
+                                args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
                                 order=args.order)
         path, notes = export_fmu(system, output)
     except SystemDescriptionError as error:

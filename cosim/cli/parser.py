@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from cosim.cli import fmu_commands, run_commands, study_commands
-from cosim.cli.common import add_system_options, non_negative_int, positive_float
+from cosim.cli import fmu_commands, robustness_commands, run_commands, study_commands
+from cosim.cli.common import add_system_options, non_negative_int, positive_float, positive_int
 from cosim.hopper.controllers import controller_help
 from cosim.system.spec import COUPLINGS
 
@@ -113,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--grid", action="append", metavar="INST.VAR=V1,V2,...", help="a swept parameter (repeatable)")
     sweep.add_argument("--terrain-seeds", metavar="FIRST..LAST", help="random terrains with these seeds (scenario random)")
     sweep.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value for every run")
+    sweep.add_argument("--sensors", action="store_true", help="with the Sensors FMU between plant and controller (set its errors with --set)")
     sweep.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2)")
     sweep.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
     sweep.add_argument("--force", action="store_true", help="replace the results of an earlier sweep in --out-dir")
@@ -123,6 +124,31 @@ def build_parser() -> argparse.ArgumentParser:
                        help="finish an interrupted sweep in --out-dir from its journal: only the missing runs (same arguments)")
     _add_output_folder(sweep, None, "sensitivity.csv/.png or sweep.csv/.png")
     sweep.set_defaults(run=study_commands.sweep_command)
+
+    robust = commands.add_parser("robustness", help="controllers over an uncertainty box of plant parameters and sensor errors")
+    robust.add_argument("--controller", action="append", help=controller_help(None) + " (repeatable; default force and predictive)")
+    robust.add_argument("--scenario", action="append", help="undisturbed, drop, soft or random (repeatable; default undisturbed)")
+    robust.add_argument("--vary", action="append", metavar="INST.VAR=LO:HI",
+                        help="a range of the box (repeatable): a plant parameter (plant.body_mass=9:11) or a sensor error "
+                             "(sensors.spring_deflection_offset=-1e-4:1e-4)")
+    robust.add_argument("--samples", type=positive_int, help="seeded Monte Carlo samples of the box, besides its corners")
+    robust.add_argument("--sampling", choices=("lhs", "uniform"), default="lhs",
+                        help="Latin hypercube (default) or plain uniform samples")
+    robust.add_argument("--seed", type=non_negative_int, default=0, help="seed of the samples (default 0)")
+    robust.add_argument("--no-corners", action="store_true", help="run the samples only, not the box's corners")
+    robust.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value for every run (repeatable)")
+    robust.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU, e.g. an external controller")
+    robust.add_argument("--sensors", action="store_true", help="put the Sensors FMU in even when no sensors.* value is given")
+    robust.add_argument("--step-size", type=positive_float, default=1e-3, help="communication step [s] (default 1e-3)")
+    robust.add_argument("--coupling", choices=COUPLINGS, default="gauss-seidel", help="coupling scheme (default gauss-seidel)")
+    length = robust.add_mutually_exclusive_group()
+    length.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
+    length.add_argument("--hops", type=positive_int, help="run this many nominal periods")
+    robust.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2)")
+    robust.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
+    robust.add_argument("--force", action="store_true", help="replace the results of an earlier study in --out-dir")
+    _add_output_folder(robust, None, "robustness.csv, summary.md, survival.png, deviation.png")
+    robust.set_defaults(run=robustness_commands.robustness_command)
 
     host = commands.add_parser("host-check", help="can a native (C/C++) engine load these FMUs? prints what it needs")
     host.add_argument("fmu", nargs="+", help="FMU files (hopper-cosim build writes ours to ./build/fmus)")

@@ -43,7 +43,7 @@ def run_command(args: argparse.Namespace) -> int:
     output = output_file(args.output, formats=RESULT_FORMATS)
     try:
         system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
-                                args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate),
+                                args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
                                 order=args.order)
         master = Master(system, step_timeout=args.step_timeout, discard_retries=args.discard_retries,
                         stop_on_warning=args.stop_on_warning)

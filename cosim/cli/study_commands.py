@@ -64,13 +64,14 @@ def sweep_command(args: argparse.Namespace) -> int:
         grid = parse_grid(args.grid or [])
         seeds = parse_seeds(args.terrain_seeds) if args.terrain_seeds else None
         # Every name and value, as run checks them, before the first of many runs starts.
-        units = check_sweep(args.scenario, args.controller, grid, seeds, steps, args.coupling, assignments)
+        units = check_sweep(args.scenario, args.controller, grid, seeds, steps, args.coupling, assignments, sensors=args.sensors)
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
     out = output_folder(args.out, "--out-dir")
     bundle = bundle_fmus(fmus)
     journal = Journal(out, {"scenario": args.scenario, "controller": args.controller, "grid": grid, "terrain_seeds": args.terrain_seeds,
-                            "step_sizes": steps, "coupling": args.coupling, "set": list(assignments), "fmus": bundle["digest"]})
+                            "step_sizes": steps, "coupling": args.coupling, "set": list(assignments), "sensors": args.sensors,
+                            "fmus": bundle["digest"]})
     if Journal.exists_in(out) and not (args.resume or args.force):
         raise BadInput(f"--out-dir {args.out}: holds the journal of an interrupted sweep ({journal.finished_runs()} runs finished); "
                        f"--resume to run only the missing ones, or --force to start over")
@@ -93,7 +94,7 @@ def sweep_command(args: argparse.Namespace) -> int:
         executor.progress = TaskProgress("sweep")
         where = args.scheduler or f"{getattr(executor, 'processes', 1)} local process(es)"
         if not grid and not seeds and len(steps) >= 2:
-            study = sensitivity_study(args.scenario, args.controller, steps, executor, args.coupling, assignments)
+            study = sensitivity_study(args.scenario, args.controller, steps, executor, args.coupling, assignments, args.sensors)
             files = write_sensitivity(study, out)
             print(f"{len(steps)} step sizes on {where} ({time.perf_counter() - started:.1f} s); wrote {', '.join(map(str, files))}")
             if study.get("sampled_reference"):
@@ -108,7 +109,7 @@ def sweep_command(args: argparse.Namespace) -> int:
             failed = [r for r in study["rows"] if r.get("error")]
             invalid = []
         else:
-            study = grid_study(args.scenario, args.controller, grid, seeds, steps, executor, args.coupling, assignments)
+            study = grid_study(args.scenario, args.controller, grid, seeds, steps, executor, args.coupling, assignments, args.sensors)
             files = write_grid(study, out, units)
             failed = [r for r in study["rows"] if r["error"]]
             invalid = invalid_runs(study)

@@ -15,6 +15,7 @@ from cosim.hopper.controllers import CONTROLLER_SYSTEMS, CONTROLLERS
 from cosim.hopper.measurements import measurement_dating
 from cosim.hopper.model import nominal_from_start_values
 from cosim.hopper.scenarios import check_ground_reach, check_scenario_name, check_scenario_value
+from cosim.hopper.sensors import with_sensors
 from cosim.system.assignments import parse_fmu_swaps, parse_start_values
 from cosim.system.overrides import Overrides
 from cosim.system.spec import SystemSpec, load_system
@@ -68,6 +69,8 @@ def prepare_system(
     tolerance: float | None = None,
     order: tuple[str, ...] | None = None,
     isolate: tuple[str, ...] = (),
+    sensors: bool = False,
+    hops: int | None = None,
 ) -> SystemSpec:
     """The system a ``run`` command describes.
 
@@ -95,6 +98,11 @@ def prepare_system(
         The Gauss-Seidel stepping order (``--order``), every instance once.
     isolate : tuple of str
         Instances whose FMU runs in a process of its own (``--isolate``).
+    hops : int, optional
+        Run this many nominal periods from the start time (``--hops``), instead of ``stop_time``.
+    sensors : bool
+        Put the Sensors FMU between the plant's measurements and the controller (``--sensors``;
+        :mod:`cosim.hopper.sensors`); its errors are then set like any start value.
 
     Raises
     ------
@@ -107,6 +115,8 @@ def prepare_system(
                                          f"known: {', '.join(CONTROLLERS)}")
         system_path = CONTROLLER_SYSTEMS[controller]
     system = _load(system_path)
+    if sensors:
+        system = with_sensors(system)
     overrides = _command_line_overrides(system, system_path, scenario, controller, assignments, fmu_overrides, tuple(isolate))
     # Derived from the words and the file: the default stop time, then the dating of the
     # predictive law's measurements under the coupling that will run.
@@ -116,6 +126,10 @@ def prepare_system(
         period = nominal.period
     except ValueError as error:
         raise SystemDescriptionError(str(error)) from None
+    if hops is not None:
+        if stop_time is not None:
+            raise SystemDescriptionError(f"--hops {hops} and --stop-time {stop_time:g}: give one of them")
+        stop_time = system.experiment.start + hops * period
     if stop_time is None and system.experiment.stop is None:
         # Three hops from the start, wherever the system starts.
         stop_time = system.experiment.start + 3.0 * period

@@ -18,12 +18,12 @@ from cosim.system.spec import SystemSpec
 __all__ = ["check_sweep"]
 
 
-def _variants(grid: dict[str, list], seeds: list[int] | None) -> list[tuple[str, dict, dict]]:
+def _variants(grid: dict[str, list], seeds: list[int] | None, labels: dict[str, str]) -> list[tuple[str, dict, dict]]:
     """(label, start values, origins): the base system, then each grid value and the first and
     last seed alone."""
     variants = [("", {}, {})]
     for key, values in grid.items():
-        given = f"--grid {key}={','.join(map(str, values))}"
+        given = labels.get(key) or f"--grid {key}={','.join(map(str, values))}"
         variants += [(given, {key: value}, {key: given}) for value in dict.fromkeys(values)]
     for seed in dict.fromkeys([seeds[0], seeds[-1]] if seeds else []):
         variants.append(("--terrain-seeds", {"ground.terrain_seed": seed}, {"ground.terrain_seed": f"--terrain-seeds (seed {seed})"}))
@@ -47,8 +47,12 @@ def _initializes(system: SystemSpec) -> tuple[str | None, dict]:
 
 
 def check_sweep(scenario: str, controller: str, grid: dict[str, list], seeds: list[int] | None, step_sizes: list[float],
-                coupling: str = "gauss-seidel", assignments: tuple[str, ...] = ()) -> dict[str, str]:
+                coupling: str = "gauss-seidel", assignments: tuple[str, ...] = (), *, sensors: bool = False,
+                fmu_overrides: tuple[str, ...] = (), labels: dict[str, str] | None = None) -> dict[str, str]:
     """Check a sweep's inputs; returns the unit of each grid variable ("" when it has none).
+
+    ``labels`` names the option each grid variable came from (default ``--grid NAME=V1,V2``);
+    ``sensors`` and ``fmu_overrides`` shape the system as ``prepare_system`` does.
 
     Raises
     ------
@@ -62,7 +66,8 @@ def check_sweep(scenario: str, controller: str, grid: dict[str, list], seeds: li
     base = None
     for step in step_sizes:
         try:
-            system = prepare_system(scenario, controller, step_size=step, coupling=coupling, assignments=list(assignments))
+            system = prepare_system(scenario, controller, step_size=step, coupling=coupling, assignments=list(assignments),
+                                    fmu_overrides=list(fmu_overrides), sensors=sensors)
             base = base or system
         except SystemDescriptionError as error:
             # prepare_system speaks of run's --step-size; here the value came from --step-sizes.
@@ -70,7 +75,7 @@ def check_sweep(scenario: str, controller: str, grid: dict[str, list], seeds: li
     if base is None:
         raise SystemDescriptionError(list(dict.fromkeys(problems)))
     units: dict[str, str] = {}
-    for label, starts, origins in _variants(grid, seeds):
+    for label, starts, origins in _variants(grid, seeds, labels or {}):
         try:
             check_scenario_value(base, starts, origins)
             refusal, variables = _initializes(base.with_start_values(starts, origins))

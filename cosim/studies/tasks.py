@@ -13,7 +13,7 @@ from cosim.errors import CosimError
 from cosim.hopper.model import nominal_from_start_values
 from cosim.hopper.systems import prepare_system
 
-__all__ = ["CosimTask", "CosimOutcome", "run_cosim_task", "lost_run", "KEPT_COLUMNS"]
+__all__ = ["CosimTask", "CosimOutcome", "run_cosim_task", "run_task", "task_system", "lost_run", "KEPT_COLUMNS"]
 
 # The plant columns a trajectory keeps when a task asks for it (what the metrics read).
 KEPT_COLUMNS = ("plant.body_height", "plant.spring_force", "plant.motor_angle", "plant.in_contact", "plant.motor_power", "plant.motor_work",
@@ -24,7 +24,11 @@ KEPT_COLUMNS = ("plant.body_height", "plant.spring_force", "plant.motor_angle", 
 
 @dataclass(frozen=True)
 class CosimTask:
-    """One co-simulation run of a sweep (picklable, so it can go to any worker)."""
+    """One co-simulation run of a sweep (picklable, so it can go to any worker).
+
+    ``sensors`` puts the Sensors FMU in (``--sensors``); ``fmus`` swaps components for FMUs
+    shipped with the bundle, as ``(instance, file name in the bundle)``.
+    """
 
     scenario: str
     controller: str
@@ -34,6 +38,8 @@ class CosimTask:
     stop_time: float | None = None
     keep_trajectory: bool = False
     label: tuple = ()
+    sensors: bool = False
+    fmus: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass
@@ -47,17 +53,29 @@ class CosimOutcome:
     error: str | None = None
 
 
+def task_system(task: CosimTask, fmu_folder: Path | None):
+    """The system ``task`` runs, its FMUs taken from ``fmu_folder`` (no build, no shared directory)."""
+    swaps = [f"{instance}={Path(fmu_folder) / name}" for instance, name in task.fmus]
+    system = prepare_system(task.scenario, task.controller, step_size=task.step_size, stop_time=task.stop_time,
+                            coupling=task.coupling, assignments=list(task.assignments), fmu_overrides=swaps, sensors=task.sensors)
+    for component in system.components:
+        if component.fmu.startswith("builtin:"):
+            system = system.with_fmu(component.name, str(Path(fmu_folder) / f"{component.fmu[8:]}.fmu"))
+    return system
+
+
+def run_task(task: CosimTask, fmu_folder: Path | None):
+    """``(system, result, wall time [s])`` of one task's run."""
+    system = task_system(task, fmu_folder)
+    started = time.perf_counter()
+    result = Master(system).run()
+    return system, result, time.perf_counter() - started
+
+
 def run_cosim_task(task: CosimTask, fmu_folder: Path) -> CosimOutcome:
     """Run one task with the FMUs in ``fmu_folder`` (no build, no shared directory)."""
     try:
-        system = prepare_system(task.scenario, task.controller, step_size=task.step_size, stop_time=task.stop_time,
-                                coupling=task.coupling, assignments=list(task.assignments))
-        for component in system.components:
-            if component.fmu.startswith("builtin:"):
-                system = system.with_fmu(component.name, str(Path(fmu_folder) / f"{component.fmu[8:]}.fmu"))
-        started = time.perf_counter()
-        result = Master(system).run()
-        wall = time.perf_counter() - started
+        system, result, wall = run_task(task, fmu_folder)
         plant = next(c for c in system.components if c.name == "plant")
         nominal = nominal_from_start_values(dict(plant.start))
         metrics = compute_metrics(result, nominal, float(plant.start.get("motor_torque_limit", 25.0)))

@@ -1,0 +1,108 @@
+"""``robustness``: controllers over an uncertainty box of plant parameters and sensor errors."""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import sys
+import time
+from pathlib import Path
+
+from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput, output_folder
+
+__all__ = ["robustness_command"]
+
+
+def robustness_command(args: argparse.Namespace) -> int:
+    from cosim.cli.progress import TaskProgress
+    from cosim.errors import SystemDescriptionError
+    from cosim.fmi.builtin import resolve_builtin
+    from cosim.hopper.controllers import CONTROLLERS
+    from cosim.hopper.scenarios import check_scenario_name
+    from cosim.hopper.sensors import SENSORS_INSTANCE
+    from cosim.hopper.systems import prepare_system
+    from cosim.studies.checks import check_sweep
+    from cosim.studies.executors import bundle_fmus, make_executor
+    from cosim.studies.robustness import format_summary, parse_vary, robustness_study, summarize, write_robustness
+    from cosim.studies.tasks import lost_run
+    from cosim.system.assignments import parse_fmu_swaps
+    from fmus.packaging import FMUS
+
+    controllers = list(dict.fromkeys(args.controller or ["force", "predictive"]))
+    scenarios = list(dict.fromkeys(args.scenario or ["undisturbed"]))
+    assignments = tuple(args.set or [])
+    problems = []
+    try:
+        box = parse_vary(args.vary or [])
+    except SystemDescriptionError as error:
+        problems += error.problems
+        box = {}
+    if not args.vary:
+        problems.append("--vary: give at least one range to vary, INST.VAR=LO:HI (for example --vary plant.body_mass=9:11)")
+    if args.no_corners and not args.samples:
+        problems.append("--no-corners without --samples N: no case would run")
+    for name in controllers:
+        if name not in CONTROLLERS:
+            from cosim.errors import did_you_mean
+
+            problems.append(f"--controller {name!r}: unknown{did_you_mean(name, CONTROLLERS)}; known: {', '.join(CONTROLLERS)}")
+    for scenario in scenarios:
+        try:
+            check_scenario_name(scenario)
+        except SystemDescriptionError as error:
+            problems += [f"--scenario {scenario}: {p}" if not p.startswith("--") else p for p in error.problems]
+    try:
+        swaps = parse_fmu_swaps(args.fmu or [])
+    except SystemDescriptionError as error:
+        problems += error.problems
+        swaps = {}
+    if problems:
+        raise BadInput("\n".join(dict.fromkeys(problems)))
+    # The Sensors FMU goes in when asked for, or when a sensor error is varied or set.
+    sensors = args.sensors or any(name.startswith(f"{SENSORS_INSTANCE}.") for name in [*box, *assignments])
+    shipped = {f"{instance}": Path(path).expanduser().resolve() for instance, (path, _) in swaps.items()}
+    fmus = tuple((instance, f"swap-{instance}-{path.name}") for instance, path in shipped.items())
+    stop_time = args.stop_time
+    try:
+        for controller in controllers:
+            for scenario in scenarios:
+                # Every name and both ends of every range, as run checks them, before the first run.
+                check_sweep(scenario, controller, {name: [low, high] for name, (low, high) in box.items()}, None, [args.step_size],
+                            args.coupling, assignments, sensors=sensors,
+                            fmu_overrides=tuple(f"{i}={p}" for i, p in shipped.items()),
+                            labels={name: f"--vary {name}={low:g}:{high:g}" for name, (low, high) in box.items()})
+        if args.hops is not None:  # in nominal periods of the plant's --set values (the box's plant values aside)
+            system = prepare_system(scenarios[0], controllers[0], assignments=list(assignments), sensors=sensors, hops=args.hops)
+            stop_time = system.experiment.stop
+    except SystemDescriptionError as error:
+        raise BadInput("\n".join(error.problems)) from error
+    out = output_folder(args.out, "--out-dir")
+    if (out / "robustness.csv").exists() and not args.force:
+        raise BadInput(f"--out-dir {args.out}: holds robustness.csv from an earlier study; give another folder, or --force to replace it")
+    bundle = bundle_fmus([resolve_builtin(f"builtin:{spec.model_name}") for spec in FMUS])
+    for instance, path in shipped.items():  # an external controller travels with the bundle
+        bundle["files"][f"swap-{instance}-{path.name}"] = path.read_bytes()
+    try:
+        executor = make_executor(bundle, args.scheduler, args.processes)
+    except SystemDescriptionError as error:
+        raise BadInput(str(error)) from None
+    started = time.perf_counter()
+    with executor:
+        executor.progress = TaskProgress("robustness")
+        executor.lost = lost_run
+        study = robustness_study(controllers, scenarios, box, executor, corners=not args.no_corners, samples=args.samples or 0,
+                                 sampling=args.sampling, seed=args.seed, step_size=args.step_size, coupling=args.coupling,
+                                 assignments=assignments, stop_time=stop_time, sensors=sensors, fmus=fmus)
+        where = args.scheduler or f"{getattr(executor, 'processes', 1)} local process(es)"
+    elapsed = time.perf_counter() - started
+    summary = summarize(study)
+    files = write_robustness(study, summary, out)
+    for line in format_summary(study, summary):
+        print(line)
+    memory = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
+    print(f"{len(study['rows'])} runs on {where} ({elapsed:.1f} s, largest process {memory:.0f} MB); wrote {', '.join(map(str, files))}")
+    failed = [r for r in study["rows"] if r["error"]]
+    for row in failed:
+        print(f"hopper-cosim: warning: run failed ({row['controller']}, {row['scenario']}, {row['case']} {row['index']}): "
+              f"{row['error']}", file=sys.stderr)
+    return EXIT_FAILED if failed else EXIT_OK
