@@ -28,6 +28,10 @@ _SURFACE_BAND = 1e-13
 # A step that keeps switching mode without advancing is a modelling error (for instance a
 # ground moved into a toe that keeps lifting off), not something to loop on for ever.
 _MAX_ZERO_LENGTH_SEGMENTS = 8
+# Events one step may hold. A motion the model describes has a handful; more means the state has
+# left what it describes (a body kilometres up, landing on a bottomed spring that bounces at
+# round-off lengths), and the step fails instead of collecting events until memory runs out.
+_MAX_EVENTS_PER_STEP = 1000
 _TRIG_CACHE_SIZE = 64
 
 
@@ -352,6 +356,10 @@ class HopperPlant:
             event_time = start_time + elapsed
             state = PlantState(event_time, y, v, theta, omega, in_contact, work)
             events.append(PlantEvent(kind, event_time, y, v))
+            if len(events) > _MAX_EVENTS_PER_STEP:
+                raise RuntimeError(f"HopperPlant.step: more than {_MAX_EVENTS_PER_STEP} events in the step from t = {start_time!r} s "
+                                   f"(the last: {kind} at t = {event_time!r} s, body height {y!r} m); the motion has left what "
+                                   f"the model describes")
         if state.in_contact and self._overlap(state.body_height, state.motor_angle, ground_height) >= bottom_overlap - _SURFACE_BAND:
             bottomed = True
         self.state = state if state.time == start_time + h else state._replace(time=start_time + h)

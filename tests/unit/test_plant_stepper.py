@@ -292,3 +292,17 @@ def test_invalid_step_inputs_are_named_with_their_value(name, value, message):
     with pytest.raises(ValueError) as error:
         HopperPlant(P).step(**arguments)
     assert str(error.value) == message
+
+
+def test_a_step_with_more_events_than_a_motion_can_have_fails_instead_of_filling_memory(monkeypatch):
+    # Half a second holds a touchdown, a liftoff, an apex and a touchdown: past a limit of 2 the step
+    # fails, naming the step and the last event (the real limit is 1000: a body kilometres up
+    # bouncing on a bottomed spring at round-off lengths found it, collecting events for gigabytes).
+    import plant.hopper
+
+    monkeypatch.setattr(plant.hopper, "_MAX_EVENTS_PER_STEP", 2)
+    hopper = HopperPlant(PlantParameters(motor_locked=True))
+    with pytest.raises(RuntimeError, match=r"more than 2 events in the step from t = 0.0 s \(the last: apex at t = "):
+        hopper.step(0.5, motor_torque=0.0, ground_height=0.0, ground_compliance=0.0)
+    monkeypatch.setattr(plant.hopper, "_MAX_EVENTS_PER_STEP", 1000)
+    assert [e.kind for e in HopperPlant(PlantParameters(motor_locked=True)).step(0.5, 0.0, 0.0, 0.0)] == ["touchdown", "liftoff", "apex", "touchdown"]
