@@ -96,6 +96,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--discard-retries", type=non_negative_int, default=0,
                      help="on fmi2Discard, retry the step as 2, 4, ... sub-steps, up to N halvings")
     run.add_argument("--stop-on-warning", action="store_true", help="stop when an FMU returns fmi2Warning")
+    run.add_argument("--error-estimate", action="store_true",
+                     help="also carry the solution at half the step and write the estimated coupling error of every Real "
+                          "output as a column INST.VAR:error (the run's own columns do not change)")
+    run.add_argument("--step-control", type=positive_float, metavar="TOL",
+                     help="adapt the macro step to this tolerance on the coupling error (relative to 1 + |value|), "
+                          "between --step-size and --step-max-multiple times it")
+    run.add_argument("--step-max-multiple", type=positive_int, default=64, metavar="N",
+                     help="the longest macro step under --step-control, in steps (a power of two; default 64)")
     _add_output_file(run, "result (.csv, .npz or .mat, by extension)")
     run.set_defaults(run=run_commands.run_command)
 

@@ -46,7 +46,8 @@ def run_command(args: argparse.Namespace) -> int:
                                 args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
                                 order=args.order)
         master = Master(system, step_timeout=args.step_timeout, discard_retries=args.discard_retries,
-                        stop_on_warning=args.stop_on_warning)
+                        stop_on_warning=args.stop_on_warning, error_estimate=args.error_estimate,
+                        step_control=_step_control(args))
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
     for warning in master.warnings:
@@ -91,6 +92,13 @@ def run_command(args: argparse.Namespace) -> int:
     path = result.save(output)
     simulated = master.time - master.start  # to the stop time, or to where an FMU ended the run
     print(f"wrote {path} ({len(result.time)} rows, {simulated / elapsed:.1f} x real time, {elapsed:.2f} s)")
+    if "iterations" in result.metadata:
+        iterations = result.metadata["iterations"]
+        print(f"iterative coupling: {len(master.loops)} algebraic loop(s), {sum(iterations) / max(1, len(iterations)):.2f} "
+              f"iterations per step on average, {max(iterations, default=0)} at most")
+    if "macro_multiples" in result.metadata:
+        print(f"step control: {len(result.metadata['macro_multiples'])} macro steps, "
+              f"{len(result.metadata['rejected_steps'])} rejected, the longest {max(result.metadata['macro_multiples'], default=1)} steps")
     ended = result.metadata.get("terminated_by")
     if ended:
         print(f"hopper-cosim: note: {ended['instance']} asked to end the simulation; the run ends at "
@@ -99,6 +107,14 @@ def run_command(args: argparse.Namespace) -> int:
     for warning in result.metadata.get("warnings", [])[printed:] + physical_warnings(result):
         print(f"hopper-cosim: warning: {warning}", file=sys.stderr)
     return EXIT_OK
+
+
+def _step_control(args):
+    if args.step_control is None:
+        return None
+    from cosim.engine.stepping.adaptive import StepControl
+
+    return StepControl(args.step_control, args.step_max_multiple)
 
 
 def _keep_partial(result, path: Path) -> None:

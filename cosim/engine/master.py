@@ -48,7 +48,7 @@ from cosim.errors import ComponentError, StepFailedError, SystemDescriptionError
 from cosim.fmi import Component
 from cosim.result import SimulationResult
 from cosim.system.spec import SystemSpec
-from cosim.system.wiring import TYPE_GROUPS, check_system, expand_array_connections, expanded_start, open_components
+from cosim.system.wiring import TYPE_GROUPS, algebraic_loops, check_system, expand_array_connections, expanded_start, open_components
 
 __all__ = ["Master", "time_grid_length"]
 
@@ -86,6 +86,12 @@ class Master:
     compiled : bool
         Step with the compiled pass where it applies (default). False keeps the Python pass,
         which gives the same numbers; ``stepping`` says which one runs.
+    error_estimate : bool
+        Also carry the solution at half the step and record, per Real output, the estimated
+        coupling error of the run as a column ``INSTANCE.OUTPUT:error``
+        (:mod:`cosim.engine.stepping.estimate`); the run's own columns do not change.
+    step_control : StepControl, optional
+        Adapt the macro step to a tolerance on the coupling error (:mod:`cosim.engine.stepping.adaptive`).
 
     Raises
     ------
@@ -102,7 +108,7 @@ class Master:
 
     def __init__(self, system: SystemSpec, components: dict[str, Component] | None = None,
                  build_dir: Path | None = None, step_timeout: float | None = None, discard_retries: int = 0,
-                 stop_on_warning: bool = False, compiled: bool = True) -> None:
+                 stop_on_warning: bool = False, compiled: bool = True, error_estimate: bool = False, step_control=None) -> None:
         if step_timeout is not None and not (isinstance(step_timeout, (int, float)) and step_timeout > 0 and math.isfinite(step_timeout)):
             raise SystemDescriptionError(f"step_timeout = {step_timeout!r}: must be a finite number of seconds > 0")
         if isinstance(discard_retries, bool) or not isinstance(discard_retries, int) or discard_retries < 0:
@@ -113,6 +119,28 @@ class Master:
         self.components = components if components is not None else open_components(system, build_dir)
         self.system = system = expand_array_connections(system, self.components)
         self.order, self.warnings = check_system(system, self.components)
+        self.loops = algebraic_loops(system, self.components) if system.experiment.coupling == "iterative" else []
+        """The algebraic loops the iterative coupling solves at each step (empty for the others)."""
+        self.error_estimate, self.step_control, self.varying = error_estimate, step_control, []
+        if step_control is not None:
+            from cosim.engine.stepping.adaptive import check_step_control
+
+            if error_estimate or discard_retries:
+                raise SystemDescriptionError("--step-control estimates its own error: give it without --error-estimate "
+                                             "and --discard-retries")
+            self.varying = check_step_control(self.components, {c.name: c.step_multiple for c in system.components},
+                                              system.experiment.coupling)
+        if error_estimate:
+            from cosim.engine.stepping.estimate import check_estimate
+
+            check_estimate(self.components, {c.name: c.step_multiple for c in system.components}, system.experiment.coupling)
+            if discard_retries:
+                raise SystemDescriptionError("--error-estimate and --discard-retries: the estimate steps every component over "
+                                             "the whole step and two halves; give one of them")
+        if system.experiment.coupling == "iterative":
+            from cosim.engine.stepping.iterative import check_iterative
+
+            check_iterative(self.loops, self.components, {c.name: c.step_multiple for c in system.components})
         fixed = [name for name, c in self.components.items() if c.capability("canHandleVariableCommunicationStepSize") is False]
         if discard_retries and fixed:
             raise SystemDescriptionError(f"discard_retries = {discard_retries}: retrying a step as sub-steps changes the step "
@@ -225,7 +253,8 @@ class Master:
                               Recorder(columns, self.steps + 1), self.warnings, self.stop_on_warning, self.step_timeout,
                               published=published,
                               text_readers=[port.read_texts for port in ports.values() if port.texts])
-        self.stepper, self.stepping_reason = choose_pass(self.state, settled, self.discard_retries, self._use_compiled)
+        self.stepper, self.stepping_reason = choose_pass(self.state, settled, self.discard_retries, self._use_compiled, self.loops,
+                                                         self.error_estimate, self.step_control, self.varying)
         self.stepping = "python" if self.stepping_reason is not None else "compiled"
         self._initialized = True
         self.state.record()
@@ -345,7 +374,12 @@ class Master:
                     "stepping": self.stepping if self.stepping_reason is None else f"python: {self.stepping_reason}"}
         if self.terminated_by is not None:
             metadata["terminated_by"] = dict(self.terminated_by)
+        notes = dict(self.state.notes)
+        estimate = notes.pop("coupling_error", None)
+        metadata.update({key: list(value) if isinstance(value, list) else value for key, value in notes.items()})
         result = self.state.recorder.result(self.index >= self.steps or self.terminated_by is not None, metadata)
+        if estimate is not None:
+            result.columns.update(estimate.columns_of(len(result.time)))
         for position, name in enumerate(self.text_columns):
             result.columns[name] = np.array([row[position] for row in self.state.text_rows[:len(result.time)]], dtype=object)
         return result

@@ -35,6 +35,8 @@ SIGNATURES: dict[str, tuple] = {
     "fmi2DoStep": (c_void_p, c_double, c_double, c_int),
     "fmi2GetBooleanStatus": (c_void_p, c_int, POINTER(c_int)),
     "fmi2GetRealStatus": (c_void_p, c_int, POINTER(c_double)),
+    # (instance, vr[], nvr, const fmi2Integer order[], const fmi2Real value[])
+    "fmi2SetRealInputDerivatives": (c_void_p, POINTER(c_uint), c_size_t, POINTER(c_int), POINTER(c_double)),
     **{f"fmi3{verb}{kind}": _fmi3_values(element) for verb in ("Get", "Set")
        for kind, element in (("Float64", c_double), ("Float32", c_float), ("Int8", c_int8), ("UInt8", c_uint8),
                              ("Int16", c_int16), ("UInt16", c_uint16), ("Int32", c_int32), ("UInt32", c_uint32),

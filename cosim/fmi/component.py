@@ -148,6 +148,13 @@ class Component(ABC):
         (then nothing is refused)."""
         return None
 
+    def input_derivative_writer(self, names: list[str]) -> Callable[[list], None] | None:
+        """A function setting the first time derivatives [unit/s] of the Real inputs ``names``
+        for the next step, so that the FMU takes each input as a ramp over it (FMI 2's
+        ``fmi2SetRealInputDerivatives``, for FMUs declaring ``canInterpolateInputs``); None when
+        the component cannot."""
+        return None
+
     @property
     def can_save_state(self) -> bool:
         """Whether :meth:`save_state` and :meth:`restore_state` work (FMI canGetAndSetFMUstate)."""

@@ -131,6 +131,26 @@ class Fmu2Component(FmuBase):
         self._time = time + step_size
         return status
 
+    def input_derivative_writer(self, names: list[str]):
+        if not self.capability("canInterpolateInputs"):
+            return None
+        import ctypes
+
+        vrs = (ctypes.c_uint * len(names))(*[self.variables[name].value_reference for name in names])
+        orders = (ctypes.c_int * len(names))(*([1] * len(names)))
+        buffer = (ctypes.c_double * len(names))()
+        function = self._raw("fmi2SetRealInputDerivatives")
+        component = self._fmu.component
+
+        def write(values: list) -> None:
+            for slot, value in enumerate(values):
+                buffer[slot] = value
+            status = function(component, vrs, len(names), orders, buffer)
+            if status > 1:
+                raise self._failed("setRealInputDerivatives", status)
+
+        return write
+
     def save_state(self):
         return self._call("getFMUstate", self._fmu.getFMUstate)
 

@@ -22,7 +22,7 @@ from cosim.system.overrides import Overrides
 
 __all__ = ["ComponentSpec", "ConnectionSpec", "Experiment", "SystemSpec", "load_system", "COUPLINGS", "SHIPPED_SYSTEMS"]
 
-COUPLINGS = ("gauss-seidel", "jacobi")
+COUPLINGS = ("gauss-seidel", "jacobi", "iterative")
 SHIPPED_SYSTEMS = {name: Path(__file__).with_name("shipped") / f"{name}.toml" for name in ("passive", "force")}
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _REFERENCE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\.(\S+)$")  # instance.variable; the variable may be v[1,2] (an array element)

@@ -18,7 +18,7 @@ from cosim.fmi.data_source import DATA_PREFIX, DataSource
 from cosim.fmi.isolation import IsolatedComponent
 from cosim.system.spec import ConnectionSpec, SystemSpec, flat_items
 
-__all__ = ["TYPE_GROUPS", "SETTABLE", "open_components", "check_start_values", "check_connections", "derive_order",
+__all__ = ["TYPE_GROUPS", "SETTABLE", "open_components", "check_start_values", "check_connections", "derive_order", "algebraic_loops",
            "resolve_order", "check_capabilities", "check_system", "expanded_start", "expand_array_connections"]
 
 # The master's exchange groups, by FMI 2 type (FMI 3 components report their types in these terms).
@@ -231,7 +231,9 @@ def derive_order(components: dict[str, Component], connections: tuple[Connection
                  coupling: str = "gauss-seidel") -> list[str]:
     """Gauss-Seidel order: a source comes before every component whose outputs depend on the
     input it feeds. Ties keep the declaration order. Under Jacobi an algebraic loop is no
-    obstacle: its components follow in declaration order.
+    obstacle: its components follow in declaration order. Under the iterative coupling each
+    algebraic loop (:func:`algebraic_loops`) takes its place as one block, its members in
+    declaration order, and is iterated at each step.
 
     Raises
     ------
@@ -257,6 +259,8 @@ def derive_order(components: dict[str, Component], connections: tuple[Connection
     for name in declared:
         if components[name].is_data_source:
             after[name] |= set(plain)
+    if coupling == "iterative":
+        return [name for block in _blocks(after, declared) for name in block]
     order: list[str] = []
     remaining = list(declared)
     while remaining:
@@ -274,6 +278,54 @@ def derive_order(components: dict[str, Component], connections: tuple[Connection
         order.append(ready[0])
         remaining.remove(ready[0])
     return order
+
+
+def _feedthrough_graph(components: dict[str, Component], connections, declared: list[str]) -> dict[str, set[str]]:
+    """For each component, the components it must step after (their outputs feed an input its
+    outputs depend on directly)."""
+    after: dict[str, set[str]] = {name: set() for name in declared}
+    for connection in connections:
+        source, target = connection.source_instance, connection.target_instance
+        dependencies = components[target].output_dependencies()
+        if any(deps is None or connection.target_variable in deps for deps in dependencies.values()):
+            after[target].add(source)
+    return after
+
+
+def _blocks(after: dict[str, set[str]], declared: list[str]) -> list[list[str]]:
+    """The strongly connected components of the feedthrough graph in a stepping order: a block
+    after every block it depends on, ties by declaration order; members in declaration order."""
+    # Which components reach which (the graphs are a handful of components: a closure is enough).
+    reach = {name: set(after[name]) for name in declared}
+    changed = True
+    while changed:
+        changed = False
+        for name in declared:
+            grown = reach[name].union(*(reach[other] for other in reach[name]))
+            if grown != reach[name]:
+                reach[name], changed = grown, True
+    blocks: list[list[str]] = []
+    seen: set[str] = set()
+    for name in declared:
+        if name not in seen:
+            block = [other for other in declared if other == name or (other in reach[name] and name in reach[other])]
+            blocks.append(block)
+            seen.update(block)
+    ordered: list[list[str]] = []
+    while blocks:
+        done = {name for block in ordered for name in block}
+        ready = next(block for block in blocks if all(after[m] - set(block) <= done for m in block))
+        ordered.append(ready)
+        blocks.remove(ready)
+    return ordered
+
+
+def algebraic_loops(system: SystemSpec, components: dict[str, Component]) -> list[list[str]]:
+    """The algebraic loops of ``system``: groups of components that feed each other through
+    direct feedthrough (a component feeding itself is a loop of one), in stepping order."""
+    declared = [c.name for c in system.components]
+    after = _feedthrough_graph(components, system.connections, declared)
+    return [block for block in _blocks(after, declared) if len(block) > 1 or block[0] in after[block[0]]]
 
 
 def resolve_order(system: SystemSpec, components: dict[str, Component]) -> list[str]:

@@ -902,3 +902,163 @@ def build_faulty_fmu(version: int, folder: Path) -> Path:
                        "fmi3Reset", "fmi3DoStep", "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3SetInt32"}
         return _compile_and_pack("Faulty3", 3, _FAULTY3 + _unsupported_fmi3(header, implemented), _FAULTY3_XML, folder)
     return _compile_and_pack("Faulty2", 2, _FAULTY2, _FAULTY2_XML, folder)
+
+
+# The two-mass oscillator split into two FMUs, a classic co-simulation benchmark. Mass 1 (FMU
+# "Mass": m1 on a wall spring k1 and damper d1) takes the coupling force F and gives x1, v1 and
+# its acceleration a1 = (F - k1 x1 - d1 v1) / m1. Mass 2 with the coupling (FMU "Coupler": m2
+# on k2, d2, joined to mass 1 by the spring kc and damper dc) takes x1, v1 and a1 and gives x2,
+# v2 and the force on mass 1, F = kc (x2 - x1) + dc (v2 - v1) - mc a1: mc is a mass the coupler
+# carries rigidly with mass 1. With mc = 0 and a1 unconnected there is no algebraic loop
+# (force-displacement coupling); with mc > 0 F depends on a1 and a1 on F: a loop, whose
+# monolithic solution is mass 1 of m1 + mc. Each FMU integrates its own mass with its inputs
+# held over the step (RK4, 32 sub-steps), so its own error is far below the coupling's.
+_OSCILLATOR_HEADER = """
+#include <stdlib.h>
+#include <string.h>
+#include "fmi2Functions.h"
+"""
+_OSCILLATOR_COMMON = """
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String k[]) { return fmi2OK; }
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
+        const fmi2CallbackFunctions *f, fmi2Boolean visible, fmi2Boolean logging) {
+    if (!guid || strcmp(guid, TOKEN) != 0) return NULL;
+    Instance *m = calloc(1, sizeof(Instance)); defaults(m); return m; }
+void fmi2FreeInstance(fmi2Component c) { free(c); }
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean d, fmi2Real tol, fmi2Real t0, fmi2Boolean e, fmi2Real t1) { return fmi2OK; }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { Instance *m = c; m->x = m->x0; m->v = m->v0; return fmi2OK; }
+fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) { defaults(c); return fmi2OK; }
+static void derivative(const Instance *m, double tau, double x, double v, double *dx, double *dv) {
+    *dx = v; *dv = acceleration(m, tau, x, v); }
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean p) {
+    Instance *m = c; int n = 32; double s = h / n;
+    for (int i = 0; i < n; i++) {
+        double x = m->x, v = m->v, tau = i * s, k1x, k1v, k2x, k2v, k3x, k3v, k4x, k4v;
+        derivative(m, tau, x, v, &k1x, &k1v);
+        derivative(m, tau + 0.5 * s, x + 0.5 * s * k1x, v + 0.5 * s * k1v, &k2x, &k2v);
+        derivative(m, tau + 0.5 * s, x + 0.5 * s * k2x, v + 0.5 * s * k2v, &k3x, &k3v);
+        derivative(m, tau + s, x + s * k3x, v + s * k3v, &k4x, &k4v);
+        m->x = x + s / 6 * (k1x + 2 * k2x + 2 * k3x + k4x);
+        m->v = v + s / 6 * (k1v + 2 * k2v + 2 * k3v + k4v);
+    }
+    ramp_to_end(m, h);  /* the inputs are now their values at the step's end; the ramps are spent */
+    return fmi2OK; }
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[],
+        const fmi2Real value[]) {
+    for (size_t i = 0; i < n; i++) { if (order[i] != 1 || !set_derivative(c, vr[i], value[i])) return fmi2Error; } return fmi2OK; }
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] >= COUNT) return fmi2Error; v[i] = get(c, vr[i]); } return fmi2OK; }
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] >= COUNT || !set(c, vr[i], v[i])) return fmi2Error; } return fmi2OK; }
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) {
+    if (!*s) *s = malloc(sizeof(Instance)); memcpy(*s, c, sizeof(Instance)); return fmi2OK; }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { memcpy(c, s, sizeof(Instance)); return fmi2OK; }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { free(*s); *s = NULL; return fmi2OK; }
+""" + "\n".join(line for line in _UNSUPPORTED.splitlines()
+                if not any(f"NONE({name}," in line for name in ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
+                                                                 "fmi2SetRealInputDerivatives")))
+
+_MASS = """
+typedef struct { double m, k, d, x0, v0, F, x, v, dF; } Instance;
+#define TOKEN "{7c1d3e5f-9a2b-4c6d-8e0f-2b4d6f8a0c1e}"
+#define COUNT 8
+static void defaults(Instance *m) { memset(m, 0, sizeof *m); m->m = 1.0; m->k = 10.0; m->d = 0.1; m->x0 = 0.1; m->x = m->x0; }
+static double acceleration(const Instance *m, double tau, double x, double v) { return (m->F + m->dF * tau - m->k * x - m->d * v) / m->m; }
+static void ramp_to_end(Instance *m, double h) { m->F += m->dF * h; m->dF = 0.0; }
+static int set_derivative(Instance *m, fmi2ValueReference r, double value) { if (r != 5) return 0; m->dF = value; return 1; }
+/* value references: 0 m1, 1 k1, 2 d1, 3 x0, 4 v0, 5 F, 6 x1, 7 v1, 8 a1 (COUNT covers 0..7, a1 is 8) */
+static double get(Instance *m, fmi2ValueReference r) {
+    double values[] = {m->m, m->k, m->d, m->x0, m->v0, m->F, m->x, m->v};
+    return values[r]; }
+static int set(Instance *m, fmi2ValueReference r, double value) {
+    switch (r) { case 0: m->m = value; break; case 1: m->k = value; break; case 2: m->d = value; break; case 3: m->x0 = value; break;
+                 case 4: m->v0 = value; break; case 5: m->F = value; break; default: return 0; }
+    return 1; }
+"""
+
+_COUPLER = """
+typedef struct { double m, k, d, kc, dc, mc, x0, v0, x1, v1, a1, x, v, dx1, dv1, da1; } Instance;
+#define TOKEN "{8d2e4f6a-0b3c-4d7e-9f1a-3c5e7a9b1d2f}"
+#define COUNT 14
+static void defaults(Instance *m) { memset(m, 0, sizeof *m); m->m = 1.0; m->k = 10.0; m->d = 0.1; m->kc = 100.0; m->dc = 1.0; }
+static double acceleration(const Instance *m, double tau, double x, double v) {
+    return (-m->k * x - m->d * v - m->kc * (x - m->x1 - m->dx1 * tau) - m->dc * (v - m->v1 - m->dv1 * tau)) / m->m; }
+static void ramp_to_end(Instance *m, double h) {
+    m->x1 += m->dx1 * h; m->v1 += m->dv1 * h; m->a1 += m->da1 * h; m->dx1 = m->dv1 = m->da1 = 0.0; }
+static int set_derivative(Instance *m, fmi2ValueReference r, double value) {
+    if (r == 8) m->dx1 = value; else if (r == 9) m->dv1 = value; else if (r == 10) m->da1 = value; else return 0; return 1; }
+/* value references: 0 m2, 1 k2, 2 d2, 3 kc, 4 dc, 5 mc, 6 x0, 7 v0, 8 x1, 9 v1, 10 a1, 11 x2, 12 v2, 13 F */
+static double get(Instance *m, fmi2ValueReference r) {
+    double values[] = {m->m, m->k, m->d, m->kc, m->dc, m->mc, m->x0, m->v0, m->x1, m->v1, m->a1, m->x, m->v,
+                       m->kc * (m->x - m->x1) + m->dc * (m->v - m->v1) - m->mc * m->a1};
+    return values[r]; }
+static int set(Instance *m, fmi2ValueReference r, double value) {
+    double *fields[] = {&m->m, &m->k, &m->d, &m->kc, &m->dc, &m->mc, &m->x0, &m->v0, &m->x1, &m->v1, &m->a1};
+    if (r > 10) return 0; *fields[r] = value; return 1; }
+"""
+
+
+def _oscillator_xml(name: str, token: str, variables: list[tuple[str, str, object]], dependencies: dict[str, list[str]]) -> bytes:
+    lines = [f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{token}" '
+             f'variableNamingConvention="flat">',
+             f'  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" '
+             f'canInterpolateInputs="true"/>',
+             '  <ModelVariables>']
+    index = {}
+    for vr, (variable, causality, start) in enumerate(variables):
+        if causality is None:
+            continue
+        index[variable] = len(index) + 1
+        variability = "fixed" if causality == "parameter" else "continuous"
+        typed = f'<Real start="{start}"/>' if start is not None else "<Real/>"
+        lines.append(f'    <ScalarVariable name="{variable}" valueReference="{vr}" causality="{causality}" '
+                     f'variability="{variability}">{typed}</ScalarVariable>')
+    lines.append("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>")
+    for variable, causality, _ in variables:
+        if causality == "output":
+            deps = " ".join(str(index[d]) for d in dependencies.get(variable, []))
+            lines.append(f'      <Unknown index="{index[variable]}" dependencies="{deps}"/>')
+    lines.append("    </Outputs>\n    <InitialUnknowns>")
+    for variable, causality, _ in variables:
+        if causality == "output":
+            deps = " ".join(str(index[d]) for d in dependencies.get(variable, []))
+            lines.append(f'      <Unknown index="{index[variable]}" dependencies="{deps}"/>')
+    lines.append("    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n")
+    return "\n".join(lines).encode()
+
+
+def build_oscillator_fmus(folder: Path) -> dict[str, Path]:
+    """``Mass.fmu`` (x1, v1: no direct feedthrough), ``MassAcc.fmu`` (the same with a1, which
+    depends directly on F), ``MassFixed`` (``Mass`` declaring that it cannot vary its step) and
+    ``Coupler.fmu`` (F depends directly on x1, v1 and a1): the two-mass oscillator; see the
+    comment above for the equations. All save and restore their state and interpolate inputs."""
+    mass_vars = [("m1", "parameter", 1.0), ("k1", "parameter", 10.0), ("d1", "parameter", 0.1), ("x0", "parameter", 0.1),
+                 ("v0", "parameter", 0.0), ("F", "input", 0.0), ("x1", "output", None), ("v1", "output", None)]
+    mass_source = (_OSCILLATOR_HEADER + _MASS + _OSCILLATOR_COMMON).replace(
+        "if (vr[i] >= COUNT) return fmi2Error; v[i] = get(c, vr[i]);",
+        "if (vr[i] == 8) { Instance *m = c; v[i] = acceleration(m, 0.0, m->x, m->v); continue; } if (vr[i] >= COUNT) return fmi2Error; v[i] = get(c, vr[i]);")
+    coupler_vars = [("m2", "parameter", 1.0), ("k2", "parameter", 10.0), ("d2", "parameter", 0.1), ("kc", "parameter", 100.0),
+                    ("dc", "parameter", 1.0), ("mc", "parameter", 0.0), ("x0", "parameter", 0.0), ("v0", "parameter", 0.0),
+                    ("x1", "input", 0.0), ("v1", "input", 0.0), ("a1", "input", 0.0), ("x2", "output", None),
+                    ("v2", "output", None), ("F", "output", None)]
+    fmus = {}
+    for name, variables, dependencies in (("Mass", mass_vars, {}), ("MassAcc", mass_vars + [("a1", "output", None)], {"a1": ["F"]})):
+        token = "{7c1d3e5f-9a2b-4c6d-8e0f-2b4d6f8a0c1e}"
+        fmus[name] = _compile_and_pack(name, 2, mass_source, _oscillator_xml(name, token, variables, dependencies), folder / name)
+    # The same mass as a fixed-rate component (it declares it cannot vary its step).
+    fixed = _oscillator_xml("Mass", "{7c1d3e5f-9a2b-4c6d-8e0f-2b4d6f8a0c1e}", mass_vars, {}).replace(
+        b'canHandleVariableCommunicationStepSize="true"', b'canHandleVariableCommunicationStepSize="false"')
+    fmus["MassFixed"] = _compile_and_pack("Mass", 2, mass_source, fixed, folder / "MassFixed")
+    token = "{8d2e4f6a-0b3c-4d7e-9f1a-3c5e7a9b1d2f}"
+    fmus["Coupler"] = _compile_and_pack("Coupler", 2, _OSCILLATOR_HEADER + _COUPLER + _OSCILLATOR_COMMON,
+                                        _oscillator_xml("Coupler", token, coupler_vars, {"F": ["x1", "v1", "a1"]}), folder / "Coupler")
+    return fmus
+
+
+# The two-mass oscillator's default parameters, as the FMUs above start (for a monolithic solution).
+OSCILLATOR = {"m1": 1.0, "k1": 10.0, "d1": 0.1, "x10": 0.1, "v10": 0.0, "m2": 1.0, "k2": 10.0, "d2": 0.1, "kc": 100.0, "dc": 1.0,
+              "mc": 0.0, "x20": 0.0, "v20": 0.0}

@@ -7,6 +7,7 @@ Its functions take the :class:`~cosim.engine.stepping.state.RunState` they advan
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 from cosim.engine.stepping.outcomes import fail_non_finite, record_warning
 from cosim.engine.stepping.ports import Port, input_values
@@ -17,10 +18,14 @@ from cosim.errors import TerminationRequested
 __all__ = ["GeneralPass", "do_step", "step_component", "iterate"]
 
 
-def do_step(state: RunState, name: str, port: Port, start: float, length: float, values: dict[str, list]) -> list:
-    """Set inputs from ``values``, step one component, read and check its outputs."""
+def do_step(state: RunState, name: str, port: Port, start: float, length: float, values: dict[str, list],
+            before_step: Callable[[], None] | None = None) -> list:
+    """Set inputs from ``values``, step one component, read and check its outputs
+    (``before_step``, when given, runs between setting the inputs and the doStep)."""
     if port.write is not None:
         port.write(input_values(port, values))
+    if before_step is not None:
+        before_step()
     component = port.component
     try:
         if state.step_timeout:

@@ -81,6 +81,8 @@ class RunState:
     text_rows: list[list[str]] = field(default_factory=list)
     terminating: Exception | None = None
     finish_terminating_steps: bool = True
+    notes: dict = field(default_factory=dict)
+    """What a pass adds to the result's metadata (the iterative coupling's iterations per step)."""
 
     @property
     def declared(self) -> list[str]:
