@@ -79,9 +79,9 @@ def robustness_command(args: argparse.Namespace) -> int:
     out = output_folder(args.out, "--out-dir")
     if (out / "robustness.csv").exists() and not args.force:
         raise BadInput(f"--out-dir {args.out}: holds robustness.csv from an earlier study; give another folder, or --force to replace it")
-    bundle = bundle_fmus([resolve_builtin(f"builtin:{spec.model_name}") for spec in FMUS])
-    for instance, path in shipped.items():  # an external controller travels with the bundle
-        bundle["files"][f"swap-{instance}-{path.name}"] = path.read_bytes()
+    # An external controller travels with the bundle (and is part of its digest).
+    bundle = bundle_fmus([resolve_builtin(f"builtin:{spec.model_name}") for spec in FMUS],
+                         {name: shipped[instance] for instance, name in fmus})
     try:
         executor = make_executor(bundle, args.scheduler, args.processes)
     except SystemDescriptionError as error:

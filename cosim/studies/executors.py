@@ -39,9 +39,11 @@ def default_processes() -> int:
     return min(2, os.cpu_count() or 1)
 
 
-def bundle_fmus(paths: list[Path]) -> FmuBundle:
-    """The FMU files as bytes, with a digest that names this exact set."""
+def bundle_fmus(paths: list[Path], named: dict[str, Path] | None = None) -> FmuBundle:
+    """The FMU files as bytes, with a digest that names this exact set; ``named`` adds files
+    under names of their own (an external FMU swapped into every run)."""
     files = {Path(p).name: Path(p).read_bytes() for p in paths}
+    files.update({name: Path(path).read_bytes() for name, path in (named or {}).items()})
     digest = hashlib.sha256(b"".join(name.encode() + data for name, data in sorted(files.items()))).hexdigest()
     return {"digest": digest, "files": files}
 

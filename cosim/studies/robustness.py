@@ -34,7 +34,7 @@ from cosim.analysis.metrics import compute_metrics
 from cosim.analysis.physical import CHECK_NAMES, invalid_durations
 from cosim.errors import CosimError, SystemDescriptionError
 from cosim.hopper.model import nominal_from_start_values
-from cosim.studies.tasks import CosimOutcome, CosimTask, run_task
+from cosim.studies.tasks import CosimOutcome, CosimTask, failure_text, run_task
 
 __all__ = ["parse_vary", "corner_cases", "sample_cases", "judge", "run_robustness_task", "robustness_study", "summarize",
            "write_robustness", "SAMPLINGS", "STEADY_FROM_HOP"]
@@ -143,7 +143,7 @@ def run_robustness_task(task: CosimTask, fmu_folder: Path | None) -> CosimOutcom
         plant = next(c for c in system.components if c.name == "plant")
         verdict = judge(result, _nominal_of(system), float(plant.start.get("motor_torque_limit", 25.0)))
     except (CosimError, ValueError) as error:
-        return CosimOutcome(task, error=str(error).splitlines()[0])
+        return CosimOutcome(task, error=failure_text(error))
     return CosimOutcome(task, verdict, wall)
 
 
@@ -290,6 +290,7 @@ def _survival_figure(study: dict):
             rates = [survived[where == b].mean() if np.any(where == b) else np.nan for b in range(len(edges) - 1)]
             axis.plot(0.5 * (edges[1:] + edges[:-1]), 100 * np.array(rates), marker="o", label=label)
         axis.set(xlabel=key, ylabel="survived [%]", ylim=(-5, 105))
+        axis.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
         axis.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7)
     figure.suptitle("Survival (physically valid, not fallen) across the box", fontsize=10)
@@ -306,7 +307,7 @@ def _deviation_figure(study: dict):
     import matplotlib.pyplot as plt
 
     groups = list(_groups(study))
-    figure, axis = plt.subplots(figsize=(max(5.0, 1.6 * len(groups)), 4.2))
+    figure, axis = plt.subplots(figsize=(max(6.5, 1.6 * len(groups)), 4.6))
     rng = np.random.default_rng(0)  # the points' horizontal jitter only
     for position, (label, rows) in enumerate(groups):
         values = np.array([r.get("max_com_deviation_mm", math.nan) for r in rows], dtype=float)
@@ -318,9 +319,11 @@ def _deviation_figure(study: dict):
         axis.scatter(jitter[good & survived], values[good & survived], s=8, color="tab:blue", alpha=0.6)
         axis.scatter(jitter[good & ~survived], values[good & ~survived], s=10, color="red", marker="x")
     axis.set_xticks(range(len(groups)), [label for label, _ in groups], rotation=20, fontsize=8)
-    axis.set_yscale("log")
+    if any(np.isfinite(r.get("max_com_deviation_mm", math.nan)) and r.get("max_com_deviation_mm", 0) > 0
+           for _, rows in groups for r in rows):
+        axis.set_yscale("log")  # (not when every run failed: there is nothing to draw)
     axis.set_ylabel("largest CoM deviation from the nominal hopper [mm]")
-    axis.set_title("CoM deviation across the box (blue: survived, red crosses: did not)", fontsize=10)
+    axis.set_title("CoM deviation across the box\nblue dots: survived, red crosses: did not", fontsize=10)
     axis.grid(alpha=0.3, which="both")
     figure.tight_layout()
     return figure

@@ -13,7 +13,7 @@ from cosim.errors import CosimError
 from cosim.hopper.model import nominal_from_start_values
 from cosim.hopper.systems import prepare_system
 
-__all__ = ["CosimTask", "CosimOutcome", "run_cosim_task", "run_task", "task_system", "lost_run", "KEPT_COLUMNS"]
+__all__ = ["CosimTask", "CosimOutcome", "run_cosim_task", "run_task", "task_system", "lost_run", "failure_text", "KEPT_COLUMNS"]
 
 # The plant columns a trajectory keeps when a task asks for it (what the metrics read).
 KEPT_COLUMNS = ("plant.body_height", "plant.spring_force", "plant.motor_angle", "plant.in_contact", "plant.motor_power", "plant.motor_work",
@@ -80,12 +80,20 @@ def run_cosim_task(task: CosimTask, fmu_folder: Path) -> CosimOutcome:
         nominal = nominal_from_start_values(dict(plant.start))
         metrics = compute_metrics(result, nominal, float(plant.start.get("motor_torque_limit", 25.0)))
     except (CosimError, ValueError) as error:
-        return CosimOutcome(task, error=str(error).splitlines()[0])
+        return CosimOutcome(task, error=failure_text(error))
     trajectory = None
     if task.keep_trajectory:
         trajectory = {"time": result.time, **{name: result[name] for name in KEPT_COLUMNS if name in result.columns}}
     summary = metrics.as_dict() | {"hops": [vars(h) for h in metrics.hops], "invalid": invalid_durations(result)}
     return CosimOutcome(task, summary, wall, trajectory)
+
+
+def failure_text(error: Exception) -> str:
+    """One line for a failed run's table cell: the failure, and the FMU's last error message
+    when it logged one (``status 2`` alone says nothing of why)."""
+    text = str(error).splitlines()[0]
+    logged = [line for line in getattr(error, "log", []) if line.startswith(("[error]", "[fatal]"))]
+    return f"{text} ({logged[-1]})" if logged else text
 
 
 def lost_run(task: CosimTask, reason: str) -> CosimOutcome:

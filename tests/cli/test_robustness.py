@@ -113,6 +113,7 @@ def test_an_external_controller_fmu_is_judged_like_ours(tmp_path, build_env, bui
     assert main(["robustness", "--controller", "force", "--fmu", f"controller={tmp_path / 'TheirController.fmu'}", *common,
                  "--out-dir", str(tmp_path / "theirs")]) == 0
     strip = lambda table: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in table]  # noqa: E731
+    assert not [r["error"] for r in rows(tmp_path / "theirs") if r["error"]]
     assert strip(rows(tmp_path / "theirs")) == strip(rows(tmp_path / "ours"))
 
 

@@ -10,7 +10,7 @@ def test_build_then_validate(tmp_path, capsys):
     assert main(["build", "--out", str(out)]) == 0
     fmus = sorted(out.glob("*.fmu"))
     assert [p.name for p in fmus] == ["ForceController.fmu", "ForceControllerC.fmu", "ForceControllerC3.fmu", "Ground.fmu",
-                                      "HopperPlant.fmu", "PredictiveController.fmu"]
+                                      "HopperPlant.fmu", "PredictiveController.fmu", "Sensors.fmu"]
     stamp = {p: p.stat().st_mtime_ns for p in fmus}
     assert main(["build", "--out", str(out)]) == 0  # up to date: nothing rebuilt
     assert {p: p.stat().st_mtime_ns for p in fmus} == stamp

@@ -135,3 +135,21 @@ def test_with_sensors_refuses_a_system_without_measurements_to_route():
 
     with pytest.raises(SystemDescriptionError, match="nothing to measure"):
         with_sensors(load_system(SHIPPED_SYSTEMS["passive"]))
+
+
+def test_sensors_travel_in_an_ssp_and_a_one_fmu_export(tmp_path, capsys):
+    from cosim.cli import main
+    from cosim.result import load_result
+
+    noisy = ["--set", "sensors.spring_deflection_noise=5e-5", "--set", "sensors.encoder_counts=4096"]
+    assert main(["run", "drop", "--sensors", *noisy, "--output", str(tmp_path / "run.csv")]) == 0
+    assert main(["export-ssp", "--scenario", "drop", "--sensors", *noisy, "--output", str(tmp_path / "drop.ssp")]) == 0
+    assert main(["run", "--system", str(tmp_path / "drop.ssp"), "--output", str(tmp_path / "ssp.csv")]) == 0
+    assert (tmp_path / "run.csv").read_bytes() == (tmp_path / "ssp.csv").read_bytes()
+    assert main(["export-fmu", "--scenario", "drop", "--sensors", *noisy, "--output", str(tmp_path / "Hopper.fmu")]) == 0
+    assert "plant, sensors, ground, controller inside" in capsys.readouterr().out
+    import fmpy
+
+    result = fmpy.simulate_fmu(str(tmp_path / "Hopper.fmu"), output_interval=1e-3)
+    ours = load_result(tmp_path / "run.csv")
+    assert len(result) > 1000 and np.isfinite(ours["sensors.measured_spring_deflection"]).all()

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 
 from cosim.engine.stepping.general import iterate
-from cosim.engine.stepping.state import RunState, SteppingPass
+from cosim.engine.stepping.state import RunState, SteppingPass, rollback_problems
 from cosim.errors import ComponentError, SystemDescriptionError
 
 __all__ = ["AdaptivePass", "StepControl", "check_step_control"]
@@ -58,9 +58,7 @@ def check_step_control(components: dict, multiples: dict[str, int], coupling: st
     ------
     SystemDescriptionError
     """
-    problems = [f"{name} cannot save and restore its state (canGetAndSetFMUstate = false)"
-                for name, component in components.items() if not component.can_save_state]
-    problems += [f"{name} has step_multiple {m} (step control chooses the multiples)" for name, m in multiples.items() if m != 1]
+    problems = rollback_problems(components, multiples, "step control chooses the multiples")
     if coupling == "iterative":
         problems.append("the iterative coupling (control a Gauss-Seidel or Jacobi run)")
     varying = [name for name, c in components.items() if c.capability("canHandleVariableCommunicationStepSize") is not False]

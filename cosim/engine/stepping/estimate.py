@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from cosim.engine.stepping.single_rate import single_rate_pass
-from cosim.engine.stepping.state import RunState, SteppingPass
+from cosim.engine.stepping.state import RunState, SteppingPass, rollback_problems
 from cosim.errors import ComponentError, SystemDescriptionError
 
 __all__ = ["EstimatingPass", "check_estimate", "ORDER"]
@@ -35,9 +35,7 @@ def check_estimate(components: dict, multiples: dict[str, int], coupling: str) -
     ------
     SystemDescriptionError
     """
-    problems = [f"{name} cannot save and restore its state (canGetAndSetFMUstate = false)"
-                for name, component in components.items() if not component.can_save_state]
-    problems += [f"{name} has step_multiple {m} (the estimate is for single-rate systems)" for name, m in multiples.items() if m != 1]
+    problems = rollback_problems(components, multiples, "the estimate is for single-rate systems")
     if coupling == "iterative":
         problems.append("the iterative coupling (estimate a Gauss-Seidel or Jacobi run)")
     problems += [f"{name} cannot vary its communication step (canHandleVariableCommunicationStepSize = false): the half steps "

@@ -19,7 +19,16 @@ from typing import Callable
 from cosim.engine.recorder import Recorder
 from cosim.engine.stepping.ports import Port
 
-__all__ = ["RunState", "SteppingPass"]
+__all__ = ["RunState", "SteppingPass", "rollback_problems"]
+
+
+def rollback_problems(components: dict, multiples: dict[str, int], why_single_rate: str) -> list[str]:
+    """What stops a pass that saves and restores every component's state in a single-rate run:
+    components that cannot (``canGetAndSetFMUstate``), and step multiples (``why_single_rate``
+    says what the pass does instead)."""
+    problems = [f"{name} cannot save and restore its state (canGetAndSetFMUstate = false)"
+                for name, component in components.items() if not component.can_save_state]
+    return problems + [f"{name} has step_multiple {m} ({why_single_rate})" for name, m in multiples.items() if m != 1]
 
 
 @dataclass
