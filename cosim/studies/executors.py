@@ -123,12 +123,13 @@ class SweepExecutor(ABC):
             self._report(done, len(tasks), results[index])
         pending = {self._start(function, tasks[i]): i for i in range(len(tasks)) if i not in results}
         try:
-            for future, value, lost_reason in self._finished(list(pending)):
+            for future, value, lost in self._finished(list(pending)):
                 index = pending[future]
-                if lost_reason is not None:
+                if lost is not None:
                     if self.lost is None:
-                        raise WorkerLost(tasks[index], lost_reason, 0)
-                    value = self.lost(tasks[index], lost_reason)
+                        lost.task = tasks[index]
+                        raise lost
+                    value = self.lost(tasks[index], lost.reason)
                 elif self.journal is not None:
                     self.journal.record(index, tasks[index], value)
                 results[index] = value
@@ -144,8 +145,8 @@ class SweepExecutor(ABC):
 
     @abstractmethod
     def _finished(self, futures: list):
-        """Yield ``(future, result, None)`` as each finishes, ``(future, None, reason)`` for one
-        whose worker died on every attempt; a task that raised raises here."""
+        """Yield ``(future, result, None)`` as each finishes, ``(future, None, WorkerLost)`` for
+        one whose worker died on every attempt; a task that raised raises here."""
 
     def _cancel(self, futures: list) -> None:
         for future in futures:
@@ -214,7 +215,7 @@ class LocalExecutor(SweepExecutor):
         for future in as_completed(futures):
             error = future.exception()
             if isinstance(error, WorkerLost):
-                yield future, None, error.reason
+                yield future, None, error
             elif error is not None:
                 raise error
             else:
@@ -274,7 +275,7 @@ class DaskExecutor(SweepExecutor):
             try:
                 value = future.result()
             except KilledWorker as error:
-                yield future, None, f"worker died: Dask gave up on the task ({error})"
+                yield future, None, WorkerLost(None, f"worker died: Dask gave up on the task ({error})", None)
             else:
                 yield future, value, None
 

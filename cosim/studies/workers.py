@@ -39,11 +39,13 @@ class WorkerLost(RuntimeError):
         The task.
     reason : str
         How the last worker ended: ``worker died: SIGSEGV``, ``worker died: exit code 3``.
-    attempts : int
+    attempts : int or None
+        None where the scheduler does not say (Dask).
     """
 
-    def __init__(self, task, reason: str, attempts: int) -> None:
-        super().__init__(f"{reason} ({attempts} attempt{'s' if attempts != 1 else ''})")
+    def __init__(self, task, reason: str, attempts: int | None) -> None:
+        said = f" ({attempts} attempt{'s' if attempts != 1 else ''})" if attempts else ""
+        super().__init__(reason + said)
         self.task, self.reason, self.attempts = task, reason, attempts
 
 

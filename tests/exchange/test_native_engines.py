@@ -1,7 +1,7 @@
 """Other tools' native programs run our FMUs in a bare environment: the ecos command-line
 simulator (C++, shipped in the ecospy wheel) runs the exported soft SSP and the one-FMU export,
-with its FMUs stepped in parallel threads and in one thread, and gives our Jacobi run's body
-height at every sample to the 6 decimals its CSV prints; the FMU Compliance Checker (built from
+with its FMUs stepped in parallel threads and in one thread, and the soft run with noisy sensors,
+and gives our Jacobi run's values at every sample to the 6 decimals its CSV prints; the FMU Compliance Checker (built from
 ../shared/tools/fmucheck) simulates each Python FMU 20 times in a row without an error."""
 
 from __future__ import annotations
@@ -70,6 +70,18 @@ def test_ecos_cli_runs_the_exported_soft_ssp(ecos, built_fmus, tmp_path, paralle
     columns = _ecos_run(ecos, ssp, tmp_path, parallel, "--parameterSet", PARAMETER_SET)
     ours = _jacobi(system)
     # Row k of ecos's CSV is after its k-th step (its first row is the start).
+    _same_to_the_printed_digits(columns["plant::body_height[REAL]"], ours["plant.body_height"])
+
+
+def test_ecos_cli_runs_the_hopper_with_noisy_sensors(ecos, built_fmus, tmp_path):
+    # The Sensors FMU in a native host: the same seeded noise and quantization as our Jacobi run.
+    build = next(iter(built_fmus.values())).parent
+    system = prepare_system("soft", "force", step_size=STEP, sensors=True,
+                            assignments=["sensors.spring_deflection_noise=5e-5", "sensors.encoder_counts=4096"])
+    ssp = export_ssp(system, tmp_path / "sensed.ssp", build)
+    columns = _ecos_run(ecos, ssp, tmp_path, False, "--parameterSet", PARAMETER_SET)
+    ours = _jacobi(system)
+    _same_to_the_printed_digits(columns["sensors::measured_spring_deflection[REAL]"], ours["sensors.measured_spring_deflection"])
     _same_to_the_printed_digits(columns["plant::body_height[REAL]"], ours["plant.body_height"])
 
 
