@@ -200,8 +200,8 @@ class IsolatedComponent(Component):
 
     def writer(self, names: list[str]) -> Callable[[list], None]:
         number = self._handle("writer", names)
-        return lambda values: self._tell("write", number, [float(v) if type(v) is not bool and isinstance(v, float) else v
-                                                          for v in values])
+        # numpy floats as Python floats: the same value, a smaller pickle.
+        return lambda values: self._tell("write", number, [float(v) if isinstance(v, float) else v for v in values])
 
     def set_string(self, name: str, value: str) -> None:
         self._ask("set_string", name, value)

@@ -77,17 +77,15 @@ class IterativePass(SteppingPass):
     def __init__(self, state: RunState, loops: list[list[str]], settings: LoopSettings | None = None) -> None:
         self.settings = settings or LoopSettings()
         self.loops = [list(loop) for loop in loops]
-        members = {name for loop in self.loops for name in loop}
         # The stepping order as blocks: each loop once, where its first member stands.
         self.blocks: list[list[str]] = []
+        placed: set[str] = set()
         for name in state.order:
-            loop = next((loop for loop in self.loops if name in loop), None)
-            if loop is None:
-                self.blocks.append([name])
-            elif loop[0] == name or not any(name in block for block in self.blocks):
-                if loop not in self.blocks:
-                    self.blocks.append(loop)
-        assert {n for b in self.blocks for n in b} == set(state.order) and not (members - set(state.order))
+            if name not in placed:
+                block = next((loop for loop in self.loops if name in loop), [name])
+                self.blocks.append(block)
+                placed.update(block)
+        self._ramp_cache: dict[str, tuple | None] = {}
         self.iterations: list[int] = []
         state.notes["iterations"] = self.iterations
         if self.loops:
@@ -155,7 +153,7 @@ class IterativePass(SteppingPass):
     def _ramps(self, state: RunState, name: str):
         """(writer of input derivatives, positions of the Real inputs) of loop member ``name``,
         or None when it cannot interpolate its inputs; made once per member."""
-        cache = self.__dict__.setdefault("_ramp_cache", {})
+        cache = self._ramp_cache
         if name not in cache:
             port = state.ports[name]
             component = port.component

@@ -19,6 +19,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from typing import Callable
 
 from cosim.errors import ComponentError
@@ -50,8 +51,6 @@ class _Watchdog:
         threading.Thread(target=self._watch, name="step-watchdog", daemon=True).start()
 
     def arm(self, seconds: float, describe: Callable[[], ComponentError]) -> int:
-        import time
-
         with self._condition:
             self._count += 1
             self._armed = (self._count, time.monotonic() + seconds, describe)
@@ -64,8 +63,6 @@ class _Watchdog:
                 self._armed = None
 
     def _watch(self) -> None:
-        import time
-
         with self._condition:
             while True:
                 if self._armed is None:
