@@ -40,7 +40,7 @@ from typing import NamedTuple
 from .force import FLIGHT_MODE, FORCE_MODE
 from .model import NominalModelParameters, check_numbers
 
-__all__ = ["PredictiveControllerParameters", "PredictiveForceController", "PredictiveOutput", "PredictiveMemory"]
+__all__ = ["PredictiveControllerParameters", "PredictiveForceController", "PredictiveOutput", "PredictiveMemory", "force_integrals"]
 
 _POSITIVE = ("motor_torque_limit", "force_bandwidth", "com_bandwidth", "retract_bandwidth", "loop_gain_per_step",
              "authority_share", "initial_hold")
@@ -54,6 +54,37 @@ _ESTIMATE_MIN_FORCE = 20.0
 _TOE_CLEARANCE = 0.01
 # Softest series stiffness the estimate may report, as a share of k (c_g up to 4/k).
 _ESTIMATE_MIN_SHARE = 0.2
+
+
+def _outside(error: float, band: float) -> float:
+    """``error`` less the dead band ``band`` on either side (0 inside it)."""
+    if band == 0.0:
+        return error
+    return math.copysign(max(abs(error) - band, 0.0), error)
+
+
+def force_integrals(delta: float, fa: float, ra: float, fb: float, rb: float) -> tuple[float, float]:
+    """The impulse [N.s] and moment [N.s2] of a force over ``delta`` seconds between two samples.
+
+    The force is the cubic through both samples' force ``fa``, ``fb`` [N] and rate ``ra``, ``rb``
+    [N/s], integrated exactly: the impulse is its integral, the moment the integral of the
+    impulse so far (what the force adds to a body's velocity and position, times its mass).
+    Across a touchdown or a liftoff inside the interval the force is zero up to (from) the
+    instant where the line through the loaded sample's force and rate crosses zero, and that
+    line beyond.
+    """
+    if fa <= 0.0 < fb and rb > 0.0 and fb < rb * delta:
+        # Touchdown inside the interval: no force until the line back from this sample
+        # reaches zero, tau_c before it.
+        tau = fb / rb
+        return fb * tau / 2.0, fb * tau * tau / 6.0
+    if fb <= 0.0 < fa and ra < 0.0 and fa < -ra * delta:
+        # Liftoff inside the interval: the force falls on the line from the last sample.
+        tau = fa / -ra
+        return fa * tau / 2.0, delta * fa * tau / 2.0 - fa * tau * tau / 6.0
+    impulse = delta * (fa + fb) / 2.0 + delta * delta * (ra - rb) / 12.0
+    moment = delta * delta * (7.0 * fa + 3.0 * fb) / 20.0 + delta**3 * (ra / 20.0 - rb / 30.0)
+    return impulse, moment
 
 
 @dataclass(frozen=True)
@@ -198,16 +229,47 @@ class PredictiveForceController:
         self.parameters = p = parameters if parameters is not None else PredictiveControllerParameters()
         self.nominal = p.nominal()
         self._rho = p.output_radius / p.gear_ratio
-        self._inertia = p.rotor_inertia
         w = 2.0 * math.pi * p.com_bandwidth
         self._com_kp, self._com_kd = w * w, 2.0 * w
         self._force_gain = 2.0 * math.pi * p.force_bandwidth
         self._retract_gain = 2.0 * math.pi * p.retract_bandwidth
-        # W^2 = k_e * this: the stance frequency of the leg overlap with the motor free.
-        self._per_stiffness = 1.0 / p.body_mass + self._rho**2 / self._inertia
-        self._force_cap = p.force_cap_ratio * self.nominal.peak_force
+        self.use_model(p.body_mass, p.rotor_inertia)
+        self.ignore_errors_below(0.0, 0.0)
         self._pending: tuple[float, PredictiveMemory] | None = None
         self.memory = self.initial_memory()
+
+    def ignore_errors_below(self, height: float, velocity: float) -> None:
+        """Let the CoM loop ignore errors smaller than the body estimate's own [m], [m/s].
+
+        The loop corrects a height error of e with a velocity change of about its bandwidth times
+        e within a stance; an estimate that is uncertain by e would move the body by that much
+        each hop. The predictive law's estimate is exact on its model (no band); the adaptive
+        law's is as good as the sensors, and it sets the band to that.
+        """
+        self._height_deadband, self._velocity_deadband = height, velocity
+
+    def use_model(self, mass: float, rotor_inertia: float) -> None:
+        """Predict and plan with this body mass and rotor inertia from now on.
+
+        The parameters' nominal values are the default; an estimator (:mod:`controller.adaptive`)
+        hands in what it measured. ``mass`` is the body mass *per measured force*: the measured
+        force over it is the body's acceleration plus g, so a spring stiffer than the model reads
+        as a lighter body. The plan asks for the nominal profile times ``mass`` over the nominal
+        mass: the nominal hopper's accelerations on this body.
+
+        Parameters
+        ----------
+        mass : float
+            [kg], > 0.
+        rotor_inertia : float
+            J at the motor [kg.m2], > 0.
+        """
+        p = self.parameters
+        self._mass, self._inertia = mass, rotor_inertia
+        self._profile_scale = mass / p.body_mass
+        # W^2 = k_e * this: the stance frequency of the leg overlap with the motor free.
+        self._per_stiffness = 1.0 / mass + self._rho**2 / rotor_inertia
+        self._force_cap = p.force_cap_ratio * self.nominal.peak_force * self._profile_scale
 
     def initial_memory(self) -> PredictiveMemory:
         """At rest at the apex y0 at t = 0, no sample taken yet."""
@@ -223,30 +285,15 @@ class PredictiveForceController:
     def body_state(self, time: float, spring_deflection: float, spring_deflection_rate: float) -> tuple[float, float]:
         """Dead-reckoned body height [m] and velocity [m/s] at ``time``.
 
-        Between the last sample and this one the force is the cubic through both samples'
-        force and rate, integrated exactly. Across a touchdown or a liftoff inside the interval
-        it is zero up to (from) the instant where the line through the loaded sample's force and
-        rate crosses zero, and that line beyond.
+        Between the last sample and this one the force is integrated by :func:`force_integrals`.
         """
         memory, p = self.memory, self.parameters
         delta = time - memory.sample_time
         if not delta > 0.0:  # also NaN: no sample yet
             return memory.body_height, memory.body_velocity
-        k, m, g = p.spring_stiffness, p.body_mass, p.gravity
-        fa, ra = k * memory.spring_deflection, k * memory.spring_deflection_rate
-        fb, rb = k * spring_deflection, k * spring_deflection_rate
-        if fa <= 0.0 < fb and rb > 0.0 and fb < rb * delta:
-            # Touchdown inside the interval: no force until the line back from this sample
-            # reaches zero, tau_c before it.
-            tau = fb / rb
-            impulse, moment = fb * tau / 2.0, fb * tau * tau / 6.0
-        elif fb <= 0.0 < fa and ra < 0.0 and fa < -ra * delta:
-            # Liftoff inside the interval: the force falls on the line from the last sample.
-            tau = fa / -ra
-            impulse, moment = fa * tau / 2.0, delta * fa * tau / 2.0 - fa * tau * tau / 6.0
-        else:
-            impulse = delta * (fa + fb) / 2.0 + delta * delta * (ra - rb) / 12.0
-            moment = delta * delta * (7.0 * fa + 3.0 * fb) / 20.0 + delta**3 * (ra / 20.0 - rb / 30.0)
+        k, m, g = p.spring_stiffness, self._mass, p.gravity
+        impulse, moment = force_integrals(delta, k * memory.spring_deflection, k * memory.spring_deflection_rate,
+                                          k * spring_deflection, k * spring_deflection_rate)
         velocity = memory.body_velocity + impulse / m - g * delta
         height = memory.body_height + memory.body_velocity * delta + moment / m - g * delta * delta / 2.0
         return height, velocity
@@ -266,12 +313,14 @@ class PredictiveForceController:
         if not in_window:
             planned, rate = 0.0, 0.0
         else:
-            planned, rate = max(nominal.stance_force(window_time), 0.0), nominal.stance_force_rate(window_time)
-            height_error = height - nominal.body_height(time)
-            velocity_error = velocity - nominal.body_velocity(time)
-            correction = -p.body_mass * (self._com_kp * height_error + self._com_kd * velocity_error)
+            scale = self._profile_scale
+            planned = max(nominal.stance_force(window_time), 0.0) * scale
+            rate = nominal.stance_force_rate(window_time) * scale
+            height_error = _outside(height - nominal.body_height(time), self._height_deadband)
+            velocity_error = _outside(velocity - nominal.body_velocity(time), self._velocity_deadband)
+            correction = -self._mass * (self._com_kp * height_error + self._com_kd * velocity_error)
             # The error's rate: the velocity error, and the force error against the nominal now.
-            correction_rate = -p.body_mass * self._com_kp * velocity_error - self._com_kd * (force - nominal.desired_force(time))
+            correction_rate = -self._mass * self._com_kp * velocity_error - self._com_kd * (force - nominal.desired_force(time) * scale)
             if abs(correction) > p.correction_limit:
                 correction, correction_rate = math.copysign(p.correction_limit, correction), 0.0
             planned, rate = planned + correction, rate + correction_rate
@@ -304,7 +353,7 @@ class PredictiveForceController:
         contact; a liftoff inside the span leaves the toe unloaded); in flight the motor is a free
         inertia and the body falls (a touchdown inside the span is not foreseen).
         """
-        p, rho, inertia, m, g = self.parameters, self._rho, self._inertia, self.parameters.body_mass, self.parameters.gravity
+        p, rho, inertia, m, g = self.parameters, self._rho, self._inertia, self._mass, self.parameters.gravity
         tau = min(max(torque, -p.motor_torque_limit), p.motor_torque_limit)
         if deflection <= 0.0:
             angle += angular_velocity * span + tau * span * span / (2.0 * inertia)
@@ -372,7 +421,9 @@ class PredictiveForceController:
         return (target - free) / per_torque
 
     def evaluate(self, time: float, spring_deflection: float, spring_deflection_rate: float, motor_angle: float,
-                 motor_velocity: float) -> PredictiveOutput:
+                 motor_velocity: float, body: tuple[float, float] | None = None,
+                 torque_bounds: tuple[float, float] | None = None, release: bool = False,
+                 series_stiffness: float | None = None) -> PredictiveOutput:
         """The torque to hold from ``time`` over the coming step, for these measurements.
 
         Parameters
@@ -383,19 +434,30 @@ class PredictiveForceController:
             x [m], x' [m/s].
         motor_angle, motor_velocity : float
             theta [rad], theta' [rad/s].
+        body : (float, float), optional
+            Body height [m] and velocity [m/s] at the measurements' time from an estimator of the
+            caller's; by default they are dead-reckoned (:meth:`body_state`).
+        torque_bounds : (float, float), optional
+            Lowest and highest torque [N.m] the caller allows besides the saturation (the
+            adaptive law keeps the actuator inside its travel with them).
+        release : bool, optional
+            Unload a loaded toe now, whatever the plan (the adaptive law's launch limit).
+        series_stiffness : float, optional
+            Leg-plus-ground stiffness in contact [N/m] from an estimator of the caller's; by
+            default estimated from the force against the leg's travel since touchdown.
 
         Returns
         -------
         PredictiveOutput
         """
         p, nominal, memory = self.parameters, self.nominal, self.memory
-        k, m, rho, hold = p.spring_stiffness, p.body_mass, self._rho, memory.hold
+        k, m, rho, hold = p.spring_stiffness, self._mass, self._rho, memory.hold
         measured = (spring_deflection, spring_deflection_rate, motor_angle, motor_velocity)
         # When the measurements are a step old, they are dated (for the body estimate) and
         # then predicted to the present over the torque held since (for the control).
         delay = hold if p.measurement_delay_steps and not math.isnan(memory.sample_time) else 0.0
         sampled = time - delay
-        height, velocity = self.body_state(sampled, spring_deflection, spring_deflection_rate)
+        height, velocity = self.body_state(sampled, spring_deflection, spring_deflection_rate) if body is None else body
         sampled_height, sampled_velocity = height, velocity
         contact = spring_deflection > 0.0
         leg = rho * motor_angle - height
@@ -404,7 +466,12 @@ class PredictiveForceController:
             touchdown_leg = leg - spring_deflection
         if not contact:
             touchdown_leg = math.nan
-        stiffness = self._series_stiffness(k * spring_deflection, leg, touchdown_leg) if contact else k
+        if not contact:
+            stiffness = k
+        elif series_stiffness is None:
+            stiffness = self._series_stiffness(k * spring_deflection, leg, touchdown_leg)
+        else:
+            stiffness = series_stiffness
         if delay > 0.0:
             (spring_deflection, spring_deflection_rate, motor_angle, motor_velocity, height,
              velocity) = self._predict(delay, memory.torque, *measured, height, velocity, stiffness)
@@ -419,6 +486,8 @@ class PredictiveForceController:
             planned, planned_rate = self._plan(time, window_time, in_window, force, height, velocity)
             if contact:
                 planned, planned_rate = self._contact_target(planned, planned_rate, window_time)
+                if release:
+                    planned, planned_rate = -p.unload_force, 0.0
                 # The force at the end of the hold if the motor kept its velocity (the spring
                 # and body alone, to second order).
                 predicted = force + force_rate * hold - stiffness * (force / m - p.gravity) * hold * hold / 2.0
@@ -449,6 +518,8 @@ class PredictiveForceController:
                 # rises, or the toe would strike it again.
                 target = min(target, velocity / rho)
         torque = self._torque_for_velocity(target, motor_velocity, force, force_rate, stiffness, contact, hold)
+        if torque_bounds is not None:
+            torque = min(max(torque, torque_bounds[0]), torque_bounds[1])
         limit = p.motor_torque_limit
         torque = min(max(torque, -limit), limit)
         lifted, liftoff_toe = memory.lifted_hop, memory.liftoff_toe

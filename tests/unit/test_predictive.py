@@ -122,8 +122,12 @@ def test_it_reads_only_what_the_robot_measures():
             for name in names:
                 assert name.split(".")[0] not in {"plant", "ground", "cosim", "fmus"}, (path.name, name)
     signature = inspect.signature(PredictiveForceController.evaluate)
-    assert list(signature.parameters) == ["self", "time", "spring_deflection", "spring_deflection_rate", "motor_angle",
-                                          "motor_velocity"]
+    required = [name for name, p in signature.parameters.items() if p.default is inspect.Parameter.empty]
+    assert required == ["self", "time", "spring_deflection", "spring_deflection_rate", "motor_angle", "motor_velocity"]
+    # The rest are the adaptive law's hooks (its own estimates), off by default: the law alone
+    # estimates them itself from the same measurements.
+    hooks = {name: p.default for name, p in signature.parameters.items() if name not in required}
+    assert hooks == {"body": None, "torque_bounds": None, "release": False, "series_stiffness": None}
 
 
 def test_replaying_its_inputs_gives_its_outputs(runs):
