@@ -93,3 +93,47 @@ def run_predictive(
     columns["events"] = events
     columns["inputs"] = inputs
     return columns
+
+
+def run_adaptive(
+    plant_parameters: PlantParameters,
+    schedule: GroundSchedule,
+    controller_parameters,
+    step_size: float,
+    steps: int,
+    sensor_parameters=None,
+) -> dict[str, np.ndarray]:
+    """:func:`run_sampled` with the adaptive law (``AdaptiveControllerParameters``), the
+    measurements through :class:`plant.sensors.Sensors` when ``sensor_parameters`` is given.
+    Extra columns: every estimate of the law (:class:`controller.AdaptiveOutput`), the
+    measurements it read (``inputs``) and the plant's validity flags."""
+    from controller import AdaptiveForceController, AdaptiveOutput
+    from plant.sensors import Sensors
+
+    plant = HopperPlant(plant_parameters)
+    ground = GroundModel(schedule)
+    law = AdaptiveForceController(controller_parameters)
+    sensors = Sensors(sensor_parameters) if sensor_parameters is not None else None
+    surface = ground.update(0.0, False, plant.outputs().toe_height)
+    plant.reset(None, surface.height, surface.compliance)
+    rows, inputs = [], []
+    for n in range(steps + 1):
+        t = n * step_size
+        out = plant.outputs()
+        surface = ground.update(t, out.in_contact, out.toe_height)
+        true = (out.spring_deflection, out.spring_deflection_rate, out.motor_angle, out.motor_velocity)
+        measured = sensors.sample(t, true) if sensors is not None else true
+        command = law.evaluate(t, *measured)
+        inputs.append((t, *measured))
+        rows.append((t, out.body_height, out.body_velocity, float(out.in_contact), float(out.spring_bottomed),
+                     float(out.actuator_out_of_travel), float(out.body_below_ground), *command))
+        if n < steps:
+            plant.step(step_size, command.motor_torque, surface.height, surface.compliance)
+            law.advance(t, step_size)
+    data = np.array(rows, dtype=float)
+    names = ("time", "body_height", "body_velocity", "in_contact", "spring_bottomed", "actuator_out_of_travel",
+             "body_below_ground", *AdaptiveOutput._fields)
+    columns = {name: data[:, i] for i, name in enumerate(names)}
+    columns["inputs"] = inputs
+    columns["law"] = law
+    return columns
