@@ -9,18 +9,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
 
-from controller import ForceControllerParameters, NominalHopper, PredictiveControllerParameters
+from controller import AdaptiveControllerParameters, ForceControllerParameters, NominalHopper, PredictiveControllerParameters
 from cosim.errors import did_you_mean
 from cosim.system.assignments import parse_value, split_assignment
 from ground import SCENARIOS, GroundSchedule, scenario
 from plant import PlantParameters
 
-__all__ = ["CONTROLLERS", "ReferenceCase", "parse_assignment", "reference_case"]
+__all__ = ["CONTROLLERS", "SAMPLED", "ReferenceCase", "parse_assignment", "reference_case"]
 
 # The reference's kinds of controller: locked motor, the continuous thesis law, or the
-# predictive law sampled and held at the co-simulation's step.
-CONTROLLERS = ("passive", "force", "predictive")
-_PARAMETERS = {"force": ForceControllerParameters, "predictive": PredictiveControllerParameters}
+# predictive or adaptive law sampled and held at the co-simulation's step.
+CONTROLLERS = ("passive", "force", "predictive", "adaptive")
+SAMPLED = ("predictive", "adaptive")
+_PARAMETERS = {"force": ForceControllerParameters, "predictive": PredictiveControllerParameters,
+               "adaptive": AdaptiveControllerParameters}
 _GROUND_OPTIONS = {"drop": ("drop_depth",), "soft": ("soft_compliance",), "undisturbed": ()}
 # Nominal-model parameters the controller shares with the plant: a plant override applies to
 # both unless the controller's is set too, so "--set plant.body_mass=12" keeps them consistent.
@@ -70,7 +72,7 @@ def reference_case(scenario_name: str, controller_kind: str, assignments: list[s
     scenario_name : str
         ``undisturbed``, ``drop`` or ``soft``.
     controller_kind : str
-        ``passive`` (locked motor), ``force`` (the thesis law) or ``predictive``.
+        ``passive`` (locked motor), ``force`` (the thesis law), ``predictive`` or ``adaptive``.
     assignments : list of str
         ``instance.variable=value`` overrides.
 

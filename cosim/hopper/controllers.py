@@ -29,8 +29,8 @@ class ControllerPreset:
     help : str
         One phrase for ``--help``.
     reference : str
-        The reference's kind of controller for this law (``passive``, ``force`` or
-        ``predictive``: :data:`cosim.analysis.cases.CONTROLLERS`).
+        The reference's kind of controller for this law (``passive``, ``force``, ``predictive``
+        or ``adaptive``: :data:`cosim.analysis.cases.CONTROLLERS`).
     law : str
         What the reports, figures and tables call it ("thesis law", "predictive law").
     """
@@ -50,6 +50,9 @@ CONTROLLERS = {preset.name: preset for preset in (
     ControllerPreset("force-c3", "force", "builtin:ForceControllerC3", "thesis law, C, FMI 3", "force", "thesis law (C, FMI 3)"),
     ControllerPreset("predictive", "force", "builtin:PredictiveController", "predictive sampled law (beyond the thesis), Python FMU",
                      "predictive", "predictive law"),
+    ControllerPreset("adaptive", "force", "builtin:AdaptiveController",
+                     "adaptive law: the predictive law on online estimates of mass, force offset, inertia and contact, Python FMU",
+                     "adaptive", "adaptive law"),
 )}
 CONTROLLER_SYSTEMS = {name: SHIPPED_SYSTEMS[preset.system] for name, preset in CONTROLLERS.items()}
 

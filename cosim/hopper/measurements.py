@@ -2,17 +2,19 @@
 
 With the Sensors FMU in between they would be two steps late (each Jacobi connection holds a
 value one step), which the law cannot predict over (it keeps one held torque): that
-combination is refused."""
+combination is refused. So is the adaptive law under Jacobi: it dates its measurements at the
+communication point (its estimators time touchdowns and liftoffs from them)."""
 
 from __future__ import annotations
 
 from cosim.system.overrides import Overrides
 from cosim.system.spec import SystemSpec
 
-__all__ = ["PREDICTIVE_FMU", "DELAY_PARAMETER", "measurement_dating", "date_measurements"]
+__all__ = ["PREDICTIVE_FMU", "ADAPTIVE_FMU", "DELAY_PARAMETER", "measurement_dating", "date_measurements"]
 
 # The predictive law's FMU and the parameter that tells it its measurements come a step late.
 PREDICTIVE_FMU = "builtin:PredictiveController"
+ADAPTIVE_FMU = "builtin:AdaptiveController"
 DELAY_PARAMETER = "measurement_delay_steps"
 _WHY = "the jacobi coupling (measurements one step late)"
 
@@ -28,6 +30,11 @@ def measurement_dating(system: SystemSpec, overrides: Overrides, coupling: str) 
     from cosim.errors import SystemDescriptionError
     from cosim.hopper.sensors import has_sensors
 
+    adaptive = [c.name for c in system.components if overrides.fmu_of(c) == ADAPTIVE_FMU]
+    if adaptive:
+        raise SystemDescriptionError(f"the adaptive law ({', '.join(adaptive)}) under the jacobi coupling: its estimators date the "
+                                     f"measurements at the communication point, and under jacobi they come one step late; "
+                                     f"use --coupling gauss-seidel (or the predictive law, which predicts over the late step)")
     predictive = [c.name for c in system.components if overrides.fmu_of(c) == PREDICTIVE_FMU]
     if predictive and has_sensors(system):
         raise SystemDescriptionError(f"the predictive law ({', '.join(predictive)}) behind the sensors under the jacobi coupling: "

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.analysis.cases import reference_case
+from cosim.analysis.cases import SAMPLED, reference_case
 from cosim.analysis.claims import drop_is_rejected, soft_is_rejected
 from cosim.analysis.comparison import event_errors, trajectory_errors
 from cosim.analysis.metrics import compute_metrics
@@ -76,9 +76,9 @@ def sensitivity_study(scenario: str, controller: str, step_sizes: list[float], e
                           [a for a in reference_assignments if not a.startswith("controller.")])
     stop = 3.0 * case.nominal.period
     # A continuous law has one reference, the limit of small steps; a sampled law (the
-    # predictive one) is sampled and held in its reference too, at each step: its errors are
+    # predictive and adaptive ones) is sampled and held in its reference too, at each step: its errors are
     # then the co-simulation chain's alone, and no order of convergence is observed.
-    sampled = kind == "predictive"
+    sampled = kind in SAMPLED
     references = {}
     for h in steps if sampled else (None,):
         options = ReferenceOptions(controller_period=h) if sampled else ReferenceOptions()

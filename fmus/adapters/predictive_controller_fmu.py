@@ -58,23 +58,40 @@ _INPUT_NAMES = tuple(var.name for var in INPUTS)
 
 
 class PredictiveController(support.FastAccess, Fmi2Slave):
-    """Predictive sampled force controller: hold prediction, braking-aware force loop, dead-reckoned CoM loop."""
+    """Predictive sampled force controller: hold prediction, braking-aware force loop, dead-reckoned CoM loop.
+
+    A law with the same calling sequence (``evaluate``, ``advance``, ``memory``, ``restore``) is
+    wrapped the same way by a subclass that names it in the class attributes below.
+    """
 
     author = "hopper-cosim"
     description = "Force controller designed for the sample-and-hold: it predicts the held torque's effect over the step"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
+    LAW, LAW_PARAMETERS, OUTPUT = PredictiveForceController, PredictiveControllerParameters, PredictiveOutput
+    PARAMETER_TABLE, VARIABLE_TABLE = PARAMETERS, VARIABLES
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
-        self._law = PredictiveForceController(_DEFAULTS)
+        self._law = self.LAW(self.LAW_PARAMETERS())
         self._time = 0.0
         self._memo_key = self._memo = None
-        getters = {name: (lambda index=index: self._output()[index]) for index, name in enumerate(PredictiveOutput._fields)}
-        support.register_table(self, VARIABLES, getters)
-        self.index_variables(self._output, PredictiveOutput._fields)
+        getters = {name: (lambda index=index: self._output()[index]) for index, name in enumerate(self.OUTPUT._fields)}
+        support.register_table(self, self.VARIABLE_TABLE, getters)
+        self.index_variables(self._output, self.OUTPUT._fields)
 
     def _parameters(self) -> PredictiveControllerParameters:
-        return PredictiveControllerParameters(**{var.name: getattr(self, var.name) for var in PARAMETERS})
+        return self.LAW_PARAMETERS(**{var.name: getattr(self, var.name) for var in self.PARAMETER_TABLE})
+
+    def _invalid_output(self) -> PredictiveOutput:
+        """What the outputs read while an input is not a finite number: no torque to apply."""
+        memory = self._law.memory
+        return PredictiveOutput(math.nan, 0.0, 0, memory.body_height, memory.body_velocity, math.nan)
+
+    def _saved_memory(self) -> tuple:
+        return tuple(self._law.memory)
+
+    def _restore_memory(self, saved: tuple) -> None:
+        self._law.restore(PredictiveMemory(*saved))
 
     def _output(self) -> PredictiveOutput:
         # Outputs are read in several calls per communication point; the law runs once per
@@ -87,8 +104,7 @@ class PredictiveController(support.FastAccess, Fmi2Slave):
     def _evaluate(self) -> PredictiveOutput:
         if support.check_finite_inputs(self, _INPUT_NAMES):
             # Never hand a number computed from garbage to the plant; do_step refuses the step.
-            memory = self._law.memory
-            return PredictiveOutput(math.nan, 0.0, 0, memory.body_height, memory.body_velocity, math.nan)
+            return self._invalid_output()
         return self._law.evaluate(self._time, self.spring_deflection, self.spring_deflection_rate, self.motor_angle,
                                   self.motor_velocity)
 
@@ -98,7 +114,7 @@ class PredictiveController(support.FastAccess, Fmi2Slave):
     def exit_initialization_mode(self) -> None:
         self._memo_key = None
         try:
-            self._law = PredictiveForceController(self._parameters())
+            self._law = self.LAW(self._parameters())
         except ValueError as error:
             support.log_error(self, self._time, f"invalid parameter: {error}")
             raise
@@ -124,16 +140,16 @@ class PredictiveController(support.FastAccess, Fmi2Slave):
 
     def _get_fmu_state(self) -> dict:
         return {
-            "parameters": {var.name: getattr(self, var.name) for var in PARAMETERS},
+            "parameters": {var.name: getattr(self, var.name) for var in self.PARAMETER_TABLE},
             "inputs": {var.name: getattr(self, var.name) for var in INPUTS},
             "time": self._time,
-            "memory": tuple(self._law.memory),
+            "memory": self._saved_memory(),
         }
 
     def _set_fmu_state(self, saved: dict) -> None:
         for name, value in {**saved["parameters"], **saved["inputs"]}.items():
             setattr(self, name, value)
-        self._law = PredictiveForceController(self._parameters())
-        self._law.restore(PredictiveMemory(*saved["memory"]))
+        self._law = self.LAW(self._parameters())
+        self._restore_memory(saved["memory"])
         self._time = saved["time"]
         self._memo_key = None

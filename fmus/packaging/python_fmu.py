@@ -58,10 +58,13 @@ def build_python_fmu(spec: FmuSpec, out_dir: Path) -> Path:
         script = staging / spec.script.name
         shutil.copy2(spec.script, script)
         shutil.copy2(support, staging / support.name)
+        helpers = [staging / f"{name}.py" for name in spec.helpers]
+        for helper in helpers:
+            shutil.copy2(ADAPTERS_DIR / helper.name, helper)
         shutil.copytree(ROOT / spec.package, staging / spec.package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
         raw = FmuBuilder.build_FMU(
             script, dest=staging / "raw",
-            project_files=[staging / support.name, staging / spec.package],
+            project_files=[staging / support.name, *helpers, staging / spec.package],
             canGetAndSetFMUstate=True, canSerializeFMUstate=True,
         )
         with zipfile.ZipFile(raw) as archive:

@@ -45,6 +45,8 @@ class FmuSpec:
     kind: str = "python"
     needs: tuple[str, ...] = ()
     """Python packages the FMU imports besides what it carries (found where the build found them)."""
+    helpers: tuple[str, ...] = ()
+    """Other adapter modules the adapter builds on (packed beside it)."""
 
     @property
     def script(self) -> Path:
@@ -58,7 +60,8 @@ class FmuSpec:
         if self.kind in ("c", "c3"):
             return files + c_sources()
         package = ROOT / self.package
-        files += [self.script, PACKAGING_DIR / "python_fmu.py", PACKAGING_DIR / "python_host.py", C_DIR / "python_loader.c"]
+        files += [self.script, *(ADAPTERS_DIR / f"{name}.py" for name in self.helpers)]
+        files += [PACKAGING_DIR / "python_fmu.py", PACKAGING_DIR / "python_host.py", C_DIR / "python_loader.c"]
         files += sorted(p for p in package.rglob("*.py") if "__pycache__" not in p.parts)
         return files
 
@@ -69,6 +72,7 @@ FMUS = (
     FmuSpec("ForceController", "force_controller_fmu", "controller"),
     FmuSpec("PredictiveController", "predictive_controller_fmu", "controller"),
     FmuSpec("Sensors", "sensors_fmu", "plant"),
+    FmuSpec("AdaptiveController", "adaptive_controller_fmu", "controller", helpers=("predictive_controller_fmu",)),
     FmuSpec("ForceControllerC", "force_controller_fmu", "controller", kind="c"),
     FmuSpec("ForceControllerC3", "force_controller_fmu", "controller", kind="c3"),
 )

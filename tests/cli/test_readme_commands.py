@@ -75,7 +75,7 @@ def runnable(command: str) -> str | None:
 PROMISED = {
     "hopper-cosim sweep drop --grid plant.reflected_inertia=0.03,0.1,0.3,1": "3 of 8 runs ended in a physically invalid state",
     "hopper-cosim reproduce": "wrote 7 figures, metrics.json and report.md",
-    "hopper-cosim build": "7 FMUs in",
+    "hopper-cosim build": "8 FMUs in",
 }
 
 

@@ -22,7 +22,8 @@ T = NOMINAL.period
 
 
 def test_every_fmu_passes_fmpy_validation(built_fmus):
-    assert set(built_fmus) == {"HopperPlant", "Ground", "ForceController", "PredictiveController", "Sensors", "ForceControllerC", "ForceControllerC3"}
+    assert set(built_fmus) == {"HopperPlant", "Ground", "ForceController", "PredictiveController", "Sensors", "AdaptiveController",
+                               "ForceControllerC", "ForceControllerC3"}
     for name, path in built_fmus.items():
         assert validate_fmu(str(path)) == [], name
 

@@ -9,14 +9,14 @@ def test_build_then_validate(tmp_path, capsys):
     out = tmp_path / "fmus"
     assert main(["build", "--out", str(out)]) == 0
     fmus = sorted(out.glob("*.fmu"))
-    assert [p.name for p in fmus] == ["ForceController.fmu", "ForceControllerC.fmu", "ForceControllerC3.fmu", "Ground.fmu",
+    assert [p.name for p in fmus] == ["AdaptiveController.fmu", "ForceController.fmu", "ForceControllerC.fmu", "ForceControllerC3.fmu", "Ground.fmu",
                                       "HopperPlant.fmu", "PredictiveController.fmu", "Sensors.fmu"]
     stamp = {p: p.stat().st_mtime_ns for p in fmus}
     assert main(["build", "--out", str(out)]) == 0  # up to date: nothing rebuilt
     assert {p: p.stat().st_mtime_ns for p in fmus} == stamp
     capsys.readouterr()
     assert main(["validate", *map(str, fmus)]) == 0
-    assert capsys.readouterr().out.count("no problems") == 7
+    assert capsys.readouterr().out.count("no problems") == 8
 
 
 def test_validate_reports_bad_files(tmp_path, capsys):
@@ -45,7 +45,7 @@ def test_build_writes_to_build_fmus_of_the_working_folder_with_the_umask(tmp_pat
     finally:
         os.umask(previous)
     out = capsys.readouterr().out
-    assert f"7 FMUs in {tmp_path / 'build' / 'fmus'}" in out
+    assert f"8 FMUs in {tmp_path / 'build' / 'fmus'}" in out
     fmus = sorted((tmp_path / "build" / "fmus").glob("*.fmu"))
     assert len(fmus) == 7 and not (tmp_path / "cache").exists()
     assert {oct(p.stat().st_mode & 0o777) for p in fmus} == {oct(0o640)}  # 0666 less the umask, not 0600

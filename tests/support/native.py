@@ -13,7 +13,7 @@ from toolchain.compiler import c_compiler, compile_c
 
 HERE = Path(__file__).resolve().parent
 # Our FMUs built from Python: each gets our loader as its binary.
-PYTHON_FMUS = ("HopperPlant", "Ground", "ForceController", "PredictiveController", "Sensors")
+PYTHON_FMUS = ("HopperPlant", "Ground", "ForceController", "PredictiveController", "Sensors", "AdaptiveController")
 
 
 def bare_environment(home: Path) -> dict[str, str]:

@@ -151,19 +151,21 @@ def _reference_imports() -> dict[str, set[str]]:
 
 
 def test_reference_imports_only_parameter_records_from_the_code_it_checks():
-    """Parameter records only, and the predictive law, which is the object of its own reference
-    runs (they check the co-simulation chain, not the law: see ``reference/sampled.py``)."""
+    """Parameter records only, and the two sampled laws, which are the objects of their own
+    reference runs (they check the co-simulation chain, not the law: see ``reference/sampled.py``)."""
     imports = _reference_imports()
     assert imports == {
         "plant": {"PlantParameters"}, "ground": {"GroundSchedule"},
-        "controller": {"ForceControllerParameters", "PredictiveControllerParameters", "PredictiveForceController"},
+        "controller": {"ForceControllerParameters", "PredictiveControllerParameters", "PredictiveForceController",
+                       "AdaptiveControllerParameters", "AdaptiveForceController"},
     }
     from pathlib import Path
 
     import cosim.analysis.reference as package
 
-    users = [path.name for path in Path(package.__file__).parent.glob("*.py") if "PredictiveForceController" in path.read_text()]
-    assert users == ["sampled.py"]
+    for law in ("PredictiveForceController", "AdaptiveForceController"):
+        users = [path.name for path in Path(package.__file__).parent.glob("*.py") if law in path.read_text()]
+        assert users == ["sampled.py"], law
 
 
 def test_reference_runs_none_of_the_code_it_checks(monkeypatch):

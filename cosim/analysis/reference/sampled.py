@@ -1,11 +1,12 @@
-"""The reference's side of a sampled controller: the predictive law read at every sample
-instant and held until the next.
+"""The reference's side of a sampled controller: the predictive or the adaptive law read at
+every sample instant and held until the next.
 
 Unlike the thesis law, which the reference writes out again (:mod:`.law`) to check the
-controller package, the predictive law *is* the object of its reference runs: they run
-:class:`controller.PredictiveForceController` itself on the reference's own plant and ground, so
-they check the co-simulation chain (the FMU adapter, the master, the exact stepper) and not the
-law. The law's own promises are checked by its tests.
+controller package, a sampled law *is* the object of its reference runs: they run
+:class:`controller.PredictiveForceController` (or :class:`controller.AdaptiveForceController`)
+itself on the reference's own plant and ground, so they check the co-simulation chain (the FMU
+adapter, the master, the exact stepper) and not the law. The law's own promises are checked by
+its tests.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import math
 
 import numpy as np
 
-from controller import PredictiveControllerParameters, PredictiveForceController
+from controller import AdaptiveControllerParameters, AdaptiveForceController, PredictiveControllerParameters, PredictiveForceController
 from cosim.analysis.reference.model import HopperOde, Mode
 
 __all__ = ["SampledController", "sample_times"]
@@ -27,11 +28,13 @@ def sample_times(period: float, stop_time: float) -> list[float]:
 
 
 class SampledController:
-    """The predictive law sampled every ``period`` seconds, its torque held in between.
+    """A sampled law sampled every ``period`` seconds, its torque held in between.
 
     Parameters
     ----------
     parameters : PredictiveControllerParameters
+        The predictive law's, or :class:`~controller.AdaptiveControllerParameters` for the
+        adaptive law.
     period : float
         Sample-and-hold period [s], > 0 (the co-simulation's communication step).
     """
@@ -39,7 +42,8 @@ class SampledController:
     def __init__(self, parameters: PredictiveControllerParameters, period: float) -> None:
         if not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0.0):
             raise ValueError(f"SampledController: period must be a finite number > 0, got {period!r}")
-        self.law = PredictiveForceController(parameters)
+        law = AdaptiveForceController if isinstance(parameters, AdaptiveControllerParameters) else PredictiveForceController
+        self.law = law(parameters)
         self.period = float(period)
         self._next = 0
         self.torque = self.desired = 0.0
