@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from cosim.cli import fmu_commands, robustness_commands, run_commands, study_commands
 from cosim.cli.common import add_system_options, non_negative_int, positive_float, positive_int
@@ -76,10 +77,10 @@ def build_parser() -> argparse.ArgumentParser:
     reference = commands.add_parser("reference", help="monolithic reference run (one stiff ODE) to CSV")
     reference.add_argument("scenario", help="undisturbed, drop or soft")
     reference.add_argument("--controller", default="force",
-                           help="passive (locked motor), force (the thesis law, continuous; default) or predictive "
-                                "(the predictive law, sampled and held every --step-size)")
+                           help="passive (locked motor), force (the thesis law, continuous; default), predictive "
+                                "or adaptive (the sampled laws, sampled and held every --step-size)")
     reference.add_argument("--step-size", type=positive_float, default=1e-3,
-                           help="sample-and-hold period of the predictive law [s] (default 1e-3)")
+                           help="sample-and-hold period of the sampled laws [s] (default 1e-3)")
     reference.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
     reference.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")
     _add_output_file(reference, "result (.csv, .npz or .mat, by extension)")
@@ -144,6 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="Latin hypercube (default) or plain uniform samples")
     robust.add_argument("--seed", type=non_negative_int, default=0, help="seed of the samples (default 0)")
     robust.add_argument("--no-corners", action="store_true", help="run the samples only, not the box's corners")
+    robust.add_argument("--terrain-seeds", metavar="FIRST..LAST",
+                        help="scenario random: each case on one terrain; alone, one nominal run per seed; with --vary, "
+                             "sample i on seed i (give --no-corners and one sample per seed)")
     robust.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value for every run (repeatable)")
     robust.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU, e.g. an external controller")
     robust.add_argument("--sensors", action="store_true", help="put the Sensors FMU in even when no sensors.* value is given")
@@ -158,6 +162,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_output_folder(robust, None, "robustness.csv, summary.md, survival.png, deviation.png")
     robust.set_defaults(run=robustness_commands.robustness_command)
 
+    targets = commands.add_parser("robustness-targets",
+                                  help="the targets table: controllers on the uncertain robot, six robustness studies and verdicts")
+    targets.add_argument("--controller", action="append", help=controller_help(None) + " (repeatable; default force and adaptive)")
+    targets.add_argument("--step-size", action="append", type=positive_float,
+                         help="communication step [s] (repeatable; default 1e-3 and 4e-3: row 1 at the first, rows 2 to 6 at each)")
+    targets.add_argument("--rows", metavar="N,N", help="run these rows only (default all, 1 to 6)")
+    targets.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2)")
+    targets.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
+    targets.add_argument("--force", action="store_true", help="replace the results of an earlier run in --out-dir")
+    _add_output_folder(targets, None, "targets.md, targets.json and a folder per step and row")
+    targets.set_defaults(run=robustness_commands.targets_command)
+
     host = commands.add_parser("host-check", help="can a native (C/C++) engine load these FMUs? prints what it needs")
     host.add_argument("fmu", nargs="+", help="FMU files (hopper-cosim build writes ours to ./build/fmus)")
     host.set_defaults(run=fmu_commands.host_check_command)
@@ -171,6 +187,8 @@ def build_parser() -> argparse.ArgumentParser:
                            help="a force controller to compare with the passive hopper (repeatable): "
                                 + controller_help(None).replace("passive (locked motor), ", "")
                                 + "; default: force and predictive")
+    reproduce.add_argument("--targets", type=Path, metavar="FILE",
+                           help="targets.json of robustness-targets for the report (default: the table shipped with the project)")
     reproduce.set_defaults(run=study_commands.reproduce_command)
 
     scenarios = commands.add_parser("scenarios", help="the reference runs of every scenario and controller kind, and their key numbers")

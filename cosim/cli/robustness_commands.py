@@ -23,7 +23,8 @@ def robustness_command(args: argparse.Namespace) -> int:
     from cosim.hopper.systems import prepare_system
     from cosim.studies.checks import check_sweep
     from cosim.studies.executors import bundle_fmus, make_executor
-    from cosim.studies.robustness import format_summary, parse_vary, robustness_study, summarize, write_robustness
+    from cosim.studies.grid import parse_seeds
+    from cosim.studies.robustness import format_summary, parse_vary, robustness_study, study_cases, summarize, write_robustness
     from cosim.studies.tasks import lost_run
     from cosim.system.assignments import parse_fmu_swaps
     from fmus.packaging import FMUS
@@ -37,10 +38,24 @@ def robustness_command(args: argparse.Namespace) -> int:
     except SystemDescriptionError as error:
         problems += error.problems
         box = {}
-    if not args.vary:
-        problems.append("--vary: give at least one range to vary, INST.VAR=LO:HI (for example --vary plant.body_mass=9:11)")
-    if args.no_corners and not args.samples:
+    seeds = None
+    if args.terrain_seeds:
+        try:
+            seeds = parse_seeds(args.terrain_seeds)
+        except SystemDescriptionError as error:
+            problems += error.problems
+        if any(s != "random" for s in scenarios):
+            problems.append(f"--terrain-seeds needs --scenario random (random terrain), not {', '.join(s for s in scenarios if s != 'random')}")
+    if not args.vary and not args.terrain_seeds:
+        problems.append("--vary: give at least one range to vary, INST.VAR=LO:HI (for example --vary plant.body_mass=9:11), "
+                        "or --terrain-seeds FIRST..LAST")
+    if args.no_corners and not args.samples and not (args.terrain_seeds and not args.vary):
         problems.append("--no-corners without --samples N: no case would run")
+    if seeds is not None and box:
+        try:
+            study_cases(box, corners=not args.no_corners, samples=args.samples or 0, terrain_seeds=seeds)
+        except SystemDescriptionError as error:
+            problems += error.problems
     for name in controllers:
         if name not in CONTROLLERS:
             from cosim.errors import did_you_mean
@@ -67,7 +82,7 @@ def robustness_command(args: argparse.Namespace) -> int:
         for controller in controllers:
             for scenario in scenarios:
                 # Every name and both ends of every range, as run checks them, before the first run.
-                check_sweep(scenario, controller, {name: [low, high] for name, (low, high) in box.items()}, None, [args.step_size],
+                check_sweep(scenario, controller, {name: [low, high] for name, (low, high) in box.items()}, seeds, [args.step_size],
                             args.coupling, assignments, sensors=sensors,
                             fmu_overrides=tuple(f"{i}={p}" for i, p in shipped.items()),
                             labels={name: f"--vary {name}={low:g}:{high:g}" for name, (low, high) in box.items()})
@@ -92,7 +107,7 @@ def robustness_command(args: argparse.Namespace) -> int:
         executor.lost = lost_run
         study = robustness_study(controllers, scenarios, box, executor, corners=not args.no_corners, samples=args.samples or 0,
                                  sampling=args.sampling, seed=args.seed, step_size=args.step_size, coupling=args.coupling,
-                                 assignments=assignments, stop_time=stop_time, sensors=sensors, fmus=fmus)
+                                 assignments=assignments, stop_time=stop_time, sensors=sensors, fmus=fmus, terrain_seeds=seeds)
         where = args.scheduler or f"{getattr(executor, 'processes', 1)} local process(es)"
     elapsed = time.perf_counter() - started
     summary = summarize(study)
@@ -105,4 +120,57 @@ def robustness_command(args: argparse.Namespace) -> int:
     for row in failed:
         print(f"hopper-cosim: warning: run failed ({row['controller']}, {row['scenario']}, {row['case']} {row['index']}): "
               f"{row['error']}", file=sys.stderr)
+    return EXIT_FAILED if failed else EXIT_OK
+
+
+def targets_command(args: argparse.Namespace) -> int:
+    """``robustness-targets``: the targets table of controllers on the uncertain robot."""
+    from cosim.cli.progress import TaskProgress
+    from cosim.errors import SystemDescriptionError
+    from cosim.fmi.builtin import resolve_builtin
+    from cosim.hopper.controllers import CONTROLLERS, law_name
+    from cosim.studies.executors import bundle_fmus, make_executor
+    from cosim.studies.targets import STUDIES, run_targets, verdicts, write_targets
+    from cosim.studies.tasks import lost_run
+    from fmus.packaging import FMUS
+
+    controllers = list(dict.fromkeys(args.controller or ["force", "adaptive"]))
+    steps = list(dict.fromkeys(args.step_size or [1e-3, 4e-3]))
+    problems = [f"--controller {name!r}: unknown; known: {', '.join(CONTROLLERS)}" for name in controllers if name not in CONTROLLERS]
+    rows = set(range(1, len(STUDIES) + 1))
+    if args.rows:
+        try:
+            rows = {int(v) for v in args.rows.split(",")}
+        except ValueError:
+            problems.append(f"--rows {args.rows!r}: expected a comma list of row numbers, e.g. 1,2,5")
+        unknown = sorted(r for r in rows if not 1 <= r <= len(STUDIES))
+        if unknown:
+            problems.append(f"--rows {args.rows!r}: no row {unknown[0]}; rows are 1 to {len(STUDIES)}")
+    if problems:
+        raise BadInput("\n".join(problems))
+    out = output_folder(args.out, "--out-dir")
+    if (out / "targets.json").exists() and not args.force:
+        raise BadInput(f"--out-dir {args.out}: holds targets.json from an earlier run; give another folder, or --force to replace it")
+    studies = [s for s in STUDIES if s.row in rows]
+    bundle = bundle_fmus([resolve_builtin(f"builtin:{spec.model_name}") for spec in FMUS], {})
+    try:
+        executor = make_executor(bundle, args.scheduler, args.processes)
+    except SystemDescriptionError as error:
+        raise BadInput(str(error)) from None
+    started = time.perf_counter()
+    with executor:
+        executor.progress = TaskProgress("targets")
+        executor.lost = lost_run
+        try:
+            results = run_targets(controllers, steps, executor, out, studies,
+                                  progress=lambda text: print(f"hopper-cosim: {text}", file=sys.stderr, flush=True))
+        except SystemDescriptionError as error:
+            raise BadInput("\n".join(error.problems)) from error
+    entries = verdicts(results, studies)
+    command = "hopper-cosim robustness-targets " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "hopper-cosim robustness-targets"
+    files = write_targets(results, entries, out, {c: law_name(c) for c in controllers}, command)
+    print((out / "targets.md").read_text())
+    runs = sum(len(r) for r in results["studies"].values())
+    print(f"{runs} runs ({time.perf_counter() - started:.0f} s); wrote {', '.join(map(str, files))} and each row's study under {out}")
+    failed = sum(1 for r in results["studies"].values() for row in r if row.get("error"))
     return EXIT_FAILED if failed else EXIT_OK

@@ -36,13 +36,14 @@ from cosim.errors import CosimError, SystemDescriptionError
 from cosim.hopper.model import nominal_from_start_values
 from cosim.studies.tasks import CosimOutcome, CosimTask, failure_text, run_task
 
-__all__ = ["parse_vary", "corner_cases", "sample_cases", "judge", "run_robustness_task", "robustness_study", "summarize",
+__all__ = ["parse_vary", "corner_cases", "sample_cases", "study_cases", "judge", "run_robustness_task", "robustness_study", "summarize",
            "write_robustness", "SAMPLINGS", "STEADY_FROM_HOP"]
 
 SAMPLINGS = ("lhs", "uniform")
 STEADY_FROM_HOP = 5  # the steady-state metrics use the hops from this one on
 _FALLEN_AFTER_PERIODS = 2.0  # no apex in this many nominal periods at the end: the hopping stopped
 PERCENTILES = (50, 90, 99)
+TERRAIN_SEED = "ground.terrain_seed"
 
 
 def parse_vary(texts: list[str]) -> dict[str, tuple[float, float]]:
@@ -147,14 +148,37 @@ def run_robustness_task(task: CosimTask, fmu_folder: Path | None) -> CosimOutcom
     return CosimOutcome(task, verdict, wall)
 
 
+def study_cases(box: dict[str, tuple[float, float]], *, corners: bool = True, samples: int = 0, sampling: str = "lhs",
+                seed: int = 0, terrain_seeds: list[int] | None = None) -> list[tuple[str, int, dict]]:
+    """The cases of a study, (kind, index, start values): the box's corners and its samples; with
+    ``terrain_seeds``, each case on one random terrain: sample i on seed i (then there must be as
+    many samples as seeds and no corners), or, with no box, one case per seed.
+
+    Raises
+    ------
+    SystemDescriptionError
+        When the seeds cannot be paired with the cases.
+    """
+    cases = ([("corner", i, values) for i, values in enumerate(corner_cases(box))] if corners and box else [])
+    cases += [("sample", i, values) for i, values in enumerate(sample_cases(box, samples, sampling, seed))]
+    if terrain_seeds is None:
+        return cases
+    if not box:
+        return [("seed", i, {TERRAIN_SEED: terrain}) for i, terrain in enumerate(terrain_seeds)]
+    if corners or samples != len(terrain_seeds):
+        raise SystemDescriptionError(f"--terrain-seeds with --vary pairs sample i with seed i: give --no-corners and --samples "
+                                     f"{len(terrain_seeds)} (one sample per seed), not {'the corners and ' if corners else ''}"
+                                     f"{samples} sample(s)")
+    return [(kind, index, {**values, TERRAIN_SEED: terrain}) for (kind, index, values), terrain in zip(cases, terrain_seeds)]
+
+
 def robustness_study(controllers: list[str], scenarios: list[str], box: dict[str, tuple[float, float]], executor, *,
                      corners: bool = True, samples: int = 0, sampling: str = "lhs", seed: int = 0, step_size: float = 1e-3,
                      coupling: str = "gauss-seidel", assignments: tuple[str, ...] = (), stop_time: float | None = None,
-                     sensors: bool = False, fmus: tuple[tuple[str, str], ...] = ()) -> dict:
-    """Every controller and scenario at every case of the box; returns ``rows`` (one per run, in
-    task order) and what was asked."""
-    cases = ([("corner", i, values) for i, values in enumerate(corner_cases(box))] if corners else [])
-    cases += [("sample", i, values) for i, values in enumerate(sample_cases(box, samples, sampling, seed))]
+                     sensors: bool = False, fmus: tuple[tuple[str, str], ...] = (), terrain_seeds: list[int] | None = None) -> dict:
+    """Every controller and scenario at every case of the box (:func:`study_cases`); returns
+    ``rows`` (one per run, in task order) and what was asked."""
+    cases = study_cases(box, corners=corners, samples=samples, sampling=sampling, seed=seed, terrain_seeds=terrain_seeds)
     tasks = [CosimTask(scenario, controller, step_size, coupling,
                        tuple(assignments) + tuple(f"{name}={value!r}" for name, value in values.items()), stop_time, False,
                        (kind, index, tuple(values.items())), sensors, fmus)
@@ -169,7 +193,8 @@ def robustness_study(controllers: list[str], scenarios: list[str], box: dict[str
         row["error"] = outcome.error or ""
         rows.append(row)
     return {"rows": rows, "box": box, "controllers": controllers, "scenarios": scenarios, "samples": samples,
-            "sampling": sampling, "seed": seed, "corners": corners, "step_size": step_size, "coupling": coupling}
+            "sampling": sampling, "seed": seed, "corners": corners, "step_size": step_size, "coupling": coupling,
+            "terrain_seeds": terrain_seeds}
 
 
 def summarize(study: dict, worst: int = 3) -> list[dict]:
@@ -190,11 +215,16 @@ def summarize(study: dict, worst: int = 3) -> list[dict]:
                 **{f"deviation_p{p}_mm": float(np.percentile(finite, p)) if len(finite) else math.nan for p in PERCENTILES},
                 "deviation_max_mm": float(finite.max()) if len(finite) else math.nan,
                 "apex_error_max_mm": _largest(rows, "apex_error_mm"), "period_error_max_ms": _largest(rows, "period_error_ms"),
-                "worst": [{"case": f"{r['case']} {r['index']}", **{k: r[k] for k in study["box"]},
+                "worst": [{"case": f"{r['case']} {r['index']}", **{k: r[k] for k in _case_keys(study)},
                            "max_com_deviation_mm": r.get("max_com_deviation_mm", math.nan), "survived": r["survived"],
                            "why": _why(r)} for r in ranked[:worst]],
             })
     return summary
+
+
+def _case_keys(study: dict) -> list[str]:
+    """The start values that tell the cases apart: the box's, and the terrain seed when there is one."""
+    return list(study["box"]) + ([TERRAIN_SEED] if study.get("terrain_seeds") else [])
 
 
 def _badness(row: dict) -> tuple:
@@ -230,8 +260,8 @@ def format_summary(study: dict, summary: list[dict]) -> list[str]:
     for s in summary:
         lines.append(f"worst runs, {s['controller']}, {s['scenario']}:")
         for w in s["worst"]:
-            settings = ", ".join(f"{k}={w[k]:.6g}" for k in study["box"])
-            lines.append(f"  {w['case']}: {settings}: {w['max_com_deviation_mm']:.4g} mm, {w['why']}")
+            settings = ", ".join(f"{k}={w[k]:.6g}" for k in _case_keys(study))
+            lines.append(f"  {w['case']}: {settings + ': ' if settings else ''}{w['max_com_deviation_mm']:.4g} mm, {w['why']}")
     return lines
 
 
@@ -292,7 +322,8 @@ def _survival_figure(study: dict):
         axis.set(xlabel=key, ylabel="survived [%]", ylim=(-5, 105))
         axis.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
         axis.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7)
+    if keys:
+        axes[0][0].legend(fontsize=7)
     figure.suptitle("Survival (physically valid, not fallen) across the box", fontsize=10)
     figure.tight_layout()
     return figure

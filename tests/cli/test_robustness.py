@@ -126,6 +126,12 @@ def test_an_external_controller_fmu_is_judged_like_ours(tmp_path, build_env, bui
     (["--vary", "plant.body_mass=9:11", "--controller", "forse"], "--controller 'forse': unknown (did you mean 'force'?)"),
     ([], "--vary: give at least one range to vary"),
     (["--vary", "plant.body_mass=9:11", "--no-corners"], "--no-corners without --samples N: no case would run"),
+    (["--terrain-seeds", "0..3"], "--terrain-seeds needs --scenario random (random terrain), not undisturbed"),
+    (["--scenario", "random", "--terrain-seeds", "0..3", "--vary", "plant.body_mass=9:11", "--samples", "3", "--no-corners"],
+     "--terrain-seeds with --vary pairs sample i with seed i: give --no-corners and --samples 4 (one sample per seed), not 3 sample(s)"),
+    (["--scenario", "random", "--terrain-seeds", "0..3", "--vary", "plant.body_mass=9:11", "--samples", "4"],
+     "give --no-corners and --samples 4 (one sample per seed), not the corners and 4 sample(s)"),
+    (["--scenario", "random", "--terrain-seeds", "3..x"], "--terrain-seeds '3..x': expected FIRST..LAST or a comma list of integers"),
 ])
 def test_bad_input_is_refused_before_the_first_run(tmp_path, build_env, capsys, arguments, message):
     assert main(["robustness", *arguments, "--out-dir", str(tmp_path / "out")]) == 2
@@ -146,3 +152,19 @@ def test_run_takes_a_number_of_hops(tmp_path, build_env, capsys):
     assert main(["run", "undisturbed", "--hops", "5", "--set", "plant.body_mass=12", "--output", str(tmp_path / "five.csv")]) == 0
     period = nominal_from_start_values({"body_mass": 12.0}).period
     assert load_result(tmp_path / "five.csv").time[-1] == pytest.approx(5 * period, abs=1e-12)
+
+
+def test_terrain_seeds_give_one_case_per_seed_or_pair_them_with_the_samples(tmp_path, build_env, capsys):
+    """Alone, each seed is one run of the nominal robot on its terrain; with a box, sample i runs on
+    seed i. The seed is a column of the table and names the worst runs."""
+    common = ["--scenario", "random", "--controller", "adaptive", "--stop-time", "0.6", "--set", "ground.terrain_hops=3"]
+    assert main(["robustness", *common, "--terrain-seeds", "4..6", "--out-dir", str(tmp_path / "seeds")]) == 0
+    found = rows(tmp_path / "seeds")
+    assert [(r["case"], r["ground.terrain_seed"]) for r in found] == [("seed", "4"), ("seed", "5"), ("seed", "6")]
+    assert "seed 0: ground.terrain_seed=4: " in capsys.readouterr().out
+    assert main(["robustness", *common, "--terrain-seeds", "7,9", "--vary", "plant.body_mass=9:11", "--samples", "2",
+                 "--no-corners", "--out-dir", str(tmp_path / "paired")]) == 0
+    paired = rows(tmp_path / "paired")
+    assert [(r["case"], r["ground.terrain_seed"]) for r in paired] == [("sample", "7"), ("sample", "9")]
+    masses = [float(r["plant.body_mass"]) for r in paired]
+    assert len(set(masses)) == 2 and all(9.0 <= m <= 11.0 for m in masses)
