@@ -154,6 +154,33 @@ def test_it_measures_the_robot_it_stands_on(plant, mass_per_force):
     assert np.abs(_apexes(run)[4:] - 0.2275).max() < 2e-3
 
 
+def test_the_noise_does_not_make_the_gait_jitter():
+    """The CoM loop would turn the body estimate's noise (a few hundredths of a millimetre) into a
+    velocity change each stance; its dead band, sized to the measured noise, keeps the hop period
+    on the nominal robot behind noisy sensors within 0.6 ms of nominal from the 5th hop on (the
+    apex times interpolated between samples; 1.4 ms without the band, 0.3 ms with it)."""
+    noisy = SensorParameters(channels={"spring_deflection": ChannelErrors(offset=1e-4, noise=5e-5)}, encoder_counts=4096, seed=2)
+    run = run_adaptive(PlantParameters(), scenario("undisturbed"), AdaptiveControllerParameters(), H, int(12.0 / H), noisy)
+    y, t = run["body_height"], run["time"]
+    i = np.where((y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:]))[0] + 1
+    shift = 0.5 * (y[i - 1] - y[i + 1]) / (y[i - 1] - 2 * y[i] + y[i + 1])
+    periods = np.diff(t[i] + shift * H)[4:]
+    assert np.abs(periods - T).max() < 0.6e-3
+
+
+def test_the_flights_measure_the_velocity_the_stances_integrate():
+    """At each touchdown on the ground it left, the flight's duration and the leg lengths give the
+    body's velocity anew, so the errors of the stances' integration do not carry on: over four
+    noise seeds the apex from the 5th hop on stays within 0.65 mm of y0 (0.45 to 0.53 mm; 0.75 to
+    0.99 mm with the velocity carried on from the liftoff instead)."""
+    worst = 0.0
+    for seed in range(4):
+        noisy = SensorParameters(channels={"spring_deflection": ChannelErrors(offset=-1e-4, noise=5e-5)}, encoder_counts=4096, seed=seed)
+        run = run_adaptive(PlantParameters(), scenario("undisturbed"), AdaptiveControllerParameters(), H, int(12.0 / H), noisy)
+        worst = max(worst, np.abs(_apexes(run)[4:] - 0.2275).max())
+    assert worst < 0.65e-3
+
+
 def test_noise_in_flight_is_not_a_touchdown():
     """With 0.5 N of noise and no threshold a flight sample would read as stance about half the
     time; the measured noise sizes the threshold, so contact changes twice a hop, at the true
@@ -163,6 +190,18 @@ def test_noise_in_flight_is_not_a_touchdown():
     true_changes = np.flatnonzero(np.diff(run["in_contact"]))
     assert len(changes) == len(true_changes) == 20
     assert np.abs(changes - true_changes).max() <= 1
+
+
+def test_the_hysteresis_keeps_a_slow_crossing_from_chattering():
+    """2 N of noise sampled every 0.25 ms on soft ground: the force crosses a threshold in about
+    one noise deviation per sample, so a single threshold would see contacts come and go; with the
+    release two deviations above zero and the touchdown five, contact changes as often as the
+    plant's (and a contact that does come and go within a sample measures nothing: no division
+    by a zero flight)."""
+    hold = 2.5e-4
+    noisy = SensorParameters(channels={"spring_deflection": ChannelErrors(offset=1e-4, noise=2e-4)}, encoder_counts=4096)
+    run = run_adaptive(PlantParameters(), scenario("soft"), AdaptiveControllerParameters(initial_hold=hold), hold, int(3 * T / hold), noisy)
+    assert len(np.flatnonzero(np.diff(run["contact_estimate"]))) == len(np.flatnonzero(np.diff(run["in_contact"]))) == 6
 
 
 def test_a_predictive_law_on_the_same_robot_falls_and_this_one_does_not():
@@ -185,6 +224,11 @@ def test_it_keeps_the_actuator_in_its_travel_on_random_terrain():
     for seed in (0, 1, 60):
         run = run_adaptive(PlantParameters(), random_terrain(seed, 60), AdaptiveControllerParameters(), H, int(20.0 / H))
         assert _valid(run), seed
+    # At a 4 ms hold a stance can go wrong enough to throw the body up; the launch limit unloads
+    # the toe first (without it this seed lands the body below the ground 4.5 s in).
+    hold = 4e-3
+    run = run_adaptive(PlantParameters(), random_terrain(7, 60), AdaptiveControllerParameters(initial_hold=hold), hold, int(20.0 / hold))
+    assert _valid(run)
 
 
 def test_parameters_are_checked_and_the_jacobi_dating_refused():
