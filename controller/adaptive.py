@@ -46,10 +46,11 @@ __all__ = [
 ]
 
 _POSITIVE = ("contact_sigmas", "offset_samples", "mass_prior_samples", "compliance_prior", "ground_change", "actuator_max_length",
-             "inertia_prior_samples")
+             "inertia_prior_samples", "rephase_after")
 _NON_NEGATIVE = ("force_noise", "release_sigmas", "travel_margin", "mass_memory_samples", "launch_margin", "deadband_sigmas")
 # A stance shorter than this share of the nominal one (a noise spike taken for a touchdown) does
-# not update the mass, and mass estimates outside this ratio of the nominal are refused.
+# not update the mass, a flight shorter than this share of the nominal one measures no velocity,
+# and mass estimates outside this ratio of the nominal are refused.
 _SHORTEST_STANCE_SHARE = 0.3
 _MASS_RATIO_BOUNDS = (0.5, 2.0)
 # Below this share of the torque limit left for braking (a spring loaded near its bottom) the
@@ -110,6 +111,9 @@ class AdaptiveControllerParameters(PredictiveControllerParameters):
         The CoM loop ignores height errors within this many standard deviations of the
         measured deflection noise (what the body estimate is uncertain by; zero with ideal
         sensors) [1].
+    rephase_after : float
+        A touchdown further than this from the gait's nominal one moves the gait's clock so
+        that it is on time [s]; the 5 cm drop lands 18 ms late, inside it.
     inertia_prior_samples : float
         Weight of the nominal rotor inertia in its estimate, in flight samples of full torque [1].
     """
@@ -126,6 +130,7 @@ class AdaptiveControllerParameters(PredictiveControllerParameters):
     travel_margin: float = 0.005
     launch_margin: float = 0.01
     deadband_sigmas: float = 4.0
+    rephase_after: float = 0.04
     inertia_prior_samples: float = 1.0
 
     def __post_init__(self) -> None:
@@ -307,6 +312,8 @@ class AdaptiveMemory(NamedTuple):
         At the last sample [rad/s], [N.m]: the next sample's inertia step.
     loaded : LoadedSample
         The last sample of the stance whose force was above the touchdown threshold.
+    clock_shift : float
+        How far the gait's clock runs behind the law's [s] (``rephase_after``).
     """
 
     sample_time: float
@@ -330,6 +337,7 @@ class AdaptiveMemory(NamedTuple):
     motor_velocity: float
     torque: float
     loaded: LoadedSample
+    clock_shift: float
 
 
 class AdaptiveOutput(NamedTuple):
@@ -387,6 +395,7 @@ class AdaptiveForceController:
         self._least_noise = p.force_noise / p.spring_stiffness
         self._unloaded_leg = p.spring_rest_length + p.actuator_rest_length
         self._certain_flight = _CERTAIN_FLIGHT_SHARE * self.nominal.fall_time
+        self._shortest_flight = _SHORTEST_STANCE_SHARE * 2.0 * self.nominal.fall_time
         # The stance fit's scales: the nominal stance's largest moment (int (t_lo - t) F dt over
         # the whole stance, m times the displacement the force makes) [N.s2], and the prior of a
         # rigid ground [N2].
@@ -402,7 +411,7 @@ class AdaptiveForceController:
         p = self.parameters
         inertia = InertiaEstimate.prior(p.rotor_inertia, p.motor_torque_limit * p.initial_hold, p.inertia_prior_samples)
         return AdaptiveMemory(math.nan, FlightReading(0.0, 0.0, 0), False, 0.0, p.initial_body_height, 0.0, math.nan, 0.0,
-                              0.0, 0.0, 0.0, 0.0, p.body_mass, 0.0, p.body_mass, _NO_SUMS, 0, inertia, 0.0, 0.0, _NO_LOAD)
+                              0.0, 0.0, 0.0, 0.0, p.body_mass, 0.0, p.body_mass, _NO_SUMS, 0, inertia, 0.0, 0.0, _NO_LOAD, 0.0)
 
     def restore(self, memory: AdaptiveMemory, law_memory: PredictiveMemory) -> None:
         """Go back to a saved :attr:`memory` and the predictive law's."""
@@ -431,7 +440,7 @@ class AdaptiveForceController:
             # The ground it left: the leg's length fixes the height, and the flight's duration
             # the velocity (the first fall, from the known apex, has it exactly already).
             height = memory.ground + leg
-            if not math.isnan(memory.phase_leg):
+            if not math.isnan(memory.phase_leg) and crossing - memory.phase_time > self._shortest_flight:
                 velocity = flight_velocities(crossing - memory.phase_time, memory.phase_leg, leg, g)[1]
         span = time - crossing
         return memory._replace(phase_time=crossing, phase_height=height, phase_velocity=velocity, phase_leg=leg,
@@ -481,6 +490,20 @@ class AdaptiveForceController:
         return state._replace(phase_time=crossing, phase_height=height, phase_velocity=velocity, phase_leg=leg,
                               impulse=0.0, moment=0.0, stances=stances, sums=_NO_SUMS)
 
+    def _rephased(self, touchdown: float, shift: float) -> float:
+        """The gait clock's shift after a touchdown at ``touchdown`` [s]: unchanged, unless the
+        touchdown is more than ``rephase_after`` away from the nominal one of the gait's clock;
+        then the clock is moved so that this touchdown is on time.
+
+        A hopper that lands far off its schedule (a slow motor on a terrain that changes every
+        hop) cannot be pulled back to it in one stance; following the schedule anyway holds the
+        toe on the ground through a nominal flight and then throws the body.
+        """
+        nominal = self.nominal
+        late = (touchdown - shift - nominal.fall_time) % nominal.period
+        late = late - nominal.period if late > nominal.period / 2.0 else late
+        return shift + late if abs(late) > self.parameters.rephase_after else shift
+
     def _body(self, memory: AdaptiveMemory, time: float, contact: bool) -> tuple[float, float]:
         """Body height [m] and velocity [m/s] at ``time`` from the phase state."""
         g = self.parameters.gravity
@@ -526,6 +549,7 @@ class AdaptiveForceController:
         force, force_rate = k * deflection, k * spring_deflection_rate
         if contact and not was_contact:
             state = self._touchdown(memory, time, force, force_rate, motor_angle, motor_velocity)
+            state = state._replace(clock_shift=self._rephased(state.phase_time, memory.clock_shift))
             state = self._fitted(state, time, force, self._leg(motor_angle) - deflection)
         elif was_contact and not contact:
             state = self._liftoff(memory, time, force, force_rate, motor_angle, motor_velocity, hold)
@@ -554,7 +578,8 @@ class AdaptiveForceController:
         # The series stiffness from the stance's fit of the ground's give: a least-squares over the
         # stance so far, where the predictive law's force over travel takes one sample's noise.
         series = 1.0 / (1.0 / k + state.compliance)
-        out = law.evaluate(time, *fed, motor_angle, motor_velocity, body=(height, velocity), torque_bounds=bounds,
+        gait_time = time - state.clock_shift
+        out = law.evaluate(gait_time, *fed, motor_angle, motor_velocity, body=(height, velocity), torque_bounds=bounds,
                            release=release, series_stiffness=series)
         torque = out.motor_torque
         self._pending = (time, state._replace(sample_time=time, offset=offset, contact=contact, force=force,
@@ -595,6 +620,6 @@ class AdaptiveForceController:
         """
         if self._pending is None or self._pending[0] != time:
             raise ValueError(f"AdaptiveForceController.advance: no evaluation at time {time!r} to commit")
-        self.law.advance(time, step_size)
+        self.law.advance(time - self._pending[1].clock_shift, step_size)
         self.memory = self._pending[1]
         self._pending = None

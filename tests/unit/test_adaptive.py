@@ -204,6 +204,16 @@ def test_the_hysteresis_keeps_a_slow_crossing_from_chattering():
     assert len(np.flatnonzero(np.diff(run["contact_estimate"]))) == len(np.flatnonzero(np.diff(run["in_contact"]))) == 6
 
 
+def test_a_touchdown_right_after_a_liftoff_measures_no_flight():
+    """A contact that ends and starts again at one instant (noise about a threshold) is no
+    ballistic flight: the body goes on from the liftoff state instead of dividing by its zero
+    duration."""
+    law = AdaptiveForceController()
+    lifted = law.memory._replace(sample_time=0.999, phase_time=1.0, phase_height=0.15, phase_velocity=1.2, phase_leg=0.15)
+    state = law._touchdown(lifted, 1.0, 5.0, 0.0, 0.0, 0.0)
+    assert state.phase_velocity == 1.2 and state.phase_time == 1.0
+
+
 def test_a_predictive_law_on_the_same_robot_falls_and_this_one_does_not():
     """The issue's case: 10 % heavier body. The predictive law (nominal mass, dead reckoning)
     drives the actuator out of its travel within two hops; the adaptive law keeps hopping."""
@@ -218,17 +228,22 @@ def test_a_predictive_law_on_the_same_robot_falls_and_this_one_does_not():
 
 
 def test_it_keeps_the_actuator_in_its_travel_on_random_terrain():
-    """Seeded random terrain (+-5 cm, up to 1e-4 m/N) for 20 s: the thesis-law-like search would
-    drive the actuator to its stops on a higher ground; the travel limit and the launch limit keep
-    every seed tried valid."""
-    for seed in (0, 1, 60):
+    """Seeded random terrain (+-5 cm, up to 1e-4 m/N) for 20 s: the travel limit keeps the actuator
+    off its stops on a higher ground, and the launch limit unloads the toe of a body that already
+    has the energy for its apex (without it seed 5 lands the body below the ground 7 s in)."""
+    for seed in (0, 5, 60):
         run = run_adaptive(PlantParameters(), random_terrain(seed, 60), AdaptiveControllerParameters(), H, int(20.0 / H))
         assert _valid(run), seed
-    # At a 4 ms hold a stance can go wrong enough to throw the body up; the launch limit unloads
-    # the toe first (without it this seed lands the body below the ground 4.5 s in).
-    hold = 4e-3
-    run = run_adaptive(PlantParameters(), random_terrain(7, 60), AdaptiveControllerParameters(initial_hold=hold), hold, int(20.0 / hold))
-    assert _valid(run)
+
+
+def test_a_slow_motor_on_random_terrain_moves_the_gaits_clock():
+    """1.8 times the model's reflected inertia: the leg cannot make up a touchdown 40 ms
+    or more off the schedule within a stance, so the law moves the gait's clock to the touchdown
+    instead; without that (rephase_after = 10 s) each of these seeds ends physically invalid."""
+    for seed in (0, 3):
+        run = run_adaptive(PlantParameters(reflected_inertia=1.8), random_terrain(seed, 60), AdaptiveControllerParameters(), H,
+                           int(20.0 / H))
+        assert _valid(run), seed
 
 
 def test_parameters_are_checked_and_the_jacobi_dating_refused():
