@@ -50,6 +50,8 @@ PARAMETERS = [var for var in PREDICTIVE_PARAMETERS if var.name != "measurement_d
         _DEFAULTS.launch_margin),
     Var("deadband_sigmas", "Real", "parameter", "The CoM loop ignores height errors within this many noise deviations [1]",
         _DEFAULTS.deadband_sigmas),
+    Var("rephase_after", "Real", "parameter", "A touchdown further than this from the schedule moves the gait's clock to it [s]",
+        _DEFAULTS.rephase_after),
     Var("inertia_prior_samples", "Real", "parameter", "Weight of the nominal rotor inertia in its estimate, in full-torque steps [1]",
         _DEFAULTS.inertia_prior_samples),
 ]
