@@ -14,7 +14,6 @@ __all__ = ["robustness_command"]
 
 
 def robustness_command(args: argparse.Namespace) -> int:
-    from cosim.cli.progress import TaskProgress
     from cosim.errors import SystemDescriptionError
     from cosim.fmi.builtin import resolve_builtin
     from cosim.hopper.controllers import CONTROLLERS
@@ -22,10 +21,9 @@ def robustness_command(args: argparse.Namespace) -> int:
     from cosim.hopper.sensors import SENSORS_INSTANCE
     from cosim.hopper.systems import prepare_system
     from cosim.studies.checks import check_sweep
-    from cosim.studies.executors import bundle_fmus, make_executor
+    from cosim.studies.executors import bundle_fmus
     from cosim.studies.grid import parse_seeds
     from cosim.studies.robustness import format_summary, parse_vary, robustness_study, study_cases, summarize, write_robustness
-    from cosim.studies.tasks import lost_run
     from cosim.system.assignments import parse_fmu_swaps
     from fmus.packaging import FMUS
 
@@ -97,14 +95,9 @@ def robustness_command(args: argparse.Namespace) -> int:
     # An external controller travels with the bundle (and is part of its digest).
     bundle = bundle_fmus([resolve_builtin(f"builtin:{spec.model_name}") for spec in FMUS],
                          {name: shipped[instance] for instance, name in fmus})
-    try:
-        executor = make_executor(bundle, args.scheduler, args.processes)
-    except SystemDescriptionError as error:
-        raise BadInput(str(error)) from None
+    executor = _study_executor(bundle, args, "robustness")
     started = time.perf_counter()
     with executor:
-        executor.progress = TaskProgress("robustness")
-        executor.lost = lost_run
         study = robustness_study(controllers, scenarios, box, executor, corners=not args.no_corners, samples=args.samples or 0,
                                  sampling=args.sampling, seed=args.seed, step_size=args.step_size, coupling=args.coupling,
                                  assignments=assignments, stop_time=stop_time, sensors=sensors, fmus=fmus, terrain_seeds=seeds)
@@ -125,13 +118,11 @@ def robustness_command(args: argparse.Namespace) -> int:
 
 def targets_command(args: argparse.Namespace) -> int:
     """``robustness-targets``: the targets table of controllers on the uncertain robot."""
-    from cosim.cli.progress import TaskProgress
     from cosim.errors import SystemDescriptionError
     from cosim.fmi.builtin import resolve_builtin
     from cosim.hopper.controllers import CONTROLLERS, law_name
-    from cosim.studies.executors import bundle_fmus, make_executor
+    from cosim.studies.executors import bundle_fmus
     from cosim.studies.targets import STUDIES, run_targets, verdicts, write_targets
-    from cosim.studies.tasks import lost_run
     from fmus.packaging import FMUS
 
     controllers = list(dict.fromkeys(args.controller or ["force", "adaptive"]))
@@ -153,14 +144,9 @@ def targets_command(args: argparse.Namespace) -> int:
         raise BadInput(f"--out-dir {args.out}: holds targets.json from an earlier run; give another folder, or --force to replace it")
     studies = [s for s in STUDIES if s.row in rows]
     bundle = bundle_fmus([resolve_builtin(f"builtin:{spec.model_name}") for spec in FMUS], {})
-    try:
-        executor = make_executor(bundle, args.scheduler, args.processes)
-    except SystemDescriptionError as error:
-        raise BadInput(str(error)) from None
+    executor = _study_executor(bundle, args, "targets")
     started = time.perf_counter()
     with executor:
-        executor.progress = TaskProgress("targets")
-        executor.lost = lost_run
         try:
             results = run_targets(controllers, steps, executor, out, studies,
                                   progress=lambda text: print(f"hopper-cosim: {text}", file=sys.stderr, flush=True))
@@ -174,3 +160,20 @@ def targets_command(args: argparse.Namespace) -> int:
     print(f"{runs} runs ({time.perf_counter() - started:.0f} s); wrote {', '.join(map(str, files))} and each row's study under {out}")
     failed = sum(1 for r in results["studies"].values() for row in r if row.get("error"))
     return EXIT_FAILED if failed else EXIT_OK
+
+
+def _study_executor(bundle, args: argparse.Namespace, name: str):
+    """The sweep executor of ``--processes`` or ``--scheduler`` for a study called ``name``:
+    progress under that name, a lost run recorded as a failed row."""
+    from cosim.cli.progress import TaskProgress
+    from cosim.errors import SystemDescriptionError
+    from cosim.studies.executors import make_executor
+    from cosim.studies.tasks import lost_run
+
+    try:
+        executor = make_executor(bundle, args.scheduler, args.processes)
+    except SystemDescriptionError as error:
+        raise BadInput(str(error)) from None
+    executor.progress = TaskProgress(name)
+    executor.lost = lost_run
+    return executor

@@ -31,30 +31,27 @@ _DEFAULTS = AdaptiveControllerParameters()
 
 # The predictive law's parameters (its nominal model is where every estimate starts), but the
 # measurement delay: the adaptive law dates its measurements at the communication point.
+# The estimators' settings: name, type and description (the defaults are the law's).
+_SETTINGS = (
+    ("force_noise", "Real", "Least force noise the contact thresholds assume; the law measures it in flight [N]"),
+    ("contact_sigmas", "Real", "Touchdown at a corrected force above this many noise deviations [1]"),
+    ("release_sigmas", "Real", "Liftoff at a corrected force below this many noise deviations [1]"),
+    ("offset_samples", "Integer", "Flight samples the force offset and noise are measured over"),
+    ("mass_prior_samples", "Real", "Weight of the nominal mass in the first stance's fit, in samples [1]"),
+    ("mass_memory_samples", "Real", "Weight each stance adds to the mass estimate's prior, in samples [1]"),
+    ("compliance_prior", "Real", "One standard deviation of the ground compliance in the fit's prior [m/N]"),
+    ("ground_change", "Real", "A touchdown this far from the ground left is on another ground [m]"),
+    ("actuator_max_length", "Real", "Longest actuator of the robot, the end of its travel [m]"),
+    ("travel_margin", "Real", "The actuator is stopped this far inside its travel [m]"),
+    ("launch_margin", "Real", "A rising body with energy for this much above the apex is released [m]"),
+    ("deadband_sigmas", "Real", "The CoM loop ignores height errors within this many noise deviations [1]"),
+    ("rephase_after", "Real", "A touchdown further than this from the schedule moves the gait's clock to it [s]"),
+    ("inertia_prior_samples", "Real", "Weight of the nominal rotor inertia in its estimate, in full-torque steps [1]"),
+)
+# The predictive law's parameters (its nominal model is where every estimate starts), but the
+# measurement delay: the adaptive law dates its measurements at the communication point.
 PARAMETERS = [var for var in PREDICTIVE_PARAMETERS if var.name != "measurement_delay_steps"] + [
-    Var("force_noise", "Real", "parameter", "Least force noise the contact thresholds assume; the law measures it in flight [N]",
-        _DEFAULTS.force_noise),
-    Var("contact_sigmas", "Real", "parameter", "Touchdown at a corrected force above this many noise deviations [1]", _DEFAULTS.contact_sigmas),
-    Var("release_sigmas", "Real", "parameter", "Liftoff at a corrected force below this many noise deviations [1]", _DEFAULTS.release_sigmas),
-    Var("offset_samples", "Integer", "parameter", "Flight samples the force offset and noise are measured over", _DEFAULTS.offset_samples),
-    Var("mass_prior_samples", "Real", "parameter", "Weight of the nominal mass in the first stance's fit, in samples [1]",
-        _DEFAULTS.mass_prior_samples),
-    Var("mass_memory_samples", "Real", "parameter", "Weight each stance adds to the mass estimate's prior, in samples [1]",
-        _DEFAULTS.mass_memory_samples),
-    Var("compliance_prior", "Real", "parameter", "One standard deviation of the ground compliance in the fit's prior [m/N]",
-        _DEFAULTS.compliance_prior),
-    Var("ground_change", "Real", "parameter", "A touchdown this far from the ground left is on another ground [m]", _DEFAULTS.ground_change),
-    Var("actuator_max_length", "Real", "parameter", "Longest actuator of the robot, the end of its travel [m]", _DEFAULTS.actuator_max_length),
-    Var("travel_margin", "Real", "parameter", "The actuator is stopped this far inside its travel [m]", _DEFAULTS.travel_margin),
-    Var("launch_margin", "Real", "parameter", "A rising body with energy for this much above the apex is released [m]",
-        _DEFAULTS.launch_margin),
-    Var("deadband_sigmas", "Real", "parameter", "The CoM loop ignores height errors within this many noise deviations [1]",
-        _DEFAULTS.deadband_sigmas),
-    Var("rephase_after", "Real", "parameter", "A touchdown further than this from the schedule moves the gait's clock to it [s]",
-        _DEFAULTS.rephase_after),
-    Var("inertia_prior_samples", "Real", "parameter", "Weight of the nominal rotor inertia in its estimate, in full-torque steps [1]",
-        _DEFAULTS.inertia_prior_samples),
-]
+    Var(name, kind, "parameter", text, getattr(_DEFAULTS, name)) for name, kind, text in _SETTINGS]
 OUTPUTS = [var if var.name not in ("body_height_estimate", "body_velocity_estimate") else
            Var(var.name, var.type, var.causality, var.description.replace("dead-reckoned from the measured force",
                                                                           "estimated hop by hop from the measurements"))

@@ -4,9 +4,9 @@ import shutil
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy import read_model_description
 from support.physics_loop import run_adaptive
+from support.slaves import instantiate
 
 from controller import AdaptiveControllerParameters, NominalHopper
 from cosim.engine.master import Master
@@ -52,15 +52,6 @@ def test_no_ground_variable_and_no_true_plant_value_reaches_it(sensors):
     assert not {"body_mass", "spring_stiffness", "reflected_inertia"} & set(controller.start)
 
 
-def _instantiate(path):
-    description = read_model_description(str(path))
-    directory = extract(str(path))
-    fmu = FMU2Slave(guid=description.guid, unzipDirectory=directory,
-                    modelIdentifier=description.coSimulation.modelIdentifier, instanceName="controller")
-    fmu.instantiate(loggingOn=True)
-    return fmu, {v.name: v.valueReference for v in description.modelVariables}, directory
-
-
 def test_the_fmu_is_the_law_and_a_restored_state_replays_it(built_fmus):
     """A heavier robot behind noisy sensors: its measurements played into the FMU give the
     in-process law's torques and estimates (to the round-off of the FMU's clock); a state saved
@@ -68,7 +59,7 @@ def test_the_fmu_is_the_law_and_a_restored_state_replays_it(built_fmus):
     h = 1e-3
     noisy = SensorParameters(channels={"spring_deflection": ChannelErrors(offset=1e-4, noise=5e-5)}, encoder_counts=4096)
     run = run_adaptive(PlantParameters(body_mass=11.0), scenario("drop"), AdaptiveControllerParameters(), h, int(3 * T / h), noisy)
-    fmu, vr, directory = _instantiate(built_fmus["AdaptiveController"])
+    fmu, vr, directory = instantiate(built_fmus["AdaptiveController"], "controller")
     ins = [vr[n] for n in ("spring_deflection", "spring_deflection_rate", "motor_angle", "motor_velocity")]
     outs = [vr[n] for n in ("motor_torque", "mass_estimate", "force_offset_estimate", "body_height_estimate")]
     try:

@@ -14,6 +14,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
+from support.slaves import instantiate
 
 from controller import ForceController, NominalHopper
 
@@ -72,16 +73,6 @@ def test_ground_and_controller_simulate_alone(built_fmus):
     law = ForceController()
     expected = [law(t, 0.0, 0.0, 0.0, 0.0).motor_torque for t in controller["time"]]
     assert controller["motor_torque"] == pytest.approx(expected, abs=1e-12)
-
-
-def instantiate(path, name="plant"):
-    description = read_model_description(str(path))
-    directory = extract(str(path))
-    fmu = FMU2Slave(guid=description.guid, unzipDirectory=directory,
-                    modelIdentifier=description.coSimulation.modelIdentifier, instanceName=name)
-    fmu.instantiate(loggingOn=True)
-    vrs = {v.name: v.valueReference for v in description.modelVariables}
-    return fmu, vrs, directory
 
 
 def test_state_save_step_restore_step_gives_the_same_result_twice(built_fmus):

@@ -3,9 +3,9 @@
 import shutil
 
 import numpy as np
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy import read_model_description
 from support.physics_loop import run_predictive
+from support.slaves import instantiate
 
 from controller import NominalHopper, PredictiveControllerParameters
 from cosim.engine.master import Master
@@ -31,15 +31,6 @@ def test_it_takes_the_thesis_controllers_interface_and_no_ground_variable(built_
     assert units["force_bandwidth"] == "Hz" and units["body_height_estimate"] == "m"
 
 
-def _instantiate(path):
-    description = read_model_description(str(path))
-    directory = extract(str(path))
-    fmu = FMU2Slave(guid=description.guid, unzipDirectory=directory,
-                    modelIdentifier=description.coSimulation.modelIdentifier, instanceName="controller")
-    fmu.instantiate(loggingOn=True)
-    return fmu, {v.name: v.valueReference for v in description.modelVariables}, directory
-
-
 def test_the_fmu_is_the_law_and_a_restored_state_replays_it(built_fmus):
     """The drop run's measurements played into the FMU give the in-process law's torques (to the
     round-off of the FMU's clock, which adds the steps up); a state saved mid-run (in memory and
@@ -47,7 +38,7 @@ def test_the_fmu_is_the_law_and_a_restored_state_replays_it(built_fmus):
     h = 1e-3
     run = run_predictive(PlantParameters(), scenario("drop"), PredictiveControllerParameters(), h, int(3 * T / h))
     inputs = run["inputs"]
-    fmu, vr, directory = _instantiate(built_fmus["PredictiveController"])
+    fmu, vr, directory = instantiate(built_fmus["PredictiveController"], "controller")
     ins = [vr[n] for n in ("spring_deflection", "spring_deflection_rate", "motor_angle", "motor_velocity")]
     outs = [vr[n] for n in ("motor_torque", "body_height_estimate", "desired_force")]
     try:
