@@ -23,7 +23,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
     out = output_folder(args.out, "--out-dir")
     data = reproduce(out, args.step_size, sweep=not args.no_sweep, full_sweep=args.full_sweep,
                      progress=TaskProgress("reference sweeps"), controllers=controllers,
-                     stage_progress=lambda stage: TaskProgress(f"{stage} runs"))
+                     stage_progress=lambda stage: TaskProgress(f"{stage} runs"), targets_file=args.targets)
     columns = [(name, source) for name in controllers for source in ("reference", "cosim")]
     print(f"{'claim':<6}" + "".join(f"{_column(name, source, args.step_size):<34}" for name, source in columns))
     for i, first in enumerate(data["claims"][controllers[0]]["reference"]):

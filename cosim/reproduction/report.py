@@ -73,7 +73,8 @@ def _claims_table(claims: dict) -> list[str]:
     return lines
 
 
-def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points, targets, figures, elapsed) -> str:
+def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points, targets, figures, elapsed,
+                  robustness: list[str] = ()) -> str:
     s = data["settings"]
     g = s["gains"]
     names = list(claims)
@@ -185,6 +186,7 @@ def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points
         lines += _predictive_sweep_section(data, predictive_sweeps)
     if step_points:
         lines += _step_section(data, step_points)
+    lines += list(robustness)
     lines += ["", "## Figures", ""] + [f"- `{Path(f).name}`" for f in figures]
     lines += ["", f"Generated in {elapsed:.1f} s.", ""]
     return "\n".join(lines)

@@ -151,7 +151,7 @@ def _sweep_plans(sweep: bool, full_sweep: bool, thesis, predictive, force_hz: fl
 
 def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = None, processes: int | None = None,
               sweep: bool = True, full_sweep: bool = False, log=print, progress: Progress | None = None,
-              controllers=FORCE_CONTROLLERS, stage_progress=None) -> dict:
+              controllers=FORCE_CONTROLLERS, stage_progress=None, targets_file: Path | None = None) -> dict:
     """Run the reproduction and write its files; returns the data of ``metrics.json``.
 
     ``controllers`` are the ``--controller`` names of the force controllers compared with the
@@ -159,6 +159,8 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     end of each stage, with the time since the start; ``progress`` (an executor's progress
     callback) follows the reference sweeps' runs; ``stage_progress``, given a stage's name
     (``co-simulation``, ``reference``), returns such a callback for that stage's runs.
+    ``targets_file`` is the ``targets.json`` of ``robustness-targets`` the report shows (default:
+    the one shipped, :data:`cosim.reproduction.robustness_targets.SHIPPED_TARGETS`).
     """
     from controller import ForceControllerParameters, PredictiveControllerParameters, bandwidth_of_gains
     from cosim.hopper.controllers import CONTROLLERS as PRESETS
@@ -306,12 +308,28 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
         limits = physical_limits(cosim["drop", predictive], cosim_metrics["drop", predictive], nominal, predictive_defaults)
         data["targets"] = {"controller": predictive, "compared_with": thesis, "step_size": step_size, "target_step": TARGET_STEP,
                            "rows": [asdict(t) for t in targets], "physical_limits": limits}
+    robustness = _robustness_targets(data, step_size, targets_file)
+    log(f"row 1 of the robustness targets re-measured ({time.perf_counter() - started:.1f} s)")
     figures = [write_atomically(out_dir / name, png) for name, png in figures.items()]
     write_atomically(out_dir / "metrics.json", json.dumps(_clean(data), indent=1))
     elapsed = time.perf_counter() - started
-    write_atomically(out_dir / "report.md", render_report(data, claims, sweep_data, predictive_sweeps, step_points, targets, figures, elapsed))
+    write_atomically(out_dir / "report.md", render_report(data, claims, sweep_data, predictive_sweeps, step_points, targets, figures, elapsed,
+                                                         robustness))
     log(f"wrote {len(figures)} figures, metrics.json and report.md to {out_dir} (done at {time.perf_counter() - started:.1f} s)")
     return data
+
+
+def _robustness_targets(data: dict, step_size: float, targets_file: Path | None) -> list[str]:
+    """The report's robustness section; row 1 measured again goes into ``data``."""
+    from cosim.hopper.controllers import law_name
+    from cosim.reproduction.robustness_targets import SHIPPED_TARGETS, load_targets, nominal_row, targets_section
+
+    targets = load_targets(targets_file)
+    laws = list(targets["controllers"]) if targets else ["force", "adaptive"]
+    live = nominal_row(laws, step_size)
+    source = str(targets_file) if targets_file is not None else f"the table shipped with the project ({SHIPPED_TARGETS.name})"
+    data["robustness_targets"] = {"source": source, "row_1_now": live}
+    return targets_section(targets, source, live, {name: law_name(name) for name in laws})
 
 
 def _point_dict(point) -> dict:

@@ -152,7 +152,7 @@ def _largest(rows: list[dict], key: str) -> float:
     return max(values) if values else math.nan
 
 
-_SHOWN_MISSES = 4  # runs listed per missed row
+_SHOWN_MISSES = 2  # runs listed per scenario of a missed row
 
 
 def _miss(study: TargetStudy, row: dict) -> dict:
@@ -204,7 +204,8 @@ def _row_verdict(study: TargetStudy, rows: list[dict]) -> dict:
         good = [r for r in rows if r.get("physically_valid")]
     if study.row != 1:
         kept = {id(r) for r in good}
-        out["misses"] = [_miss(study, r) for r in rows if id(r) not in kept][:_SHOWN_MISSES]
+        out["misses"] = [_miss(study, r) for scenario in study.scenarios
+                         for r in [r for r in rows if r["scenario"] == scenario and id(r) not in kept][:_SHOWN_MISSES]]
         out["missed_runs"] = len(rows) - len(kept)
     return out
 

@@ -121,3 +121,10 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys
     # report must say so, and would say "Every claim ... holds at" if one did.
     assert not any(all(p["claims"].values()) for p in data["gain_sweep"]["points"])
     assert "makes every claim hold.**" in report and "Every claim (with 1, 2 and 4" not in report
+    # The robustness targets: the shipped table with where it was measured, and row 1 measured
+    # again here for the thesis and adaptive laws (the adaptive law within its bounds).
+    assert "## The laws on an uncertain robot: the robustness targets" in report
+    assert "| # | case | h | target | thesis law | adaptive law |" in report and "robustness-targets" in report
+    live = data["robustness_targets"]["row_1_now"]["adaptive"]
+    assert live["undisturbed_mm"] <= 0.1 and live["undisturbed_work_J"] <= 0.01 and live["drop_mm"] <= 11.6 and live["soft_mm"] <= 1.1
+    assert live["drop_mm"] == pytest.approx(11.555, abs=0.005)

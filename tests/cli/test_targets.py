@@ -105,3 +105,20 @@ def test_bad_input_is_refused_before_the_first_run(tmp_path, capsys, arguments, 
     assert main(["robustness-targets", *arguments, "--out-dir", str(tmp_path / "out")]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_readme_and_the_robustness_page_show_the_shipped_table_and_say_what_it_says():
+    """The table the README and docs/robustness.md print is the shipped targets.json's, line for
+    line, and the README's sentence on what the adaptive law meets at 1 ms is that file's verdict."""
+    from pathlib import Path
+
+    from cosim.reproduction.robustness_targets import load_targets
+
+    root = Path(__file__).resolve().parents[2]
+    shipped = load_targets(None)
+    table = "\n".join(shipped["table"])
+    for page in ("README.md", "docs/robustness.md"):
+        assert table in (root / page).read_text(), page
+    met = sorted(e["row"] for e in shipped["entries"] if e["controller"] == "adaptive" and e["step_size"] == 1e-3 and e["met"])
+    assert met == [1, 2, 3, 5, 6]
+    assert "At 1 ms the adaptive law meets rows 1, 2, 3, 5 and 6" in (root / "README.md").read_text()
