@@ -15,7 +15,7 @@ from cosim.hopper.controllers import CONTROLLER_SYSTEMS, CONTROLLERS
 from cosim.hopper.measurements import measurement_dating
 from cosim.hopper.model import nominal_from_start_values
 from cosim.hopper.scenarios import check_ground_reach, check_scenario_name, check_scenario_value
-from cosim.hopper.sensors import with_sensors
+from cosim.hopper.sensors import SENSORS_INSTANCE, with_sensors
 from cosim.system.assignments import parse_fmu_swaps, parse_start_values
 from cosim.system.overrides import Overrides
 from cosim.system.spec import SystemSpec, load_system
@@ -117,6 +117,11 @@ def prepare_system(
     system = _load(system_path)
     if sensors:
         system = with_sensors(system)
+    elif SENSORS_INSTANCE not in {c.name for c in system.components}:
+        unplaced = [a for a in assignments if a.startswith(f"{SENSORS_INSTANCE}.")]
+        if unplaced:
+            raise SystemDescriptionError([f"--set {a}: this run has no Sensors FMU; add --sensors to put it before the controller"
+                                          for a in unplaced])
     overrides = _command_line_overrides(system, system_path, scenario, controller, assignments, fmu_overrides, tuple(isolate))
     # Derived from the words and the file: the default stop time, then the dating of the
     # predictive law's measurements under the coupling that will run.

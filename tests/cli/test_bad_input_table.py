@@ -71,6 +71,8 @@ def rows(tmp_path):
         "unknown scenario": (["run", "dorp"], 2, "unknown scenario 'dorp' (did you mean 'drop'?)"),
         "unknown controller": (["run", "drop", "--controller", "forse"], 2, "did you mean 'force'?"),
         "unknown instance": (["run", "drop", "--set", "plnt.body_mass=12"], 2, "unknown instance 'plnt' (did you mean 'plant'?)"),
+        "sensor errors without the Sensors FMU": (["run", "drop", "--set", "sensors.spring_deflection_noise=5e-5"], 2,
+                                                  "this run has no Sensors FMU; add --sensors to put it before the controller"),
         "unknown variable": (["run", "drop", "--set", "plant.body_mas=12"], 2,
                              "error: --set plant.body_mas=12: plant has no variable 'body_mas' (did you mean 'body_mass'?)"),
         "unknown scenario value": (["run", "drop", "--set", "ground.scenario=dorp"], 2,
@@ -104,7 +106,7 @@ def rows(tmp_path):
 
 
 @pytest.mark.parametrize("row", [
-    "unknown scenario", "unknown controller", "unknown instance", "unknown variable", "unknown scenario value", "wrong type",
+    "unknown scenario", "unknown controller", "unknown instance", "sensor errors without the Sensors FMU", "unknown variable", "unknown scenario value", "wrong type",
     "not finite", "infinite, named", "step longer than a hop",
     "malformed --set", "out of physical range", "non-positive step", "stop before start", "TOML syntax", "unknown key",
     "wrong causality", "type mismatch", "two sources", "unit mismatch", "missing FMU", "not an FMU", "unsafe archive",
