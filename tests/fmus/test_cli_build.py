@@ -47,7 +47,7 @@ def test_build_writes_to_build_fmus_of_the_working_folder_with_the_umask(tmp_pat
     out = capsys.readouterr().out
     assert f"8 FMUs in {tmp_path / 'build' / 'fmus'}" in out
     fmus = sorted((tmp_path / "build" / "fmus").glob("*.fmu"))
-    assert len(fmus) == 7 and not (tmp_path / "cache").exists()
+    assert len(fmus) == 8 and not (tmp_path / "cache").exists()
     assert {oct(p.stat().st_mode & 0o777) for p in fmus} == {oct(0o640)}  # 0666 less the umask, not 0600
     assert main(["build", "--print-dir"]) == 0
     assert capsys.readouterr().out == f"{tmp_path / 'build' / 'fmus'}\n"
