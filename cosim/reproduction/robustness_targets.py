@@ -1,7 +1,7 @@
 """The robustness targets in the reproduction report: the table ``robustness-targets`` measured,
 and row 1 measured again by this reproduction.
 
-The six studies behind the table take some twenty minutes on two cores, too long for the main
+The six studies behind the table take some eleven minutes on two cores, too long for the main
 job; the report shows the table of a ``targets.json`` (``reproduce --targets FILE``, by default the
 one shipped with the project, measured as its header says) and re-measures the cheap row, the
 adaptive and thesis laws on their own robot, so a reader sees the shipped numbers hold here.
@@ -59,7 +59,7 @@ def targets_section(targets: dict | None, source: str, live: dict, law_names: di
         return lines + _live_table(live, law_names)
     measured = targets["measured"]
     lines += [f"From {source}, measured {measured['date']} ({measured['machine']}) by `{measured['command']}`; not re-run by this "
-              "reproduction (the six studies take some twenty minutes on two cores). Row 7 is rows 2 to 6 at the second step. "
+              "reproduction (the six studies take some eleven minutes on two cores). Row 7 is rows 2 to 6 at the second step. "
               "Each run is judged against the law's nominal hopper (`docs/robustness.md`).", "", *targets["table"], ""]
     missed = [e for e in targets["entries"] if not e["met"]]
     if missed:
