@@ -19,7 +19,7 @@ def _unit(description: str) -> str | None:
     return unit_of(description)
 
 
-def complete_model_description(xml: bytes, direct_feedthrough: bool) -> bytes:
+def complete_model_description(xml: bytes, direct_feedthrough: bool, starts: dict | None = None) -> bytes:
     """Add unit definitions, units and a complete ModelStructure to a pythonfmu description.
 
     Parameters
@@ -28,6 +28,9 @@ def complete_model_description(xml: bytes, direct_feedthrough: bool) -> bytes:
         ``modelDescription.xml`` as pythonfmu wrote it.
     direct_feedthrough : bool
         Whether the outputs depend on the inputs of the same communication point.
+    starts : dict, optional
+        The adapter table's start values by name: a Real's start is written with every digit
+        (pythonfmu rounds to 16 significant digits, another number than the adapter's default).
 
     Raises
     ------
@@ -43,6 +46,8 @@ def complete_model_description(xml: bytes, direct_feedthrough: bool) -> bytes:
         real = variable.find("Real")
         if real is None:
             continue
+        if starts and real.get("start") is not None and variable.get("name") in starts:
+            real.set("start", repr(float(starts[variable.get("name")])))
         unit = _unit(variable.get("description", ""))
         if unit is None:
             continue

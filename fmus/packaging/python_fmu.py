@@ -68,7 +68,8 @@ def build_python_fmu(spec: FmuSpec, out_dir: Path) -> Path:
             canGetAndSetFMUstate=True, canSerializeFMUstate=True,
         )
         with zipfile.ZipFile(raw) as archive:
-            description = complete_model_description(archive.read("modelDescription.xml"), adapter.DIRECT_FEEDTHROUGH)
+            starts = {var.name: var.start for var in adapter.VARIABLES if var.start is not None}
+            description = complete_model_description(archive.read("modelDescription.xml"), adapter.DIRECT_FEEDTHROUGH, starts)
         target = out_dir / f"{spec.model_name}.fmu"
         _rewrite(Path(raw), target, description, source_digest(spec), loader_entries(spec.model_name, spec.needs))
     return target

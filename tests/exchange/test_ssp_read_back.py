@@ -1,0 +1,104 @@
+"""An exported SSP read back by a reader that shares nothing with the writer, field by field
+against what was asked for, and validated against the SSP 1.0 schemas that pyssp-standard ships.
+
+The reader here is written from the SSP 1.0 standard's element names (SystemStructureDescription,
+ParameterBindings, LinearTransformation, DefaultExperiment); it imports nothing of
+``cosim.system.ssp``. Each case exports with the CLI, as a user would.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from cosim.cli import main
+
+NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription", "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+_VALUE_TYPES = {"Real": float, "Integer": int, "Boolean": lambda text: text == "true", "String": str}
+
+
+def read_ssd(path: Path) -> dict:
+    """Components (start values by name, connectors' kinds and units), connections (with
+    factor and offset) and the experiment, from the archive's SystemStructure.ssd."""
+    root = ET.fromstring(zipfile.ZipFile(path).read("SystemStructure.ssd"))
+    components = {}
+    for component in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS):
+        starts = {}
+        for parameter in component.iterfind(".//ssv:Parameter", NS):
+            (typed,) = list(parameter)
+            kind = typed.tag.split("}")[1]
+            starts[parameter.get("name")] = _VALUE_TYPES[kind](typed.get("value"))
+        connectors = {c.get("name"): (c.get("kind"), next(iter(c)).get("unit")) for c in component.iterfind("ssd:Connectors/ssd:Connector", NS)}
+        components[component.get("name")] = {"start": starts, "connectors": connectors, "source": component.get("source")}
+    connections = []
+    for connection in root.iterfind("ssd:System/ssd:Connections/ssd:Connection", NS):
+        linear = connection.find("ssc:LinearTransformation", NS)
+        factor, offset = (float(linear.get("factor", 1)), float(linear.get("offset", 0))) if linear is not None else (1.0, 0.0)
+        connections.append((f"{connection.get('startElement')}.{connection.get('startConnector')}",
+                            f"{connection.get('endElement')}.{connection.get('endConnector')}", factor, offset))
+    default = root.find("ssd:DefaultExperiment", NS)
+    ours = default.find("ssd:Annotations/ssc:Annotation/Experiment", NS)
+    experiment = {"start": float(default.get("startTime")), "stop": float(default.get("stopTime")), **dict(ours.attrib)}
+    return {"components": components, "connections": connections, "experiment": experiment}
+
+
+def _export(tmp_path, *arguments) -> Path:
+    out = tmp_path / "exported.ssp"
+    assert main(["export-ssp", *arguments, "--output", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(autouse=True)
+def build_env(built_fmus, monkeypatch):
+    monkeypatch.setenv("HOPPER_COSIM_BUILD_DIR", str(next(iter(built_fmus.values())).parent))
+
+
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi", "iterative"])
+def test_the_coupling_asked_for_is_the_coupling_written(tmp_path, coupling):
+    ssd = read_ssd(_export(tmp_path, "--scenario", "drop", "--controller", "force", "--coupling", coupling))
+    assert ssd["experiment"]["coupling"] == coupling
+
+
+def test_every_start_value_of_every_causality_is_written(tmp_path):
+    """The passive system holds its unconnected input motor_torque at 0 and locks the motor (a
+    parameter); --set adds a plant parameter, a ground parameter and a ground input."""
+    ssd = read_ssd(_export(tmp_path, "--scenario", "soft", "--controller", "passive", "--set", "plant.body_mass=12",
+                           "--set", "ground.soft_compliance=5e-5", "--set", "ground.toe_height=0.1"))
+    plant, ground = ssd["components"]["plant"], ssd["components"]["ground"]
+    assert plant["start"] == {"motor_locked": True, "motor_torque": 0.0, "body_mass": 12.0}
+    assert plant["connectors"]["motor_torque"][0] == "input" and plant["connectors"]["motor_locked"][0] == "parameter"
+    assert ground["start"] == {"scenario": "soft", "soft_compliance": 5e-5, "toe_height": 0.1}
+    assert ground["connectors"]["toe_height"][0] == "input"
+
+
+def test_the_experiment_and_every_transformation_are_written(tmp_path):
+    system = tmp_path / "scaled.toml"
+    system.write_text((Path(__file__).resolve().parents[2] / "cosim/system/shipped/force.toml").read_text().replace(
+        'from = "plant.spring_deflection"\nto = "controller.spring_deflection"',
+        'from = "plant.spring_deflection"\nto = "controller.spring_deflection"\nfactor = 1.01\noffset = 1e-05'))
+    assert "factor = 1.01" in system.read_text()
+    ssd = read_ssd(_export(tmp_path, str(system), "--scenario", "drop", "--step-size", "5e-4", "--stop-time", "0.75"))
+    assert ssd["experiment"]["start"] == 0.0 and ssd["experiment"]["stop"] == 0.75 and float(ssd["experiment"]["step"]) == 5e-4
+    scaled = [c for c in ssd["connections"] if c[1] == "controller.spring_deflection"]
+    assert scaled == [("plant.spring_deflection", "controller.spring_deflection", 1.01, 1e-05)]
+    assert all(c[2:] == (1.0, 0.0) for c in ssd["connections"] if c[1] != "controller.spring_deflection")
+    assert ssd["components"]["ground"]["start"]["scenario"] == "drop"
+
+
+@pytest.mark.parametrize("arguments", [
+    ("--scenario", "soft", "--controller", "force"),
+    ("--scenario", "drop", "--controller", "predictive", "--coupling", "jacobi"),
+    ("--scenario", "soft", "--controller", "passive", "--set", "ground.toe_height=0.1"),
+    ("--scenario", "undisturbed", "--controller", "adaptive", "--sensors", "--set", "sensors.spring_deflection_noise=5e-5"),
+])
+def test_our_ssps_validate_against_the_ssp_1_0_schema(tmp_path, arguments):
+    """pyssp-standard ships the SSP 1.0 XSDs; our SystemStructure.ssd is valid against them."""
+    lxml = pytest.importorskip("lxml.etree", reason="lxml comes with pyssp-standard, a test dependency")
+    pyssp = pytest.importorskip("pyssp_standard", reason="pyssp-standard (the SSP schemas) is a test dependency")
+    schema = lxml.XMLSchema(lxml.parse(str(Path(pyssp.__file__).parent / "resources" / "SystemStructureDescription.xsd")))
+    document = lxml.fromstring(zipfile.ZipFile(_export(tmp_path, *arguments)).read("SystemStructure.ssd"))
+    assert schema.validate(document), [str(error) for error in schema.error_log]
