@@ -82,29 +82,34 @@ def test_state_save_step_restore_step_gives_the_same_result_twice(built_fmus):
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
         t, h = 0.0, 1e-3
-        for _ in range(120):
+        for _ in range(100):  # the toe touches down at 0.115 s under this torque: after the save
             fmu.setReal([vr["motor_torque"]], [0.3])
             fmu.doStep(t, h)
             t += h
+        described = read_model_description(str(built_fmus["HopperPlant"])).modelVariables
+        reals = [v.valueReference for v in described if v.causality == "output" and v.type == "Real"]
+        counts = [v.valueReference for v in described if v.causality == "output" and v.type == "Integer"]
+        flags = [v.valueReference for v in described if v.causality == "output" and v.type == "Boolean"]
+        assert fmu.getInteger([vr["touchdown_count"]]) == [0]
         state = fmu.getFMUstate()
         serialized = fmu.serializeFMUstate(state)
-        watch = [vr[n] for n in ("body_height", "motor_angle", "spring_force", "motor_work", "touchdown_count")]
 
         def advance():
             time = t
-            for _ in range(50):
+            for _ in range(70):
                 fmu.setReal([vr["motor_torque"]], [-0.2])
                 fmu.doStep(time, h)
                 time += h
-            return fmu.getReal(watch[:4]), fmu.getInteger(watch[4:])
+            return fmu.getReal(reals), fmu.getInteger(counts), fmu.getBoolean(flags)
 
         first = advance()
         fmu.setFMUstate(state)
         second = advance()
         fmu.setFMUstate(fmu.deSerializeFMUstate(serialized))
         third = advance()
+        # Every output, the event counters and the exact event times included.
         assert first == second == third
-        assert first[1] == [1]  # the touchdown happened inside the repeated stretch
+        assert fmu.getInteger([vr["touchdown_count"]]) == [1]  # the touchdown happened inside the repeated stretch
         fmu.freeFMUstate(state)
         fmu.terminate()
     finally:
