@@ -121,6 +121,20 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys
     # report must say so, and would say "Every claim ... holds at" if one did.
     assert not any(all(p["claims"].values()) for p in data["gain_sweep"]["points"])
     assert "makes every claim hold.**" in report and "Every claim (with 1, 2 and 4" not in report
+    # The claims table's verdict cells are the claims' verdicts, column by column (each law's
+    # reference, then its co-simulation), read back from the report as a reader sees them.
+    table = report.split("## The thesis's claims", 1)[1].split("\n\n")[2].splitlines()
+    header = [cell.strip() for cell in table[0].strip("|").split("|")]
+    assert header[3:9] == ["measured (thesis law, reference)", "thesis law: reference", "thesis law: co-simulation",
+                           "measured (predictive law, reference)", "predictive law: reference", "predictive law: co-simulation"]
+    for line in table[2:]:
+        cells = [cell.strip() for cell in line.replace("\\|", "/").strip("|").split("|")]
+        number = cells[0]
+        for column, (law, source) in enumerate([("force", "reference"), ("force", "cosim"), ("predictive", "reference"),
+                                                ("predictive", "cosim")]):
+            claim = next(c for c in data["claims"][law][source] if c["number"] == number)
+            cell = cells[4 + column + (column >= 2)]
+            assert ("not " not in cell) is claim["holds"], (number, law, source, cell)
     # The robustness targets: the shipped table with where it was measured, and row 1 measured
     # again here for the thesis and adaptive laws (the adaptive law within its bounds).
     assert "## The laws on an uncertain robot: the robustness targets" in report
