@@ -51,7 +51,7 @@ def main() -> None:
                 report(f"{scenario}/{controller}", prepare_system(scenario, controller, step_size=step), rate, repeats)
     print()
     print("force-controlled soft run at 1 kHz, by controller FMU:")
-    for controller in ("force", "force-c", "force-c3", "predictive"):
+    for controller in ("force", "force-c", "force-c3", "predictive", "adaptive"):
         report(f"soft/{controller}", prepare_system("soft", controller, step_size=1e-3), "1 kHz", 7)
     print()
     print("force-controlled soft run at 1 kHz, by coupling (both compiled; the last column the Python pass):")
