@@ -74,9 +74,15 @@ def export_fmu(system: SystemSpec, output: str | Path, build_dir: Path | None = 
         When the system does not check (the checks a run makes), uses what the container
         cannot do (multi-rate components, scaled connections), or the container build fails.
     """
-    from cosim.hopper.measurements import date_measurements
+    from cosim.hopper.measurements import ADAPTIVE_FMU, date_measurements
     from cosim.system.wiring import check_system, open_components
 
+    adaptive = [spec.name for spec in system.components if spec.fmu == ADAPTIVE_FMU]
+    if adaptive:
+        raise SystemDescriptionError(f"the adaptive law ({', '.join(adaptive)}) in one FMU: the container steps its parts as the "
+                                     f"{CONTAINER_COUPLING} coupling, so the law's measurements would come one step late, which "
+                                     "its estimators cannot date; hand the system on with export-ssp instead, or export the "
+                                     "predictive law")
     system = date_measurements(system, CONTAINER_COUPLING)
     recorded = [spec.name for spec in system.components if spec.fmu.startswith("data:")]
     if recorded:

@@ -110,3 +110,12 @@ def test_in_the_cosimulation_it_finds_the_mass_and_the_offset(built_fmus):
 def test_jacobi_is_refused_with_the_reason():
     with pytest.raises(SystemDescriptionError, match="adaptive law .* under the jacobi coupling"):
         prepare_system("drop", "adaptive", coupling="jacobi")
+
+
+def test_the_one_fmu_export_says_why_it_cannot_carry_it(tmp_path, capsys, built_fmus, monkeypatch):
+    from cosim.cli import main
+
+    monkeypatch.setenv("HOPPER_COSIM_BUILD_DIR", str(built_fmus["AdaptiveController"].parent))
+    assert main(["export-fmu", "--scenario", "soft", "--controller", "adaptive", "--output", str(tmp_path / "A.fmu")]) == 2
+    assert "the container steps its parts as the jacobi coupling" in capsys.readouterr().err
+    assert not (tmp_path / "A.fmu").exists()
