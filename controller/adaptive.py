@@ -308,8 +308,9 @@ class AdaptiveMemory(NamedTuple):
         Stances the mass was estimated from.
     inertia : InertiaEstimate
         Rotor inertia sums.
-    motor_velocity, torque : float
-        At the last sample [rad/s], [N.m]: the next sample's inertia step.
+    motor_velocity : float
+        At the last sample [rad/s]: the next sample's inertia step (with the torque held since,
+        the predictive law's memory).
     loaded : LoadedSample
         The last sample of the stance whose force was above the touchdown threshold.
     clock_shift : float
@@ -335,7 +336,6 @@ class AdaptiveMemory(NamedTuple):
     stances: int
     inertia: InertiaEstimate
     motor_velocity: float
-    torque: float
     loaded: LoadedSample
     clock_shift: float
 
@@ -403,6 +403,8 @@ class AdaptiveForceController:
         self._moment_scale = p.body_mass * (nominal.touchdown_speed * nominal.stance_duration
                                             + p.gravity * nominal.stance_duration**2 / 2.0)
         self._compliance_weight = (_FIT_NOISE / p.compliance_prior) ** 2
+        self._mass_bounds = tuple(bound * p.body_mass for bound in _MASS_RATIO_BOUNDS)
+        self._inertia_bounds = tuple(bound * p.rotor_inertia for bound in _INERTIA_RATIO_BOUNDS)
         self._pending: tuple[float, AdaptiveMemory] | None = None
         self.memory = self.initial_memory()
 
@@ -411,7 +413,7 @@ class AdaptiveForceController:
         p = self.parameters
         inertia = InertiaEstimate.prior(p.rotor_inertia, p.motor_torque_limit * p.initial_hold, p.inertia_prior_samples)
         return AdaptiveMemory(math.nan, FlightReading(0.0, 0.0, 0), False, 0.0, p.initial_body_height, 0.0, math.nan, 0.0,
-                              0.0, 0.0, 0.0, 0.0, p.body_mass, 0.0, p.body_mass, _NO_SUMS, 0, inertia, 0.0, 0.0, _NO_LOAD, 0.0)
+                              0.0, 0.0, 0.0, 0.0, p.body_mass, 0.0, p.body_mass, _NO_SUMS, 0, inertia, 0.0, _NO_LOAD, 0.0)
 
     def restore(self, memory: AdaptiveMemory, law_memory: PredictiveMemory) -> None:
         """Go back to a saved :attr:`memory` and the predictive law's."""
@@ -454,7 +456,7 @@ class AdaptiveForceController:
         sums = stance_fit(state.sums, state.moment, force, state.ground + loaded_leg - carried)
         weight = self._moment_scale**2 * (p.mass_prior_samples + p.mass_memory_samples * min(state.stances, _MEMORY_STANCES))
         mass, compliance = solve_stance_fit(sums, state.stance_mass, weight, self._compliance_weight)
-        low, high = (bound * p.body_mass for bound in _MASS_RATIO_BOUNDS)
+        low, high = self._mass_bounds
         return state._replace(sums=sums, mass=min(max(mass, low), high), compliance=max(compliance, 0.0))
 
     def _liftoff(self, memory: AdaptiveMemory, time: float, force: float, force_rate: float, motor_angle: float,
@@ -543,7 +545,7 @@ class AdaptiveForceController:
             # Two flight samples in a row: the spring is unloaded, the reading is the offset, and
             # the motor was a free inertia over the step between them.
             offset = offset.update(spring_deflection, p.offset_samples)
-            impulse = memory.torque * (time - memory.sample_time)
+            impulse = law.memory.torque * (time - memory.sample_time)
             if impulse != 0.0:
                 inertia = inertia.update(impulse, motor_velocity - memory.motor_velocity)
         force, force_rate = k * deflection, k * spring_deflection_rate
@@ -564,9 +566,8 @@ class AdaptiveForceController:
             state = state._replace(loaded=LoadedSample(time, force, force_rate, state.impulse, state.moment, motor_angle,
                                                        motor_velocity))
         height, velocity = self._body(state, time, contact)
-        rotor_inertia = inertia.value
-        low, high = (bound * p.rotor_inertia for bound in _INERTIA_RATIO_BOUNDS)
-        rotor_inertia = min(max(rotor_inertia, low), high)
+        low, high = self._inertia_bounds
+        rotor_inertia = min(max(inertia.value, low), high)
         law.use_model(state.mass, rotor_inertia)
         law.ignore_errors_below(p.deadband_sigmas * noise, 0.0)
         fed = (max(deflection, _LEAST_CONTACT_DEFLECTION), spring_deflection_rate) if contact else (0.0, 0.0)
@@ -581,11 +582,9 @@ class AdaptiveForceController:
         gait_time = time - state.clock_shift
         out = law.evaluate(gait_time, *fed, motor_angle, motor_velocity, body=(height, velocity), torque_bounds=bounds,
                            release=release, series_stiffness=series)
-        torque = out.motor_torque
         self._pending = (time, state._replace(sample_time=time, offset=offset, contact=contact, force=force,
-                                              force_rate=force_rate, inertia=inertia, motor_velocity=motor_velocity,
-                                              torque=torque))
-        return AdaptiveOutput(torque, out.desired_force, out.mode, height, velocity, out.series_stiffness_estimate,
+                                              force_rate=force_rate, inertia=inertia, motor_velocity=motor_velocity))
+        return AdaptiveOutput(out.motor_torque, out.desired_force, out.mode, height, velocity, out.series_stiffness_estimate,
                               state.mass, k * offset.mean, rotor_inertia * p.gear_ratio**2, int(contact), state.ground,
                               state.compliance)
 

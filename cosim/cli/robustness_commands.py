@@ -153,7 +153,9 @@ def targets_command(args: argparse.Namespace) -> int:
         except SystemDescriptionError as error:
             raise BadInput("\n".join(error.problems)) from error
     entries = verdicts(results, studies)
-    command = "hopper-cosim robustness-targets " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "hopper-cosim robustness-targets"
+    command = " ".join(["hopper-cosim robustness-targets", *(f"--controller {c}" for c in args.controller or []),
+                        *(f"--step-size {h:g}" for h in args.step_size or []), *([f"--rows {args.rows}"] if args.rows else []),
+                        f"--out-dir {args.out}"])
     files = write_targets(results, entries, out, {c: law_name(c) for c in controllers}, command)
     print((out / "targets.md").read_text())
     runs = sum(len(r) for r in results["studies"].values())

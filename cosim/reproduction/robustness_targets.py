@@ -26,19 +26,26 @@ def load_targets(path: Path | None) -> dict | None:
     return json.loads(path.read_text())
 
 
-def nominal_row(controllers: list[str], step_size: float) -> dict:
+def nominal_row(controllers: list[str], step_size: float, build_dir: Path | None = None) -> dict:
     """Row 1 of the targets measured now: each law on its own robot, three nominal periods, the
-    largest CoM deviation from the nominal hopper per scenario and the undisturbed motor work."""
-    from cosim.engine.master import Master
-    from cosim.hopper.systems import prepare_system
-    from cosim.studies.robustness import _nominal_of, judge
+    largest CoM deviation from the nominal hopper per scenario and the undisturbed motor work,
+    judged as the robustness study judges its runs (``build_dir``: where the FMUs are, default the
+    cache)."""
+    from cosim.errors import CosimError
+    from cosim.fmi.builtin import resolve_builtin
+    from cosim.studies.robustness import run_robustness_task
+    from cosim.studies.tasks import CosimTask
+
+    folder = resolve_builtin("builtin:HopperPlant", build_dir).parent  # every stale FMU built there
 
     measured = {}
     for controller in controllers:
         row = {}
         for scenario in ("undisturbed", "drop", "soft"):
-            system = prepare_system(scenario, controller, step_size=step_size)
-            verdict = judge(Master(system).run(), _nominal_of(system), 25.0)
+            outcome = run_robustness_task(CosimTask(scenario, controller, step_size), folder)
+            if outcome.error:
+                raise CosimError(f"row 1 of the robustness targets, {controller} in {scenario}: {outcome.error}")
+            verdict = outcome.metrics
             row[f"{scenario}_mm"] = verdict["max_com_deviation_mm"]
             if scenario == "undisturbed":
                 row["undisturbed_work_J"] = verdict["motor_positive_work_J"] + abs(verdict["motor_negative_work_J"])

@@ -308,7 +308,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
         limits = physical_limits(cosim["drop", predictive], cosim_metrics["drop", predictive], nominal, predictive_defaults)
         data["targets"] = {"controller": predictive, "compared_with": thesis, "step_size": step_size, "target_step": TARGET_STEP,
                            "rows": [asdict(t) for t in targets], "physical_limits": limits}
-    robustness = _robustness_targets(data, step_size, targets_file)
+    robustness = _robustness_targets(data, step_size, targets_file, build_dir)
     log(f"row 1 of the robustness targets re-measured ({time.perf_counter() - started:.1f} s)")
     figures = [write_atomically(out_dir / name, png) for name, png in figures.items()]
     write_atomically(out_dir / "metrics.json", json.dumps(_clean(data), indent=1))
@@ -319,14 +319,14 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     return data
 
 
-def _robustness_targets(data: dict, step_size: float, targets_file: Path | None) -> list[str]:
+def _robustness_targets(data: dict, step_size: float, targets_file: Path | None, build_dir: Path | None) -> list[str]:
     """The report's robustness section; row 1 measured again goes into ``data``."""
     from cosim.hopper.controllers import law_name
     from cosim.reproduction.robustness_targets import SHIPPED_TARGETS, load_targets, nominal_row, targets_section
 
     targets = load_targets(targets_file)
     laws = list(targets["controllers"]) if targets else ["force", "adaptive"]
-    live = nominal_row(laws, step_size)
+    live = nominal_row(laws, step_size, build_dir)
     source = str(targets_file) if targets_file is not None else f"the table shipped with the project ({SHIPPED_TARGETS.name})"
     data["robustness_targets"] = {"source": source, "row_1_now": live}
     return targets_section(targets, source, live, {name: law_name(name) for name in laws})

@@ -84,6 +84,11 @@ class TargetStudy:
     target: str = ""
     per_step: bool = True
 
+    @property
+    def sensors(self) -> bool:
+        """The Sensors FMU goes in: a sensor error is set or varied."""
+        return any(name.startswith("sensors.") for name in [*self.assignments, *self.box])
+
 
 STUDIES = (
     TargetStudy(1, "nominal", ("undisturbed", "drop", "soft"), {"plant.body_mass": (10.0, 10.0)}, hops=3,
@@ -108,8 +113,7 @@ def _stop_time(study: TargetStudy, controller: str, scenario: str) -> float | No
         return study.stop_time
     from cosim.hopper.systems import prepare_system
 
-    sensors = any(a.startswith("sensors.") for a in study.assignments) or any(k.startswith("sensors.") for k in study.box)
-    return prepare_system(scenario, controller, assignments=list(study.assignments), sensors=sensors, hops=study.hops).experiment.stop
+    return prepare_system(scenario, controller, assignments=list(study.assignments), sensors=study.sensors, hops=study.hops).experiment.stop
 
 
 def run_targets(controllers: list[str], step_sizes: list[float], executor, out_dir: Path, studies=STUDIES,
@@ -122,7 +126,6 @@ def run_targets(controllers: list[str], step_sizes: list[float], executor, out_d
         for study in studies:
             if not study.per_step and step != step_sizes[0]:
                 continue
-            sensors = any(a.startswith("sensors.") for a in study.assignments) or any(k.startswith("sensors.") for k in study.box)
             started = time.perf_counter()
             rows = []
             for scenario in study.scenarios:
@@ -131,7 +134,7 @@ def run_targets(controllers: list[str], step_sizes: list[float], executor, out_d
                     progress(f"row {study.row} ({study.name}), {scenario}, h = {1e3 * step:g} ms")
                 found = robustness_study(controllers, [scenario], study.box, executor, corners=study.corners,
                                          samples=study.samples, step_size=step, assignments=study.assignments,
-                                         stop_time=stop, sensors=sensors,
+                                         stop_time=stop, sensors=study.sensors,
                                          terrain_seeds=list(study.terrain_seeds) if study.terrain_seeds else None)
                 rows += found["rows"]
             merged = {**found, "rows": rows, "scenarios": list(study.scenarios)}
