@@ -62,13 +62,33 @@ def main(argv: list[str] | None = None) -> int:
         interrupted.append(signum)
         raise KeyboardInterrupt
 
+    # Python drops an exception raised in a destructor or a weakref callback ("Exception
+    # ignored in ..."): a Ctrl-C that lands there is delivered again to the main thread, so the
+    # command still stops instead of running to its end.
+    previous_hook = sys.unraisablehook
+
+    def redeliver(unraisable) -> None:
+        if interrupted and issubclass(unraisable.exc_type, KeyboardInterrupt):
+            import _thread
+
+            # From another thread, a moment later, so that it arrives once this hook (where it
+            # would be dropped again) has returned.
+            timer = threading.Timer(0.02, _thread.interrupt_main, args=(signal.SIGINT,))
+            timer.daemon = True
+            timer.start()
+            return
+        previous_hook(unraisable)
+
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, interrupt) if in_main_thread else None
+    if in_main_thread:
+        sys.unraisablehook = redeliver
     try:
         return _run(args, interrupted)
     finally:
         if in_main_thread:
             signal.signal(signal.SIGINT, previous)
+            sys.unraisablehook = previous_hook
 
 
 def _run(args, interrupted: list[int]) -> int:

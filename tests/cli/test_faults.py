@@ -227,3 +227,31 @@ def test_ctrl_c_ends_in_one_line_with_exit_code_130_and_an_empty_temporary_folde
         for entry in (tmp_path / "out" / "journal").glob("run-*.pickle"):
             pickle.loads(entry.read_bytes())
         assert not list((tmp_path / "out" / "journal").glob(".*"))
+
+
+def test_a_ctrl_c_that_lands_in_a_weakref_callback_still_stops_the_command(monkeypatch, capsys):
+    # Python drops an exception raised inside a weakref callback or a destructor; a Ctrl-C
+    # that arrives there (a WeakKeyDictionary's clean-up, as once in reproduce) must still
+    # end the command with exit 130 rather than let it run to its end with exit 0.
+    import weakref
+
+    from cosim.cli import main, run_commands
+
+    finished = []
+
+    def command(args):
+        class Held:
+            pass
+
+        held = Held()
+        reference = weakref.ref(held, lambda _: signal.raise_signal(signal.SIGINT) or sum(range(1000)))
+        del held  # the callback runs here, and the Ctrl-C inside it
+        assert reference() is None
+        for _ in range(200):
+            time.sleep(0.01)
+        finished.append(True)
+        return 0
+
+    monkeypatch.setattr(run_commands, "scenarios_command", command)
+    assert main(["scenarios"]) == 130
+    assert not finished and capsys.readouterr().err.endswith("hopper-cosim: interrupted\n")
