@@ -8,8 +8,20 @@ import pytest
 _EXIT_STATUS = {}
 
 
+def pytest_collection_finish(session):
+    """Start the FMU Compliance Checker's build now when a collected test uses it (it builds
+    while the other tests run; see tests/support/native.py)."""
+    if any("fmucheck" in getattr(item, "fixturenames", ()) for item in session.items):
+        from support.native import FMUCHECK_BUILD
+
+        FMUCHECK_BUILD.start()
+
+
 def pytest_sessionfinish(session, exitstatus):
     _EXIT_STATUS["code"] = int(exitstatus)
+    from support.native import FMUCHECK_BUILD
+
+    FMUCHECK_BUILD.remove()
 
 
 def _pytest_is_the_program() -> bool:
@@ -45,11 +57,11 @@ def pytest_unconfigure(config):
 
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory) -> dict[str, Path]:
-    """Fresh FMUs built from the working tree: ``{"HopperPlant": path, ...}``."""
+    """Fresh FMUs built from the working tree, both FMI versions: ``{"HopperPlant": path, "HopperPlant3": path, ...}``."""
     from fmus.packaging import build_fmus
 
     out = tmp_path_factory.mktemp("fmus")
-    return {path.stem: path for path in build_fmus(out)}
+    return {path.stem: path for path in build_fmus(out, fmi_version="all")}
 
 
 @pytest.fixture(scope="session")

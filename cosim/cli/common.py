@@ -54,6 +54,13 @@ def instance_list(text: str) -> tuple[str, ...]:
     return names
 
 
+def add_fmi_version_option(parser: argparse.ArgumentParser) -> None:
+    """``--fmi-version 2|3``: the FMI version of our Python FMUs in the system."""
+    parser.add_argument("--fmi-version", choices=("2", "3"), default="2",
+                        help="run our Python FMUs (plant, ground, controllers, sensors) as FMI 2.0 (default) or FMI 3.0 "
+                             "FMUs; the same numbers either way")
+
+
 def add_system_options(parser: argparse.ArgumentParser) -> None:
     """The options that shape a system, shared by run and export-ssp."""
     parser.add_argument("--step-size", type=positive_float, help="communication step [s] (default: the system's)")
@@ -70,6 +77,7 @@ def add_system_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sensors", action="store_true",
                         help="put the Sensors FMU between the plant's measurements and the controller (ideal unless "
                              "--set sensors.NAME=VALUE gives errors: offset, gain, noise, quantization, delay)")
+    add_fmi_version_option(parser)
     parser.add_argument("--isolate", action="append", metavar="INST", default=[],
                         help="host this component's FMU in a process of its own, so that its crash or hang is a step "
                              "failure rather than the end of the run (repeatable)")

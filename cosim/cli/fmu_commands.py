@@ -17,7 +17,7 @@ def build_command(args: argparse.Namespace) -> int:
 
     out = output_folder(args.out, "--out-dir").resolve()
     started = time.perf_counter()
-    paths = build_fmus(out, only_stale=not args.force)
+    paths = build_fmus(out, only_stale=not args.force, fmi_version=args.fmi_version)
     if args.print_dir:
         print(out)
         return EXIT_OK
@@ -72,7 +72,7 @@ def export_ssp_command(args: argparse.Namespace) -> int:
     try:
         system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
-                                order=args.order)
+                                order=args.order, fmi_version=args.fmi_version)
         path = export_ssp(system, output)
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
@@ -89,13 +89,16 @@ def export_fmu_command(args: argparse.Namespace) -> int:
     try:
         system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
-                                order=args.order)
+                                order=args.order, fmi_version=args.fmi_version)
         path, notes = export_fmu(system, output)
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
     for note in notes:
         print(f"hopper-cosim: note: {note}", file=sys.stderr)
-    print(f"wrote {path} (one FMI 2.0 co-simulation FMU: {', '.join(c.name for c in system.components)} inside)")
+    from fmpy import read_model_description
+
+    version = read_model_description(str(path), validate=False).fmiVersion
+    print(f"wrote {path} (one FMI {version} co-simulation FMU: {', '.join(c.name for c in system.components)} inside)")
     return EXIT_OK
 
 

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from cosim.cli import fmu_commands, robustness_commands, run_commands, study_commands
-from cosim.cli.common import add_system_options, non_negative_int, positive_float, positive_int
+from cosim.cli.common import add_fmi_version_option, add_system_options, non_negative_int, positive_float, positive_int
 from cosim.hopper.controllers import controller_help
 from cosim.system.spec import COUPLINGS
 
@@ -123,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--terrain-seeds", metavar="FIRST..LAST", help="random terrains with these seeds (scenario random)")
     sweep.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value for every run")
     sweep.add_argument("--sensors", action="store_true", help="with the Sensors FMU between plant and controller (set its errors with --set)")
+    add_fmi_version_option(sweep)
     sweep.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2)")
     sweep.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
     sweep.add_argument("--force", action="store_true", help="replace the results of an earlier sweep in --out-dir")
@@ -187,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
                            help="a force controller to compare with the passive hopper (repeatable): "
                                 + controller_help(None).replace("passive (locked motor), ", "")
                                 + "; default: force and predictive")
+    add_fmi_version_option(reproduce)
     reproduce.add_argument("--targets", type=Path, metavar="FILE",
                            help="targets.json of robustness-targets for the report (default: the table shipped with the project)")
     reproduce.set_defaults(run=study_commands.reproduce_command)
@@ -200,6 +202,10 @@ def build_parser() -> argparse.ArgumentParser:
     build.add_argument("--print-dir", action="store_true",
                        help="print only the folder's absolute path, for scripts: fmpy info \"$(hopper-cosim build --print-dir)\"/HopperPlant.fmu")
     build.add_argument("--force", action="store_true", help="rebuild even FMUs that are up to date")
+    build.add_argument("--fmi-version", choices=("2", "3", "all"), default="2",
+                       help="the FMI version of the Python FMUs: 2 (default: what every tool we exchange with imports, and "
+                            "what the runs use), 3 (pythonfmu3; model names end in 3) or all; the C controller is built "
+                            "in both versions either way")
     build.set_defaults(run=fmu_commands.build_command)
 
     validate = commands.add_parser("validate", help="check FMUs against the FMI standard (fmpy.validation)")

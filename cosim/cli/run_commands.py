@@ -44,7 +44,7 @@ def run_command(args: argparse.Namespace) -> int:
     try:
         system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
-                                order=args.order)
+                                order=args.order, fmi_version=args.fmi_version)
         master = Master(system, step_timeout=args.step_timeout, discard_retries=args.discard_retries,
                         stop_on_warning=args.stop_on_warning, error_estimate=args.error_estimate,
                         step_control=_step_control(args))

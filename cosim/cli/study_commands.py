@@ -23,7 +23,8 @@ def reproduce_command(args: argparse.Namespace) -> int:
     out = output_folder(args.out, "--out-dir")
     data = reproduce(out, args.step_size, sweep=not args.no_sweep, full_sweep=args.full_sweep,
                      progress=TaskProgress("reference sweeps"), controllers=controllers,
-                     stage_progress=lambda stage: TaskProgress(f"{stage} runs"), targets_file=args.targets)
+                     stage_progress=lambda stage: TaskProgress(f"{stage} runs"), targets_file=args.targets,
+                     fmi_version=args.fmi_version)
     columns = [(name, source) for name in controllers for source in ("reference", "cosim")]
     print(f"{'claim':<6}" + "".join(f"{_column(name, source, args.step_size):<34}" for name, source in columns))
     for i, first in enumerate(data["claims"][controllers[0]]["reference"]):
@@ -48,23 +49,22 @@ def _verdict(claim: dict) -> str:
 def sweep_command(args: argparse.Namespace) -> int:
     from cosim.cli.progress import TaskProgress
     from cosim.errors import SystemDescriptionError
-    from cosim.fmi.builtin import resolve_builtin
+    from cosim.fmi.builtin import builtin_set
     from cosim.studies.checks import check_sweep
     from cosim.studies.executors import bundle_fmus, make_executor
     from cosim.studies.grid import grid_study, invalid_runs, parse_grid, parse_seeds, write_grid
     from cosim.studies.journal import Journal
     from cosim.studies.sensitivity import sensitivity_study, write_sensitivity
     from cosim.studies.tasks import lost_run
-    from fmus.packaging import FMUS
-
-    fmus = [resolve_builtin(f"builtin:{spec.model_name}") for spec in FMUS]
+    fmus = builtin_set(args.fmi_version)
     steps = args.step_sizes or [1e-3]
     assignments = tuple(args.set or [])
     try:
         grid = parse_grid(args.grid or [])
         seeds = parse_seeds(args.terrain_seeds) if args.terrain_seeds else None
         # Every name and value, as run checks them, before the first of many runs starts.
-        units = check_sweep(args.scenario, args.controller, grid, seeds, steps, args.coupling, assignments, sensors=args.sensors)
+        units = check_sweep(args.scenario, args.controller, grid, seeds, steps, args.coupling, assignments, sensors=args.sensors,
+                            fmi_version=args.fmi_version)
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
     out = output_folder(args.out, "--out-dir")
@@ -94,7 +94,8 @@ def sweep_command(args: argparse.Namespace) -> int:
         executor.progress = TaskProgress("sweep")
         where = args.scheduler or f"{getattr(executor, 'processes', 1)} local process(es)"
         if not grid and not seeds and len(steps) >= 2:
-            study = sensitivity_study(args.scenario, args.controller, steps, executor, args.coupling, assignments, args.sensors)
+            study = sensitivity_study(args.scenario, args.controller, steps, executor, args.coupling, assignments, args.sensors,
+                                      args.fmi_version)
             files = write_sensitivity(study, out)
             print(f"{len(steps)} step sizes on {where} ({time.perf_counter() - started:.1f} s); wrote {', '.join(map(str, files))}")
             if study.get("sampled_reference"):
@@ -109,7 +110,8 @@ def sweep_command(args: argparse.Namespace) -> int:
             failed = [r for r in study["rows"] if r.get("error")]
             invalid = []
         else:
-            study = grid_study(args.scenario, args.controller, grid, seeds, steps, executor, args.coupling, assignments, args.sensors)
+            study = grid_study(args.scenario, args.controller, grid, seeds, steps, executor, args.coupling, assignments, args.sensors,
+                               args.fmi_version)
             files = write_grid(study, out, units)
             failed = [r for r in study["rows"] if r["error"]]
             invalid = invalid_runs(study)

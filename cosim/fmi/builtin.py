@@ -1,4 +1,4 @@
-"""``builtin:NAME`` FMU references: this project's FMUs, built on first use or when stale."""
+"""``builtin:NAME`` FMU references: this project's FMUs, each built on first use or when stale."""
 
 from __future__ import annotations
 
@@ -6,23 +6,24 @@ from pathlib import Path
 
 from cosim.errors import SystemDescriptionError
 
-__all__ = ["resolve_builtin", "BUILTIN_PREFIX"]
+__all__ = ["resolve_builtin", "builtin_set", "fmi3_twin", "fmi2_name", "BUILTIN_PREFIX"]
 
 BUILTIN_PREFIX = "builtin:"
 
 
 def resolve_builtin(reference: str, build_dir: Path | None = None) -> Path:
-    """The path of the built FMU ``reference`` names, building the FMUs when missing or stale.
+    """The path of the built FMU ``reference`` names, building it when missing or stale.
 
     Parameters
     ----------
     reference : str
         ``builtin:`` and a model name of :data:`fmus.packaging.FMUS` (``HopperPlant``, ``Ground``,
-        ``ForceController``, ``PredictiveController``, ``ForceControllerC``, ``ForceControllerC3``).
+        ``ForceController``, ``PredictiveController``, ``Sensors``, ``AdaptiveController``, the
+        same with a 3 for their FMI 3 versions, ``ForceControllerC``, ``ForceControllerC3``).
     build_dir : Path, optional
         Where the FMUs live (default: :func:`fmus.packaging.fmu_cache_dir`).
     """
-    from fmus.packaging import FMUS, build_fmus, fmu_cache_dir, is_fresh
+    from fmus.packaging import FMUS, build_fmu, fmu_cache_dir, is_fresh
 
     name = reference[len(BUILTIN_PREFIX):]
     specs = {spec.model_name: spec for spec in FMUS}
@@ -31,5 +32,40 @@ def resolve_builtin(reference: str, build_dir: Path | None = None) -> Path:
     out = Path(build_dir) if build_dir is not None else fmu_cache_dir()
     target = out / f"{name}.fmu"
     if not is_fresh(target, specs[name]):
-        build_fmus(out, only_stale=True)
+        build_fmu(specs[name], out)
     return target
+
+
+def builtin_set(fmi_version: str = "2", build_dir: Path | None = None) -> list[Path]:
+    """The paths of the FMUs of one ``--fmi-version`` (:func:`fmus.packaging.fmu_set`), every
+    stale one built: what a sweep's workers get, and what a run of the shipped systems may use."""
+    from fmus.packaging import fmu_set
+
+    return [resolve_builtin(f"{BUILTIN_PREFIX}{spec.model_name}", build_dir) for spec in fmu_set(fmi_version)]
+
+
+def _python_pairs() -> dict[str, str]:
+    """FMI 2 model name -> FMI 3 model name, for the Python FMUs built in both versions."""
+    from fmus.packaging import FMUS
+
+    return {spec.adapter_class: spec.model_name for spec in FMUS if spec.kind == "python" and spec.fmi_version == 3}
+
+
+def fmi3_twin(reference: str) -> str | None:
+    """The FMI 3 version of a ``builtin:`` FMI 2 Python FMU (``builtin:HopperPlant`` gives
+    ``builtin:HopperPlant3``); None for anything else (a path, a C controller, an FMI 3 one)."""
+    if not reference.startswith(BUILTIN_PREFIX):
+        return None
+    twin = _python_pairs().get(reference[len(BUILTIN_PREFIX):])
+    return f"{BUILTIN_PREFIX}{twin}" if twin else None
+
+
+def fmi2_name(reference: str) -> str:
+    """``reference`` with an FMI 3 Python FMU named by its FMI 2 version (``builtin:Sensors3``
+    gives ``builtin:Sensors``): what the checks that know our FMUs by name compare."""
+    if reference.startswith(BUILTIN_PREFIX):
+        name = reference[len(BUILTIN_PREFIX):]
+        for fmi2, fmi3 in _python_pairs().items():
+            if name == fmi3:
+                return f"{BUILTIN_PREFIX}{fmi2}"
+    return reference

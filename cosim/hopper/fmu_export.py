@@ -63,7 +63,8 @@ def _start_text(value) -> str:
 
 
 def export_fmu(system: SystemSpec, output: str | Path, build_dir: Path | None = None) -> tuple[Path, list[str]]:
-    """Write ``system`` as one FMI 2.0 co-simulation FMU at ``output`` (atomically).
+    """Write ``system`` as one co-simulation FMU at ``output`` (atomically): FMI 3.0 when every
+    FMU in it is FMI 3.0 (``--fmi-version 3``), else FMI 2.0.
 
     Returns the path and the notes to show the user (for example that the container steps
     as Jacobi when the system asks for Gauss-Seidel).
@@ -74,10 +75,11 @@ def export_fmu(system: SystemSpec, output: str | Path, build_dir: Path | None = 
         When the system does not check (the checks a run makes), uses what the container
         cannot do (multi-rate components, scaled connections), or the container build fails.
     """
+    from cosim.fmi.builtin import fmi2_name
     from cosim.hopper.measurements import ADAPTIVE_FMU, date_measurements
     from cosim.system.wiring import check_system, open_components
 
-    adaptive = [spec.name for spec in system.components if spec.fmu == ADAPTIVE_FMU]
+    adaptive = [spec.name for spec in system.components if fmi2_name(spec.fmu) == ADAPTIVE_FMU]
     if adaptive:
         raise SystemDescriptionError(f"the adaptive law ({', '.join(adaptive)}) in one FMU: the container steps its parts as the "
                                      f"{CONTAINER_COUPLING} coupling, so the law's measurements would come one step late, which "
@@ -96,6 +98,10 @@ def export_fmu(system: SystemSpec, output: str | Path, build_dir: Path | None = 
                  for c in system.connections if (c.factor, c.offset) != (1.0, 0.0)]
     if problems:
         raise SystemDescriptionError([f"{system.source}: {p}" for p in problems])
+    # The container's interface in its parts' version: an FMI 2 container cannot expose the
+    # Booleans of FMI 3 parts (the toolbox refuses their type), an FMI 3 one carries everything.
+    versions = {getattr(getattr(components[spec.name], "description", None), "fmiVersion", "2.0") for spec in system.components}
+    version = 3 if versions == {"3.0"} else 2
     notes = []
     if system.experiment.stop is not None and whole_step_stop(system) != system.experiment.stop:
         notes.append(f"the container steps in whole steps of {system.experiment.step:g} s: its default stop time is "
@@ -114,8 +120,8 @@ def export_fmu(system: SystemSpec, output: str | Path, build_dir: Path | None = 
             shutil.copyfile(components[spec.name].path, folder / f"{spec.name}.fmu")
         description = folder / "container.json"
         description.write_text(json.dumps(_configuration(system, components, output.name), indent=1))
-        _build(description, folder)
-        write_atomically(output, _finished((folder / output.name).read_bytes(), system))
+        _build(description, folder, version)
+        write_atomically(output, _finished((folder / output.name).read_bytes(), system, version))
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     return output, notes
@@ -132,7 +138,7 @@ def whole_step_stop(system: SystemSpec) -> float:
     return experiment.start + steps * experiment.step
 
 
-def _finished(fmu: bytes, system: SystemSpec) -> bytes:
+def _finished(fmu: bytes, system: SystemSpec, version: int = 2) -> bytes:
     """The container with its link buffers renamed ``links.inst.var`` and the system's own
     experiment as its default experiment.
 
@@ -150,7 +156,7 @@ def _finished(fmu: bytes, system: SystemSpec) -> bytes:
 
     source = zipfile.ZipFile(io.BytesIO(fmu))
     root = ET.fromstring(source.read("modelDescription.xml"))
-    for variable in root.iter("ScalarVariable"):
+    for variable in root.find("ModelVariables"):  # ScalarVariable in FMI 2, one element per type in FMI 3
         if variable.get("causality") == "local":
             variable.set("name", f"links.{variable.get('name')}")
     experiment = root.find("DefaultExperiment")
@@ -168,24 +174,24 @@ def _finished(fmu: bytes, system: SystemSpec) -> bytes:
             data = ET.tostring(root, encoding="utf-8", xml_declaration=True) if item.filename == "modelDescription.xml" \
                 else source.read(item.filename)
             result.writestr(item, data)
-        result.writestr(DOCUMENTATION, _documentation(system))
+        result.writestr(DOCUMENTATION, _documentation(system, version))
     return buffer.getvalue()
 
 
 DOCUMENTATION = "documentation/index.html"
 
 
-def _documentation(system: SystemSpec) -> str:
+def _documentation(system: SystemSpec, version: int = 2) -> str:
     """The container's page: its fixed internal step, and what an importer sees at other steps."""
     step = system.experiment.step
     names = ", ".join(f"{spec.name} ({spec.fmu.removeprefix('builtin:')})" for spec in system.components)
     return f"""<!DOCTYPE html>
 <html><head><meta charset="utf-8"><title>Hopper: one FMU of a hopper-cosim system</title></head><body>
 <h1>Hopper</h1>
-<p>A hopper-cosim system as one FMI 2.0 co-simulation FMU: {names}, coupled as Jacobi (every FMU
+<p>A hopper-cosim system as one FMI {version}.0 co-simulation FMU: {names}, coupled as Jacobi (every FMU
 steps from the values of the last communication point).</p>
 <p><b>Its step is fixed: {step!r} s</b> (the default experiment's <code>stepSize</code>). Call
-<code>fmi2DoStep</code> with that step or a multiple of it. A finer communication step (fmpy's
+<code>fmi{version}DoStep</code> with that step or a multiple of it. A finer communication step (fmpy's
 <code>--output-interval {step / 2!r}</code>, say) does not refine anything: the FMUs inside still step every
 {step!r} s and the outputs are held in between, so every other sample repeats the one before.</p>
 <p>Its stop time is the last whole step, {whole_step_stop(system)!r} s by default.</p>
@@ -193,14 +199,14 @@ steps from the values of the last communication point).</p>
 """
 
 
-def _build(description: Path, folder: Path) -> None:
+def _build(description: Path, folder: Path, version: int = 2) -> None:
     from fmu_manipulation_toolbox.assembly import Assembly, AssemblyError
     from fmu_manipulation_toolbox.container import FMUContainerError
 
     toolbox = logging.getLogger("fmu_manipulation_toolbox")
     level, toolbox.level = toolbox.level, logging.ERROR  # its notes on unconnected outputs are for its own CLI
     try:
-        Assembly(description, fmu_directory=folder).make_fmu(fmi_version=2)
+        Assembly(description, fmu_directory=folder).make_fmu(fmi_version=version)
     except (AssemblyError, FMUContainerError) as error:
         raise SystemDescriptionError(f"building the container failed: {error}") from None
     finally:

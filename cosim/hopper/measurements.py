@@ -7,6 +7,7 @@ communication point (its estimators time touchdowns and liftoffs from them)."""
 
 from __future__ import annotations
 
+from cosim.fmi.builtin import fmi2_name
 from cosim.system.overrides import Overrides
 from cosim.system.spec import SystemSpec
 
@@ -30,18 +31,18 @@ def measurement_dating(system: SystemSpec, overrides: Overrides, coupling: str) 
     from cosim.errors import SystemDescriptionError
     from cosim.hopper.sensors import has_sensors
 
-    adaptive = [c.name for c in system.components if overrides.fmu_of(c) == ADAPTIVE_FMU]
+    adaptive = [c.name for c in system.components if fmi2_name(overrides.fmu_of(c)) == ADAPTIVE_FMU]
     if adaptive:
         raise SystemDescriptionError(f"the adaptive law ({', '.join(adaptive)}) under the jacobi coupling: its estimators date the "
                                      f"measurements at the communication point, and under jacobi they come one step late; "
                                      f"use --coupling gauss-seidel (or the predictive law, which predicts over the late step)")
-    predictive = [c.name for c in system.components if overrides.fmu_of(c) == PREDICTIVE_FMU]
+    predictive = [c.name for c in system.components if fmi2_name(overrides.fmu_of(c)) == PREDICTIVE_FMU]
     if predictive and has_sensors(system):
         raise SystemDescriptionError(f"the predictive law ({', '.join(predictive)}) behind the sensors under the jacobi coupling: "
                                      f"its measurements would be two steps late, and it predicts over one held step only; "
                                      f"use --coupling gauss-seidel with --sensors")
     return Overrides(starts={f"{c.name}.{DELAY_PARAMETER}": (1, _WHY) for c in system.components
-                             if overrides.fmu_of(c) == PREDICTIVE_FMU and DELAY_PARAMETER not in overrides.start_of(c)})
+                             if fmi2_name(overrides.fmu_of(c)) == PREDICTIVE_FMU and DELAY_PARAMETER not in overrides.start_of(c)})
 
 
 def date_measurements(system: SystemSpec, coupling: str) -> SystemSpec:

@@ -4,6 +4,7 @@ check of a ``ground.scenario`` start value with the nearest name."""
 from __future__ import annotations
 
 from cosim.errors import SystemDescriptionError, did_you_mean
+from cosim.fmi.builtin import fmi2_name
 from cosim.system.spec import SystemSpec
 from ground import DISTURBANCES, SCENARIO_NAMES
 
@@ -53,7 +54,7 @@ def check_scenario_value(system: SystemSpec, starts: dict, origins: dict) -> Non
     rather than refused by the FMU at initialization with the list only."""
     value = starts.get("ground.scenario")
     try:
-        ours = system.component("ground").fmu == "builtin:Ground"
+        ours = fmi2_name(system.component("ground").fmu) == "builtin:Ground"
     except KeyError:
         return
     if ours and isinstance(value, str) and value not in SCENARIO_NAMES:

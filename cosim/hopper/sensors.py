@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from cosim.errors import SystemDescriptionError
+from cosim.fmi.builtin import fmi2_name
 from cosim.system.spec import ComponentSpec, ConnectionSpec, SystemSpec
 
 __all__ = ["SENSORS_FMU", "SENSORS_INSTANCE", "MEASURED", "with_sensors", "has_sensors"]
@@ -23,7 +24,7 @@ MEASURED = ("spring_deflection", "spring_deflection_rate", "motor_angle", "motor
 
 def has_sensors(system: SystemSpec) -> bool:
     """Whether ``system`` has the Sensors FMU between its plant and its controller."""
-    return any(c.fmu == SENSORS_FMU for c in system.components)
+    return any(fmi2_name(c.fmu) == SENSORS_FMU for c in system.components)
 
 
 def with_sensors(system: SystemSpec, plant: str = "plant", controller: str = "controller") -> SystemSpec:

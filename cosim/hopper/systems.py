@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from cosim.errors import SystemDescriptionError, did_you_mean
+from cosim.fmi.builtin import fmi2_name, fmi3_twin
 from cosim.hopper.controllers import CONTROLLER_SYSTEMS, CONTROLLERS
 from cosim.hopper.measurements import measurement_dating
 from cosim.hopper.model import nominal_from_start_values
@@ -35,13 +36,23 @@ def _load(system_path: str | Path) -> SystemSpec:
 
 
 def _command_line_overrides(system: SystemSpec, system_path, scenario: str | None, controller: str,
-                            assignments: list[str], fmu_overrides: list[str], isolate: tuple[str, ...] = ()) -> Overrides:
-    """What the words say, before anything derived from them: the controller's FMU, the
-    scenario, ``--set`` values and ``--fmu`` swaps, each with what the user typed."""
+                            assignments: list[str], fmu_overrides: list[str], isolate: tuple[str, ...] = (),
+                            fmi_version: str = "2") -> Overrides:
+    """What the words say, before anything derived from them: the controller's FMU, the FMI
+    version of our Python FMUs, the scenario, ``--set`` values and ``--fmu`` swaps, each with
+    what the user typed."""
     fmus = {}
     preset = CONTROLLERS.get(controller)
     if preset is not None and preset.fmu is not None and system_path == CONTROLLER_SYSTEMS[controller]:
         fmus["controller"] = (preset.fmu, f"--controller {controller}")
+    if fmi_version == "3":  # every builtin: Python FMU as its FMI 3 twin; an --fmu below still wins
+        for component in system.components:
+            reference, origin = fmus.get(component.name, (component.fmu, ""))
+            twin = fmi3_twin(reference)
+            if twin is not None:
+                fmus[component.name] = (twin, f"{origin} --fmi-version 3".strip())
+    elif fmi_version != "2":
+        raise SystemDescriptionError(f"--fmi-version {fmi_version!r}: a run takes 2 or 3 (the FMI version of our Python FMUs)")
     typed = parse_start_values(list(assignments))
     starts = dict(typed)
     if scenario is not None:
@@ -71,6 +82,7 @@ def prepare_system(
     isolate: tuple[str, ...] = (),
     sensors: bool = False,
     hops: int | None = None,
+    fmi_version: str = "2",
 ) -> SystemSpec:
     """The system a ``run`` command describes.
 
@@ -103,6 +115,10 @@ def prepare_system(
     sensors : bool
         Put the Sensors FMU between the plant's measurements and the controller (``--sensors``;
         :mod:`cosim.hopper.sensors`); its errors are then set like any start value.
+    fmi_version : str
+        "2" (default) or "3" (``--fmi-version``): the version of the ``builtin:`` Python FMUs the
+        system uses (``builtin:HopperPlant`` becomes ``builtin:HopperPlant3``); the C
+        controllers, FMU files and ``--fmu`` swaps stay as they are.
 
     Raises
     ------
@@ -122,7 +138,8 @@ def prepare_system(
         if unplaced:
             raise SystemDescriptionError([f"--set {a}: this run has no Sensors FMU; add --sensors to put it before the controller"
                                           for a in unplaced])
-    overrides = _command_line_overrides(system, system_path, scenario, controller, assignments, fmu_overrides, tuple(isolate))
+    overrides = _command_line_overrides(system, system_path, scenario, controller, assignments, fmu_overrides, tuple(isolate),
+                                        fmi_version)
     # Derived from the words and the file: the default stop time, then the dating of the
     # predictive law's measurements under the coupling that will run.
     plant = next((c for c in system.components if c.name == "plant"), None)
@@ -141,7 +158,7 @@ def prepare_system(
     overrides = overrides.merged(Overrides(experiment={"step": step_size, "stop": stop_time, "coupling": coupling,
                                                        "tolerance": tolerance, "order": order}))
     overrides = overrides.merged(measurement_dating(system, overrides, coupling or system.experiment.coupling))
-    ground = next((c for c in system.components if c.name == "ground" and overrides.fmu_of(c) == "builtin:Ground"), None)
+    ground = next((c for c in system.components if c.name == "ground" and fmi2_name(overrides.fmu_of(c)) == "builtin:Ground"), None)
     if plant is not None and ground is not None:
         check_ground_reach(nominal, overrides.start_of(ground), {key: origin for key, (_, origin) in overrides.starts.items()})
     system = system.with_overrides(overrides)

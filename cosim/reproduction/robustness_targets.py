@@ -32,11 +32,11 @@ def nominal_row(controllers: list[str], step_size: float, build_dir: Path | None
     judged as the robustness study judges its runs (``build_dir``: where the FMUs are, default the
     cache)."""
     from cosim.errors import CosimError
-    from cosim.fmi.builtin import resolve_builtin
+    from cosim.fmi.builtin import builtin_set
     from cosim.studies.robustness import run_robustness_task
     from cosim.studies.tasks import CosimTask
 
-    folder = resolve_builtin("builtin:HopperPlant", build_dir).parent  # every stale FMU built there
+    folder = builtin_set("2", build_dir)[0].parent  # every stale FMU built there
 
     measured = {}
     for controller in controllers:

@@ -99,12 +99,12 @@ def check_controllers(controllers) -> tuple[str, ...]:
     return chosen
 
 
-def _cosim_runs(controller: str, step_size: float, build_dir, nominal, limit, done=None) -> dict:
-    """``{scenario: (result, metrics)}`` of one controller through the FMUs at one step;
-    ``done`` is called after each run."""
+def _cosim_runs(controller: str, step_size: float, build_dir, nominal, limit, done=None, fmi_version: str = "2") -> dict:
+    """``{scenario: (result, metrics)}`` of one controller through the FMUs (our Python FMUs in
+    ``fmi_version``) at one step; ``done`` is called after each run."""
     runs = {}
     for scenario in SCENARIOS:
-        system = prepare_system(scenario, controller, step_size=step_size)
+        system = prepare_system(scenario, controller, step_size=step_size, fmi_version=fmi_version)
         result = Master(system, build_dir=build_dir).run()
         runs[scenario] = (result, compute_metrics(result, nominal, limit))
         if done is not None:
@@ -151,7 +151,8 @@ def _sweep_plans(sweep: bool, full_sweep: bool, thesis, predictive, force_hz: fl
 
 def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = None, processes: int | None = None,
               sweep: bool = True, full_sweep: bool = False, log=print, progress: Progress | None = None,
-              controllers=FORCE_CONTROLLERS, stage_progress=None, targets_file: Path | None = None) -> dict:
+              controllers=FORCE_CONTROLLERS, stage_progress=None, targets_file: Path | None = None,
+              fmi_version: str = "2") -> dict:
     """Run the reproduction and write its files; returns the data of ``metrics.json``.
 
     ``controllers`` are the ``--controller`` names of the force controllers compared with the
@@ -161,6 +162,8 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     (``co-simulation``, ``reference``), returns such a callback for that stage's runs.
     ``targets_file`` is the ``targets.json`` of ``robustness-targets`` the report shows (default:
     the one shipped, :data:`cosim.reproduction.robustness_targets.SHIPPED_TARGETS`).
+    ``fmi_version`` ("2" or "3", ``--fmi-version``) is the FMI version of the Python FMUs the
+    co-simulation runs go through; the numbers are the same either way.
     """
     from controller import ForceControllerParameters, PredictiveControllerParameters, bandwidth_of_gains
     from cosim.hopper.controllers import CONTROLLERS as PRESETS
@@ -201,11 +204,11 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
         swept = controllers if sweep else (predictive,) if predictive else ()
         one_more = _counter(stage_progress("co-simulation") if stage_progress else None,
                             3 * len(names) + 3 * len(swept) * sum(h != step_size for h in steps))
-        by_controller = {name: _cosim_runs(name, step_size, build_dir, nominal, limit, one_more) for name in names}
+        by_controller = {name: _cosim_runs(name, step_size, build_dir, nominal, limit, one_more, fmi_version) for name in names}
         log(f"co-simulation: {3 * len(names)} runs at h = {step_size:g} s (done at {time.perf_counter() - started:.1f} s)")
         for name in swept:
             step_sweeps[name] = [(h, by_controller[name] if h == step_size else
-                                  _cosim_runs(name, h, build_dir, nominal, limit, one_more)) for h in steps]
+                                  _cosim_runs(name, h, build_dir, nominal, limit, one_more, fmi_version)) for h in steps]
         if step_sweeps:
             log(f"step sizes: {sum(len(v) for v in step_sweeps.values())} x 3 runs (done at {time.perf_counter() - started:.1f} s)")
         one_more = _counter(stage_progress("reference") if stage_progress else None, len(jobs))
@@ -258,7 +261,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     }
     data = {
         "settings": {
-            "step_size": step_size, "coupling": "gauss-seidel", "controllers": list(controllers),
+            "step_size": step_size, "coupling": "gauss-seidel", "controllers": list(controllers), "fmi_version": fmi_version,
             "reference": {"method": "Radau", "rtol": REFERENCE_OPTIONS.rtol, "atol": REFERENCE_OPTIONS.atol},
             "gains": {"force_kp": defaults.force_kp, "force_kd": defaults.force_kd, "retract_kp": defaults.retract_kp,
                       "retract_kd": defaults.retract_kd, "force_bandwidth_hz": force_hz, "retract_bandwidth_hz": retract_hz},

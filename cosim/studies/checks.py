@@ -48,7 +48,7 @@ def _initializes(system: SystemSpec) -> tuple[str | None, dict]:
 
 def check_sweep(scenario: str, controller: str, grid: dict[str, list], seeds: list[int] | None, step_sizes: list[float],
                 coupling: str = "gauss-seidel", assignments: tuple[str, ...] = (), *, sensors: bool = False,
-                fmu_overrides: tuple[str, ...] = (), labels: dict[str, str] | None = None) -> dict[str, str]:
+                fmu_overrides: tuple[str, ...] = (), labels: dict[str, str] | None = None, fmi_version: str = "2") -> dict[str, str]:
     """Check a sweep's inputs; returns the unit of each grid variable ("" when it has none).
 
     ``labels`` names the option each grid variable came from (default ``--grid NAME=V1,V2``);
@@ -67,7 +67,7 @@ def check_sweep(scenario: str, controller: str, grid: dict[str, list], seeds: li
     for step in step_sizes:
         try:
             system = prepare_system(scenario, controller, step_size=step, coupling=coupling, assignments=list(assignments),
-                                    fmu_overrides=list(fmu_overrides), sensors=sensors)
+                                    fmu_overrides=list(fmu_overrides), sensors=sensors, fmi_version=fmi_version)
             base = base or system
         except SystemDescriptionError as error:
             # prepare_system speaks of run's --step-size; here the value came from --step-sizes.

@@ -57,9 +57,10 @@ GRID_METRICS = ("max_body_error_mm", "rms_body_error_mm", "rms_force_error", "la
 
 
 def grid_study(scenario: str, controller: str, grid: dict[str, list], seeds: list[int] | None, step_sizes: list[float],
-               executor, coupling: str = "gauss-seidel", assignments: tuple[str, ...] = (), sensors: bool = False) -> dict:
+               executor, coupling: str = "gauss-seidel", assignments: tuple[str, ...] = (), sensors: bool = False,
+               fmi_version: str = "2") -> dict:
     """Every combination of grid values, seeds and steps; returns ``names`` and tidy ``rows``
-    (``sensors``: with the Sensors FMU, :mod:`cosim.hopper.sensors`)."""
+    (``sensors``: with the Sensors FMU, :mod:`cosim.hopper.sensors`; ``fmi_version``: of our Python FMUs)."""
     keys = list(grid)
     combinations = list(itertools.product(*(grid[k] for k in keys))) if keys else [()]
     seed_list = seeds if seeds else [None]
@@ -70,7 +71,8 @@ def grid_study(scenario: str, controller: str, grid: dict[str, list], seeds: lis
                 sets = list(assignments) + [f"{k}={v}" for k, v in zip(keys, values)]
                 if seed is not None:
                     sets.append(f"ground.terrain_seed={seed}")
-                tasks.append(CosimTask(scenario, controller, h, coupling, tuple(sets), None, False, (values, seed, h), sensors))
+                tasks.append(CosimTask(scenario, controller, h, coupling, tuple(sets), None, False, (values, seed, h), sensors,
+                                       fmi_version=fmi_version))
     outcomes = executor.map(run_cosim_task, tasks)
     rows = []
     for outcome in outcomes:

@@ -58,8 +58,9 @@ def _result_of(trajectory: dict) -> SimulationResult:
 
 
 def sensitivity_study(scenario: str, controller: str, step_sizes: list[float], executor, coupling: str = "gauss-seidel",
-                      assignments: tuple[str, ...] = (), sensors: bool = False) -> dict:
-    """Co-simulate ``scenario`` at every step and compare with the reference.
+                      assignments: tuple[str, ...] = (), sensors: bool = False, fmi_version: str = "2") -> dict:
+    """Co-simulate ``scenario`` at every step and compare with the reference (``fmi_version``:
+    of our Python FMUs).
 
     Returns
     -------
@@ -86,7 +87,8 @@ def sensitivity_study(scenario: str, controller: str, step_sizes: list[float], e
         references[h] = (result, compute_metrics(result, case.nominal, case.plant.motor_torque_limit))
     passive_case = reference_case(scenario, "passive", [a for a in reference_assignments if not a.startswith("controller.")])
     passive = compute_metrics(simulate_reference(passive_case.plant, passive_case.schedule, None, stop), passive_case.nominal)
-    tasks = [CosimTask(scenario, controller, h, coupling, tuple(assignments), None, True, (), sensors) for h in steps]
+    tasks = [CosimTask(scenario, controller, h, coupling, tuple(assignments), None, True, (), sensors, fmi_version=fmi_version)
+             for h in steps]
     outcomes = executor.map(run_cosim_task, tasks)
     amplitude = case.nominal.initial_body_height - case.nominal.minimum_body_height
     rows = []

@@ -27,7 +27,8 @@ class CosimTask:
     """One co-simulation run of a sweep (picklable, so it can go to any worker).
 
     ``sensors`` puts the Sensors FMU in (``--sensors``); ``fmus`` swaps components for FMUs
-    shipped with the bundle, as ``(instance, file name in the bundle)``.
+    shipped with the bundle, as ``(instance, file name in the bundle)``; ``fmi_version`` is the
+    version of our Python FMUs (``--fmi-version``).
     """
 
     scenario: str
@@ -40,6 +41,7 @@ class CosimTask:
     label: tuple = ()
     sensors: bool = False
     fmus: tuple[tuple[str, str], ...] = ()
+    fmi_version: str = "2"
 
 
 @dataclass
@@ -57,7 +59,8 @@ def task_system(task: CosimTask, fmu_folder: Path | None):
     """The system ``task`` runs, its FMUs taken from ``fmu_folder`` (no build, no shared directory)."""
     swaps = [f"{instance}={Path(fmu_folder) / name}" for instance, name in task.fmus]
     system = prepare_system(task.scenario, task.controller, step_size=task.step_size, stop_time=task.stop_time,
-                            coupling=task.coupling, assignments=list(task.assignments), fmu_overrides=swaps, sensors=task.sensors)
+                            coupling=task.coupling, assignments=list(task.assignments), fmu_overrides=swaps, sensors=task.sensors,
+                            fmi_version=task.fmi_version)
     for component in system.components:
         if component.fmu.startswith("builtin:"):
             system = system.with_fmu(component.name, str(Path(fmu_folder) / f"{component.fmu[8:]}.fmu"))

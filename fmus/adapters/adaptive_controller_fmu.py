@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import math
 
-from pythonfmu import DefaultExperiment
-
 from controller import AdaptiveControllerParameters, AdaptiveForceController, AdaptiveMemory, AdaptiveOutput, PredictiveMemory
 
 try:
@@ -71,7 +69,7 @@ class AdaptiveController(PredictiveController):
     """Adaptive force controller: the predictive law on online estimates of mass, offset, inertia and contact."""
 
     description = "Predictive force controller that estimates the robot it runs on: mass, force offset, inertia, contact"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
+    default_experiment = support.Experiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
     LAW, LAW_PARAMETERS, OUTPUT = AdaptiveForceController, AdaptiveControllerParameters, AdaptiveOutput
     PARAMETER_TABLE, VARIABLE_TABLE = PARAMETERS, VARIABLES
 

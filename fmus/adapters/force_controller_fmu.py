@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import math
 
-from pythonfmu import DefaultExperiment, Fmi2Slave
-
 from controller import ControlOutput, ForceControllerParameters
 from controller import ForceController as ControlLaw
 
@@ -40,12 +38,12 @@ DIRECT_FEEDTHROUGH = True
 _INPUT_NAMES = tuple(var.name for var in INPUTS)
 
 
-class ForceController(support.FastAccess, Fmi2Slave):
+class ForceController(support.FastAccess):
     """Force controller of Koepl (2009): spring compensation, force PD in stance, retract PD in flight."""
 
     author = "hopper-cosim"
     description = "Force controller tracking the ideal passive hopper's toe-force profile (Koepl 2009)"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
+    default_experiment = support.Experiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -57,7 +55,7 @@ class ForceController(support.FastAccess, Fmi2Slave):
             "desired_force": lambda: self._output().desired_force,
             "mode": lambda: self._output().mode,
         }
-        support.register_table(self, VARIABLES, getters)
+        support.register_table(self, VARIABLES, getters, clock=lambda: self._time)
         self.index_variables(self._output, ControlOutput._fields)
 
     def _output(self) -> ControlOutput:

@@ -8,8 +8,6 @@ output is read (idempotent for the same inputs), so no sample of the contact sta
 
 from __future__ import annotations
 
-from pythonfmu import DefaultExperiment, Fmi2Slave
-
 from ground import SCENARIO_NAMES, GroundModel, random_terrain, scenario
 
 try:
@@ -80,12 +78,12 @@ def schedule_from(values: dict):
     raise ValueError(f"scenario = {name!r} is not one of {', '.join(SCENARIO_NAMES)}")
 
 
-class Ground(support.FastAccess, Fmi2Slave):
+class Ground(support.FastAccess):
     """Ground surface height and compliance, switched by liftoffs or by time."""
 
     author = "hopper-cosim"
     description = "Ground under the hopper: height and compliance, disturbance schedules, random terrain"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
+    default_experiment = support.Experiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -97,7 +95,7 @@ class Ground(support.FastAccess, Fmi2Slave):
             "ground_compliance": lambda: self._output_row()[1],
             "liftoff_count": lambda: self._output_row()[2],
         }
-        support.register_table(self, VARIABLES, getters)
+        support.register_table(self, VARIABLES, getters, clock=lambda: self._time)
         self.index_variables(self._output_row, [var.name for var in OUTPUTS])
 
     def _output_row(self) -> tuple:

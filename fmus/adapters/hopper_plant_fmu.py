@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import math
 
-from pythonfmu import DefaultExperiment, Fmi2Slave
-
 from plant import HopperPlant as PlantModel
 from plant import PlantOutputs, PlantParameters, PlantState
 
@@ -81,12 +79,12 @@ _ROW_NAMES = PlantOutputs._fields + _EVENT_FIELDS
 assert sorted(_ROW_NAMES) == sorted(var.name for var in OUTPUTS), "every output comes from the model or the events"
 
 
-class HopperPlant(support.FastAccess, Fmi2Slave):
+class HopperPlant(support.FastAccess):
     """Series-elastic hopper mechanics, exact for inputs held over each communication step."""
 
     author = "hopper-cosim"
     description = "Vertical series-elastic hopper (Koepl 2009): body, leg spring, geared motor; exact event-locating stepper"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
+    default_experiment = support.Experiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -98,7 +96,7 @@ class HopperPlant(support.FastAccess, Fmi2Slave):
         self._events["last_apex_height"] = PlantParameters().initial_body_height
         self._row = None
         getters = {var.name: self._output_getter(var.name) for var in OUTPUTS}
-        support.register_table(self, VARIABLES, getters)
+        support.register_table(self, VARIABLES, getters, clock=lambda: self._model.state.time)
         self.index_variables(self._output_row, _ROW_NAMES)
 
     def _output_getter(self, name: str):

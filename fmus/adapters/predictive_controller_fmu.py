@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import math
 
-from pythonfmu import DefaultExperiment, Fmi2Slave
-
 from controller import PredictiveControllerParameters, PredictiveForceController, PredictiveMemory, PredictiveOutput
 
 try:
@@ -57,7 +55,7 @@ DIRECT_FEEDTHROUGH = True
 _INPUT_NAMES = tuple(var.name for var in INPUTS)
 
 
-class PredictiveController(support.FastAccess, Fmi2Slave):
+class PredictiveController(support.FastAccess):
     """Predictive sampled force controller: hold prediction, braking-aware force loop, dead-reckoned CoM loop.
 
     A law with the same calling sequence (``evaluate``, ``advance``, ``memory``, ``restore``) is
@@ -66,7 +64,7 @@ class PredictiveController(support.FastAccess, Fmi2Slave):
 
     author = "hopper-cosim"
     description = "Force controller designed for the sample-and-hold: it predicts the held torque's effect over the step"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
+    default_experiment = support.Experiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
     LAW, LAW_PARAMETERS, OUTPUT = PredictiveForceController, PredictiveControllerParameters, PredictiveOutput
     PARAMETER_TABLE, VARIABLE_TABLE = PARAMETERS, VARIABLES
 
@@ -76,7 +74,7 @@ class PredictiveController(support.FastAccess, Fmi2Slave):
         self._time = 0.0
         self._memo_key = self._memo = None
         getters = {name: (lambda index=index: self._output()[index]) for index, name in enumerate(self.OUTPUT._fields)}
-        support.register_table(self, self.VARIABLE_TABLE, getters)
+        support.register_table(self, self.VARIABLE_TABLE, getters, clock=lambda: self._time)
         self.index_variables(self._output, self.OUTPUT._fields)
 
     def _parameters(self) -> PredictiveControllerParameters:

@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import math
 
-from pythonfmu import DefaultExperiment, Fmi2Slave
-
 from plant.sensors import CHANNELS, ChannelErrors, SensorParameters
 from plant.sensors import Sensors as SensorModel
 
@@ -71,12 +69,12 @@ def sensor_parameters(values: dict) -> SensorParameters:
     return SensorParameters(channels, int(values["seed"]), int(values["encoder_counts"]), bool(values["rates_from_positions"]))
 
 
-class Sensors(support.FastAccess, Fmi2Slave):
+class Sensors(support.FastAccess):
     """The robot's sensors: offset, gain error, seeded white noise, quantization and delay per channel."""
 
     author = "hopper-cosim"
     description = "Sensors between the hopper's measurement outputs and a controller: offset, gain, noise, quantization, delay"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
+    default_experiment = support.Experiment(start_time=0.0, stop_time=1.0989935, step_size=1e-3)
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -85,7 +83,7 @@ class Sensors(support.FastAccess, Fmi2Slave):
         self._held: tuple | None = None  # what the outputs show once the first step is made
         self._preview_key = self._preview = None
         getters = {name: (lambda index=index: self._row()[index]) for index, name in enumerate(_ROW)}
-        support.register_table(self, VARIABLES, getters)
+        support.register_table(self, VARIABLES, getters, clock=lambda: self._time)
         self.index_variables(self._row, _ROW)
 
     def _inputs(self) -> tuple[float, float, float, float]:

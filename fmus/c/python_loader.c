@@ -1,11 +1,12 @@
 /*
  * The binary of this project's Python FMUs: it brings in the CPython the FMU was built with,
- * then forwards every FMI 2.0 call to pythonfmu's own library.
+ * then forwards every FMI call to pythonfmu's (or pythonfmu3's) own library. This file is the
+ * part both FMI versions share; python_loader_fmi2.c and python_loader_fmi3.c are the APIs.
  *
  * pythonfmu's library calls into Python but does not link libpython. Inside a Python process
  * (fmpy, our master) the interpreter is there; in a native host (the ecos command line, the FMU
  * Compliance Checker, OMSimulator) loading it fails on an undefined Python symbol. So at the
- * first fmi2Instantiate of a process this library:
+ * first instantiation (fmi2Instantiate, fmi3InstantiateCoSimulation) of a process this library:
  *
  *   1. uses the interpreter already in the process, if there is one (a Python host, or another
  *      of our FMUs that brought one in);
@@ -21,14 +22,14 @@
  *   3. loads pythonfmu's library (binaries/<platform>/pythonfmu/<model>.so) and resolves its
  *      FMI functions.
  *
- * Every failure is logged through the host's logger with the reason and what to set, and
- * fmi2Instantiate returns NULL. The interpreter this library starts is never finalized: at
+ * Every failure is logged through the host's logger with the reason and what to set, and the
+ * instantiation returns NULL. The interpreter this library starts is never finalized: at
  * process exit the system reclaims it. (pythonfmu finalizes an interpreter it started itself
  * from an exit-time destructor that can read freed memory; it never starts one here, since
  * one is always running when its library loads.)
  *
- * Compiled by fmus/packaging/python_fmu.py with MODEL_IDENTIFIER defined; links libdl and
- * libpthread only.
+ * Compiled by fmus/packaging/python_host.py with one API file, once per FMI version; links
+ * libdl and libpthread only.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -39,16 +40,8 @@
 #include <string.h>
 #include <wchar.h>
 
-#include "fmi2Functions.h"
+#include "python_loader.h"
 
-#ifndef MODEL_IDENTIFIER
-#error "compile with -DMODEL_IDENTIFIER=name"
-#endif
-#define STRINGIFY_(x) #x
-#define STRINGIFY(x) STRINGIFY_(x)
-#define MODEL STRINGIFY(MODEL_IDENTIFIER)
-
-#define TEXT 4096
 
 /* ---- what the build recorded (resources/python-host.txt, key=value lines) ----------------- */
 typedef struct {
@@ -74,60 +67,6 @@ typedef struct {
     void (*GILStateRelease)(int);
     void *(*SaveThread)(void);
 } Python;
-
-/* ---- pythonfmu's FMI functions, resolved from its library ---------------------------------- */
-static struct {
-    fmi2InstantiateTYPE *Instantiate;
-    fmi2FreeInstanceTYPE *FreeInstance;
-    fmi2SetDebugLoggingTYPE *SetDebugLogging;
-    fmi2SetupExperimentTYPE *SetupExperiment;
-    fmi2EnterInitializationModeTYPE *EnterInitializationMode;
-    fmi2ExitInitializationModeTYPE *ExitInitializationMode;
-    fmi2TerminateTYPE *Terminate;
-    fmi2ResetTYPE *Reset;
-    fmi2GetRealTYPE *GetReal;
-    fmi2GetIntegerTYPE *GetInteger;
-    fmi2GetBooleanTYPE *GetBoolean;
-    fmi2GetStringTYPE *GetString;
-    fmi2SetRealTYPE *SetReal;
-    fmi2SetIntegerTYPE *SetInteger;
-    fmi2SetBooleanTYPE *SetBoolean;
-    fmi2SetStringTYPE *SetString;
-    fmi2GetFMUstateTYPE *GetFMUstate;
-    fmi2SetFMUstateTYPE *SetFMUstate;
-    fmi2FreeFMUstateTYPE *FreeFMUstate;
-    fmi2SerializedFMUstateSizeTYPE *SerializedFMUstateSize;
-    fmi2SerializeFMUstateTYPE *SerializeFMUstate;
-    fmi2DeSerializeFMUstateTYPE *DeSerializeFMUstate;
-    fmi2GetDirectionalDerivativeTYPE *GetDirectionalDerivative;
-    fmi2SetRealInputDerivativesTYPE *SetRealInputDerivatives;
-    fmi2GetRealOutputDerivativesTYPE *GetRealOutputDerivatives;
-    fmi2DoStepTYPE *DoStep;
-    fmi2CancelStepTYPE *CancelStep;
-    fmi2GetStatusTYPE *GetStatus;
-    fmi2GetRealStatusTYPE *GetRealStatus;
-    fmi2GetIntegerStatusTYPE *GetIntegerStatus;
-    fmi2GetBooleanStatusTYPE *GetBooleanStatus;
-    fmi2GetStringStatusTYPE *GetStringStatus;
-} forward;
-
-static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
-static int ready = 0; /* pythonfmu's library is loaded and its functions resolved */
-
-/* ---- messages through the host's logger (stderr when it gives none) ------------------------ */
-static void say(const fmi2CallbackFunctions *callbacks, fmi2String instance, const char *format, ...) {
-    char message[3 * TEXT];
-    va_list arguments;
-    va_start(arguments, format);
-    vsnprintf(message, sizeof message, format, arguments);
-    va_end(arguments);
-    if (callbacks && callbacks->logger) {
-        /* The logger takes a printf format: the message goes in as an argument, never as one. */
-        callbacks->logger(callbacks->componentEnvironment, instance ? instance : MODEL, fmi2Error, "logError", "%s", message);
-    } else {
-        fprintf(stderr, "%s: %s\n", instance ? instance : MODEL, message);
-    }
-}
 
 /* A file: URI (file:///a/b, file:/a/b, file://localhost/a/b) as a path, %XX decoded. */
 static int uri_to_path(const char *uri, char *path, size_t size) {
@@ -301,103 +240,58 @@ static int ensure_python(const Recorded *recorded, char *why, size_t size) {
     return prepared;
 }
 
-/* pythonfmu's library beside this one (pythonfmu/<model>.so); 0, or -1 with the reason. */
-static int load_pythonfmu(char *why, size_t size) {
-    Dl_info self;
-    if (!dladdr((void *)&load_pythonfmu, &self) || !self.dli_fname) {
+/* This library's own path, or "" when the system cannot tell. */
+static const char *own_path(void) {
+    static Dl_info self;
+    return dladdr((void *)&own_path, &self) && self.dli_fname ? self.dli_fname : "";
+}
+
+const char *loader_model(void) {
+    static char model[256];
+    if (!model[0]) {
+        const char *path = own_path(), *slash = strrchr(path, '/');
+        snprintf(model, sizeof model, "%s", slash ? slash + 1 : path);
+        char *dot = strrchr(model, '.');
+        if (dot && dot != model) *dot = 0;
+        if (!model[0]) snprintf(model, sizeof model, "%s", "(unknown model)");
+    }
+    return model;
+}
+
+/* pythonfmu's library beside this one (pythonfmu/<model>.so); its handle, or NULL with the reason. */
+static void *load_pythonfmu(char *why, size_t size) {
+    const char *self = own_path();
+    if (!*self) {
         snprintf(why, size, "cannot tell where this FMU's binary is");
-        return -1;
+        return NULL;
     }
     char path[TEXT];
-    snprintf(path, sizeof path, "%s", self.dli_fname);
+    snprintf(path, sizeof path, "%s", self);
     char *slash = strrchr(path, '/');
     if (slash) *slash = 0;
     else snprintf(path, sizeof path, ".");
-    strncat(path, "/pythonfmu/" MODEL ".so", sizeof path - strlen(path) - 1);
+    size_t used = strlen(path);
+    snprintf(path + used, sizeof path - used, "/pythonfmu/%s.so", loader_model());
     void *library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!library) {
-        snprintf(why, size, "cannot load pythonfmu's library: %s", dlerror());
-        return -1;
-    }
-#define RESOLVE(field) if (!(*(void **)&forward.field = dlsym(library, "fmi2" #field))) { \
-        snprintf(why, size, "pythonfmu's library %s has no fmi2" #field, path); return -1; }
-    RESOLVE(Instantiate) RESOLVE(FreeInstance) RESOLVE(SetDebugLogging) RESOLVE(SetupExperiment)
-    RESOLVE(EnterInitializationMode) RESOLVE(ExitInitializationMode) RESOLVE(Terminate) RESOLVE(Reset)
-    RESOLVE(GetReal) RESOLVE(GetInteger) RESOLVE(GetBoolean) RESOLVE(GetString)
-    RESOLVE(SetReal) RESOLVE(SetInteger) RESOLVE(SetBoolean) RESOLVE(SetString)
-    RESOLVE(GetFMUstate) RESOLVE(SetFMUstate) RESOLVE(FreeFMUstate) RESOLVE(SerializedFMUstateSize)
-    RESOLVE(SerializeFMUstate) RESOLVE(DeSerializeFMUstate) RESOLVE(GetDirectionalDerivative)
-    RESOLVE(SetRealInputDerivatives) RESOLVE(GetRealOutputDerivatives) RESOLVE(DoStep) RESOLVE(CancelStep)
-    RESOLVE(GetStatus) RESOLVE(GetRealStatus) RESOLVE(GetIntegerStatus) RESOLVE(GetBooleanStatus) RESOLVE(GetStringStatus)
-#undef RESOLVE
-    return 0;
+    if (!library) snprintf(why, size, "cannot load pythonfmu's library: %s", dlerror());
+    return library;
 }
 
-/* ---- the FMI 2.0 API ------------------------------------------------------------------------ */
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char *fmi2GetVersion(void) { return fmi2Version; }
+static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
+static void *pythonfmu_library = NULL;
 
-fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID, fmi2String fmuResourceLocation,
-                              const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean loggingOn) {
-    char why[3 * TEXT] = "";
+void *loader_bring_in(const char *resource_location, char *why, size_t size) {
     pthread_mutex_lock(&lock);
-    if (!ready) {
+    if (!pythonfmu_library) {
         char resources[TEXT];
         Recorded recorded;
-        if (!fmuResourceLocation || uri_to_path(fmuResourceLocation, resources, sizeof resources) != 0) {
-            snprintf(why, sizeof why, "the resource location %s is not a file: URI", fmuResourceLocation ? fmuResourceLocation : "(none)");
-        } else if (read_recorded(resources, &recorded, why, sizeof why) == 0 && ensure_python(&recorded, why, sizeof why) == 0
-                   && load_pythonfmu(why, sizeof why) == 0) {
-            ready = 1;
+        if (!resource_location || uri_to_path(resource_location, resources, sizeof resources) != 0) {
+            snprintf(why, size, "the resource location %s is not a file: URI", resource_location ? resource_location : "(none)");
+        } else if (read_recorded(resources, &recorded, why, size) == 0 && ensure_python(&recorded, why, size) == 0) {
+            pythonfmu_library = load_pythonfmu(why, size);
         }
     }
+    void *library = pythonfmu_library;
     pthread_mutex_unlock(&lock);
-    if (!ready) {
-        say(functions, instanceName, "%s", why);
-        return NULL;
-    }
-    return forward.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible, loggingOn);
+    return library;
 }
-
-/* Every other function goes straight to pythonfmu's; before a successful fmi2Instantiate there
- * is no instance to call them on. */
-#define FORWARD(name, parameters, arguments) \
-    fmi2Status fmi2##name parameters { return ready ? forward.name arguments : fmi2Error; }
-
-void fmi2FreeInstance(fmi2Component c) { if (ready && c) forward.FreeInstance(c); }
-FORWARD(SetDebugLogging, (fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String categories[]), (c, loggingOn, n, categories))
-FORWARD(SetupExperiment, (fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance, fmi2Real startTime,
-                          fmi2Boolean stopTimeDefined, fmi2Real stopTime), (c, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime))
-FORWARD(EnterInitializationMode, (fmi2Component c), (c))
-FORWARD(ExitInitializationMode, (fmi2Component c), (c))
-FORWARD(Terminate, (fmi2Component c), (c))
-FORWARD(Reset, (fmi2Component c), (c))
-FORWARD(GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real value[]), (c, vr, n, value))
-FORWARD(GetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer value[]), (c, vr, n, value))
-FORWARD(GetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean value[]), (c, vr, n, value))
-FORWARD(GetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String value[]), (c, vr, n, value))
-FORWARD(SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]), (c, vr, n, value))
-FORWARD(SetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer value[]), (c, vr, n, value))
-FORWARD(SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean value[]), (c, vr, n, value))
-FORWARD(SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String value[]), (c, vr, n, value))
-FORWARD(GetFMUstate, (fmi2Component c, fmi2FMUstate *state), (c, state))
-FORWARD(SetFMUstate, (fmi2Component c, fmi2FMUstate state), (c, state))
-FORWARD(FreeFMUstate, (fmi2Component c, fmi2FMUstate *state), (c, state))
-FORWARD(SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate state, size_t *size), (c, state, size))
-FORWARD(SerializeFMUstate, (fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size), (c, state, bytes, size))
-FORWARD(DeSerializeFMUstate, (fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state), (c, bytes, size, state))
-FORWARD(GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference unknown[], size_t nUnknown,
-                                   const fmi2ValueReference known[], size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[]),
-        (c, unknown, nUnknown, known, nKnown, dvKnown, dvUnknown))
-FORWARD(SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[],
-                                  const fmi2Real value[]), (c, vr, n, order, value))
-FORWARD(GetRealOutputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[],
-                                   fmi2Real value[]), (c, vr, n, order, value))
-FORWARD(DoStep, (fmi2Component c, fmi2Real time, fmi2Real step, fmi2Boolean noSetFMUStatePriorToCurrentPoint),
-        (c, time, step, noSetFMUStatePriorToCurrentPoint))
-FORWARD(CancelStep, (fmi2Component c), (c))
-FORWARD(GetStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Status *value), (c, s, value))
-FORWARD(GetRealStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Real *value), (c, s, value))
-FORWARD(GetIntegerStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Integer *value), (c, s, value))
-FORWARD(GetBooleanStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value), (c, s, value))
-FORWARD(GetStringStatus, (fmi2Component c, const fmi2StatusKind s, fmi2String *value), (c, s, value))

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fmus.packaging.specs import FMUS, FmuSpec, fmu_cache_dir, is_fresh, source_digest
+from fmus.packaging.specs import FMI_VERSIONS, FMUS, FmuSpec, fmu_cache_dir, fmu_set, is_fresh, source_digest
 
-__all__ = ["FMUS", "FmuSpec", "build_fmu", "build_fmus", "fmu_cache_dir", "is_fresh", "source_digest"]
+__all__ = ["FMUS", "FMI_VERSIONS", "FmuSpec", "build_fmu", "build_fmus", "fmu_cache_dir", "fmu_set", "is_fresh", "source_digest"]
 
 
 def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
@@ -31,8 +31,8 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
     return build_python_fmu(spec, out_dir)
 
 
-def build_fmus(out_dir: Path | None = None, only_stale: bool = False) -> list[Path]:
-    """Build all FMUs into ``out_dir`` (default :func:`fmu_cache_dir`).
+def build_fmus(out_dir: Path | None = None, only_stale: bool = False, fmi_version: str = "2") -> list[Path]:
+    """Build the FMUs of one ``--fmi-version`` into ``out_dir`` (default :func:`fmu_cache_dir`).
 
     Parameters
     ----------
@@ -40,10 +40,13 @@ def build_fmus(out_dir: Path | None = None, only_stale: bool = False) -> list[Pa
         Destination folder.
     only_stale : bool
         Skip FMUs that are already built from the current sources.
+    fmi_version : str
+        "2", "3" or "all" (:func:`fmu_set`): the version of the Python FMUs; the C controller
+        is built in both versions either way.
     """
     out_dir = Path(out_dir) if out_dir is not None else fmu_cache_dir()
     paths = []
-    for spec in FMUS:
+    for spec in fmu_set(fmi_version):
         target = out_dir / f"{spec.model_name}.fmu"
         if only_stale and is_fresh(target, spec):
             paths.append(target)

@@ -1,16 +1,19 @@
-"""Complete pythonfmu's FMI 2 model descriptions at build time, instead of switching validation off.
+"""Complete pythonfmu's FMI 2 and pythonfmu3's FMI 3 model descriptions at build time, instead
+of switching validation off.
 
 - ``UnitDefinitions`` and a ``unit`` on every Real, read from the unit at the end of the
   variable's description ("Toe force [N]");
 - ``ModelStructure``: ``Outputs`` with their real input dependencies (none for the plant, all
-  inputs for the ground and the controller) and ``InitialUnknowns`` for every output.
+  inputs for the ground and the controller) and ``InitialUnknowns`` for every output;
+- in FMI 3, display units too (degrees and revolutions per minute for the motor's angle and
+  speed), and the same structure by value reference.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
-__all__ = ["complete_model_description"]
+__all__ = ["complete_model_description", "complete_fmi3_model_description"]
 
 
 def _unit(description: str) -> str | None:
@@ -80,5 +83,67 @@ def complete_model_description(xml: bytes, direct_feedthrough: bool, starts: dic
         ET.SubElement(outputs_node, "Unknown", index=str(output), dependencies=dependencies, dependenciesKind=kinds)
         # Without a dependencies attribute an initial unknown may depend on every known.
         ET.SubElement(initial_node, "Unknown", index=str(output))
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
+def complete_fmi3_model_description(xml: bytes, direct_feedthrough: bool, starts: dict | None = None) -> bytes:
+    """:func:`complete_model_description` for pythonfmu3's FMI 3.0 descriptions.
+
+    Float64 variables get their unit (and a display unit where :data:`~fmus.packaging.units.DISPLAY_UNITS`
+    has one) and every digit of their start; ``ModelStructure`` lists each output with its
+    dependencies on the inputs by value reference (none for the plant) and as an initial unknown.
+
+    Raises
+    ------
+    ValueError
+        If a Float64 variable's description names a unit that :mod:`fmus.packaging.units` does not define.
+    """
+    from fmus.packaging.units import BASE_UNITS, DISPLAY_UNITS
+
+    root = ET.fromstring(xml)
+    variables = list(root.find("ModelVariables"))
+    used: list[str] = []
+    for variable in variables:
+        if variable.tag != "Float64":
+            continue
+        name = variable.get("name")
+        if starts and variable.get("start") is not None and name in starts:
+            variable.set("start", repr(float(starts[name])))
+        unit = _unit(variable.get("description", ""))
+        if unit is None:
+            continue
+        if unit not in BASE_UNITS:
+            raise ValueError(f"variable {name!r}: unit {unit!r} has no definition in fmus/packaging/units.py")
+        variable.set("unit", unit)
+        if unit in DISPLAY_UNITS:
+            variable.set("displayUnit", DISPLAY_UNITS[unit][0])
+        if unit not in used:
+            used.append(unit)
+
+    for old in root.findall("UnitDefinitions"):
+        root.remove(old)
+    definitions = ET.Element("UnitDefinitions")
+    for unit in used:
+        element = ET.SubElement(definitions, "Unit", name=unit)
+        ET.SubElement(element, "BaseUnit", {key: str(value) for key, value in BASE_UNITS[unit].items()})
+        if unit in DISPLAY_UNITS:
+            shown, factor = DISPLAY_UNITS[unit]
+            ET.SubElement(element, "DisplayUnit", name=shown, factor=repr(factor))
+    # UnitDefinitions come right after the interface elements in the FMI 3.0 schema.
+    children = list(root)
+    position = max(i for i, child in enumerate(children) if child.tag in ("ModelExchange", "CoSimulation", "ScheduledExecution")) + 1
+    root.insert(position, definitions)
+
+    structure = root.find("ModelStructure")
+    for child in list(structure):
+        structure.remove(child)
+    inputs = [v.get("valueReference") for v in variables if v.get("causality") == "input"]
+    outputs = [v.get("valueReference") for v in variables if v.get("causality") == "output"]
+    dependencies = {"dependencies": " ".join(inputs), "dependenciesKind": " ".join("dependent" for _ in inputs)}
+    for output in outputs:
+        ET.SubElement(structure, "Output", valueReference=output, **(dependencies if direct_feedthrough else {"dependencies": ""}))
+    for output in outputs:
+        ET.SubElement(structure, "InitialUnknown", valueReference=output)
     ET.indent(root)
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")

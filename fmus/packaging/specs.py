@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import hashlib
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from toolchain.cache import cache_dir as fmu_cache_dir
 
-__all__ = ["FmuSpec", "FMUS", "ROOT", "FMUS_DIR", "ADAPTERS_DIR", "C_DIR", "DIGEST_ENTRY", "c_sources",
-           "fmu_cache_dir", "source_digest", "is_fresh"]
+__all__ = ["FmuSpec", "FMUS", "FMI_VERSIONS", "fmu_set", "ROOT", "FMUS_DIR", "ADAPTERS_DIR", "C_DIR", "DIGEST_ENTRY",
+           "c_sources", "fmu_cache_dir", "source_digest", "is_fresh"]
 
 PACKAGING_DIR = Path(__file__).resolve().parent
 FMUS_DIR = PACKAGING_DIR.parent
@@ -47,6 +47,20 @@ class FmuSpec:
     """Python packages the FMU imports besides what it carries (found where the build found them)."""
     helpers: tuple[str, ...] = ()
     """Other adapter modules the adapter builds on (packed beside it)."""
+    fmi_version: int = 2
+    """The FMI version of a Python FMU (pythonfmu for 2, pythonfmu3 for 3); the C kinds say theirs."""
+    adapter: str = ""
+    """The adapter class in :attr:`module` (default: the model name)."""
+
+    @property
+    def adapter_class(self) -> str:
+        """The name of the adapter class the FMU's class derives from."""
+        return self.adapter or self.model_name
+
+    @property
+    def binding(self) -> str:
+        """The adapters' module for this FMI version (``hopper_fmi2`` or ``hopper_fmi3``)."""
+        return f"hopper_fmi{self.fmi_version}"
 
     @property
     def script(self) -> Path:
@@ -60,30 +74,56 @@ class FmuSpec:
         if self.kind in ("c", "c3"):
             return files + c_sources()
         package = ROOT / self.package
-        files += [self.script, *(ADAPTERS_DIR / f"{name}.py" for name in self.helpers)]
-        files += [PACKAGING_DIR / "python_fmu.py", PACKAGING_DIR / "python_host.py", C_DIR / "python_loader.c"]
+        files += [self.script, ADAPTERS_DIR / f"{self.binding}.py", *(ADAPTERS_DIR / f"{name}.py" for name in self.helpers)]
+        files += [PACKAGING_DIR / "python_fmu.py", PACKAGING_DIR / "python_host.py", PACKAGING_DIR / "fmi3_header.py",
+                  C_DIR / "python_loader.c", C_DIR / "python_loader.h", C_DIR / f"python_loader_fmi{self.fmi_version}.c"]
         files += sorted(p for p in package.rglob("*.py") if "__pycache__" not in p.parts)
         return files
 
 
-FMUS = (
+_PYTHON_FMUS = (
     FmuSpec("HopperPlant", "hopper_plant_fmu", "plant"),
     FmuSpec("Ground", "ground_fmu", "ground", needs=("numpy",)),  # numpy for the random terrain only
     FmuSpec("ForceController", "force_controller_fmu", "controller"),
     FmuSpec("PredictiveController", "predictive_controller_fmu", "controller"),
     FmuSpec("Sensors", "sensors_fmu", "plant"),
     FmuSpec("AdaptiveController", "adaptive_controller_fmu", "controller", helpers=("predictive_controller_fmu",)),
-    FmuSpec("ForceControllerC", "force_controller_fmu", "controller", kind="c"),
-    FmuSpec("ForceControllerC3", "force_controller_fmu", "controller", kind="c3"),
 )
+_C_FMUS = (
+    FmuSpec("ForceControllerC", "force_controller_fmu", "controller", kind="c"),
+    FmuSpec("ForceControllerC3", "force_controller_fmu", "controller", kind="c3", fmi_version=3),
+)
+# The Python FMUs again as FMI 3.0 (pythonfmu3): the same adapters, a "3" after the model name.
+_PYTHON_FMI3_FMUS = tuple(replace(spec, model_name=f"{spec.model_name}3", fmi_version=3, adapter=spec.model_name)
+                          for spec in _PYTHON_FMUS)
+FMUS = _PYTHON_FMUS + _C_FMUS + _PYTHON_FMI3_FMUS
+"""Every FMU this project builds."""
+
+FMI_VERSIONS = ("2", "3", "all")
+"""What ``--fmi-version`` takes: the version of the Python FMUs (the C controller is built in both)."""
+
+
+def fmu_set(fmi_version: str = "2") -> tuple[FmuSpec, ...]:
+    """The FMUs of one ``--fmi-version``: the Python FMUs in that FMI version and both C
+    controllers ("all": every FMU)."""
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"FMI version {fmi_version!r}: expected one of {', '.join(FMI_VERSIONS)}")
+    if fmi_version == "all":
+        return FMUS
+    return (_PYTHON_FMUS if fmi_version == "2" else _PYTHON_FMI3_FMUS) + _C_FMUS
 
 
 def source_digest(spec: FmuSpec) -> str:
-    """SHA-256 over the sources of one FMU, the pythonfmu version and, for a Python FMU, the
+    """SHA-256 over the sources of one FMU, the pythonfmu version (and pythonfmu3's for an FMI 3
+    Python FMU) and, for a Python FMU, the
     record of the Python it is built for (another Python makes another FMU)."""
     import pythonfmu
 
     digest = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
+    if spec.kind == "python" and spec.fmi_version == 3:
+        import pythonfmu3
+
+        digest.update(f"pythonfmu3 {pythonfmu3.__version__}\n".encode())
     if spec.kind == "python":
         from fmus.packaging.python_host import host_record
 

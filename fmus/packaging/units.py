@@ -6,7 +6,7 @@ base units (and rad, which FMI 2 lists as a base unit), as FMI 2.0 ``<BaseUnit>`
 
 from __future__ import annotations
 
-__all__ = ["BASE_UNITS"]
+__all__ = ["BASE_UNITS", "DISPLAY_UNITS"]
 
 BASE_UNITS: dict[str, dict[str, int]] = {
     "1": {},
@@ -28,4 +28,11 @@ BASE_UNITS: dict[str, dict[str, int]] = {
     "W": {"kg": 1, "m": 2, "s": -3},
     "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+}
+
+# Display units of the FMI 3 descriptions, by unit: (name, factor), the displayed value being
+# factor * value. A motor's angle reads in degrees and its speed in revolutions per minute.
+DISPLAY_UNITS: dict[str, tuple[str, float]] = {
+    "rad": ("deg", 180.0 / 3.141592653589793),
+    "rad/s": ("rpm", 60.0 / (2.0 * 3.141592653589793)),
 }

@@ -133,3 +133,19 @@ def test_the_container_documents_its_fixed_step_and_fmpy_holds_its_outputs_at_a_
     pairs = len(heights) // 2
     assert np.array_equal(heights[0:2 * pairs:2], heights[1:2 * pairs:2])  # held over the half step the container did not take
     assert np.all(heights[1:2 * pairs - 1:2] != heights[2:2 * pairs:2])  # and a new value at each whole step
+
+
+def test_the_fmi3_set_exports_as_an_fmi3_container_with_the_fmi2_containers_samples(containers, built_fmus, tmp_path):
+    # An FMI 2 container cannot expose the Booleans of FMI 3 parts; an FMI 3 one carries every
+    # output, and fmpy steps it to the FMI 2 container's numbers, bit for bit.
+    from fmpy import read_model_description, simulate_fmu
+    from fmpy.validation import validate_fmu
+
+    build = next(iter(built_fmus.values())).parent
+    spec = prepare_system("soft", "force", step_size=STEP, coupling="jacobi", fmi_version="3")
+    path, _ = export_fmu(spec, tmp_path / "Hopper3.fmu", build)
+    assert read_model_description(str(path)).fmiVersion == "3.0" and validate_fmu(str(path)) == []
+    three, two = simulate_fmu(str(path), output_interval=STEP), simulate_fmu(str(containers["soft"]), output_interval=STEP)
+    assert set(three.dtype.names) == set(two.dtype.names) and {"plant.in_contact", "plant.spring_bottomed"} <= set(two.dtype.names)
+    for name in two.dtype.names:
+        assert np.array_equal(three[name], two[name]), name

@@ -7,7 +7,6 @@ and gives our Jacobi run's values at every sample to the 6 decimals its CSV prin
 from __future__ import annotations
 
 import csv
-import os
 import shutil
 import stat
 import subprocess
@@ -15,14 +14,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support.native import PYTHON_FMUS, bare_environment
+from support.native import FMUCHECK_BUILD, FMUCHECK_SCRIPT, PYTHON_FMUS, bare_environment
 
 from cosim.engine.master import Master
 from cosim.hopper.systems import prepare_system
 from cosim.system.ssp import PARAMETER_SET, export_ssp
 
 STEP, STOP = 1e-3, 1.0
-FMUCHECK = Path(__file__).resolve().parents[3] / "shared" / "tools" / "fmucheck" / "build.sh"
 
 
 @pytest.fixture(scope="module")
@@ -124,17 +122,10 @@ def test_an_fmu_after_the_first_finds_its_packages_too(ecos, built_fmus, tmp_pat
 
 
 @pytest.fixture(scope="module")
-def fmucheck(tmp_path_factory) -> Path:
-    if not FMUCHECK.exists():
-        pytest.skip(f"the FMU Compliance Checker's sources are not beside this clone ({FMUCHECK} is absent)")
-    folder = tmp_path_factory.mktemp("fmucheck") / "build"
-    # The system's tools first: fmpy's dependency on pip's cmake 4 puts one first on a
-    # virtualenv's PATH, and cmake 4 does not build the checker's old CMake project.
-    path = os.pathsep.join(["/usr/bin", "/bin", os.environ.get("PATH", "")])
-    done = subprocess.run(["bash", str(FMUCHECK), str(folder)], capture_output=True, text=True, timeout=900,
-                          env={**os.environ, "PATH": path})
-    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    return folder / "install" / "fmuCheck.linux64"
+def fmucheck() -> Path:
+    if not FMUCHECK_SCRIPT.exists():
+        pytest.skip(f"the FMU Compliance Checker's sources are not beside this clone ({FMUCHECK_SCRIPT} is absent)")
+    return FMUCHECK_BUILD.result()  # started when the session was collected (tests/conftest.py)
 
 
 @pytest.mark.parametrize("name", PYTHON_FMUS)

@@ -1,7 +1,7 @@
 """Our Python FMUs in a native host with a bare environment (no LD_PRELOAD, PYTHONPATH,
-PYTHONHOME or virtualenv): a plain C host of ours runs each one's FMI 2 calling sequence and
-gives fmpy's numbers, and every way of lacking the right Python is a logged message and a NULL
-instance, never a crash."""
+PYTHONHOME or virtualenv): plain C hosts of ours run each one's FMI 2 (and, for the FMI 3 set,
+FMI 3) calling sequence and give fmpy's numbers, and every way of lacking the right Python is a
+logged message and a NULL instance, never a crash."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import io
 
 import numpy as np
 import pytest
-from support.native import PYTHON_FMUS, build_host, run_in_host, with_record
+from support.native import PYTHON_FMI3_FMUS, PYTHON_FMUS, build_host, run_in_host, with_record
 
 
 @pytest.fixture(scope="module")
@@ -17,11 +17,16 @@ def host(tmp_path_factory):
     return build_host(tmp_path_factory.mktemp("host"))
 
 
-@pytest.mark.parametrize("name", PYTHON_FMUS)
-def test_each_python_fmu_runs_in_a_plain_c_host_with_fmpys_numbers(host, built_fmus, name, tmp_path):
+@pytest.fixture(scope="module")
+def host3(tmp_path_factory):
+    return build_host(tmp_path_factory.mktemp("host3"), fmi_version=3)
+
+
+@pytest.mark.parametrize("name", PYTHON_FMUS + PYTHON_FMI3_FMUS)
+def test_each_python_fmu_runs_in_a_plain_c_host_with_fmpys_numbers(host, host3, built_fmus, name, tmp_path):
     from fmpy import simulate_fmu
 
-    done, columns = run_in_host(host, built_fmus[name], tmp_path)
+    done, columns = run_in_host(host3 if name in PYTHON_FMI3_FMUS else host, built_fmus[name], tmp_path)
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr
     ours = np.loadtxt(io.StringIO(done.stdout), delimiter=",", ndmin=2)
@@ -75,3 +80,11 @@ def test_a_missing_package_is_a_message_and_no_instance(host, built_fmus, tmp_pa
     fmu = with_record(built_fmus["Ground"], tmp_path / "Needy.fmu", modules="hopper_cosim_no_such_package")
     said = _refused(host, fmu, tmp_path)
     assert "needs the Python package hopper_cosim_no_such_package" in said and "HOPPER_COSIM_PYTHONPATH" in said
+
+
+def test_an_fmi3_fmu_without_its_python_is_a_message_and_no_instance(host3, built_fmus, tmp_path):
+    # The FMI 3 calling sequence takes the loader's failure path as the FMI 2 one does.
+    fmu = with_record(built_fmus["HopperPlant3"], tmp_path / "Old3.fmu", version="3.10")
+    done, _ = run_in_host(host3, fmu, tmp_path)
+    assert done.returncode == 3, (done.returncode, done.stderr)  # fmi3InstantiateCoSimulation returned NULL
+    assert "this FMU was built for CPython 3.10" in done.stderr and "Traceback" not in done.stderr

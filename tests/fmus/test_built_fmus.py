@@ -23,8 +23,8 @@ T = NOMINAL.period
 
 
 def test_every_fmu_passes_fmpy_validation(built_fmus):
-    assert set(built_fmus) == {"HopperPlant", "Ground", "ForceController", "PredictiveController", "Sensors", "AdaptiveController",
-                               "ForceControllerC", "ForceControllerC3"}
+    python = {"HopperPlant", "Ground", "ForceController", "PredictiveController", "Sensors", "AdaptiveController"}
+    assert set(built_fmus) == python | {f"{name}3" for name in python} | {"ForceControllerC", "ForceControllerC3"}
     for name, path in built_fmus.items():
         assert validate_fmu(str(path)) == [], name
 

@@ -1,6 +1,7 @@
 """``hopper-cosim build`` and ``validate``."""
 
 import zipfile
+from pathlib import Path
 
 from cosim.cli import main
 
@@ -51,3 +52,27 @@ def test_build_writes_to_build_fmus_of_the_working_folder_with_the_umask(tmp_pat
     assert {oct(p.stat().st_mode & 0o777) for p in fmus} == {oct(0o640)}  # 0666 less the umask, not 0600
     assert main(["build", "--print-dir"]) == 0
     assert capsys.readouterr().out == f"{tmp_path / 'build' / 'fmus'}\n"
+
+
+def test_build_takes_the_fmi_version_of_the_python_fmus(built_fmus, tmp_path, capsys):
+    # The session's FMUs are fresh (the build itself is the fixture's): the command picks the
+    # set of each version and rebuilds none of them.
+    import shutil
+
+    out = tmp_path / "fmus"
+    out.mkdir()
+    for path in built_fmus.values():
+        shutil.copy2(path, out / path.name)
+    stamp = {p.name: p.stat().st_mtime_ns for p in out.glob("*.fmu")}
+    assert main(["build", "--fmi-version", "3", "--out", str(out)]) == 0
+    listed = [Path(line).name for line in capsys.readouterr().out.splitlines()[:-1]]
+    assert sorted(listed) == ["AdaptiveController3.fmu", "ForceController3.fmu", "ForceControllerC.fmu", "ForceControllerC3.fmu",
+                              "Ground3.fmu", "HopperPlant3.fmu", "PredictiveController3.fmu", "Sensors3.fmu"]
+    assert main(["build", "--fmi-version", "all", "--out", str(out)]) == 0
+    listed = capsys.readouterr().out.splitlines()
+    assert len(listed) == 15 and "14 FMUs in" in listed[-1]
+    assert main(["build", "--out", str(out)]) == 0  # the default: FMI 2
+    assert sorted(Path(line).name for line in capsys.readouterr().out.splitlines()[:-1]) == [
+        "AdaptiveController.fmu", "ForceController.fmu", "ForceControllerC.fmu", "ForceControllerC3.fmu", "Ground.fmu",
+        "HopperPlant.fmu", "PredictiveController.fmu", "Sensors.fmu"]
+    assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.fmu")} == stamp

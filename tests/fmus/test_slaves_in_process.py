@@ -10,12 +10,15 @@ import pytest
 
 from controller import ForceController as Law
 from controller import ForceControllerParameters
-from fmus.adapters.force_controller_fmu import ForceController
-from fmus.adapters.ground_fmu import Ground
-from fmus.adapters.hopper_plant_fmu import HopperPlant
+from fmus.adapters import force_controller_fmu, ground_fmu, hopper_fmi2, hopper_fmi3, hopper_plant_fmu
 from ground import GroundModel, scenario
 from plant import HopperPlant as Plant
 from plant import PlantParameters
+
+# The FMI 2 classes the build writes into the FMUs, made here from the same adapters.
+ForceController = hopper_fmi2.fmu_class(force_controller_fmu.ForceController)
+Ground = hopper_fmi2.fmu_class(ground_fmu.Ground)
+HopperPlant = hopper_fmi2.fmu_class(hopper_plant_fmu.HopperPlant)
 
 
 def initialized(slave_class, **values):
@@ -179,3 +182,23 @@ def test_the_ground_scenario_as_a_number_for_tools_that_set_numbers_only():
         scenario_name({"scenario": "drop", "scenario_number": 2})
     with pytest.raises(ValueError, match=r"scenario_number = 4 is not -1 or one of 0 \(undisturbed\)"):
         scenario_name({"scenario": "undisturbed", "scenario_number": 4})
+
+
+@pytest.mark.parametrize("adapter", [hopper_plant_fmu.HopperPlant, force_controller_fmu.ForceController, ground_fmu.Ground])
+def test_the_fmi3_class_of_an_adapter_has_the_fmi2_value_references_and_reads_the_same(adapter):
+    # Both versions' classes come from one adapter: the same variables at the same value
+    # references (FMI 3 adds its independent variable after them), the same numbers.
+    fmi2 = initialized(hopper_fmi2.fmu_class(adapter))
+    fmi3 = initialized(hopper_fmi3.fmu_class(adapter, f"{adapter.__name__}3"))
+    names2 = [v.name for v in fmi2.vars.values()]
+    names3 = [v.name for v in fmi3.vars.values()]
+    assert names3 == [*names2, "time"]
+    groups = {"Real": (fmi2.get_real, fmi3.get_float64), "Integer": (fmi2.get_integer, fmi3.get_int32),
+              "Boolean": (fmi2.get_boolean, fmi3.get_boolean)}
+    for n in range(150):
+        for slave in (fmi2, fmi3):
+            assert slave.do_step(n * 1e-3, 1e-3)
+        for group, (read2, read3) in groups.items():
+            vrs = [vr for vr, g in fmi2.variable_groups.items() if g == group]
+            assert read2(vrs) == read3(vrs), group
+    assert fmi3.get_float64([len(names2)]) == [pytest.approx(0.15, abs=1e-12)]

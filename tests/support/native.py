@@ -1,9 +1,12 @@
-"""Running FMUs in native processes for the tests: a bare environment, the plain C host of
-``fmi2_host.c``, archive helpers."""
+"""Running FMUs in native processes for the tests: a bare environment, the plain C hosts of
+``fmi2_host.c`` and ``fmi3_host.c``, the FMU Compliance Checker's build, archive helpers."""
 
 from __future__ import annotations
 
+import os
+import shutil
 import subprocess
+import tempfile
 import zipfile
 from pathlib import Path
 
@@ -14,6 +17,53 @@ from toolchain.compiler import c_compiler, compile_c
 HERE = Path(__file__).resolve().parent
 # Our FMUs built from Python: each gets our loader as its binary.
 PYTHON_FMUS = ("HopperPlant", "Ground", "ForceController", "PredictiveController", "Sensors", "AdaptiveController")
+# The same as FMI 3.0 FMUs (pythonfmu3).
+PYTHON_FMI3_FMUS = tuple(f"{name}3" for name in PYTHON_FMUS)
+
+
+# The FMU Compliance Checker's offline build, beside the clone when the workplace has it.
+FMUCHECK_SCRIPT = Path(__file__).resolve().parents[3] / "shared" / "tools" / "fmucheck" / "build.sh"
+
+
+class FmuCheckBuild:
+    """The FMU Compliance Checker built from its sources once per session, in the background.
+
+    Its build takes some 25 s of two cores; started when the session is collected (by
+    ``tests/conftest.py``, if a collected test needs it) at a low priority, it runs while the
+    tests that need one core run, and the tests that use the checker wait for it.
+    """
+
+    def __init__(self) -> None:
+        self.process: subprocess.Popen | None = None
+        self.folder: Path | None = None
+
+    def start(self) -> None:
+        if self.process is not None or not FMUCHECK_SCRIPT.exists():
+            return
+        self.folder = Path(tempfile.mkdtemp(prefix="hopper-fmucheck-"))
+        # The system's tools first: fmpy's dependency on pip's cmake 4 puts one first on a
+        # virtualenv's PATH, and cmake 4 does not build the checker's old CMake project.
+        path = os.pathsep.join(["/usr/bin", "/bin", os.environ.get("PATH", "")])
+        self.process = subprocess.Popen(["nice", "-n", "10", "bash", str(FMUCHECK_SCRIPT), str(self.folder / "build")],
+                                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                        env={**os.environ, "PATH": path})
+
+    def result(self) -> Path:
+        """The checker's program, once built (the calling test fails with the build's output if it did not build)."""
+        self.start()
+        output, _ = self.process.communicate(timeout=900)
+        assert self.process.returncode == 0, (output or "")[-3000:]
+        return self.folder / "build" / "install" / "fmuCheck.linux64"
+
+    def remove(self) -> None:
+        if self.process is not None and self.process.poll() is None:
+            self.process.kill()
+            self.process.wait()
+        if self.folder is not None:
+            shutil.rmtree(self.folder, ignore_errors=True)
+
+
+FMUCHECK_BUILD = FmuCheckBuild()
 
 
 def bare_environment(home: Path) -> dict[str, str]:
@@ -22,14 +72,15 @@ def bare_environment(home: Path) -> dict[str, str]:
     return {"PATH": "/usr/bin:/bin", "HOME": str(home)}
 
 
-def build_host(folder: Path) -> Path:
-    """``fmi2_host.c`` compiled into ``folder`` (the test skips without a C compiler)."""
+def build_host(folder: Path, fmi_version: int = 2) -> Path:
+    """``fmi2_host.c`` (or ``fmi3_host.c``) compiled into ``folder`` (the test skips without a C compiler)."""
     import fmpy
 
     if c_compiler() is None:
         pytest.skip("no C compiler to build the plain C host")
     headers = Path(fmpy.__file__).parent / "c-code"
-    return compile_c([HERE / "fmi2_host.c"], folder / "fmi2_host", ["-O1", "-std=c99", f"-I{headers}"], ["-ldl"])
+    name = f"fmi{fmi_version}_host"
+    return compile_c([HERE / f"{name}.c"], folder / name, ["-O1", "-std=c99", "-Wall", f"-I{headers}"], ["-ldl"])
 
 
 def unpack(fmu: Path, folder: Path) -> Path:
@@ -54,16 +105,16 @@ def with_record(fmu: Path, target: Path, **changes: str) -> Path:
 
 
 def outputs(description) -> tuple[list, list, list]:
-    """The Real, Integer and Boolean outputs of a model description (fmpy's variables)."""
+    """The Real (FMI 3: Float64), Integer (Int32) and Boolean outputs of a model description (fmpy's variables)."""
     chosen = [v for v in description.modelVariables if v.causality == "output"]
-    return ([v for v in chosen if v.type == "Real"], [v for v in chosen if v.type in ("Integer", "Enumeration")],
+    return ([v for v in chosen if v.type in ("Real", "Float64")], [v for v in chosen if v.type in ("Integer", "Enumeration", "Int32")],
             [v for v in chosen if v.type == "Boolean"])
 
 
 def run_in_host(host: Path, fmu: Path, folder: Path, step: float = 1e-3, stop: float = 1.0,
                 environment: dict | None = None, instance: str = "native") -> tuple[subprocess.CompletedProcess, list[str]]:
-    """Run ``fmu`` in the plain C host in a bare environment; the process and the names of the
-    printed columns after ``time``."""
+    """Run ``fmu`` in the plain C host of its FMI version (``host``, built by :func:`build_host`
+    for it) in a bare environment; the process and the names of the printed columns after ``time``."""
     from fmpy import read_model_description
 
     description = read_model_description(str(fmu))
@@ -71,7 +122,10 @@ def run_in_host(host: Path, fmu: Path, folder: Path, step: float = 1e-3, stop: f
     model = description.coSimulation.modelIdentifier
     reals, integers, booleans = outputs(description)
     refs = [",".join(str(v.valueReference) for v in group) or "-" for group in (reals, integers, booleans)]
-    command = [str(host), str(unpacked / "binaries" / "linux64" / f"{model}.so"), (unpacked / "resources").as_uri(),
-               description.guid, instance, repr(step), repr(stop), *refs]
+    if description.fmiVersion == "3.0":  # a resource path (with its separator), the instantiation token
+        binary, resources, token = unpacked / "binaries" / "x86_64-linux" / f"{model}.so", f"{unpacked / 'resources'}/", description.guid
+    else:
+        binary, resources, token = unpacked / "binaries" / "linux64" / f"{model}.so", (unpacked / "resources").as_uri(), description.guid
+    command = [str(host), str(binary), resources, token, instance, repr(step), repr(stop), *refs]
     done = subprocess.run(command, capture_output=True, text=True, env=environment or bare_environment(folder), timeout=300)
     return done, [v.name for v in (*reals, *integers, *booleans)]

@@ -1,0 +1,22 @@
+/*
+ * What python_loader.c gives the API files (python_loader_fmi2.c, python_loader_fmi3.c): the
+ * model's name and the bring-up of CPython and pythonfmu's library. The loader names no model
+ * at compile time (one binary serves every FMU of a version): it is named by its own file,
+ * binaries/<platform>/<model>.so, as the standard names an FMU's binary.
+ */
+#ifndef HOPPER_PYTHON_LOADER_H
+#define HOPPER_PYTHON_LOADER_H
+
+#include <stddef.h>
+
+#define TEXT 4096
+
+/* The model identifier: this library's file name without its extension ("HopperPlant3"). */
+__attribute__((visibility("hidden"))) const char *loader_model(void);
+
+/* Once per process (the first call does the work, under a lock): CPython in the process and
+ * pythonfmu's library loaded. Its dlopen handle, or NULL with the reason in 'why'. Hidden: the
+ * FMU's library exports the FMI functions only. */
+__attribute__((visibility("hidden"))) void *loader_bring_in(const char *resource_location, char *why, size_t size);
+
+#endif
