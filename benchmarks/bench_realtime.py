@@ -1,5 +1,5 @@
-"""Real-time factor of the six reproduction runs at 1 kHz and 10 kHz, and co-simulation wall
-time against the monolithic reference.
+"""Real-time factor of the six reproduction runs at 1 kHz and 10 kHz (and through the FMI 3
+Python FMUs against the FMI 2 ones), and co-simulation wall time against the monolithic reference.
 
 Real-time factor = simulated time / wall time, for a whole ``Master.run`` (opening the FMUs,
 instantiation, initialization, stepping, freeing) and for the stepping alone, with the master's
@@ -7,10 +7,12 @@ compiled pass (the default) and, in the last column, the whole run with its Pyth
 Target: the force-controlled hopper at least 20 times faster than real time at 1 kHz.
 
     python benchmarks/bench_realtime.py
+    python benchmarks/bench_realtime.py --fmi-versions     # only FMI 2 against FMI 3, three rounds
 """
 
 from __future__ import annotations
 
+import argparse
 from dataclasses import replace
 
 from _common import best_of, machine, stepping_time
@@ -42,8 +44,25 @@ def report(label: str, system, rate: str, repeats: int) -> None:
           f"{1e3 * stepping:8.1f} ms {simulated / stepping:6.1f}x   {1e3 * python:8.1f} ms {simulated / python:6.1f}x")
 
 
+def fmi_versions(rounds: int) -> None:
+    """The six reproduction runs through the FMI 2 and the FMI 3 Python FMUs, alternated."""
+    print(f"the six reproduction runs at 1 kHz through the FMI 2 and the FMI 3 Python FMUs (--fmi-version), {rounds} rounds alternated:")
+    for round_ in range(1, rounds + 1):
+        for scenario in SCENARIOS:
+            for controller in CONTROLLERS:
+                for version in ("2", "3"):
+                    system = prepare_system(scenario, controller, step_size=1e-3, fmi_version=version)
+                    report(f"{scenario}/{controller} FMI {version}", system, f"round {round_}", 5)
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--fmi-versions", action="store_true", help="only the FMI 2 against FMI 3 section, three rounds")
+    args = parser.parse_args()
     print(f"machine: {machine()}")
+    if args.fmi_versions:
+        fmi_versions(3)
+        return
     print(f"{'run':<22} {'rate':>7} {'whole run':>10} {'RTF':>7} {'stepping':>10} {'RTF':>7}   {'Python pass':>11} {'RTF':>7}")
     for rate, step, repeats in (("1 kHz", 1e-3, 7), ("10 kHz", 1e-4, 3)):
         for scenario in SCENARIOS:
@@ -53,6 +72,8 @@ def main() -> None:
     print("force-controlled soft run at 1 kHz, by controller FMU:")
     for controller in ("force", "force-c", "force-c3", "predictive", "adaptive"):
         report(f"soft/{controller}", prepare_system("soft", controller, step_size=1e-3), "1 kHz", 7)
+    print()
+    fmi_versions(2)
     print()
     print("force-controlled soft run at 1 kHz, by coupling (both compiled; the last column the Python pass):")
     for coupling in ("gauss-seidel", "jacobi"):

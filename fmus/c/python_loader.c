@@ -278,20 +278,21 @@ static void *load_pythonfmu(char *why, size_t size) {
 }
 
 static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
-static void *pythonfmu_library = NULL;
+static int ready = 0;
 
-void *loader_bring_in(const char *resource_location, char *why, size_t size) {
+int loader_ready(const char *resource_location, Resolver resolve, char *why, size_t size) {
     pthread_mutex_lock(&lock);
-    if (!pythonfmu_library) {
+    if (!ready) {
         char resources[TEXT];
         Recorded recorded;
         if (!resource_location || uri_to_path(resource_location, resources, sizeof resources) != 0) {
-            snprintf(why, size, "the resource location %s is not a file: URI", resource_location ? resource_location : "(none)");
+            snprintf(why, size, "the resource location %s is not a file: URI or a path", resource_location ? resource_location : "(none)");
         } else if (read_recorded(resources, &recorded, why, size) == 0 && ensure_python(&recorded, why, size) == 0) {
-            pythonfmu_library = load_pythonfmu(why, size);
+            void *library = load_pythonfmu(why, size);
+            ready = library && resolve(library, why, size) == 0;
         }
     }
-    void *library = pythonfmu_library;
+    int result = ready;
     pthread_mutex_unlock(&lock);
-    return library;
+    return result;
 }

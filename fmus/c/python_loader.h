@@ -14,9 +14,12 @@
 /* The model identifier: this library's file name without its extension ("HopperPlant3"). */
 __attribute__((visibility("hidden"))) const char *loader_model(void);
 
-/* Once per process (the first call does the work, under a lock): CPython in the process and
- * pythonfmu's library loaded. Its dlopen handle, or NULL with the reason in 'why'. Hidden: the
- * FMU's library exports the FMI functions only. */
-__attribute__((visibility("hidden"))) void *loader_bring_in(const char *resource_location, char *why, size_t size);
+/* Takes the FMI functions of pythonfmu's library (its dlopen handle); 0, or -1 with the reason. */
+typedef int (*Resolver)(void *library, char *why, size_t size);
+
+/* Once per process (the first successful call does the work, under a lock): CPython in the
+ * process, pythonfmu's library loaded and 'resolve' given it. 1 when ready, else 0 with the
+ * reason in 'why'. Hidden: the FMU's library exports the FMI functions only. */
+__attribute__((visibility("hidden"))) int loader_ready(const char *resource_location, Resolver resolve, char *why, size_t size);
 
 #endif

@@ -4,7 +4,6 @@
  * straight to pythonfmu's.
  */
 #include <dlfcn.h>
-#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 
@@ -47,8 +46,7 @@ static struct {
     fmi2GetStringStatusTYPE *GetStringStatus;
 } forward;
 
-static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
-static int ready = 0; /* pythonfmu's library is loaded and its functions resolved */
+static int ready = 0; /* pythonfmu's library is loaded and its functions resolved (python_loader.c) */
 
 /* ---- messages through the host's logger (stderr when it gives none) ------------------------ */
 static void say(const fmi2CallbackFunctions *callbacks, fmi2String instance, const char *format, ...) {
@@ -88,12 +86,7 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID, fmi2String fmuResourceLocation,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean loggingOn) {
     char why[3 * TEXT] = "";
-    pthread_mutex_lock(&lock);
-    if (!ready) {
-        void *library = loader_bring_in(fmuResourceLocation, why, sizeof why);
-        ready = library && resolve(library, why, sizeof why) == 0;
-    }
-    pthread_mutex_unlock(&lock);
+    if (!ready) ready = loader_ready(fmuResourceLocation, resolve, why, sizeof why);
     if (!ready) {
         say(functions, instanceName, "%s", why);
         return NULL;

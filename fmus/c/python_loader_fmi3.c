@@ -8,14 +8,12 @@
  * These FMUs are co-simulation only: the other two instantiation functions log and return NULL.
  */
 #include <dlfcn.h>
-#include <pthread.h>
 #include <stdio.h>
 
 #include "fmi3Functions.h"
 #include "python_loader.h"
 
-static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
-static int ready = 0; /* pythonfmu3's library is loaded and its functions resolved */
+static int ready = 0; /* pythonfmu3's library is loaded and its functions resolved (python_loader.c) */
 static fmi3InstantiateCoSimulationTYPE *instantiate_co_simulation;
 static fmi3FreeInstanceTYPE *free_instance;
 
@@ -46,12 +44,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
                                          fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
     char why[3 * TEXT] = "";
-    pthread_mutex_lock(&lock);
-    if (!ready) {
-        void *library = loader_bring_in(resourcePath, why, sizeof why);
-        ready = library && resolve(library, why, sizeof why) == 0;
-    }
-    pthread_mutex_unlock(&lock);
+    if (!ready) ready = loader_ready(resourcePath, resolve, why, sizeof why);
     if (!ready) {
         say(instanceEnvironment, logMessage, why);
         return NULL;

@@ -22,6 +22,39 @@ def _unit(description: str) -> str | None:
     return unit_of(description)
 
 
+def _complete_real(name: str, description: str, typed: ET.Element, starts: dict | None, used: list[str], display: bool) -> None:
+    """A Real (FMI 3: Float64) element ``typed`` of variable ``name``: its start with every digit,
+    its unit from ``description`` (added to ``used``) and, with ``display``, its display unit."""
+    from fmus.packaging.units import BASE_UNITS, DISPLAY_UNITS
+
+    if starts and typed.get("start") is not None and name in starts:
+        typed.set("start", repr(float(starts[name])))
+    unit = _unit(description)
+    if unit is None:
+        return
+    if unit not in BASE_UNITS:
+        raise ValueError(f"variable {name!r}: unit {unit!r} has no definition in fmus/packaging/units.py")
+    typed.set("unit", unit)
+    if display and unit in DISPLAY_UNITS:
+        typed.set("displayUnit", DISPLAY_UNITS[unit][0])
+    if unit not in used:
+        used.append(unit)
+
+
+def _unit_definitions(used: list[str], display: bool) -> ET.Element:
+    """``UnitDefinitions`` of the units ``used``, with their display units when ``display``."""
+    from fmus.packaging.units import BASE_UNITS, DISPLAY_UNITS
+
+    definitions = ET.Element("UnitDefinitions")
+    for unit in used:
+        element = ET.SubElement(definitions, "Unit", name=unit)
+        ET.SubElement(element, "BaseUnit", {key: str(value) for key, value in BASE_UNITS[unit].items()})
+        if display and unit in DISPLAY_UNITS:
+            shown, factor = DISPLAY_UNITS[unit]
+            ET.SubElement(element, "DisplayUnit", name=shown, factor=repr(factor))
+    return definitions
+
+
 def complete_model_description(xml: bytes, direct_feedthrough: bool, starts: dict | None = None) -> bytes:
     """Add unit definitions, units and a complete ModelStructure to a pythonfmu description.
 
@@ -40,31 +73,16 @@ def complete_model_description(xml: bytes, direct_feedthrough: bool, starts: dic
     ValueError
         If a Real variable's description names a unit that :mod:`fmus.packaging.units` does not define.
     """
-    from fmus.packaging.units import BASE_UNITS
-
     root = ET.fromstring(xml)
     variables = root.find("ModelVariables").findall("ScalarVariable")
     used: list[str] = []
     for variable in variables:
         real = variable.find("Real")
-        if real is None:
-            continue
-        if starts and real.get("start") is not None and variable.get("name") in starts:
-            real.set("start", repr(float(starts[variable.get("name")])))
-        unit = _unit(variable.get("description", ""))
-        if unit is None:
-            continue
-        if unit not in BASE_UNITS:
-            raise ValueError(f"variable {variable.get('name')!r}: unit {unit!r} has no definition in fmus/packaging/units.py")
-        real.set("unit", unit)
-        if unit not in used:
-            used.append(unit)
+        if real is not None:
+            _complete_real(variable.get("name"), variable.get("description", ""), real, starts, used, display=False)
 
     # UnitDefinitions come right after CoSimulation in the FMI 2.0 schema.
-    definitions = ET.Element("UnitDefinitions")
-    for unit in used:
-        element = ET.SubElement(definitions, "Unit", name=unit)
-        ET.SubElement(element, "BaseUnit", {key: str(value) for key, value in BASE_UNITS[unit].items()})
+    definitions = _unit_definitions(used, display=False)
     children = list(root)
     position = next(i for i, child in enumerate(children) if child.tag == "CoSimulation") + 1
     root.insert(position, definitions)
@@ -99,37 +117,15 @@ def complete_fmi3_model_description(xml: bytes, direct_feedthrough: bool, starts
     ValueError
         If a Float64 variable's description names a unit that :mod:`fmus.packaging.units` does not define.
     """
-    from fmus.packaging.units import BASE_UNITS, DISPLAY_UNITS
-
     root = ET.fromstring(xml)
     variables = list(root.find("ModelVariables"))
     used: list[str] = []
     for variable in variables:
-        if variable.tag != "Float64":
-            continue
-        name = variable.get("name")
-        if starts and variable.get("start") is not None and name in starts:
-            variable.set("start", repr(float(starts[name])))
-        unit = _unit(variable.get("description", ""))
-        if unit is None:
-            continue
-        if unit not in BASE_UNITS:
-            raise ValueError(f"variable {name!r}: unit {unit!r} has no definition in fmus/packaging/units.py")
-        variable.set("unit", unit)
-        if unit in DISPLAY_UNITS:
-            variable.set("displayUnit", DISPLAY_UNITS[unit][0])
-        if unit not in used:
-            used.append(unit)
-
+        if variable.tag == "Float64":
+            _complete_real(variable.get("name"), variable.get("description", ""), variable, starts, used, display=True)
     for old in root.findall("UnitDefinitions"):
         root.remove(old)
-    definitions = ET.Element("UnitDefinitions")
-    for unit in used:
-        element = ET.SubElement(definitions, "Unit", name=unit)
-        ET.SubElement(element, "BaseUnit", {key: str(value) for key, value in BASE_UNITS[unit].items()})
-        if unit in DISPLAY_UNITS:
-            shown, factor = DISPLAY_UNITS[unit]
-            ET.SubElement(element, "DisplayUnit", name=shown, factor=repr(factor))
+    definitions = _unit_definitions(used, display=True)
     # UnitDefinitions come right after the interface elements in the FMI 3.0 schema.
     children = list(root)
     position = max(i for i, child in enumerate(children) if child.tag in ("ModelExchange", "CoSimulation", "ScheduledExecution")) + 1
