@@ -57,11 +57,19 @@ def pytest_unconfigure(config):
 
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory) -> dict[str, Path]:
-    """Fresh FMUs built from the working tree, both FMI versions: ``{"HopperPlant": path, "HopperPlant3": path, ...}``."""
+    """Fresh FMUs built from the working tree, both FMI versions: ``{"HopperPlant": path, "HopperPlant3": path, ...}``.
+
+    With ``HOPPER_COSIM_TEST_FMUS`` set to a folder (tests/mutation.py sets one per target),
+    the FMUs there that are fresh by their source digest are kept and only stale ones built:
+    each mutant's test run then builds only the FMUs its mutation changed.
+    """
+    import os
+
     from fmus.packaging import build_fmus
 
-    out = tmp_path_factory.mktemp("fmus")
-    return {path.stem: path for path in build_fmus(out, fmi_version="all")}
+    kept = os.environ.get("HOPPER_COSIM_TEST_FMUS")
+    out = Path(kept) if kept else tmp_path_factory.mktemp("fmus")
+    return {path.stem: path for path in build_fmus(out, only_stale=bool(kept), fmi_version="all")}
 
 
 @pytest.fixture(scope="session")

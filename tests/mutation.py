@@ -1,5 +1,5 @@
-"""Mutation testing of the physics and the master's stepping code with mutmut (not part of CI:
-it takes some 35 minutes on two cores).
+"""Mutation testing with mutmut (not part of CI: the physics, predictive and stepping targets
+take some 35 minutes on two cores; the others more).
 
     pip install -e ".[test,mutation]"
     python tests/mutation.py [--target physics|predictive|stepping|all] [--survivors FILE]
@@ -17,7 +17,10 @@ Targets:
   predictive law's and the thesis law's unit tests;
 - ``stepping``: ``cosim/engine/``, against the master's tests on mock components
   (``tests/engine/test_master_mock.py`` and ``test_compiled_pass.py`` but its tests on the
-  hopper's FMUs).
+  hopper's FMUs);
+- ``analysis``, ``system``, ``fmi``, ``studies``, ``reproduction`` (``cosim/...``) and
+  ``adapters`` (``fmus/adapters/``), each against the tests that own it and run it in process
+  (see ``TARGETS``).
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
+_EVERYTHING = ["cosim/", "fmus/", "plant/", "controller/", "ground/", "toolchain/", "tests/"]
+
 TARGETS = {
     "physics": {"source_paths": ["plant/", "controller/", "ground/"], "also_copy": ["cosim/", "fmus/", "tests/"],
                 "tests": ["tests/unit/"]},
@@ -47,6 +52,30 @@ TARGETS = {
                  # out (each mutant would build them again).
                  "tests": ["tests/engine/test_master_mock.py", "tests/engine/test_compiled_pass.py", "-k",
                            "not reproduction_runs and not slower_controller and not fmi3_system and not 64_bit"]},
+    # The packages around the engine (issue 33), each against the tests that own it and run it
+    # in process: a test that starts hopper-cosim as a program runs the installed code, not the
+    # mutant. Their FMUs are kept between mutants (HOPPER_COSIM_TEST_FMUS) and built again only
+    # when a mutant changes what goes into them.
+    "analysis": {"source_paths": ["cosim/analysis/"], "also_copy": _EVERYTHING,
+                 "tests": ["tests/unit/test_claims_thresholds.py", "tests/unit/test_metrics_fallbacks.py",
+                           "tests/unit/test_reference.py", "tests/unit/test_sampled_coupling.py",
+                           "tests/engine/test_cosim_runs.py"]},
+    "system": {"source_paths": ["cosim/system/"], "also_copy": _EVERYTHING,
+               "tests": ["tests/exchange/test_ssp_read_back.py", "tests/cli/test_unit_conversions.py",
+                         "tests/engine/test_master_mock.py", "tests/engine/test_data_source.py",
+                         "tests/cli/test_derived_defaults.py", "tests/exchange/test_exchange.py"]},
+    "fmi": {"source_paths": ["cosim/fmi/"], "also_copy": _EVERYTHING,
+            "tests": ["tests/fmus/test_fmi3.py", "tests/engine/test_capabilities.py", "tests/engine/test_failing_fmus.py",
+                      "tests/fmus/test_startup_caches.py", "tests/engine/test_data_source.py", "tests/engine/test_isolation.py"]},
+    "studies": {"source_paths": ["cosim/studies/"], "also_copy": _EVERYTHING,
+                "tests": ["tests/cli/test_sweeps.py", "tests/cli/test_robustness.py", "tests/cli/test_targets.py",
+                          "tests/cli/test_faults.py"]},
+    "reproduction": {"source_paths": ["cosim/reproduction/"], "also_copy": _EVERYTHING,
+                     "tests": ["tests/cli/test_cli_run_reproduce.py", "tests/cli/test_targets.py", "tests/cli/test_cli_predictive.py"]},
+    "adapters": {"source_paths": ["fmus/adapters/"], "also_copy": _EVERYTHING,
+                 "tests": ["tests/fmus/test_slaves_in_process.py", "tests/fmus/test_model_descriptions.py",
+                           "tests/fmus/test_built_fmus.py", "tests/fmus/test_fmi3_set.py", "tests/fmus/test_predictive_fmu.py",
+                           "tests/fmus/test_adaptive_fmu.py", "tests/fmus/test_sensors_fmu.py"]},
 }
 
 # mutmut's exit codes of a mutant's test run (mutmut.stats.status_by_exit_code), grouped.
@@ -93,7 +122,8 @@ def run_target(name: str, survivors: list[str]) -> Counter:
         folder = Path(scratch)
         _copy_checkout(folder)
         _configure(folder, target)
-        environment = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+        # FMUs kept between the mutants' test runs (tests/conftest.py builds only stale ones).
+        environment = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "HOPPER_COSIM_TEST_FMUS": str(folder / "test-fmus")}
         subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(os.cpu_count() or 2)],
                        cwd=folder, env=environment, check=True, stdout=subprocess.DEVNULL)
         statuses = _statuses(folder)
