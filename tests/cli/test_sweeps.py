@@ -277,3 +277,17 @@ def test_the_sensitivity_figure_labels_the_steps_swept_and_no_minor_ticks(tmp_pa
     axis = captured[0].axes[0]
     assert [label.get_text() for label in axis.get_xticklabels()] == ["1", "2", "4"]
     assert isinstance(axis.xaxis.get_minor_formatter(), NullFormatter)
+
+
+def test_a_sweep_through_the_fmi3_set_writes_the_fmi2_sweeps_table(tmp_path, build_env, capsys):
+    # --fmi-version 3 goes to the workers with the task and the FMI 3 set as their bundle.
+    import csv
+
+    def table(folder):
+        rows = list(csv.DictReader((folder / "sweep.csv").open()))
+        return [{k: v for k, v in row.items() if k != "wall_time_s"} for row in rows]
+
+    arguments = ["sweep", "drop", "--grid", "plant.reflected_inertia=0.3,1", "--processes", "1"]
+    assert main([*arguments, "--out-dir", str(tmp_path / "two")]) == 0
+    assert main([*arguments, "--fmi-version", "3", "--out-dir", str(tmp_path / "three")]) == 0
+    assert table(tmp_path / "three") == table(tmp_path / "two") and len(table(tmp_path / "two")) == 2

@@ -102,3 +102,17 @@ def test_our_ssps_validate_against_the_ssp_1_0_schema(tmp_path, arguments):
     schema = lxml.XMLSchema(lxml.parse(str(Path(pyssp.__file__).parent / "resources" / "SystemStructureDescription.xsd")))
     document = lxml.fromstring(zipfile.ZipFile(_export(tmp_path, *arguments)).read("SystemStructure.ssd"))
     assert schema.validate(document), [str(error) for error in schema.error_log]
+
+
+def test_an_ssp_of_the_fmi3_set_carries_the_fmi3_fmus_and_runs_to_the_fmi2_bytes(tmp_path):
+    from cosim.engine.master import Master
+    from cosim.hopper.systems import prepare_system
+    from cosim.system.ssp import load_ssp
+
+    ssp = _export(tmp_path, "--scenario", "soft", "--fmi-version", "3")
+    with zipfile.ZipFile(ssp) as archive:
+        assert sorted(n for n in archive.namelist() if n.endswith(".fmu")) == [
+            "resources/controller_ForceController3.fmu", "resources/ground_Ground3.fmu", "resources/plant_HopperPlant3.fmu"]
+    three = Master(load_ssp(ssp)).run().to_csv(tmp_path / "three.csv").read_bytes()
+    two = Master(prepare_system("soft", "force")).run().to_csv(tmp_path / "two.csv").read_bytes()
+    assert three == two
