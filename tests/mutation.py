@@ -37,7 +37,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-_EVERYTHING = ["cosim/", "fmus/", "plant/", "controller/", "ground/", "toolchain/", "tests/"]
+_EVERYTHING = ["cosim/", "fmus/", "plant/", "controller/", "ground/", "toolchain/", "tests/", "docs/", "README.md", "benchmarks/"]
 
 TARGETS = {
     "physics": {"source_paths": ["plant/", "controller/", "ground/"], "also_copy": ["cosim/", "fmus/", "tests/"],
@@ -57,7 +57,8 @@ TARGETS = {
     # mutant. Their FMUs are kept between mutants (HOPPER_COSIM_TEST_FMUS) and built again only
     # when a mutant changes what goes into them.
     "analysis": {"source_paths": ["cosim/analysis/"], "also_copy": _EVERYTHING,
-                 "tests": ["tests/unit/test_claims_thresholds.py", "tests/unit/test_metrics_fallbacks.py",
+                 "tests": ["tests/unit/test_analysis_helpers.py", "tests/unit/test_claims_thresholds.py",
+                           "tests/unit/test_metrics_fallbacks.py",
                            "tests/unit/test_reference.py", "tests/unit/test_sampled_coupling.py",
                            "tests/engine/test_cosim_runs.py"]},
     "system": {"source_paths": ["cosim/system/"], "also_copy": _EVERYTHING,

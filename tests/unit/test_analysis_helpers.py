@@ -1,0 +1,176 @@
+"""The analysis helpers every study leans on, on inputs built by hand with known answers: the
+errors against the reference, the physically invalid states, the sampled law's clock in the
+reference, and the words of a verdict.
+
+The studies and the reproduction reach these through worker processes and whole runs; here each
+is called directly, so a wrong factor, a swapped column or an off-by-one sample fails a test.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from cosim.analysis.claims import gain_dependent_claims, verdict
+from cosim.analysis.comparison import event_errors, trajectory_errors
+from cosim.analysis.physical import CHECK_NAMES, invalid_durations, physical_warnings
+from cosim.analysis.reference.sampled import SampledController, sample_times
+from cosim.result import SimulationResult
+
+
+def result(time, **columns) -> SimulationResult:
+    return SimulationResult(np.asarray(time, dtype=float),
+                            {name.replace("__", "."): np.asarray(values, dtype=float) for name, values in columns.items()})
+
+
+# -- the errors against the reference ----------------------------------------------------------
+
+def test_trajectory_errors_are_in_millimetres_and_newtons_on_the_cosimulations_grid():
+    # The reference is linear on a coarser grid, so interpolating it onto the co-simulation's
+    # grid is exact; the co-simulation is off by a known amount.
+    reference = result([0.0, 0.5, 1.0], plant__body_height=[0.2, 0.25, 0.3], plant__spring_force=[0.0, 50.0, 100.0])
+    t = np.linspace(0.0, 1.0, 101)
+    cosim = result(t, plant__body_height=0.2 + 0.1 * t + 0.002, plant__spring_force=100.0 * t - 3.0)
+    errors = trajectory_errors(cosim, reference)
+    assert errors["max_body_error_mm"] == pytest.approx(2.0, rel=1e-9)
+    assert errors["rms_body_error_mm"] == pytest.approx(2.0, rel=1e-9)
+    assert errors["rms_force_error_N"] == pytest.approx(3.0, rel=1e-9)
+
+
+def test_the_largest_body_error_counts_either_sign_and_the_rms_is_time_weighted():
+    reference = result([0.0, 2.0], plant__body_height=[0.0, 0.0], plant__spring_force=[0.0, 0.0])
+    # -5 mm for 1.5 s, then +1 mm for 0.5 s: max 5 mm; RMS sqrt((25 * 1.5 + 1 * 0.5) / 2) mm, which
+    # the mean of the four samples' squares (13 mm2) would not give.
+    t = np.array([0.0, 1.5 - 1e-9, 1.5, 2.0])
+    cosim = result(t, plant__body_height=[-0.005, -0.005, 0.001, 0.001], plant__spring_force=[0.0, 0.0, 4.0, 4.0])
+    errors = trajectory_errors(cosim, reference)
+    assert errors["max_body_error_mm"] == pytest.approx(5.0)
+    assert errors["rms_body_error_mm"] == pytest.approx(math.sqrt(19.0), rel=1e-6)
+    assert errors["rms_force_error_N"] == pytest.approx(math.sqrt(4.0), rel=1e-6)
+
+
+def hop(touchdown, liftoff, peak):
+    return SimpleNamespace(touchdown_time=touchdown, liftoff_time=liftoff, peak_force=peak)
+
+
+def test_event_errors_pair_the_hops_in_order_and_stop_at_the_shorter_list():
+    cosim = SimpleNamespace(hops=[hop(0.1260, 0.20, 400.0), hop(0.4010, 0.48, 395.0), hop(0.70, math.nan, 380.0)])
+    reference = SimpleNamespace(hops=[hop(0.1255, 0.2003, 401.5), hop(0.4000, 0.4795, 390.0)])
+    errors = event_errors(cosim, reference)
+    assert errors["max_touchdown_time_error_ms"] == pytest.approx(1.0)   # the second hop's
+    assert errors["max_liftoff_time_error_ms"] == pytest.approx(0.5)     # the second hop's
+    assert errors["max_peak_force_error_N"] == pytest.approx(5.0)
+    assert errors["hop_count"] == [3, 2]
+
+
+def test_event_errors_skip_a_liftoff_that_did_not_happen_and_say_nan_without_hops():
+    errors = event_errors(SimpleNamespace(hops=[hop(0.1, math.nan, 10.0), hop(0.5, 0.601, 10.0)]),
+                          SimpleNamespace(hops=[hop(0.1, 0.2, 10.0), hop(0.5, 0.6, 10.0)]))
+    assert errors["max_liftoff_time_error_ms"] == pytest.approx(1.0) and errors["max_touchdown_time_error_ms"] == 0.0
+    alone = event_errors(SimpleNamespace(hops=[hop(0.1, math.nan, 10.0)]), SimpleNamespace(hops=[hop(0.1, 0.2, 10.0)]))
+    assert math.isnan(alone["max_liftoff_time_error_ms"])
+    empty = event_errors(SimpleNamespace(hops=[]), SimpleNamespace(hops=[hop(0.1, 0.2, 10.0)]))
+    assert all(math.isnan(empty[key]) for key in ("max_touchdown_time_error_ms", "max_liftoff_time_error_ms",
+                                                  "max_peak_force_error_N"))
+    assert empty["hop_count"] == [0, 1]
+
+
+# -- physically invalid states ----------------------------------------------------------------
+
+def flagged(**flags):
+    t = np.arange(10) * 1e-3
+    columns = {f"plant__{name}": flags.get(name, [0] * 10) for name in CHECK_NAMES}
+    return result(t, **columns, plant__stance_peak_force=np.linspace(100, 1000, 10), plant__actuator_length=np.full(10, 0.31),
+                  plant__motor_angle=np.full(10, 2.0), plant__body_height=np.full(10, -0.01), ground__ground_height=np.zeros(10))
+
+
+def test_invalid_durations_sum_the_flagged_intervals_and_a_single_sample_counts_one_interval():
+    spring = [0, 1, 1, 0, 0, 0, 1, 0, 0, 0]          # two episodes: 2 intervals and 1
+    travel = [0, 0, 0, 0, 0, 0, 0, 0, 0, 1]          # flagged at the last sample only
+    durations = invalid_durations(flagged(spring_bottomed=spring, actuator_out_of_travel=travel))
+    assert durations["spring_bottomed"] == pytest.approx(3e-3)
+    assert durations["actuator_out_of_travel"] == pytest.approx(1e-3)  # a raised flag is never 0 s
+    assert durations["body_below_ground"] == 0.0
+
+
+def test_invalid_durations_are_nan_for_a_result_without_the_flags():
+    durations = invalid_durations(result([0.0, 1e-3], plant__body_height=[0.2, 0.2]))
+    assert set(durations) == set(CHECK_NAMES) and all(math.isnan(v) for v in durations.values())
+
+
+def test_physical_warnings_say_when_first_with_the_values_how_often_and_how_long():
+    spring = [0, 0, 1, 1, 0, 1, 0, 0, 0, 0]
+    below = [0, 0, 0, 0, 0, 0, 0, 1, 1, 1]
+    messages = physical_warnings(flagged(spring_bottomed=spring, body_below_ground=below))
+    assert messages == [
+        "the leg spring bottomed out (compression reached its rest length) in the step ending at t = 0.002 s "
+        "(plant.stance_peak_force = 300); 2 episode(s), 0.003 s in all",
+        "the body went below the ground surface at t = 0.007 s (plant.body_height = -0.01, ground.ground_height = 0); "
+        "1 episode(s), 0.002 s in all",
+    ]
+    assert physical_warnings(flagged()) == []
+
+
+# -- the sampled law's clock in the reference --------------------------------------------------
+
+def test_sample_times_are_the_masters_grid_inside_the_run():
+    assert sample_times(1e-3, 0.0035) == pytest.approx([1e-3, 2e-3, 3e-3])
+    assert sample_times(1e-3, 3e-3) == pytest.approx([1e-3, 2e-3])  # the stop time itself is no sample
+    assert sample_times(4e-3, 1e-3) == []
+
+
+@pytest.mark.parametrize("period", [0.0, -1e-3, math.nan, math.inf, "1e-3"])
+def test_a_sampled_controller_refuses_a_period_that_is_not_a_positive_number(period):
+    from controller import PredictiveControllerParameters
+
+    with pytest.raises(ValueError, match="period must be a finite number > 0"):
+        SampledController(PredictiveControllerParameters(), period)
+
+
+def test_a_sampled_controller_reads_its_law_at_each_due_instant_only_and_holds_it():
+    from controller import AdaptiveControllerParameters, AdaptiveForceController, PredictiveControllerParameters
+    from cosim.analysis.reference.model import HopperOde, Mode
+    from plant import PlantParameters
+
+    ode = HopperOde(PlantParameters(motor_locked=False), PredictiveControllerParameters())
+    state = np.array([0.2275, 0.0, 0.0, 0.0, 0.0])
+    sampled = SampledController(PredictiveControllerParameters(), 1e-3)
+    calls = []
+    evaluate = sampled.law.evaluate
+    sampled.law.evaluate = lambda t, *measured: calls.append(t) or evaluate(t, *measured)
+    for t in (0.0, 0.0005, 1e-3, 1e-3, 1.5e-3, 2e-3 + 1e-15, 4e-3):
+        sampled.sample_if_due(t, ode, False, 0.0, 0.0, state)
+    # 0, 1 ms and 2 ms (within 1e-12 s); the repeated 1 ms and the early 4 ms are not samples.
+    assert calls == pytest.approx([0.0, 1e-3, 2e-3])
+    mode = sampled.hold(Mode(False, 0, 0, 0.0, 0.0))
+    assert (mode.held, mode.desired, mode.control) == (sampled.torque, sampled.desired, sampled.control)
+    assert isinstance(SampledController(AdaptiveControllerParameters(), 1e-3).law, AdaptiveForceController)
+
+
+# -- verdicts ----------------------------------------------------------------------------------
+
+def test_a_verdict_reads_as_a_success_only_when_it_is_one():
+    assert verdict("1", True) == "reproduced" and verdict("6", False) == "not reproduced"
+    # 7a and 7b are shortcomings of the thesis law: holding means the flaw shows.
+    assert verdict("7a", True) == "shown" and verdict("7b", False) == "not shown"
+
+
+def test_the_gain_dependent_claims_judge_each_run_by_its_own_criterion():
+    def metrics(**values):
+        defaults = dict(rms_force_error=1.0, last_apex_phase_shift_ms=0.0, max_body_error_mm=1.0, spring_work_share=0.9,
+                        hops=[], peak_force_overshoot=0.0)
+        return SimpleNamespace(**{**defaults, **values})
+
+    good = metrics()
+    passive = metrics(rms_force_error=10.0, last_apex_phase_shift_ms=100.0, max_body_error_mm=50.0)
+    claims = gain_dependent_claims(good, good, (0.0, 1.0, 0.5), passive, passive, nominal_peak=600.0, apex_height=0.2275)
+    assert set(claims) == {"3", "5", "6", "7a", "7b"}
+    assert claims["3"] and claims["5"] and claims["6"]
+    weak_soft = metrics(spring_work_share=0.4)  # the soft run's share alone decides claim 6 here
+    assert not gain_dependent_claims(good, weak_soft, (0.0, 1.0, 0.5), passive, passive, 600.0, 0.2275)["6"]
+    bad_drop = metrics(max_body_error_mm=60.0)   # deviates more than the passive run: claim 3 only
+    both = gain_dependent_claims(bad_drop, good, (0.0, 1.0, 0.5), passive, passive, 600.0, 0.2275)
+    assert not both["3"] and both["5"]
