@@ -85,6 +85,7 @@ def rows(tmp_path):
         "malformed --set": (["run", "drop", "--set", "body_mass"], 2, "expected instance.variable=VALUE"),
         "out of physical range": (["run", "drop", "--set", "plant.body_mass=-1"], 2, "body_mass must be > 0, got -1.0"),
         "non-positive step": (["run", "drop", "--step-size", "0"], 2, "must be a finite number > 0"),
+        "unknown FMI version": (["run", "drop", "--fmi-version", "4"], 2, "argument --fmi-version: invalid choice: '4' (choose from '2', '3')"),
         "stop before start": (["run", "--system", system_file(tmp_path, "start = 1.0")], 2, "must be after start = 1.0"),
         "TOML syntax": (["run", "--system", system_file(tmp_path, "coupling = gauss")], 2, "not valid TOML"),
         "unknown key": (["run", "--system", system_file(tmp_path, "stpe = 1")], 2, "unknown key 'stpe'"),
@@ -108,14 +109,15 @@ def rows(tmp_path):
 @pytest.mark.parametrize("row", [
     "unknown scenario", "unknown controller", "unknown instance", "sensor errors without the Sensors FMU", "unknown variable", "unknown scenario value", "wrong type",
     "not finite", "infinite, named", "step longer than a hop",
-    "malformed --set", "out of physical range", "non-positive step", "stop before start", "TOML syntax", "unknown key",
+    "malformed --set", "out of physical range", "non-positive step", "unknown FMI version", "stop before start", "TOML syntax", "unknown key",
     "wrong causality", "type mismatch", "two sources", "unit mismatch", "missing FMU", "not an FMU", "unsafe archive",
     "unknown component for --fmu", "no binary for this platform",
 ])
 def test_bad_input_row(tmp_path, capsys, row):
     argv, code, fragment = rows(tmp_path)[row]
     output = tmp_path / "out.csv"
-    with pytest.raises(SystemExit) if argv[-2:] == ["--step-size", "0"] else _no_exit() as caught:
+    argparse_refuses = argv[-2:] in (["--step-size", "0"], ["--fmi-version", "4"])  # exits from the parser
+    with pytest.raises(SystemExit) if argparse_refuses else _no_exit() as caught:
         returned = main([*argv, "--output", str(output)])
     exit_code = caught.value.code if caught is not None and hasattr(caught, "value") else returned
     err = capsys.readouterr().err
