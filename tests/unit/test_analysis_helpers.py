@@ -174,3 +174,94 @@ def test_the_gain_dependent_claims_judge_each_run_by_its_own_criterion():
     bad_drop = metrics(max_body_error_mm=60.0)   # deviates more than the passive run: claim 3 only
     both = gain_dependent_claims(bad_drop, good, (0.0, 1.0, 0.5), passive, passive, 600.0, 0.2275)
     assert not both["3"] and both["5"]
+
+
+# -- the seven claims on six runs made by hand ---------------------------------------------------
+
+def _hop(touchdown=0.126, liftoff=0.214, peak=600.0, stance=0.088, overshoot=0.0, apex=0.2275):
+    return SimpleNamespace(touchdown_time=touchdown, liftoff_time=liftoff, peak_force=peak, stance_duration=stance,
+                           force_overshoot=overshoot, apex_height=apex)
+
+
+def _metrics(hops, **values):
+    defaults = dict(motor_positive_work=0.0, motor_negative_work=0.0, last_apex_phase_shift_ms=0.0, rms_force_error=1.0,
+                    max_body_error_mm=1.0, spring_work_share=0.9)
+    return SimpleNamespace(hops=hops, **{**defaults, **values})
+
+
+def _runs(controller="force"):
+    t = np.linspace(0.0, 1.0, 1001)
+    flat = result(t, plant__body_height=0.2 + 0.01 * np.sin(t), plant__motor_angle=np.zeros_like(t))
+    # The soft run's motor angle rises to mid-stance of its second hop (0.5 s to 0.6 s) and falls after.
+    bump = result(t, plant__body_height=0.2 + 0.01 * np.sin(t), plant__motor_angle=np.interp(t, [0, 0.5, 0.55, 0.6, 1], [0, 0.1, 0.3, 0.2, 0]))
+    shifted = result(t, plant__body_height=0.2 + 0.01 * np.sin(t) + 2e-6, plant__motor_angle=np.zeros_like(t))
+    return {
+        ("undisturbed", "passive"): (flat, _metrics([_hop()])),
+        ("undisturbed", controller): (shifted, _metrics([_hop()], motor_positive_work=0.004, motor_negative_work=-0.002,
+                                                          spring_work_share=0.97)),
+        ("drop", "passive"): (flat, _metrics([_hop(), _hop(peak=700.0)], last_apex_phase_shift_ms=-25.0, rms_force_error=80.0,
+                                             max_body_error_mm=40.0)),
+        ("drop", controller): (flat, _metrics([_hop(), _hop(overshoot=45.0)], last_apex_phase_shift_ms=3.0, rms_force_error=20.0,
+                                              max_body_error_mm=12.0, spring_work_share=0.8)),
+        ("soft", "passive"): (flat, _metrics([_hop(), _hop(stance=0.1, peak=500.0)], last_apex_phase_shift_ms=15.0,
+                                             rms_force_error=60.0, max_body_error_mm=30.0)),
+        ("soft", controller): (bump, _metrics([_hop(), _hop(touchdown=0.5, liftoff=0.6), _hop(apex=0.2250)], rms_force_error=10.0,
+                                              max_body_error_mm=8.0, spring_work_share=0.7)),
+    }
+
+
+def test_the_claims_carry_their_criteria_and_the_numbers_they_were_applied_to():
+    from cosim.analysis.claims import evaluate_claims
+
+    claims = evaluate_claims(_runs("predictive"), nominal_peak=600.0, hop_amplitude=0.0775, peak_spring_energy=18.0,
+                             apex_height=0.2275, controller="predictive")
+    assert [c.number for c in claims] == ["1", "2", "3", "4", "5", "6", "7a", "7b"]
+    assert [c.holds for c in claims] == [True, True, True, True, True, True, True, True]
+    measured = {c.number: c.measured for c in claims}
+    criterion = {c.number: c.criterion for c in claims}
+    assert measured["1"] == "max |dy| = 0.002 mm, |W+| + |W-| = 0.006 J"
+    assert criterion["1"] == ("max |y_force - y_passive| < 1 % of the hop amplitude (0.78 mm) and motor work |W+| + |W-| < 1 % of "
+                              "the peak spring energy (0.180 J)")
+    assert measured["2"] == "drop-hop peak 700.0 N vs F*_pk 600.0 N; last-apex shift -25.00 ms"
+    assert measured["3"] == ("RMS force error 20.0 vs 80.0 N; last-apex shift 3.00 vs -25.00 ms; max CoM error 12.0 vs 40.0 mm")
+    assert measured["4"] == "stance 0.1000 vs 0.0880 s; peak 500.0 N; last-apex shift 15.00 ms"
+    assert measured["5"] == ("RMS force error 10.0 vs 60.0 N; motor angle at touchdown / mid / liftoff 0.100 / 0.300 / 0.200 rad; "
+                             "max CoM error 8.0 vs 30.0 mm")
+    assert measured["6"] == "undisturbed 97 %, drop 80 %, soft 70 %; undisturbed motor work 0.006 J"
+    assert measured["7a"] == "overshoot 45.0 N (5 % of F*_pk = 30.0 N)"
+    assert measured["7b"] == "apex heights after each hop +0.00, +0.00, -2.50 mm from y0"
+
+
+@pytest.mark.parametrize("change, claim", [
+    ({("undisturbed", "force"): dict(motor_positive_work=0.2)}, {"1", "6"}),    # the motor works: claims 1 and 6 fall
+    ({("drop", "passive"): dict(last_apex_phase_shift_ms=5.0)}, {"2", "3"}),    # no passive phase shift, nor one to beat by 4x
+    ({("soft", "passive"): dict(last_apex_phase_shift_ms=2.0)}, {"4"}),
+    ({("soft", "force"): dict(max_body_error_mm=31.0)}, {"5"}),
+    ({("drop", "force"): dict(spring_work_share=0.4)}, {"6"}),
+    ({("drop", "passive"): dict(hops=[_hop(), _hop(peak=620.0)])}, {"2"}),           # under 1.05 F*_pk
+    ({("soft", "passive"): dict(hops=[_hop(), _hop(stance=0.092, peak=500.0)])}, {"4"}),  # under 1.05 x the first stance
+    ({("soft", "passive"): dict(hops=[_hop(), _hop(stance=0.1, peak=580.0)])}, {"4"}),   # above 0.95 F*_pk
+])
+def test_each_claim_falls_on_its_own_numbers(change, claim):
+    from cosim.analysis.claims import evaluate_claims
+
+    runs = _runs()
+    for key, values in change.items():
+        record, metrics = runs[key]
+        runs[key] = (record, SimpleNamespace(**{**vars(metrics), **values}))
+    claims = evaluate_claims(runs, 600.0, 0.0775, 18.0, 0.2275)
+    assert {c.number for c in claims if not c.holds} == claim
+
+
+def test_claims_7a_and_7b_are_not_shown_without_an_overshoot_or_a_lost_apex():
+    from cosim.analysis.claims import evaluate_claims
+
+    runs = _runs()
+    record, drop = runs["drop", "force"]
+    runs["drop", "force"] = (record, SimpleNamespace(**{**vars(drop), "hops": [_hop(), _hop(overshoot=29.0)]}))
+    record, soft = runs["soft", "force"]
+    runs["soft", "force"] = (record, SimpleNamespace(**{**vars(soft), "hops": [_hop(), _hop(touchdown=0.5, liftoff=0.6),
+                                                                                _hop(apex=0.2266), _hop(apex=math.nan)]}))
+    claims = {c.number: c for c in evaluate_claims(runs, 600.0, 0.0775, 18.0, 0.2275)}
+    assert not claims["7a"].holds and not claims["7b"].holds
+    assert claims["7b"].measured == "apex heights after each hop +0.00, +0.00, -0.90 mm from y0"
