@@ -116,8 +116,9 @@ def _statuses(folder: Path) -> dict[str, str]:
     return statuses
 
 
-def run_target(name: str, survivors: list[str]) -> Counter:
-    """Run mutmut on one target in a copy; print and return its counts by package and status."""
+def run_target(name: str, survivors: list[str], only: list[str] | None = None) -> Counter:
+    """Run mutmut on one target in a copy (``only``: these mutants alone, by name); print and
+    return its counts by package and status."""
     target = TARGETS[name]
     with tempfile.TemporaryDirectory(prefix=f"hopper-mutation-{name}-") as scratch:
         folder = Path(scratch)
@@ -125,9 +126,11 @@ def run_target(name: str, survivors: list[str]) -> Counter:
         _configure(folder, target)
         # FMUs kept between the mutants' test runs (tests/conftest.py builds only stale ones).
         environment = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "HOPPER_COSIM_TEST_FMUS": str(folder / "test-fmus")}
-        subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(os.cpu_count() or 2)],
+        subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(os.cpu_count() or 2), *(only or [])],
                        cwd=folder, env=environment, check=True, stdout=subprocess.DEVNULL)
         statuses = _statuses(folder)
+        if only:
+            statuses = {mutant: status for mutant, status in statuses.items() if mutant in set(only)}
         for mutant, status in sorted(statuses.items()):
             if status == "survived":
                 shown = subprocess.run([sys.executable, "-m", "mutmut", "show", mutant], cwd=folder, env=environment,
@@ -147,10 +150,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--target", choices=[*TARGETS, "all"], default="all", help="what to mutate (default: all)")
     parser.add_argument("--survivors", type=Path, help="write the surviving mutants (names and diffs) to this file")
+    parser.add_argument("--rerun", type=Path, metavar="FILE",
+                        help="run only the mutants of an earlier --survivors file (after tests were added: a killed "
+                             "mutant stays killed, so the earlier counts and these give the new ones)")
     args = parser.parse_args(argv)
     survivors: list[str] = []
+    only = [line[3:].strip() for line in args.rerun.read_text().splitlines() if line.startswith("## ")] if args.rerun else None
     for name in TARGETS if args.target == "all" else [args.target]:
-        run_target(name, survivors)
+        run_target(name, survivors, only)
     if args.survivors:
         args.survivors.write_text("\n".join(survivors))
         print(f"{len(survivors)} surviving mutants written to {args.survivors}")

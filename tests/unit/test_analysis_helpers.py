@@ -265,3 +265,72 @@ def test_claims_7a_and_7b_are_not_shown_without_an_overshoot_or_a_lost_apex():
     claims = {c.number: c for c in evaluate_claims(runs, 600.0, 0.0775, 18.0, 0.2275)}
     assert not claims["7a"].holds and not claims["7b"].holds
     assert claims["7b"].measured == "apex heights after each hop +0.00, +0.00, -0.90 mm from y0"
+
+
+# -- a run's metrics on a result made by hand ---------------------------------------------------
+
+def _made_run(nominal, stamps=True):
+    """Two hops of the nominal hopper, its body 3 mm high, its toe force 2 N over the profile,
+    a motor whose work rises 0.5 J then falls 0.1 J and whose torque is at or over the limit for 0.15 s."""
+    from cosim.result import ResultEvent
+
+    t = np.linspace(0.0, 0.8, 8001)
+    desired = nominal.desired_force_array(t)
+    contact = desired > 0.0
+    power = np.where(t < 0.5, 1.0, -1.0 / 3.0)          # +0.5 J in 0.5 s, then -0.1 J in 0.3 s
+    work = np.concatenate(([0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))))
+    # 30 N.m for 0.1 s, then exactly the 25 N.m limit (saturated too) for 0.05 s.
+    torque = np.where((t >= 0.2) & (t < 0.3), 30.0, np.where((t >= 0.3) & (t < 0.35), 25.0, 5.0))
+    spring_power = np.where(t < 0.1, -4.0, 2.0)          # gives back 4 W for 0.1 s: 0.4 J
+    columns = dict(plant__body_height=nominal.body_height_array(t) + 0.003, plant__spring_force=desired + 2.0,
+                   plant__in_contact=contact.astype(float), plant__motor_power=power, plant__motor_work=work,
+                   plant__applied_motor_torque=torque, plant__spring_power=spring_power,
+                   plant__spring_deflection=(desired + 2.0) / 1e4, plant__body_velocity=np.gradient(nominal.body_height_array(t), t))
+    events = []
+    if stamps:
+        for hop in (1, 2):
+            down = nominal.touchdown_time(hop) + 1e-3 * hop         # 1 and 2 ms late
+            events += [ResultEvent("touchdown", down), ResultEvent("liftoff", down + nominal.stance_duration),
+                       ResultEvent("apex", nominal.apex_time(hop) + 5e-3 * hop)]
+    return result(t, **columns), events
+
+
+def test_a_runs_metrics_on_a_result_with_known_answers():
+    from controller import NominalHopper
+    from cosim.analysis.metrics import OVERSHOOT_WINDOW, compute_metrics
+
+    nominal = NominalHopper()
+    record, events = _made_run(nominal)
+    record.events = events
+    metrics = compute_metrics(record, nominal, motor_torque_limit=25.0)
+    assert len(metrics.hops) == 2
+    first, second = metrics.hops
+    assert first.touchdown_time == pytest.approx(nominal.touchdown_time(1) + 1e-3)
+    assert first.stance_duration == pytest.approx(nominal.stance_duration)
+    assert (first.touchdown_lag, second.touchdown_lag) == (pytest.approx(1e-3), pytest.approx(2e-3))
+    assert (first.apex_lag, second.apex_lag) == (pytest.approx(5e-3), pytest.approx(1e-2))
+    assert metrics.last_apex_phase_shift_ms == pytest.approx(10.0)
+    assert first.apex_height == pytest.approx(nominal.body_height(first.apex_time) + 0.003, abs=1e-7)  # interpolated
+    # 2 N over the profile throughout (the window after touchdown included) and at the crest.
+    assert first.force_overshoot == pytest.approx(2.0) and OVERSHOOT_WINDOW == 0.020
+    assert first.peak_force == pytest.approx(nominal.peak_force + 2.0, rel=1e-6)
+    assert metrics.max_body_error_mm == pytest.approx(3.0) and metrics.rms_body_error_mm == pytest.approx(3.0)
+    assert metrics.rms_force_error == pytest.approx(2.0)
+    assert metrics.motor_positive_work == pytest.approx(0.5, rel=1e-3) and metrics.motor_negative_work == pytest.approx(-0.1, rel=1e-2)
+    assert metrics.peak_motor_torque == 30.0 and metrics.time_in_saturation == pytest.approx(0.15, abs=2e-4)
+    assert metrics.peak_spring_energy == pytest.approx(0.5 * (nominal.peak_force + 2.0) ** 2 / 1e4, rel=1e-6)
+    assert metrics.spring_work == pytest.approx(0.4, abs=1e-3)
+    assert metrics.spring_work_share == pytest.approx(0.4 / 0.9, rel=1e-2)
+
+
+def test_a_locked_motor_has_no_peak_torque_and_no_saturation_and_no_limit_means_none():
+    from controller import NominalHopper
+    from cosim.analysis.metrics import compute_metrics
+
+    nominal = NominalHopper()
+    record, events = _made_run(nominal)
+    record.events = events
+    locked = SimulationResult(record.time, {**record.columns, "plant.motor_power": np.zeros_like(record.time)}, events)
+    metrics = compute_metrics(locked, nominal, motor_torque_limit=25.0)
+    assert metrics.peak_motor_torque == 0.0 and metrics.time_in_saturation == 0.0
+    assert compute_metrics(record, nominal).time_in_saturation == 0.0
