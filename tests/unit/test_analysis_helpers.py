@@ -334,3 +334,87 @@ def test_a_locked_motor_has_no_peak_torque_and_no_saturation_and_no_limit_means_
     metrics = compute_metrics(locked, nominal, motor_torque_limit=25.0)
     assert metrics.peak_motor_torque == 0.0 and metrics.time_in_saturation == 0.0
     assert compute_metrics(record, nominal).time_in_saturation == 0.0
+
+
+def test_the_criteria_the_report_prints_state_the_bounds_the_claims_apply():
+    # The bounds below are the ones test_each_claim_falls_on_its_own_numbers crosses.
+    from cosim.analysis.claims import evaluate_claims
+
+    criteria = {c.number: c.criterion for c in evaluate_claims(_runs(), 600.0, 0.0775, 18.0, 0.2275)}
+    assert criteria == {
+        "1": "max |y_force - y_passive| < 1 % of the hop amplitude (0.78 mm) and motor work |W+| + |W-| < 1 % of the peak "
+             "spring energy (0.180 J)",
+        "2": "peak force of the drop hop > 1.05 F*_pk and |phase shift of the last apex| > 10 ms",
+        "3": "RMS |F - F_d| < 50 % of the passive run's, |last-apex shift| < 25 % of the passive run's, max |y - y*| below "
+             "the passive run's",
+        "4": "soft-hop stance > 1.05 x the first (rigid) stance, peak < 0.95 F*_pk, |last-apex shift| > 10 ms",
+        "5": "RMS |F - F_d| < 50 % of the passive run's; in the first soft stance the motor angle rises to mid-stance and "
+             "falls after; max |y - y*| below the passive run's",
+        "6": "spring share of the positive mechanical work >= 50 % in every force-controlled run, and claim 1's motor-work "
+             "test undisturbed",
+        "7a": "drop, force-controlled: F - F_d within 20 ms of the delayed touchdown exceeds 5 % of F*_pk",
+        "7b": "soft, force-controlled: an apex more than 1 mm below y0",
+    }
+
+
+# -- edges: a sampled law's held torque, a run that ends in stance, a soft run without its hop ----
+
+def test_the_reference_applies_a_sampled_laws_held_torque_within_the_motors_limit():
+    from controller import PredictiveControllerParameters
+    from cosim.analysis.reference.model import HopperOde, Mode
+    from plant import PlantParameters
+
+    state = np.zeros(5)
+    sampled = HopperOde(PlantParameters(motor_locked=False, motor_torque_limit=25.0), PredictiveControllerParameters())
+    applied = [sampled.applied_torque(Mode(True, 1, 0, 0.0, 0.0, held=held), 0.0, state) for held in (30.0, -30.0, 7.5)]
+    assert applied == [25.0, -25.0, 7.5]
+    passive = HopperOde(PlantParameters(motor_locked=True), None)
+    assert passive.applied_torque(Mode(True, 1, 0, 0.0, 0.0, held=7.5), 0.0, state) == 0.0
+
+
+def test_a_sampled_controller_reads_the_spring_through_the_contact_it_is_given():
+    from controller import PredictiveControllerParameters
+    from cosim.analysis.reference.model import HopperOde, Mode
+    from plant import PlantParameters
+
+    ode = HopperOde(PlantParameters(motor_locked=False), PredictiveControllerParameters())
+    state = np.array([0.14, -0.5, 0.2, 1.0, 0.0])  # the leg (0.15 m at rest) compressed
+    sampled = SampledController(PredictiveControllerParameters(), 1e-3)
+    seen = []
+    evaluate = sampled.law.evaluate
+    sampled.law.evaluate = lambda t, *measured: seen.append(measured) or evaluate(t, *measured)
+    sampled.sample_if_due(0.0, ode, True, 0.0, 1e-5, state)
+    expected = ode.measurements(Mode(True, 0, 0, 0.0, 1e-5), state)
+    assert seen == [(*expected, 0.2, 1.0)] and expected[0] > 0.0
+
+
+def test_a_run_that_ends_in_stance_and_a_run_too_short_for_errors():
+    from controller import NominalHopper
+    from cosim.analysis.metrics import compute_metrics
+    from cosim.result import ResultEvent
+
+    nominal = NominalHopper()
+    record, events = _made_run(nominal)
+    record.events = [e for e in events if not (e.kind in ("liftoff", "apex") and e.time > 0.5)]  # stops in the second stance
+    metrics = compute_metrics(record, nominal)
+    last = metrics.hops[-1]
+    assert math.isnan(last.liftoff_time) and math.isnan(last.apex_time) and math.isnan(last.stance_duration)
+    in_stance = record.time >= last.touchdown_time
+    assert last.peak_force == pytest.approx(float(record["plant.spring_force"][in_stance].max()))
+    assert metrics.last_apex_phase_shift_ms == pytest.approx(5.0)  # the last apex that happened, the first hop's
+    one = SimulationResult(record.time[:1], {k: v[:1] for k, v in record.columns.items()}, [ResultEvent("touchdown", 0.0)])
+    short = compute_metrics(one, nominal)
+    assert math.isnan(short.max_body_error_mm) and math.isnan(short.rms_force_error)
+    assert math.isnan(short.spring_work_share)  # neither spring nor motor did any work
+
+
+def test_claim_5_is_not_reproduced_without_a_soft_stance_to_judge():
+    from cosim.analysis.claims import evaluate_claims, soft_stance_motor_angles
+
+    runs = _runs()
+    record, soft = runs["soft", "force"]
+    for hops in ([_hop()], [_hop(), _hop(touchdown=0.5, liftoff=math.nan)]):
+        runs["soft", "force"] = (record, SimpleNamespace(**{**vars(soft), "hops": hops}))
+        assert all(math.isnan(angle) for angle in soft_stance_motor_angles(runs["soft", "force"][1], record))
+        claims = {c.number: c for c in evaluate_claims(runs, 600.0, 0.0775, 18.0, 0.2275)}
+        assert not claims["5"].holds and "nan / nan / nan rad" in claims["5"].measured
