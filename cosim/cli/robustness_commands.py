@@ -15,7 +15,7 @@ __all__ = ["robustness_command"]
 
 def robustness_command(args: argparse.Namespace) -> int:
     from cosim.errors import SystemDescriptionError
-    from cosim.fmi.builtin import resolve_builtin
+    from cosim.fmi.builtin import builtin_set
     from cosim.hopper.controllers import CONTROLLERS
     from cosim.hopper.scenarios import check_scenario_name
     from cosim.hopper.sensors import SENSORS_INSTANCE
@@ -25,7 +25,6 @@ def robustness_command(args: argparse.Namespace) -> int:
     from cosim.studies.grid import parse_seeds
     from cosim.studies.robustness import format_summary, parse_vary, robustness_study, study_cases, summarize, write_robustness
     from cosim.system.assignments import parse_fmu_swaps
-    from fmus.packaging import FMUS
 
     controllers = list(dict.fromkeys(args.controller or ["force", "predictive"]))
     scenarios = list(dict.fromkeys(args.scenario or ["undisturbed"]))
@@ -93,7 +92,7 @@ def robustness_command(args: argparse.Namespace) -> int:
     if (out / "robustness.csv").exists() and not args.force:
         raise BadInput(f"--out-dir {args.out}: holds robustness.csv from an earlier study; give another folder, or --force to replace it")
     # An external controller travels with the bundle (and is part of its digest).
-    bundle = bundle_fmus([resolve_builtin(f"builtin:{spec.model_name}") for spec in FMUS],
+    bundle = bundle_fmus(builtin_set("2"),
                          {name: shipped[instance] for instance, name in fmus})
     executor = _study_executor(bundle, args, "robustness")
     started = time.perf_counter()
@@ -119,11 +118,10 @@ def robustness_command(args: argparse.Namespace) -> int:
 def targets_command(args: argparse.Namespace) -> int:
     """``robustness-targets``: the targets table of controllers on the uncertain robot."""
     from cosim.errors import SystemDescriptionError
-    from cosim.fmi.builtin import resolve_builtin
+    from cosim.fmi.builtin import builtin_set
     from cosim.hopper.controllers import CONTROLLERS, law_name
     from cosim.studies.executors import bundle_fmus
     from cosim.studies.targets import STUDIES, run_targets, verdicts, write_targets
-    from fmus.packaging import FMUS
 
     controllers = list(dict.fromkeys(args.controller or ["force", "adaptive"]))
     steps = list(dict.fromkeys(args.step_size or [1e-3, 4e-3]))
@@ -143,7 +141,7 @@ def targets_command(args: argparse.Namespace) -> int:
     if (out / "targets.json").exists() and not args.force:
         raise BadInput(f"--out-dir {args.out}: holds targets.json from an earlier run; give another folder, or --force to replace it")
     studies = [s for s in STUDIES if s.row in rows]
-    bundle = bundle_fmus([resolve_builtin(f"builtin:{spec.model_name}") for spec in FMUS], {})
+    bundle = bundle_fmus(builtin_set("2"), {})
     executor = _study_executor(bundle, args, "targets")
     started = time.perf_counter()
     with executor:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 from cosim.errors import SystemDescriptionError
@@ -44,11 +45,19 @@ def builtin_set(fmi_version: str = "2", build_dir: Path | None = None) -> list[P
     return [resolve_builtin(f"{BUILTIN_PREFIX}{spec.model_name}", build_dir) for spec in fmu_set(fmi_version)]
 
 
+@functools.lru_cache(maxsize=None)
 def _python_pairs() -> dict[str, str]:
-    """FMI 2 model name -> FMI 3 model name, for the Python FMUs built in both versions."""
+    """FMI 2 model name -> FMI 3 model name, for the Python FMUs built in both versions (the
+    list is fixed for the process; the checks of every run ask)."""
     from fmus.packaging import FMUS
 
     return {spec.adapter_class: spec.model_name for spec in FMUS if spec.kind == "python" and spec.fmi_version == 3}
+
+
+@functools.lru_cache(maxsize=None)
+def _fmi2_names() -> dict[str, str]:
+    """FMI 3 model name -> FMI 2 model name (:func:`_python_pairs` the other way)."""
+    return {fmi3: fmi2 for fmi2, fmi3 in _python_pairs().items()}
 
 
 def fmi3_twin(reference: str) -> str | None:
@@ -64,8 +73,7 @@ def fmi2_name(reference: str) -> str:
     """``reference`` with an FMI 3 Python FMU named by its FMI 2 version (``builtin:Sensors3``
     gives ``builtin:Sensors``): what the checks that know our FMUs by name compare."""
     if reference.startswith(BUILTIN_PREFIX):
-        name = reference[len(BUILTIN_PREFIX):]
-        for fmi2, fmi3 in _python_pairs().items():
-            if name == fmi3:
-                return f"{BUILTIN_PREFIX}{fmi2}"
+        fmi2 = _fmi2_names().get(reference[len(BUILTIN_PREFIX):])
+        if fmi2 is not None:
+            return f"{BUILTIN_PREFIX}{fmi2}"
     return reference

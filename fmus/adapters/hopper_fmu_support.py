@@ -161,8 +161,9 @@ class FastAccess:
     read of the same value references as before (a master reads the same outputs every step)
     reuses a reader made for them. When the adapter gives a *row* (a function returning all
     outputs at once, in a known order), that reader picks the values out of one row in C
-    (``operator.itemgetter``) instead of calling one getter per value. The binding calls
-    :meth:`read` and :meth:`write` under its version's names (``get_real``, ``get_float64``...).
+    (``operator.itemgetter``) instead of calling one getter per value. The binding's calls under
+    its version's names (``get_real``, ``get_float64``, ``set_int32``...) are a group's reader
+    and :meth:`write`.
 
     A value reference of the wrong type raises KeyError, which pythonfmu reports as an error.
     """
@@ -216,10 +217,6 @@ class FastAccess:
             readers.clear()
         readers[key] = reader
         return reader
-
-    def read(self, group: str, vrs) -> list:
-        """The values of ``vrs``, all of ``group`` ("Real", "Integer" or "Boolean")."""
-        return self._reader(group, vrs)()
 
     def write(self, group: str, vrs, values) -> None:
         """Set ``vrs``, all of ``group``, to ``values``."""

@@ -19,23 +19,27 @@ from pathlib import Path
 
 from toolchain.compiler import compile_c
 
-__all__ = ["libpython", "LOADER_PLATFORMS", "LOADER_SOURCES", "RECORD_ENTRY", "DOCUMENTATION_ENTRY", "host_record",
-           "loader_entries", "loader_sources"]
+__all__ = ["libpython", "LOADER_PLATFORMS", "RECORD_ENTRY", "DOCUMENTATION_ENTRY", "host_record", "loader_entries",
+           "loader_sources", "loader_files"]
 
 # The platform folder the loader is built for, by FMI version; elsewhere the FMU keeps
 # pythonfmu's binary as it is.
 LOADER_PLATFORMS = {2: "linux64", 3: "x86_64-linux"}
 RECORD_ENTRY = "resources/python-host.txt"
-# The loader's sources (fmus/c; named here, not taken from fmus.packaging.specs, whose digest uses this module).
+# The loader's sources are in fmus/c (named here, not taken from fmus.packaging.specs, whose
+# digest uses this module).
 _C_DIR = Path(__file__).resolve().parents[1] / "c"
-LOADER_SOURCES = (_C_DIR / "python_loader.c", _C_DIR / "python_loader.h", _C_DIR / "python_loader_fmi2.c",
-                  _C_DIR / "python_loader_fmi3.c")
 DOCUMENTATION_ENTRY = "documentation/index.html"
 
 
 def loader_sources(fmi_version: int) -> list[Path]:
     """The loader's C files for one FMI version (the common part and that version's API)."""
     return [_C_DIR / "python_loader.c", _C_DIR / f"python_loader_fmi{fmi_version}.c"]
+
+
+def loader_files(fmi_version: int) -> list[Path]:
+    """Every file of ours the loader for ``fmi_version`` is compiled from (its sources and header)."""
+    return [*loader_sources(fmi_version), _C_DIR / "python_loader.h"]
 
 
 def _fmi3_forwards(header: Path) -> str:
@@ -129,7 +133,7 @@ def _loader_binary(fmi_version: int) -> bytes:
     import fmpy
 
     headers = Path(fmpy.__file__).parent / "c-code"
-    inputs = [*loader_sources(fmi_version), _C_DIR / "python_loader.h", *sorted(headers.glob(f"fmi{fmi_version}*.h"))]
+    inputs = [*loader_files(fmi_version), *sorted(headers.glob(f"fmi{fmi_version}*.h"))]
     key = (fmi_version, hashlib.sha256(b"".join(path.read_bytes() for path in inputs)).hexdigest())
     if key not in _COMPILED:
         with tempfile.TemporaryDirectory(prefix="hopper-loader-") as scratch:

@@ -75,8 +75,10 @@ class FmuSpec:
             return files + c_sources()
         package = ROOT / self.package
         files += [self.script, ADAPTERS_DIR / f"{self.binding}.py", *(ADAPTERS_DIR / f"{name}.py" for name in self.helpers)]
+        from fmus.packaging.python_host import loader_files
+
         files += [PACKAGING_DIR / "python_fmu.py", PACKAGING_DIR / "python_host.py", PACKAGING_DIR / "fmi3_header.py",
-                  C_DIR / "python_loader.c", C_DIR / "python_loader.h", C_DIR / f"python_loader_fmi{self.fmi_version}.c"]
+                  *loader_files(self.fmi_version)]
         files += sorted(p for p in package.rglob("*.py") if "__pycache__" not in p.parts)
         return files
 
