@@ -22,10 +22,10 @@ def split_assignment(text: str, option: str = "--set", form: str = "VALUE") -> t
         Naming the option and the text when it is malformed.
     """
     target, sep, raw = text.partition("=")
-    instance, dot, variable = target.strip().partition(".")
+    instance, dot, variable = (part.strip() for part in target.partition("."))
     if not sep or not dot or not instance or not variable:
         raise SystemDescriptionError(f"{option} {text!r}: expected instance.variable={form}")
-    return instance, variable.strip(), raw.strip()
+    return instance, variable, raw.strip()
 
 
 def _list_items(text: str) -> list[str]:
@@ -63,9 +63,9 @@ def parse_value(text: str, name: str | None = None):
     try:
         value = float(text)
     except ValueError:
-        return text
+        return stripped  # a list's string items are stripped as the whole value is
     if not math.isfinite(value):
-        raise SystemDescriptionError(f"{name + ': ' if name else ''}value {text!r} is not finite")
+        raise SystemDescriptionError(f"{name + ': ' if name else ''}value {stripped!r} is not finite")
     return value
 
 
