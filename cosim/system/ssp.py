@@ -5,8 +5,9 @@ components (with every parameter, input and output as a connector, units on Real
 connections (a factor or offset becomes an ``ssc:LinearTransformation``) and the start values
 as an inline parameter binding (one ``ssv:ParameterSet`` named ``initialValues`` per
 component), so that other engines (ecos, libcosim) run the system with our numbers. The
-experiment goes in ``ssd:DefaultExperiment``; the base step and coupling, which SSP 1.0 has no
-field for, in an annotation of type ``org.hopper-cosim.experiment``.
+experiment goes in ``ssd:DefaultExperiment``; what SSP 1.0 has no field for (the base step,
+coupling, order and tolerance; a component's tolerance, isolation and step multiple) in an
+annotation of type ``org.hopper-cosim.experiment``.
 """
 
 from __future__ import annotations
@@ -114,9 +115,10 @@ def export_ssp(system: SystemSpec, output: str | Path, build_dir: Path | None = 
     ours = ET.SubElement(annotation, "Experiment", {"step": repr(float(experiment.step)), "coupling": experiment.coupling,
                                                     **({"order": " ".join(experiment.order)} if experiment.order else {}),
                                                     **({"tolerance": repr(experiment.tolerance)} if experiment.tolerance else {})})
-    for spec in system.components:  # a tolerance of one FMU alone; an FMU hosted in a process of its own
+    for spec in system.components:  # a tolerance of one FMU alone; an FMU hosted in a process of its own; a slower rate
         settings = {**({"tolerance": repr(spec.tolerance)} if spec.tolerance is not None else {}),
-                    **({"isolate": "true"} if spec.isolate else {})}
+                    **({"isolate": "true"} if spec.isolate else {}),
+                    **({"step_multiple": str(spec.step_multiple)} if spec.step_multiple != 1 else {})}
         if settings:
             ET.SubElement(ours, "Component", {"name": spec.name, **settings})
     ET.indent(root)
@@ -261,6 +263,14 @@ def load_ssp(path: str | Path) -> SystemSpec:
                         for component in components:
                             if component["name"] == element.get("name"):
                                 component["isolate"] = element.get("isolate") == "true"
+                for element in ours.iterfind("Component"):
+                    text = element.get("step_multiple")
+                    if text is not None and not (text.isdigit() and int(text) >= 1):
+                        problems.append(f"{where}: annotation step_multiple {text!r} must be an integer >= 1")
+                    elif text is not None:
+                        for component in components:
+                            if component["name"] == element.get("name"):
+                                component["step_multiple"] = int(text)
                 tolerances = {"": ours.get("tolerance"), **{c.get("name"): c.get("tolerance") for c in ours.iterfind("Component")}}
                 for name, text in tolerances.items():
                     if text is None:

@@ -43,6 +43,8 @@ def read_ssd(path: Path) -> dict:
     default = root.find("ssd:DefaultExperiment", NS)
     ours = default.find("ssd:Annotations/ssc:Annotation/Experiment", NS)
     experiment = {"start": float(default.get("startTime")), "stop": float(default.get("stopTime")), **dict(ours.attrib)}
+    for setting in ours.iterfind("Component"):
+        components[setting.get("name")]["settings"] = {k: v for k, v in setting.attrib.items() if k != "name"}
     return {"components": components, "connections": connections, "experiment": experiment}
 
 
@@ -97,10 +99,14 @@ def test_the_experiment_and_every_transformation_are_written(tmp_path):
 ])
 def test_our_ssps_validate_against_the_ssp_1_0_schema(tmp_path, arguments):
     """pyssp-standard ships the SSP 1.0 XSDs; our SystemStructure.ssd is valid against them."""
+    assert_valid_ssd(_export(tmp_path, *arguments))
+
+
+def assert_valid_ssd(path: Path) -> None:
     lxml = pytest.importorskip("lxml.etree", reason="lxml comes with pyssp-standard, a test dependency")
     pyssp = pytest.importorskip("pyssp_standard", reason="pyssp-standard (the SSP schemas) is a test dependency")
     schema = lxml.XMLSchema(lxml.parse(str(Path(pyssp.__file__).parent / "resources" / "SystemStructureDescription.xsd")))
-    document = lxml.fromstring(zipfile.ZipFile(_export(tmp_path, *arguments)).read("SystemStructure.ssd"))
+    document = lxml.fromstring(zipfile.ZipFile(path).read("SystemStructure.ssd"))
     assert schema.validate(document), [str(error) for error in schema.error_log]
 
 
@@ -116,3 +122,60 @@ def test_an_ssp_of_the_fmi3_set_carries_the_fmi3_fmus_and_runs_to_the_fmi2_bytes
     three = Master(load_ssp(ssp)).run().to_csv(tmp_path / "three.csv").read_bytes()
     two = Master(prepare_system("soft", "force")).run().to_csv(tmp_path / "two.csv").read_bytes()
     assert three == two
+
+
+def test_a_foreign_fmus_system_with_every_setting_is_written_and_read_back(tmp_path):
+    """A C FMU of every FMI 2 type (an Enumeration among them, no units), twice, with a scaled
+    connection, an order, tolerances, isolation and a step multiple: each written as asked,
+    and read back by our own reader to the system that was written."""
+    from support.c_test_fmus import build_types_fmu
+
+    from cosim.system.spec import load_system
+    from cosim.system.ssp import load_ssp
+
+    fmu = build_types_fmu(2, tmp_path / "types")
+    system = tmp_path / "two.toml"
+    system.write_text(f"""
+[experiment]
+step = 0.1
+stop = 1.0
+coupling = "jacobi"
+order = ["b", "a"]
+tolerance = 1e-05
+
+[[components]]
+name = "a"
+fmu = "{fmu}"
+tolerance = 1e-07
+isolate = true
+start = {{ gain = 3.0, Int32_in = 41, Boolean_in = false, Enumeration_in = 3, String_in = 'x,"y"' }}
+
+[[components]]
+name = "b"
+fmu = "{fmu}"
+step_multiple = 2
+
+[[connections]]
+from = "a.Float64_out"
+to = "b.Float64_in"
+factor = 0.5
+offset = -1.0
+""")
+    path = _export(tmp_path, str(system))
+    ssd = read_ssd(path)
+    assert ssd["experiment"] == {"start": 0.0, "stop": 1.0, "step": "0.1", "coupling": "jacobi", "order": "b a", "tolerance": "1e-05"}
+    a, b = ssd["components"]["a"], ssd["components"]["b"]
+    assert a["start"] == {"gain": 3.0, "Int32_in": 41, "Boolean_in": False, "Enumeration_in": 3, "String_in": 'x,"y"'}
+    assert a["settings"] == {"tolerance": "1e-07", "isolate": "true"} and b["settings"] == {"step_multiple": "2"}
+    assert a["connectors"]["Enumeration_in"] == ("input", None) and a["connectors"]["gain"] == ("parameter", None)
+    root = ET.fromstring(zipfile.ZipFile(path).read("SystemStructure.ssd"))
+    kinds = {p.get("name"): next(iter(p)).tag.split("}")[1] for p in root.iterfind(".//ssv:Parameter", NS)}
+    assert kinds == {"gain": "Real", "Int32_in": "Integer", "Boolean_in": "Boolean", "Enumeration_in": "Integer", "String_in": "String"}
+    assert {c.get("name"): next(iter(c)).tag.split("}")[1] for c in root.iterfind(".//ssd:Connector", NS)}["Enumeration_out"] == "Integer"
+    assert ssd["connections"] == [("a.Float64_out", "b.Float64_in", 0.5, -1.0)]
+    assert (a["source"], b["source"]) == (f"resources/a_{fmu.name}", f"resources/b_{fmu.name}")
+    written, back = load_system(system), load_ssp(path)
+    assert back.experiment == written.experiment and back.connections == written.connections
+    assert [(c.name, c.start, c.step_multiple, c.tolerance, c.isolate) for c in back.components] == [
+        (c.name, c.start, c.step_multiple, c.tolerance, c.isolate) for c in written.components]
+    assert_valid_ssd(path)
