@@ -114,6 +114,21 @@ def test_a_run_that_outlasts_the_data_is_refused_unless_told_to_hold(tmp_path, c
     assert held["s.u"][-1] == 3.0 and held.complete
 
 
+def test_data_that_covers_the_run_to_the_last_sample_is_accepted_and_a_late_start_refused(tmp_path):
+    """The edges: a run that ends exactly on the last sample, and one that starts exactly on
+    the first, run; one that starts before the data is refused at its start, naming both times."""
+    from cosim.errors import ComponentError
+
+    _signal(tmp_path, "exact.csv", [0.1, 0.2, 0.3], [1, 2, 3])  # integers, replayed as floats
+    exact = Master(_one_source(tmp_path, "exact.csv", experiment="start = 0.1\nstop = 0.3")).run()
+    assert exact.complete and list(exact["s.u"]) == [1.0, 1.0, 2.0, 2.0, 3.0]
+    assert all(isinstance(value, float) for value in exact["s.u"])
+    with pytest.raises(ComponentError) as refused:
+        Master(_one_source(tmp_path, "exact.csv", experiment="start = 0.05\nstop = 0.3")).run()
+    assert (refused.value.call, refused.value.time) == ("exitInitializationMode", 0.05)
+    assert "the run starts at 0.05 s, before the data of exact.csv, which starts at 0.1 s" in str(refused.value)
+
+
 @pytest.mark.parametrize("content, fragment", [
     ("time,u\n0,1\n0.2,2\n0.1,3\n", "the time column must increase; row 3 has t = 0.1 s after t = 0.2 s"),
     ("t,u\n0,1\n", "the first column must be 'time'"),

@@ -127,3 +127,52 @@ def test_an_fmu_without_model_description_or_cosimulation_is_refused(tmp_path):
     spec = SystemSpec((ComponentSpec("c", str(broken)),), (), Experiment(0.0, 1.0, 0.1))
     with pytest.raises(SystemDescriptionError, match="cannot read the model description"):
         Master(spec)
+
+
+@pytest.mark.parametrize("behaviour, status", [(1, 2), (2, 4)])
+def test_a_failed_step_names_its_call_and_time_and_after_fatal_nothing_more_is_called(misbehaving_fmu, behaviour, status):
+    """A Discard (2) leaves the instance usable: terminate and free reach the FMU. Fatal (4)
+    forbids any further call on it, fmi2FreeInstance included (FMI 2.0.4, section 2.1.3)."""
+    from cosim.errors import ComponentError
+    from cosim.fmi import open_fmu_component
+
+    component = open_fmu_component("bad", misbehaving_fmu)
+    called = []
+    try:
+        component.instantiate()
+        for name in ("terminate", "freeInstance"):
+            original = getattr(component._fmu, name)
+            setattr(component._fmu, name, lambda original=original, name=name: (called.append(name), original())[1])
+        component.writer(["behaviour", "fail_time"])([behaviour, 0.2])
+        component.setup(0.0, 1.0)
+        component.exit_initialization()
+        component.do_step(0.0, 0.1)
+        component.do_step(0.1, 0.1)
+        with pytest.raises(ComponentError) as failure:
+            component.do_step(0.2, 0.1)
+        error = failure.value
+        assert (error.instance, error.call, error.time, error.status, error.detail) == ("bad", "doStep", 0.2, status, f"status {status}")
+        assert str(error).startswith(f"bad: doStep failed at t = 0.2 s: status {status}\n  FMU log: ")
+        component.terminate()
+    finally:
+        component.free()
+    assert called == ([] if status == 4 else ["terminate", "freeInstance"])
+
+
+def test_a_folder_or_a_missing_file_in_place_of_an_fmu_says_which(tmp_path):
+    from cosim.fmi import open_fmu_component
+
+    def refusal(path) -> str:
+        with pytest.raises(SystemDescriptionError) as refused:
+            open_fmu_component("c", path)
+        return str(refused.value)
+
+    assert refusal(tmp_path / "nothere.fmu") == f"{tmp_path / 'nothere.fmu'}: no such FMU file"
+    folder = tmp_path / "fmus"
+    folder.mkdir()
+    assert refusal(folder) == f"{folder}: a folder, not an FMU file; give one .fmu file"
+    for name in "edcba":
+        (folder / f"{name}.fmu").write_text("")
+        if name == "b":
+            assert refusal(folder) == f"{folder}: a folder, not an FMU file; give one .fmu file (it holds b.fmu, c.fmu, d.fmu, e.fmu)"
+    assert refusal(folder) == f"{folder}: a folder, not an FMU file; give one .fmu file (it holds a.fmu, b.fmu, c.fmu, d.fmu, ...)"

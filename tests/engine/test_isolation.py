@@ -165,3 +165,36 @@ def test_an_isolated_component_describes_the_fmu_without_loading_it(faulty):
     assert set(component.variables) == {"time", "fail_at", "counter", "mode"}
     assert component.pid is None
     component.free()  # before instantiate: nothing to do
+
+
+@pytest.mark.parametrize("behaviour, status, said", [(1, 2, "refusing the step at t = 0.2"), (2, 4, "deliberate failure at t = 0.2")])
+def test_an_isolated_fmus_failure_comes_back_whole(misbehaving_fmu, behaviour, status, said):
+    """The error an FMU returns in its own process crosses the pipe as it is in process: the
+    call, the time, the status and the FMU's log."""
+    from cosim.system.spec import ComponentSpec, Experiment, SystemSpec
+
+    spec = SystemSpec((ComponentSpec("bad", str(misbehaving_fmu), {"behaviour": behaviour, "fail_time": 0.2}, isolate=True),),
+                      (), Experiment(0.0, 1.0, 0.1))
+    with pytest.raises(StepFailedError) as failure:
+        Master(spec).run()
+    error = failure.value
+    assert (error.instance, error.call, error.time, error.status) == ("bad", "doStep", pytest.approx(0.2), status)
+    assert any(said in line for line in error.log), error.log
+    assert str(error).startswith(f"bad: doStep failed at t = {error.time!r} s: status {status}\n  FMU log: ")
+
+
+def test_an_isolated_component_refuses_calls_before_it_is_instantiated_and_after_it_is_freed(faulty):
+    from cosim.errors import ComponentError
+
+    component = IsolatedComponent("faulty", faulty[2])
+    with pytest.raises(ComponentError, match=r"^faulty: doStep failed at t = 0.0 s: not instantiated$") as refused:
+        component.do_step(0.0, 0.1)
+    assert (refused.value.call, refused.value.status) == ("doStep", None)
+    component.instantiate()
+    pid = component.pid
+    component.setup(0.0, 1.0)
+    component.exit_initialization()
+    assert component.do_step(0.0, 0.1) == 0
+    component.free()
+    assert not alive(pid)
+    component.free()  # twice: nothing more to do

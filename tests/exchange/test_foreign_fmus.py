@@ -214,11 +214,29 @@ def test_start_values_are_set_after_setup_experiment_as_fmpy_sets_them(resetter,
     assert np.array_equal(ours["r.tolerance"], theirs["tolerance"])  # both passed the default experiment's 1e-6
 
 
-def test_the_fmus_default_tolerance_is_passed_unless_the_system_or_the_component_says_otherwise(resetter, tmp_path):
+def test_an_fmi3_fmu_is_given_the_tolerance_and_the_stop_time_at_initialization(tmp_path):
+    """FMI 3 has no setupExperiment: fmi3EnterInitializationMode carries both, in process and
+    in a process of its own."""
+    from support.c_test_fmus import build_resetter_fmu
+
+    from cosim.system.spec import load_system
+
+    fmu = build_resetter_fmu(tmp_path / "r3", version=3)
+    for isolate in ("", "isolate = true"):
+        for experiment, expected in (("", 1e-6), ("tolerance = 1e-4", 1e-4)):
+            result = Master(load_system(_resetter_system(fmu, tmp_path, experiment, isolate))).run()
+            assert set(result["r.tolerance"]) == {expected} and set(result["r.stop"]) == {1.0}, (isolate, experiment)
+            assert result["r.y"][0] == 3.0 and result["r.y"][-1] == pytest.approx(6.0)
+
+
+@pytest.mark.parametrize("isolate", ["", "isolate = true"])
+def test_the_fmus_default_tolerance_is_passed_unless_the_system_or_the_component_says_otherwise(resetter, tmp_path, isolate):
+    """In process and in a process of its own (the tolerance crosses the pipe)."""
     from cosim.system.spec import load_system
 
     cases = [("", "", 1e-6), ("tolerance = 1e-4", "", 1e-4), ("tolerance = 1e-4", "tolerance = 1e-3", 1e-3)]
     for experiment, component, expected in cases:
+        component = f"{component}\n{isolate}"
         result = Master(load_system(_resetter_system(resetter, tmp_path, experiment, component))).run()
         assert set(result["r.tolerance"]) == {expected}, (experiment, component)
         assert result.metadata["tolerances"] == {"r": expected}

@@ -620,10 +620,84 @@ _RESETTER_XML = b"""<?xml version="1.0" encoding="UTF-8"?>
 """
 
 
-def build_resetter_fmu(folder: Path) -> Path:
+# Its FMI 3 twin: FMI 3 has no setupExperiment; fmi3EnterInitializationMode is given the
+# tolerance and the stop time, which the FMU reports (-1 for none given).
+_RESETTER3 = """
+#include <stdlib.h>
+#include <string.h>
+#include "fmi3Functions.h"
+typedef struct { double k, y, tolerance, stop; } Instance;
+#define TOKEN "{3d8c1f52-7a4b-4e0c-9b1d-2f6e8a9c0b14}"
+const char *fmi3GetVersion(void) { return fmi3Version; }
+fmi3Status fmi3SetDebugLogging(fmi3Instance i, fmi3Boolean on, size_t n, const fmi3String c[]) { return fmi3OK; }
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String resources, fmi3Boolean visible,
+        fmi3Boolean logging, fmi3Boolean event_mode, fmi3Boolean early_return, const fmi3ValueReference required[],
+        size_t n_required, fmi3InstanceEnvironment env, fmi3LogMessageCallback log, fmi3IntermediateUpdateCallback update) {
+    if (!token || strcmp(token, TOKEN) != 0 || event_mode) return NULL;
+    Instance *m = calloc(1, sizeof(Instance)); m->k = 1.0; m->tolerance = -2.0; m->stop = -2.0; return m; }
+fmi3Instance fmi3InstantiateModelExchange(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
+        fmi3InstanceEnvironment f, fmi3LogMessageCallback g) { return NULL; }
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
+        fmi3InstanceEnvironment f, fmi3LogMessageCallback g, fmi3ClockUpdateCallback h, fmi3LockPreemptionCallback k,
+        fmi3UnlockPreemptionCallback l) { return NULL; }
+void fmi3FreeInstance(fmi3Instance i) { free(i); }
+fmi3Status fmi3EnterInitializationMode(fmi3Instance i, fmi3Boolean td, fmi3Float64 tol, fmi3Float64 start, fmi3Boolean sd,
+        fmi3Float64 stop) {
+    Instance *m = i; m->tolerance = td ? tol : -1.0; m->stop = sd ? stop : -1.0; return fmi3OK; }
+fmi3Status fmi3ExitInitializationMode(fmi3Instance i) { Instance *m = i; m->y = m->k; return fmi3OK; }
+fmi3Status fmi3Terminate(fmi3Instance i) { return fmi3OK; }
+fmi3Status fmi3Reset(fmi3Instance i) { return fmi3OK; }
+fmi3Status fmi3DoStep(fmi3Instance i, fmi3Float64 t, fmi3Float64 h, fmi3Boolean no_prior, fmi3Boolean *event,
+        fmi3Boolean *terminate, fmi3Boolean *early, fmi3Float64 *last) {
+    Instance *m = i;
+    *event = fmi3False; *early = fmi3False; *terminate = fmi3False;
+    m->y = m->k * (t + h + 1.0); *last = t + h; return fmi3OK; }
+fmi3Status fmi3GetFloat64(fmi3Instance i, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[], size_t nv) {
+    Instance *m = i;
+    for (size_t k = 0; k < n; k++) { if (vr[k] == 0 || vr[k] > 4) return fmi3Error;
+        v[k] = vr[k] == 1 ? m->k : vr[k] == 2 ? m->y : vr[k] == 3 ? m->tolerance : m->stop; }
+    return fmi3OK; }
+fmi3Status fmi3SetFloat64(fmi3Instance i, const fmi3ValueReference vr[], size_t n, const fmi3Float64 v[], size_t nv) {
+    for (size_t k = 0; k < n; k++) { if (vr[k] != 1) return fmi3Error; ((Instance *)i)->k = v[k]; } return fmi3OK; }
+"""
+
+_RESETTER3_XML = b"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="Resetter3" instantiationToken="{3d8c1f52-7a4b-4e0c-9b1d-2f6e8a9c0b14}">
+  <CoSimulation modelIdentifier="Resetter3" canHandleVariableCommunicationStepSize="true"/>
+  <DefaultExperiment startTime="0" stopTime="1" tolerance="1e-6"/>
+  <ModelVariables>
+    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>
+    <Float64 name="k" valueReference="1" causality="parameter" variability="fixed" start="1"/>
+    <Float64 name="y" valueReference="2" causality="output" variability="continuous"/>
+    <Float64 name="tolerance" valueReference="3" causality="output" variability="discrete"/>
+    <Float64 name="stop" valueReference="4" causality="output" variability="discrete"/>
+  </ModelVariables>
+  <ModelStructure>
+    <Output valueReference="2" dependencies=""/>
+    <Output valueReference="3" dependencies=""/>
+    <Output valueReference="4" dependencies=""/>
+    <InitialUnknown valueReference="2" dependencies=""/>
+    <InitialUnknown valueReference="3" dependencies=""/>
+    <InitialUnknown valueReference="4" dependencies=""/>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def build_resetter_fmu(folder: Path, version: int = 2) -> Path:
     """``Resetter.fmu``: FMI 2; ``fmi2SetupExperiment`` resets ``k`` to 1 and records the
     tolerance (``tolerance`` output, -1 for none; the default experiment's is 1e-6); ``y`` is
-    ``k`` after initialization and ``k * (t + 1)`` after a step ending at t."""
+    ``k`` after initialization and ``k * (t + 1)`` after a step ending at t.
+
+    ``version=3``: ``Resetter3.fmu``, the same outputs, the tolerance and the stop time (output
+    ``stop``) as ``fmi3EnterInitializationMode`` was given them; it resets nothing."""
+    if version == 3:
+        import fmpy
+
+        header = Path(fmpy.__file__).parent / "c-code" / "fmi3FunctionTypes.h"
+        implemented = {"fmi3SetDebugLogging", "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate",
+                       "fmi3Reset", "fmi3DoStep", "fmi3GetFloat64", "fmi3SetFloat64"}
+        return _compile_and_pack("Resetter3", 3, _RESETTER3 + _unsupported_fmi3(header, implemented), _RESETTER3_XML, folder)
     return _compile_and_pack("Resetter", 2, _RESETTER, _RESETTER_XML, folder)
 
 
