@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import random
 import shutil
 import subprocess
 import sys
@@ -61,12 +62,23 @@ TARGETS = {
                            "tests/unit/test_metrics_fallbacks.py",
                            "tests/unit/test_reference.py", "tests/unit/test_sampled_coupling.py",
                            "tests/engine/test_cosim_runs.py"]},
+    # The reference's integrator: each of its mutants solves the Radau reference again (some 8 s).
+    "reference": {"source_paths": [f"cosim/analysis/reference/{name}.py" for name in
+                                   ("simulate", "model", "events", "columns", "terrain")],
+                  "also_copy": _EVERYTHING,
+                  "tests": ["tests/unit/test_reference.py", "tests/unit/test_sampled_coupling.py",
+                            "tests/unit/test_analysis_helpers.py", "tests/engine/test_cosim_runs.py"]},
     "system": {"source_paths": ["cosim/system/"], "also_copy": _EVERYTHING,
-               "tests": ["tests/exchange/test_ssp_read_back.py", "tests/cli/test_unit_conversions.py",
+               "tests": ["tests/unit/test_system_grammar.py", "tests/unit/test_wiring_checks.py", "tests/exchange/test_ssp_reader.py",
+                         "tests/cli/test_bad_input_table.py",
+                         "tests/exchange/test_ssp_read_back.py", "tests/cli/test_unit_conversions.py",
                          "tests/engine/test_master_mock.py", "tests/engine/test_data_source.py",
                          "tests/cli/test_derived_defaults.py", "tests/exchange/test_exchange.py"]},
     "fmi": {"source_paths": ["cosim/fmi/"], "also_copy": _EVERYTHING,
-            "tests": ["tests/fmus/test_fmi3.py", "tests/engine/test_capabilities.py", "tests/engine/test_failing_fmus.py",
+            "tests": ["tests/fmus/test_fmi3.py", "tests/fmus/test_fmi3_set.py", "tests/exchange/test_foreign_fmus.py",
+                      "tests/exchange/test_native_hosts.py", "tests/engine/test_isolated_host.py",
+                      "tests/cli/test_unit_conversions.py", "tests/cli/test_bad_input_table.py",
+                      "tests/engine/test_capabilities.py", "tests/engine/test_failing_fmus.py",
                       "tests/fmus/test_startup_caches.py", "tests/engine/test_data_source.py", "tests/engine/test_isolation.py"]},
     "studies": {"source_paths": ["cosim/studies/"], "also_copy": _EVERYTHING,
                 "tests": ["tests/cli/test_sweeps.py", "tests/cli/test_robustness.py", "tests/cli/test_targets.py",
@@ -116,9 +128,36 @@ def _statuses(folder: Path) -> dict[str, str]:
     return statuses
 
 
-def run_target(name: str, survivors: list[str], only: list[str] | None = None) -> Counter:
-    """Run mutmut on one target in a copy (``only``: these mutants alone, by name); print and
-    return its counts by package and status."""
+# mutmut's first step alone (copy the sources, write every mutant and its record), run in the
+# target's copy, so that a sample can be drawn from the names before any test runs.
+_GENERATE_ONLY = """
+import os
+from mutmut.__main__ import (config, copy_also_copy_files, copy_src_dir, create_mutants, get_mutants_dir,
+                             set_mutant_under_test, setup_source_paths, store_lines_covered_by_tests)
+set_mutant_under_test("mutant_generation")
+config()
+os.makedirs(get_mutants_dir(), exist_ok=True)
+copy_src_dir()
+copy_also_copy_files()
+setup_source_paths()
+store_lines_covered_by_tests()
+create_mutants(os.cpu_count() or 2)
+"""
+
+
+def _sampled_names(folder: Path, environment: dict, size: int, seed: int) -> list[str]:
+    """``size`` of the target's mutants drawn uniformly without replacement (all of them when
+    there are fewer), the same ones for the same sources and seed."""
+    subprocess.run([sys.executable, "-c", _GENERATE_ONLY], cwd=folder, env=environment, check=True,
+                   stdout=subprocess.DEVNULL)
+    names = sorted(_statuses(folder))
+    return sorted(random.Random(seed).sample(names, min(size, len(names))))
+
+
+def run_target(name: str, survivors: list[str], only: list[str] | None = None, sample: int | None = None,
+               seed: int = 33) -> Counter:
+    """Run mutmut on one target in a copy (``only``: these mutants alone, by name; ``sample``:
+    that many drawn at random with ``seed``); print and return its counts by package and status."""
     target = TARGETS[name]
     with tempfile.TemporaryDirectory(prefix=f"hopper-mutation-{name}-") as scratch:
         folder = Path(scratch)
@@ -126,13 +165,17 @@ def run_target(name: str, survivors: list[str], only: list[str] | None = None) -
         _configure(folder, target)
         # FMUs kept between the mutants' test runs (tests/conftest.py builds only stale ones).
         environment = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "HOPPER_COSIM_TEST_FMUS": str(folder / "test-fmus")}
+        if sample is not None and not only:
+            only = _sampled_names(folder, environment, sample, seed)
+            total = len(_statuses(folder))
+            print(f"{name}: {len(only)} of {total} mutants drawn at random (seed {seed})")
         subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(os.cpu_count() or 2), *(only or [])],
                        cwd=folder, env=environment, check=True, stdout=subprocess.DEVNULL)
         statuses = _statuses(folder)
         if only:
             statuses = {mutant: status for mutant, status in statuses.items() if mutant in set(only)}
         for mutant, status in sorted(statuses.items()):
-            if status == "survived":
+            if status in ("survived", "no tests"):
                 shown = subprocess.run([sys.executable, "-m", "mutmut", "show", mutant], cwd=folder, env=environment,
                                        capture_output=True, text=True)
                 survivors.append(f"## {mutant}\n{shown.stdout.strip()}\n")
@@ -149,7 +192,11 @@ def run_target(name: str, survivors: list[str], only: list[str] | None = None) -
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--target", choices=[*TARGETS, "all"], default="all", help="what to mutate (default: all)")
-    parser.add_argument("--survivors", type=Path, help="write the surviving mutants (names and diffs) to this file")
+    parser.add_argument("--survivors", type=Path,
+                        help="write the surviving mutants and those no test ran (names and diffs) to this file")
+    parser.add_argument("--sample", type=int, metavar="N",
+                        help="run N of each target's mutants, drawn at random (when all would take hours)")
+    parser.add_argument("--seed", type=int, default=33, help="the seed of --sample's draw (default: 33)")
     parser.add_argument("--rerun", type=Path, metavar="FILE",
                         help="run only the mutants of an earlier --survivors file (after tests were added: a killed "
                              "mutant stays killed, so the earlier counts and these give the new ones)")
@@ -157,10 +204,10 @@ def main(argv: list[str] | None = None) -> int:
     survivors: list[str] = []
     only = [line[3:].strip() for line in args.rerun.read_text().splitlines() if line.startswith("## ")] if args.rerun else None
     for name in TARGETS if args.target == "all" else [args.target]:
-        run_target(name, survivors, only)
+        run_target(name, survivors, only, args.sample, args.seed)
     if args.survivors:
         args.survivors.write_text("\n".join(survivors))
-        print(f"{len(survivors)} surviving mutants written to {args.survivors}")
+        print(f"{len(survivors)} surviving or untested mutants written to {args.survivors}")
     return 0
 
 
