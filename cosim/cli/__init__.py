@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import sys
 
+from cosim import interruption
+
 __all__ = ["main", "console_main", "exit_skipping_library_destructors"]
 
 
@@ -56,10 +58,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(_negative_values_attached(sys.argv[1:] if argv is None else list(argv)))
     # Ctrl-C raises KeyboardInterrupt as usual, and is remembered: raised inside an FMU's own
     # Python code it comes back as that FMU's failure, which is then still an interruption.
-    interrupted: list[int] = []
+    interruption.clear()
 
     def interrupt(signum, frame) -> None:
-        interrupted.append(signum)
+        interruption.record(signum)
         raise KeyboardInterrupt
 
     # Python drops an exception raised in a destructor or a weakref callback ("Exception
@@ -68,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     previous_hook = sys.unraisablehook
 
     def redeliver(unraisable) -> None:
-        if interrupted and issubclass(unraisable.exc_type, KeyboardInterrupt):
+        if interruption.requested() and issubclass(unraisable.exc_type, KeyboardInterrupt):
             import _thread
 
             # From another thread, a moment later, so that it arrives once this hook (where it
@@ -84,25 +86,29 @@ def main(argv: list[str] | None = None) -> int:
     if in_main_thread:
         sys.unraisablehook = redeliver
     try:
-        return _run(args, interrupted)
+        return _run(args)
     finally:
         if in_main_thread:
             signal.signal(signal.SIGINT, previous)
             sys.unraisablehook = previous_hook
 
 
-def _run(args, interrupted: list[int]) -> int:
+def _run(args) -> int:
     """The command, its errors as one-line messages and exit codes (a Ctrl-C, however it
     surfaces, as exit code 130)."""
     from cosim.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, BadInput
     from cosim.errors import ComponentError, SystemDescriptionError
 
     try:
+        if getattr(args, "processes", 0) is None:  # a study's workers: the default, checked before anything is made
+            from cosim.studies.executors import default_processes
+
+            args.processes = default_processes()
         return args.run(args)
     except KeyboardInterrupt:
         return _interrupted()
     except (BadInput, SystemDescriptionError) as error:
-        if interrupted:
+        if interruption.requested():
             return _interrupted()
         if args.debug:
             raise
@@ -110,7 +116,7 @@ def _run(args, interrupted: list[int]) -> int:
             print(f"hopper-cosim: error: {line}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (ComponentError, RuntimeError, ArithmeticError, OSError) as error:
-        if interrupted:
+        if interruption.requested():
             return _interrupted()
         if args.debug:
             raise

@@ -124,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value for every run")
     sweep.add_argument("--sensors", action="store_true", help="with the Sensors FMU between plant and controller (set its errors with --set)")
     add_fmi_version_option(sweep)
-    sweep.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2)")
+    sweep.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2, or $HOPPER_COSIM_PROCESSES)")
     sweep.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
     sweep.add_argument("--force", action="store_true", help="replace the results of an earlier sweep in --out-dir")
     sweep.add_argument("--retries", type=non_negative_int, default=1,
@@ -157,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     length = robust.add_mutually_exclusive_group()
     length.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
     length.add_argument("--hops", type=positive_int, help="run this many nominal periods")
-    robust.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2)")
+    robust.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2, or $HOPPER_COSIM_PROCESSES)")
     robust.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
     robust.add_argument("--force", action="store_true", help="replace the results of an earlier study in --out-dir")
     _add_output_folder(robust, None, "robustness.csv, summary.md, survival.png, deviation.png")
@@ -169,7 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
     targets.add_argument("--step-size", action="append", type=positive_float,
                          help="communication step [s] (repeatable; default 1e-3 and 4e-3: row 1 at the first, rows 2 to 6 at each)")
     targets.add_argument("--rows", metavar="N,N", help="run these rows only (default all, 1 to 6)")
-    targets.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2)")
+    targets.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2, or $HOPPER_COSIM_PROCESSES)")
     targets.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
     targets.add_argument("--force", action="store_true", help="replace the results of an earlier run in --out-dir")
     _add_output_folder(targets, None, "targets.md, targets.json and a folder per step and row")

@@ -16,8 +16,11 @@ def reproduce_command(args: argparse.Namespace) -> int:
     from cosim.errors import SystemDescriptionError
     from cosim.reproduction.study import FORCE_CONTROLLERS, check_controllers, reproduce
 
+    from cosim.studies.executors import default_processes
+
     try:
         controllers = check_controllers(args.controller or FORCE_CONTROLLERS)
+        default_processes()  # a bad HOPPER_COSIM_PROCESSES refused before the output folder is made
     except SystemDescriptionError as error:
         raise BadInput(str(error)) from None
     out = output_folder(args.out, "--out-dir")

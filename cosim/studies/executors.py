@@ -19,6 +19,8 @@ from concurrent.futures import as_completed
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
+from cosim import interruption
+from cosim.errors import SystemDescriptionError
 from cosim.scratch import scratch_folder
 from cosim.studies.workers import WorkerLost, WorkerPool
 
@@ -35,7 +37,20 @@ _BUNDLE: FmuBundle | None = None
 
 
 def default_processes() -> int:
-    """Worker processes to use: the cores there are, at most 2 (this project's machines)."""
+    """Worker processes to use when not told: ``$HOPPER_COSIM_PROCESSES`` when set (1 runs every
+    task in this process), else the cores there are, at most 2 (this project's machines).
+
+    Raises
+    ------
+    SystemDescriptionError
+        When ``HOPPER_COSIM_PROCESSES`` is not an integer >= 1.
+    """
+    text = os.environ.get("HOPPER_COSIM_PROCESSES", "").strip()
+    if text:
+        if not text.isdigit() or int(text) < 1:
+            raise SystemDescriptionError(f"HOPPER_COSIM_PROCESSES={text!r}: must be an integer >= 1 (the worker processes "
+                                         f"a study uses when --processes is not given)")
+        return int(text)
     return min(2, os.cpu_count() or 1)
 
 
@@ -84,6 +99,8 @@ class _Deferred:
     def result(self, timeout: float | None = None):
         if not self._done:
             self._value, self._done = self._call(), True
+            # A Ctrl-C inside an FMU's Python code ended this run as a failure: stop the study.
+            interruption.raise_if_requested()
         return self._value
 
 
@@ -296,8 +313,6 @@ def scheduler_answers(address: str, wait: float = 3.0) -> None:
         For a malformed address, or nothing listening there within ``wait`` seconds.
     """
     import socket
-
-    from cosim.errors import SystemDescriptionError
 
     host, _, port = address.removeprefix("tcp://").rpartition(":")
     if not address.startswith("tcp://") or not host or not port.isdigit():

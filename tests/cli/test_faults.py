@@ -20,7 +20,8 @@ from cosim.studies.executors import LocalExecutor
 from cosim.studies.workers import WorkerLost, WorkerPool
 
 SEEDS = "0..119"  # 120 random-terrain runs: about 3 s on 2 workers, long enough to hit mid-way
-SWEEP = ["sweep", "random", "--terrain-seeds", SEEDS]
+# Two workers, whatever HOPPER_COSIM_PROCESSES says: these tests kill and watch worker processes.
+SWEEP = ["sweep", "random", "--terrain-seeds", SEEDS, "--processes", "2"]
 
 
 # -- the pool itself, on tasks that die on purpose ---------------------------------------------------
@@ -207,7 +208,10 @@ def test_a_sweep_killed_with_sigkill_leaves_no_worker_and_resumes_to_the_same_ta
     assert list(temporary.iterdir()) == []
 
 
+# In process (--processes 1) a Ctrl-C lands inside an FMU's Python code, which returns it as a
+# failed step: the sweep must still stop, not record a failed run and go on.
 @pytest.mark.parametrize("command, wait", [(["sweep", "random", "--terrain-seeds", "0..399", "--out-dir", "out"], 2.0),
+                                           (["sweep", "random", "--terrain-seeds", "0..399", "--processes", "1", "--out-dir", "out"], 2.0),
                                            (["reproduce", "--out-dir", "out"], 5.0)])
 def test_ctrl_c_ends_in_one_line_with_exit_code_130_and_an_empty_temporary_folder(tmp_path, sweep_env, command, wait):
     temporary, env = sweep_env

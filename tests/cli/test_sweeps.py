@@ -291,3 +291,30 @@ def test_a_sweep_through_the_fmi3_set_writes_the_fmi2_sweeps_table(tmp_path, bui
     assert main([*arguments, "--out-dir", str(tmp_path / "two")]) == 0
     assert main([*arguments, "--fmi-version", "3", "--out-dir", str(tmp_path / "three")]) == 0
     assert table(tmp_path / "three") == table(tmp_path / "two") and len(table(tmp_path / "two")) == 2
+
+
+@pytest.mark.parametrize("value, command", [("0", "sweep"), ("two", "robustness"), ("-1", "reproduce")])
+def test_a_bad_default_number_of_processes_in_the_environment_is_bad_input(tmp_path, build_env, capsys, monkeypatch, value,
+                                                                           command):
+    monkeypatch.setenv("HOPPER_COSIM_PROCESSES", value)
+    arguments = {"sweep": ["drop", "--step-sizes", "1e-3", "2e-3"], "robustness": ["--samples", "2"], "reproduce": []}[command]
+    assert main([command, *arguments, "--out-dir", str(tmp_path / "never")]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"hopper-cosim: error: HOPPER_COSIM_PROCESSES={value!r}: must be an integer >= 1 (the worker processes a "
+                   f"study uses when --processes is not given)\n")
+    assert not (tmp_path / "never").exists()
+
+
+def test_the_environment_sets_the_default_number_of_processes_and_the_option_wins(monkeypatch):
+    from cosim.studies.executors import LocalExecutor, default_processes
+
+    monkeypatch.delenv("HOPPER_COSIM_PROCESSES", raising=False)
+    assert default_processes() == min(2, os.cpu_count() or 1)
+    monkeypatch.setenv("HOPPER_COSIM_PROCESSES", " 3 ")
+    assert default_processes() == 3
+    monkeypatch.setenv("HOPPER_COSIM_PROCESSES", "1")
+    with LocalExecutor() as here:
+        assert here.processes == 1 and here.worker_pids == []
+        assert here.map(lambda task, folder: (task, os.getpid(), folder), [1, 2]) == [(1, os.getpid(), None), (2, os.getpid(), None)]
+    with LocalExecutor(processes=2) as pool:
+        assert pool.processes == 2 and len(pool.worker_pids) == 2
