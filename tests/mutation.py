@@ -80,10 +80,14 @@ TARGETS = {
                       "tests/cli/test_unit_conversions.py", "tests/cli/test_bad_input_table.py",
                       "tests/engine/test_capabilities.py", "tests/engine/test_failing_fmus.py",
                       "tests/fmus/test_startup_caches.py", "tests/engine/test_data_source.py", "tests/engine/test_isolation.py"]},
-    "studies": {"source_paths": ["cosim/studies/"], "also_copy": _EVERYTHING,
+    # Studies and the reproduction run their runs in worker processes, where mutmut sees
+    # nothing; HOPPER_COSIM_PROCESSES=1 runs them in the test's process (tests that are about
+    # workers ask for --processes 2 themselves).
+    "studies": {"source_paths": ["cosim/studies/"], "also_copy": _EVERYTHING, "environment": {"HOPPER_COSIM_PROCESSES": "1"},
                 "tests": ["tests/cli/test_sweeps.py", "tests/cli/test_robustness.py", "tests/cli/test_targets.py",
                           "tests/cli/test_faults.py"]},
     "reproduction": {"source_paths": ["cosim/reproduction/"], "also_copy": _EVERYTHING,
+                     "environment": {"HOPPER_COSIM_PROCESSES": "1"},
                      "tests": ["tests/cli/test_cli_run_reproduce.py", "tests/cli/test_targets.py", "tests/cli/test_cli_predictive.py"]},
     "adapters": {"source_paths": ["fmus/adapters/"], "also_copy": _EVERYTHING,
                  "tests": ["tests/fmus/test_slaves_in_process.py", "tests/fmus/test_model_descriptions.py",
@@ -164,7 +168,8 @@ def run_target(name: str, survivors: list[str], only: list[str] | None = None, s
         _copy_checkout(folder)
         _configure(folder, target)
         # FMUs kept between the mutants' test runs (tests/conftest.py builds only stale ones).
-        environment = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "HOPPER_COSIM_TEST_FMUS": str(folder / "test-fmus")}
+        environment = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "HOPPER_COSIM_TEST_FMUS": str(folder / "test-fmus"),
+                       **target.get("environment", {})}
         if sample is not None and not only:
             only = _sampled_names(folder, environment, sample, seed)
             total = len(_statuses(folder))
