@@ -97,6 +97,12 @@ def check_start_values(system: SystemSpec, components: dict[str, Component]) -> 
                 continue
             where = system.origin(f"start:{spec.name}.{name}", f"{system.source}: start value {spec.name}.{name} = {value!r}")
             info = variables.get(name)
+            if info is None and name in component.arrays:  # a whole array of the wrong size (expanded_start left it whole)
+                shape, elements = component.arrays[name]
+                given = len(flat_items(value)) if isinstance(value, (list, tuple)) else 1
+                problems.append(f"{where}: {name} is an array of shape {'x'.join(map(str, shape))} ({len(elements)} values); "
+                                f"the value has {given}")
+                continue
             if info is None:
                 problems.append(f"{where}: {spec.name} has no variable {name!r}{did_you_mean(name, variables)}")
                 continue

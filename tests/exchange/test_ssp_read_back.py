@@ -28,12 +28,14 @@ def read_ssd(path: Path) -> dict:
     components = {}
     for component in root.iterfind("ssd:System/ssd:Elements/ssd:Component", NS):
         starts = {}
+        units = {}
         for parameter in component.iterfind(".//ssv:Parameter", NS):
             (typed,) = list(parameter)
             kind = typed.tag.split("}")[1]
             starts[parameter.get("name")] = _VALUE_TYPES[kind](typed.get("value"))
+            units[parameter.get("name")] = typed.get("unit")
         connectors = {c.get("name"): (c.get("kind"), next(iter(c)).get("unit")) for c in component.iterfind("ssd:Connectors/ssd:Connector", NS)}
-        components[component.get("name")] = {"start": starts, "connectors": connectors, "source": component.get("source")}
+        components[component.get("name")] = {"start": starts, "units": units, "connectors": connectors, "source": component.get("source")}
     connections = []
     for connection in root.iterfind("ssd:System/ssd:Connections/ssd:Connection", NS):
         linear = connection.find("ssc:LinearTransformation", NS)
@@ -72,6 +74,7 @@ def test_every_start_value_of_every_causality_is_written(tmp_path):
                            "--set", "ground.soft_compliance=5e-5", "--set", "ground.toe_height=0.1"))
     plant, ground = ssd["components"]["plant"], ssd["components"]["ground"]
     assert plant["start"] == {"motor_locked": True, "motor_torque": 0.0, "body_mass": 12.0}
+    assert plant["units"] == {"motor_locked": None, "motor_torque": "N.m", "body_mass": "kg"}  # units on Reals only
     assert plant["connectors"]["motor_torque"][0] == "input" and plant["connectors"]["motor_locked"][0] == "parameter"
     assert ground["start"] == {"scenario": "soft", "soft_compliance": 5e-5, "toe_height": 0.1}
     assert ground["connectors"]["toe_height"][0] == "input"

@@ -123,7 +123,8 @@ def test_every_problem_of_an_archive_is_reported_at_once(tmp_path):
     bindings = (f"<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>{bad}</ssd:ParameterValues>"
                 f"</ssd:ParameterBinding><ssd:ParameterBinding><ssd:ParameterValues>{no_value}</ssd:ParameterValues>"
                 '</ssd:ParameterBinding><ssd:ParameterBinding source="resources/broken.ssv"/></ssd:ParameterBindings>')
-    system = elements(component("a", bindings), component("sub", attributes=' type="application/x-ssp-definition"')) + (
+    # The unsupported component first: the components after it are still read and checked.
+    system = elements(component("sub", attributes=' type="application/x-ssp-definition"'), component("a", bindings)) + (
         '<ssd:Connections><ssd:Connection startElement="a" startConnector="x" endElement="a" endConnector="u">'
         '<ssc:LinearTransformation factor="twice"/></ssd:Connection>'
         '<ssd:Connection startElement="a" startConnector="y" endElement="a" endConnector="v">'
@@ -133,6 +134,8 @@ def test_every_problem_of_an_archive_is_reported_at_once(tmp_path):
                   '<Component name="a" isolate="yes" tolerance="fine" step_multiple="0"/></Experiment></ssc:Annotation>'
                   "</ssd:Annotations></ssd:DefaultExperiment>")
     problems = problems_of(archive(tmp_path, system, experiment, {"resources/broken.ssv": "<ssv:ParameterSet"}))
+    assert problems[0] == f"{where}: component 'sub' is of type 'application/x-ssp-definition'; only FMUs are supported"
+    problems = problems[1:]
     assert problems[:5] == [
         f"{where}: component 'a', parameter 'r': Real value 'fast' is not valid",
         f"{where}: component 'a', parameter 'i': Integer value '1.5' is not valid",
@@ -141,7 +144,6 @@ def test_every_problem_of_an_archive_is_reported_at_once(tmp_path):
     ] + [problems[4]]
     assert problems[4].startswith(f"{where}: resources/broken.ssv: not well-formed XML: ")
     assert problems[5:] == [
-        f"{where}: component 'sub' is of type 'application/x-ssp-definition'; only FMUs are supported",
         f"{where}: connection a.x -> a.u: invalid linear transformation",
         f"{where}: connection a.y -> a.v: only linear transformations are supported",
         f"{where}: DefaultExperiment startTime = 'soon' is not a number",

@@ -135,6 +135,39 @@ def test_array_connections_are_spread_over_their_elements_when_the_shapes_agree(
     assert expand_array_connections(left, components) is left
 
 
+def test_a_whole_array_start_value_must_have_the_arrays_size():
+    elements = ["m[1,1]", "m[1,2]", "m[2,1]", "m[2,2]"]
+    matrix = Declared({n: ("Real", "parameter", None) for n in elements} | {"k": ("Real", "parameter", None)},
+                      arrays={"m": ((2, 2), elements)})
+    with pytest.raises(SystemDescriptionError) as caught:
+        check_start_values(system(starts={"a": {"m": [[1.0, 2.0], [3.0]], "k": [1.0, 2.0]}}, names=("a",)), {"a": matrix})
+    assert caught.value.problems == [
+        "s.toml: start value a.m = [[1.0, 2.0], [3.0]]: m is an array of shape 2x2 (4 values); the value has 3",
+        "s.toml: start value a.k = [1.0, 2.0]: k is Real; the value does not fit",
+    ]
+    with pytest.raises(SystemDescriptionError, match=r"m is an array of shape 2x2 \(4 values\); the value has 1$"):
+        check_start_values(system(starts={"a": {"m": 1.0}}, names=("a",)), {"a": matrix})
+    check_start_values(system(starts={"a": {"m": [[1.0, 2.0], [3.0, 4.0]], "m[2,1]": 5.0}}, names=("a",)), {"a": matrix})
+
+
+def test_integer_connections_by_range_fmi2_integers_being_int32():
+    def one(out_type, in_type):
+        source = Declared({"n": ("Integer", "output", None)}, fmi3_types={"n": out_type} if out_type else None)
+        target = Declared({"i": ("Integer", "input", None)}, fmi3_types={"i": in_type} if in_type else None)
+        try:
+            return check_connections(system([("a.n", "b.i")]), {"a": source, "b": target})
+        except ConnectionCheckError as error:
+            return error.problems
+
+    assert one(None, "Int32") == [] and one("Int32", None) == [] and one("UInt16", "Int32") == []
+    assert one(None, "Int16") == ["s.toml: connection a.n -> b.i: Int32 values may not fit Int16; connect an integer to one "
+                                  "at least as wide"]
+    assert one("UInt32", "Int32") == ["s.toml: connection a.n -> b.i: UInt32 values may not fit Int32; connect an integer to "
+                                      "one at least as wide"]  # too high only
+    assert one("Int8", "UInt64") == ["s.toml: connection a.n -> b.i: Int8 values may not fit UInt64; connect an integer to "
+                                     "one at least as wide"]  # too low only
+
+
 def test_a_fixed_step_fmu_needs_its_own_step_to_divide_the_interval():
     fixed = Declared({}, flags={"canHandleVariableCommunicationStepSize": False})
     components = {"a": fixed, "b": Declared({})}
