@@ -15,7 +15,6 @@ def reproduce_command(args: argparse.Namespace) -> int:
     from cosim.cli.progress import TaskProgress
     from cosim.errors import SystemDescriptionError
     from cosim.reproduction.study import FORCE_CONTROLLERS, check_controllers, reproduce
-
     from cosim.studies.executors import default_processes
 
     try:
