@@ -174,8 +174,12 @@ def run_target(name: str, survivors: list[str], only: list[str] | None = None, s
             only = _sampled_names(folder, environment, sample, seed)
             total = len(_statuses(folder))
             print(f"{name}: {len(only)} of {total} mutants drawn at random (seed {seed})")
-        subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(os.cpu_count() or 2), *(only or [])],
-                       cwd=folder, env=environment, check=True, stdout=subprocess.DEVNULL)
+        with open(folder / "mutmut.log", "w") as log:
+            done = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(os.cpu_count() or 2),
+                                   *(only or [])], cwd=folder, env=environment, stdout=log, stderr=subprocess.STDOUT)
+        if done.returncode != 0:  # mutmut's own report (a failing clean run names its test), before the copy goes
+            print("\n".join((folder / "mutmut.log").read_text(errors="replace").splitlines()[-60:]), file=sys.stderr)
+            raise SystemExit(f"{name}: mutmut exited with {done.returncode}")
         statuses = _statuses(folder)
         if only:
             statuses = {mutant: status for mutant, status in statuses.items() if mutant in set(only)}

@@ -174,7 +174,7 @@ def test_an_array_start_value_of_the_wrong_length_is_named(fmus, tmp_path):
     from cosim.errors import SystemDescriptionError
 
     system = one_component_system(fmus[3], tmp_path)
-    with pytest.raises(SystemDescriptionError, match=r"m has no variable 'vector_in'"):
+    with pytest.raises(SystemDescriptionError, match=r"--set m.vector_in=\[1,2\]: vector_in is an array of shape 3 \(3 values\); the value has 2$"):
         Master(prepare_system(None, system_path=system, assignments=["m.vector_in=[1,2]"]))
 
 
