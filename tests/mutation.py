@@ -111,11 +111,13 @@ def _copy_checkout(destination: Path) -> None:
 
 
 def _configure(folder: Path, target: dict) -> None:
-    """Append mutmut's settings for ``target`` to the copy's pyproject.toml."""
+    """Append mutmut's settings for ``target`` to the copy's pyproject.toml (test files the copy
+    lacks left out: an older checkout measured with this harness)."""
+    tests = [t for t in target["tests"] if not t.startswith("tests/") or (folder / t.split("::")[0]).exists()]
     settings = {
         "source_paths": target["source_paths"],
         "also_copy": target["also_copy"],
-        "pytest_add_cli_args_test_selection": target["tests"],
+        "pytest_add_cli_args_test_selection": tests,
         "pytest_add_cli_args": ["-p", "no:cacheprovider", "-q"],
     }
     lines = ["", "[tool.mutmut]"] + [f"{key} = {json.dumps(value)}" for key, value in settings.items()]
@@ -158,6 +160,28 @@ def _sampled_names(folder: Path, environment: dict, size: int, seed: int) -> lis
     return sorted(random.Random(seed).sample(names, min(size, len(names))))
 
 
+def _run_mutmut(name: str, folder: Path, environment: dict, only: list[str] | None, attempts: int = 4) -> None:
+    """``mutmut run`` in ``folder`` until every mutant (of ``only``) has a result.
+
+    mutmut's own process has died of a corrupted heap in the middle of a run (glibc's "corrupted
+    double-linked list", after forking with the FMUs' libraries loaded); each mutant's result is
+    recorded as it comes, so a new run of the mutants still without one loses nothing."""
+    pending = only
+    for attempt in range(attempts):
+        with open(folder / "mutmut.log", "a") as log:
+            done = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(os.cpu_count() or 2),
+                                   *(pending or [])], cwd=folder, env=environment, stdout=log, stderr=subprocess.STDOUT)
+        statuses = _statuses(folder)
+        left = [mutant for mutant, status in statuses.items() if status == "not run" and (only is None or mutant in set(only))]
+        if done.returncode == 0 or not left or (pending is not None and len(left) == len(pending)):
+            break
+        print(f"{name}: mutmut ended with {done.returncode}; running the {len(left)} mutants left", file=sys.stderr)
+        pending = left
+    if done.returncode != 0:  # mutmut's own report (a failing clean run names its test), before the copy goes
+        print("\n".join((folder / "mutmut.log").read_text(errors="replace").splitlines()[-60:]), file=sys.stderr)
+        raise SystemExit(f"{name}: mutmut exited with {done.returncode}")
+
+
 def run_target(name: str, survivors: list[str], only: list[str] | None = None, sample: int | None = None,
                seed: int = 33) -> Counter:
     """Run mutmut on one target in a copy (``only``: these mutants alone, by name; ``sample``:
@@ -174,12 +198,7 @@ def run_target(name: str, survivors: list[str], only: list[str] | None = None, s
             only = _sampled_names(folder, environment, sample, seed)
             total = len(_statuses(folder))
             print(f"{name}: {len(only)} of {total} mutants drawn at random (seed {seed})")
-        with open(folder / "mutmut.log", "w") as log:
-            done = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(os.cpu_count() or 2),
-                                   *(only or [])], cwd=folder, env=environment, stdout=log, stderr=subprocess.STDOUT)
-        if done.returncode != 0:  # mutmut's own report (a failing clean run names its test), before the copy goes
-            print("\n".join((folder / "mutmut.log").read_text(errors="replace").splitlines()[-60:]), file=sys.stderr)
-            raise SystemExit(f"{name}: mutmut exited with {done.returncode}")
+        _run_mutmut(name, folder, environment, only)
         statuses = _statuses(folder)
         if only:
             statuses = {mutant: status for mutant, status in statuses.items() if mutant in set(only)}
