@@ -96,8 +96,9 @@ TARGETS = {
 }
 
 # mutmut's exit codes of a mutant's test run (mutmut.stats.status_by_exit_code), grouped.
-_STATUS = {1: "killed", 3: "killed", 37: "killed", 0: "survived", 5: "no tests", 33: "no tests", 36: "timeout",
-           24: "timeout", -24: "timeout", 152: "timeout", None: "not run"}
+# A test process that crashed (-11, -9: mutmut's "segfault") detected its mutant: killed.
+_STATUS = {1: "killed", 3: "killed", 37: "killed", -11: "killed", -9: "killed", 0: "survived", 5: "no tests", 33: "no tests",
+           36: "timeout", 24: "timeout", -24: "timeout", 152: "timeout", 255: "timeout", None: "not run"}
 
 
 def _copy_checkout(destination: Path) -> None:
@@ -192,8 +193,10 @@ def run_target(name: str, survivors: list[str], only: list[str] | None = None, s
         _copy_checkout(folder)
         _configure(folder, target)
         # FMUs kept between the mutants' test runs (tests/conftest.py builds only stale ones).
+        # The target's variables that the copy's code reads (an older checkout may read none).
+        code = "".join(path.read_text() for path in (folder / "cosim").rglob("*.py"))
         environment = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "HOPPER_COSIM_TEST_FMUS": str(folder / "test-fmus"),
-                       **target.get("environment", {})}
+                       **{key: value for key, value in target.get("environment", {}).items() if key in code}}
         if sample is not None and not only:
             only = _sampled_names(folder, environment, sample, seed)
             total = len(_statuses(folder))
