@@ -169,16 +169,10 @@ def write_sensitivity(study: dict, out_dir: Path) -> list[Path]:
     axis.text(0.03, 0.97, text, transform=axis.transAxes, va="top", fontsize=9,
               bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"})
     axis.set(xlabel="communication step h [ms]", ylabel="CoM error vs monolithic reference [mm]")
-    # Ticks at the steps swept, none between them: minor labels of a log axis crowd each other.
-    from matplotlib.ticker import NullFormatter
-
-    if len(h):
-        axis.set_xticks(1e3 * h, [f"{v:g}" for v in 1e3 * h])
-    axis.xaxis.set_minor_formatter(NullFormatter())
-    axis.yaxis.set_minor_formatter(NullFormatter())
     axis.set_title(f"Step-size sweep: {study['scenario']} scenario, {study['controller']} controller, {study['coupling']}",
                    fontsize=10)
-    # Ticks at the swept steps, in plain numbers (a log axis would say 2 x 10^0).
+    # Ticks at the swept steps, none between them (minor labels of a log axis crowd each other),
+    # in plain numbers (a log axis would say 2 x 10^0).
     steps = sorted({1e3 * r["step_size"] for r in good})
     axis.set_xticks(steps, [f"{v:g}" for v in steps])
     axis.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())

@@ -257,8 +257,6 @@ def test_a_grid_figure_with_runs_far_off_uses_a_log_axis():
 
 
 def test_the_sensitivity_figure_labels_the_steps_swept_and_no_minor_ticks(tmp_path):
-    from matplotlib.ticker import NullFormatter
-
     import cosim.studies.sensitivity as sensitivity
 
     captured = []
@@ -276,7 +274,7 @@ def test_the_sensitivity_figure_labels_the_steps_swept_and_no_minor_ticks(tmp_pa
             sensitivity.save_figure = real
     axis = captured[0].axes[0]
     assert [label.get_text() for label in axis.get_xticklabels()] == ["1", "2", "4"]
-    assert isinstance(axis.xaxis.get_minor_formatter(), NullFormatter)
+    assert list(axis.xaxis.get_minorticklocs()) == []  # no minor ticks, so no crowded minor labels
 
 
 def test_a_sweep_through_the_fmi3_set_writes_the_fmi2_sweeps_table(tmp_path, build_env, capsys):

@@ -1,0 +1,168 @@
+"""What a robustness study and the targets table say about rows made by hand.
+
+A study's rows come from runs; here they are written out, so that each number of the summary,
+the worst runs and why, the targets' misses and the written files can be checked exactly.
+"""
+
+import csv
+import json
+import math
+
+import pytest
+
+from cosim.studies.robustness import format_summary, summarize, write_robustness
+from cosim.studies.targets import STUDIES, TargetStudy, _row_verdict, verdicts, write_targets
+
+
+def row(controller="thesis", scenario="drop", case="sample", index=0, survived=1, deviation=1.0, error="", **extra):
+    values = {"controller": controller, "scenario": scenario, "case": case, "index": index, "plant.body_mass": 10.0 + index,
+              "survived": survived, "physically_valid": survived, "fallen": 0, "body_below_ground_s": 0.0,
+              "actuator_out_of_travel_s": 0.0, "max_com_deviation_mm": deviation, "apex_error_mm": 0.5 * deviation,
+              "period_error_ms": 0.1 * deviation, "error": error, "wall_time_s": 0.1}
+    values.update(extra)
+    return values
+
+
+def study(rows, **extra):
+    return {"rows": rows, "box": {"plant.body_mass": (9.0, 11.0)}, "controllers": ["thesis"], "scenarios": ["drop"],
+            "samples": len(rows), "sampling": "lhs", "seed": 0, "corners": False, "step_size": 1e-3, "coupling": "gauss-seidel",
+            "terrain_seeds": None, **extra}
+
+
+def test_a_summary_counts_percentiles_and_ranks_the_worst_runs():
+    rows = [row(index=0, deviation=1.0), row(index=1, deviation=4.0),
+            row(index=2, survived=0, deviation=2.0, fallen=1),
+            row(index=3, survived=0, deviation=3.0, body_below_ground_s=0.02, fallen=1),
+            row(index=4, survived=0, deviation=math.nan, error="plant: doStep failed")]
+    (summary,) = summarize(study(rows), worst=4)
+    assert (summary["runs"], summary["survived"], summary["failed"], summary["survival_rate"]) == (5, 2, 1, 0.4)
+    assert summary["deviation_p50_mm"] == 2.5 and summary["deviation_max_mm"] == 4.0
+    assert summary["deviation_p90_mm"] == pytest.approx(3.7)
+    assert (summary["apex_error_max_mm"], summary["period_error_max_ms"]) == (2.0, pytest.approx(0.4))
+    # Not surviving first, the unknown deviation of a failed run first among them, then the largest.
+    assert [(w["case"], w["why"]) for w in summary["worst"]] == [
+        ("sample 4", "failed: plant: doStep failed"), ("sample 3", "body below ground"), ("sample 2", "hopping stopped"),
+        ("sample 1", "survived")]
+    assert summary["worst"][1]["plant.body_mass"] == 13.0 and summary["worst"][1]["survived"] == 0
+
+
+def test_an_empty_group_and_a_group_without_deviations_are_nan_not_errors():
+    (summary,) = summarize(study([row(deviation=math.nan, survived=0, error="lost")]))
+    assert summary["runs"] == 1 and math.isnan(summary["deviation_max_mm"]) and math.isnan(summary["apex_error_max_mm"])
+    (empty,) = summarize(study([], scenarios=["soft"]))
+    assert empty["runs"] == 0 and math.isnan(empty["survival_rate"]) and empty["worst"] == []
+
+
+def test_the_summary_lines_and_the_written_files(tmp_path):
+    rows = [row(index=0, deviation=1.0), row(index=1, survived=0, deviation=30.0, actuator_out_of_travel_s=0.1)]
+    the_study = study(rows)
+    summary = summarize(the_study)
+    lines = format_summary(the_study, summary)
+    assert lines[2] == "| thesis | drop | 2 | 1 | 50.0 % | 15.5 / 27.1 / 30 | 15 | 3 |"
+    assert lines[4:] == ["worst runs, thesis, drop:", "  sample 1: plant.body_mass=11: 30 mm, actuator out of travel",
+                         "  sample 0: plant.body_mass=10: 1 mm, survived"]
+    written = write_robustness(the_study, summary, tmp_path / "out")
+    assert [p.name for p in written] == ["robustness.csv", "summary.md", "survival.png", "deviation.png"]
+    with open(written[0]) as stream:
+        table = list(csv.DictReader(stream))
+    assert [r["max_com_deviation_mm"] for r in table] == ["1.0", "30.0"] and table[1]["actuator_out_of_travel_s"] == "0.1"
+    text = written[1].read_text()
+    assert text.startswith("# Robustness: thesis; drop\n\nBox: plant.body_mass in [9, 11]. Cases: 2 samples (lhs, seed 0). "
+                           "Step 0.001 s, gauss-seidel.\n")
+    assert "\n".join(lines) in text
+
+
+def target(number):
+    return next(s for s in STUDIES if s.row == number)
+
+
+def test_a_missed_row_lists_its_first_misses_per_scenario_with_their_values():
+    rows = [row(scenario=s, index=i, deviation=d, survived=int(d < 25)) for s in ("drop", "soft") for i, d in enumerate((1, 30, 40, 50))]
+    verdict = _row_verdict(target(4), rows)
+    assert (verdict["meeting"], verdict["missed_runs"], verdict["met"]) == (2, 6, False)
+    assert [(m["scenario"], m["case"], m["max_com_deviation_mm"]) for m in verdict["misses"]] == [
+        ("drop", "sample 1", 30), ("drop", "sample 2", 40), ("soft", "sample 1", 30), ("soft", "sample 2", 40)]
+    assert verdict["misses"][0]["plant.body_mass"] == 11.0 and verdict["misses"][0]["error"] == ""
+    seeded = TargetStudy(6, "terrain-samples", ("random",), {"plant.body_mass": (9.0, 11.0)}, terrain_seeds=(0, 1))
+    miss = _row_verdict(seeded, [row(scenario="random", survived=0, **{"ground.terrain_seed": 7})])["misses"][0]
+    assert miss["ground.terrain_seed"] == 7 and set(miss) >= {"time_in_saturation_s", "period_error_ms"}
+
+
+def test_row_1_counts_both_signs_of_the_motors_work():
+    rows = [row(scenario="undisturbed", deviation=0.05, motor_positive_work_J=0.004, motor_negative_work_J=-0.004),
+            row(scenario="drop", deviation=11.0), row(scenario="soft", deviation=1.0)]
+    verdict = _row_verdict(target(1), rows)
+    assert verdict["undisturbed_work_J"] == pytest.approx(0.008) and verdict["met"]
+    rows[0]["motor_negative_work_J"] = -0.007
+    assert not _row_verdict(target(1), rows)["met"]
+
+
+def test_the_targets_files_hold_the_table_and_where_it_was_measured(tmp_path):
+    results = {"controllers": ["thesis"], "step_sizes": [1e-3], "wall_time_s": {"1ms/terrain": 2.5},
+               "studies": {"1ms/terrain": [row(scenario="random", index=i, survived=int(i < 96)) for i in range(100)]}}
+    entries = verdicts(results)
+    assert [(e["row"], e["valid"], e["needed"], e["met"]) for e in entries] == [(5, 96, 95, True)]
+    md, js = write_targets(results, entries, tmp_path, {"thesis": "thesis law"}, "hopper-cosim robustness-targets")
+    lines = md.read_text().splitlines()
+    assert lines[0] == "# Targets on an uncertain robot" and "by `hopper-cosim robustness-targets`" in lines[2]
+    assert lines[4] == "| # | case | h | target | thesis law |"
+    assert lines[6] == "| 5 | terrain | 1 ms | physically valid on at least 95 of 100 | 96/100 valid (met) |"
+    payload = json.loads(js.read_text())
+    assert payload["measured"]["command"] == "hopper-cosim robustness-targets"
+    assert payload["measured"]["wall_time_s"] == {"1ms/terrain": 2.5}
+    assert payload["table"] == lines[4:7] and payload["law_names"] == {"thesis": "thesis law"}
+    assert payload["entries"][0]["valid"] == 96 and payload["step_sizes"] == [1e-3]
+
+
+class RunsGiven:
+    """An executor that answers each task with the outcome ``answer(task)`` makes (no FMU runs)."""
+
+    def __init__(self, answer):
+        self.answer, self.tasks = answer, []
+
+    def map(self, function, tasks):
+        self.tasks += tasks
+        return [self.answer(task) for task in tasks]
+
+
+def test_a_step_size_study_compares_each_run_with_the_reference_and_writes_every_column(tmp_path):
+    """The passive hopper undisturbed, its runs made from the study's own reference: the same
+    trajectory at 1 ms (errors 0), the body 0.5 % of the hop amplitude higher at 2 ms (still the
+    passive hopper), 2 % higher at 3 ms (not), and a failed run at 4 ms."""
+    from cosim.analysis.cases import reference_case
+    from cosim.analysis.reference import simulate_reference
+    from cosim.studies.sensitivity import sensitivity_study, write_sensitivity
+    from cosim.studies.tasks import KEPT_COLUMNS, CosimOutcome
+
+    case = reference_case("undisturbed", "passive", [])
+    reference = simulate_reference(case.plant, case.schedule, None, 3 * case.nominal.period)
+    amplitude = case.nominal.initial_body_height - case.nominal.minimum_body_height
+    shifts = {1e-3: 0.0, 2e-3: 0.005 * amplitude, 3e-3: 0.02 * amplitude}
+
+    def answer(task):
+        if task.step_size not in shifts:
+            return CosimOutcome(task, error="plant: doStep failed at t = 0.1 s: status 3")
+        trajectory = {"time": reference.time, **{n: reference[n] for n in KEPT_COLUMNS if n in reference.columns}}
+        trajectory["plant.body_height"] = trajectory["plant.body_height"] + shifts[task.step_size]
+        return CosimOutcome(task, wall_time=0.25, trajectory=trajectory)
+
+    executor = RunsGiven(answer)
+    study = sensitivity_study("undisturbed", "passive", [4e-3, 1e-3, 3e-3, 2e-3, 1e-3], executor, "jacobi", ("plant.body_mass=10",))
+    assert [(t.step_size, t.coupling, t.assignments, t.keep_trajectory) for t in executor.tasks] == [
+        (h, "jacobi", ("plant.body_mass=10",), True) for h in (1e-3, 2e-3, 3e-3, 4e-3)]
+    rows = study["rows"]
+    assert [r["step_size"] for r in rows] == [1e-3, 2e-3, 3e-3, 4e-3]
+    assert rows[0]["max_body_error_mm"] == 0.0 and rows[0]["rms_body_error_mm"] == 0.0
+    assert rows[1]["max_body_error_mm"] == pytest.approx(5 * amplitude) and rows[2]["max_body_error_mm"] == pytest.approx(20 * amplitude)
+    assert [r["disturbance_rejected"] for r in rows[:3]] == [True, True, False]
+    assert all(r["hop_count_difference"] == 0 and r["peak_force_error_N"] == 0.0 and r["wall_time_s"] == 0.25 for r in rows[:3])
+    assert rows[3] == {"step_size": 4e-3, "error": "plant: doStep failed at t = 0.1 s: status 3"}
+    assert study["largest_rejecting_step"] == 2e-3 and study["coupling"] == "jacobi"
+    assert study["criterion"] == "claim 1: within 1 % of the hop amplitude of the passive hopper"
+    assert study["sampled_reference"] is False
+    csv_path, png = write_sensitivity(study, tmp_path)
+    with open(csv_path) as stream:
+        table = list(csv.DictReader(stream))
+    assert [float(r["step_size"]) for r in table] == [1e-3, 2e-3, 3e-3, 4e-3]
+    assert [r["disturbance_rejected"] for r in table[:3]] == ["1", "1", "0"] and table[3]["max_body_error_mm"] == "nan"
+    assert float(table[1]["rms_body_error_mm"]) == pytest.approx(5 * amplitude) and png.stat().st_size > 0
