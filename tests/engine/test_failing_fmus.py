@@ -89,6 +89,15 @@ def test_limits_on_entries_and_size(tmp_path):
     big = zip_with(tmp_path, "big.fmu", {"a": "x" * 5000})
     with pytest.raises(SystemDescriptionError, match="bytes uncompressed"):
         check_archive(big, max_bytes=1000)
+    assert [entry.filename for entry in check_archive(big, max_bytes=5000)] == ["a"]  # the limit itself is allowed
+    assert len(check_archive(many, max_entries=30)) == 30
+
+
+def test_validate_names_an_archive_without_a_model_description(tmp_path):
+    from cosim.fmi.conformance import validate_fmu_file
+
+    path = zip_with(tmp_path, "empty.fmu", {"readme.txt": "hello"})
+    assert validate_fmu_file(path) == ["not an FMU: the archive has no modelDescription.xml"]
 
 
 def test_corrupt_and_truncated_archives(tmp_path, built_fmus):

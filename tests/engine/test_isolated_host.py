@@ -136,3 +136,19 @@ def test_the_host_frees_its_fmu_when_the_master_goes_away(host):
     ask, thread = host
     ask("instantiate")
     # The fixture closes the master's end; the loop must free the FMU and return (checked there).
+
+
+def test_text_outputs_cross_the_pipe(tmp_path):
+    from support.c_test_fmus import build_types_fmu
+
+    ask, thread, close = hosted(build_types_fmu(3, tmp_path))
+    try:
+        assert ask("instantiate") == (True, None)
+        assert ask("text_reader", 1, ["String_out", "Binary_out"]) == (True, None)
+        assert ask("setup", 0.0, 1.0) == (True, None) and ask("exit_initialization") == (True, None)
+        ok, (status, readings) = ask("do_step", 0.0, 0.1)
+        assert ok and status == 0 and readings == {1: ['label/in, "quoted"#1', "0c0b0a"]}
+        assert ask("free") == (True, None)
+    finally:
+        close()
+        thread.join(5)
