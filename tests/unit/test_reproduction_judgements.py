@@ -100,3 +100,56 @@ def test_the_physical_limits_of_a_missed_drop_target():
                       "time_at_cap_ms": pytest.approx(100.0), "force_cap": 300.0}
     one_hop = physical_limits(drop_result, SimpleNamespace(hops=drop_metrics.hops[:1]), nominal, parameters)
     assert np.isnan(one_hop["search_delay_ms"])
+
+
+# --- report.md's sections, on hand-made data -----------------------------------------------------
+
+def sweep_point(force_hz, retract_hz, inertia=1.0, drop=(12.0, 0.5, 0.004), soft=(1.5, 0.25, 0.002), claims=None):
+    from cosim.studies.gains import SweepPoint
+
+    def run(error, work, saturation):
+        return SimpleNamespace(max_body_error_mm=error, motor_positive_work=work, time_in_saturation=saturation)
+
+    return SweepPoint(force_hz, retract_hz, inertia, run(drop[0], 1.0, drop[2]), run(soft[0], 2.0, soft[2]), drop[1], soft[1],
+                      claims or {"3": True, "5": False})
+
+
+def test_the_predictive_sweep_section_marks_the_best_point_and_says_whether_the_defaults_are_it():
+    from cosim.reproduction.report import _predictive_sweep_section
+
+    best, other = sweep_point(30, 4), sweep_point(20, 2, drop=(20.0, 0.9, 0.0), claims={"3": False, "5": False})
+    inertia = sweep_point(30, 4, inertia=2.0)
+    data = {"settings": {"predictive": {"force_bandwidth": 30.0, "com_bandwidth": 4.0}}}
+    lines = _predictive_sweep_section(data, ([other, best], best, [inertia]))
+    assert lines[1] == "## The predictive law: its sweep"
+    table = lines[lines.index("| force loop [Hz] | CoM loop [Hz] | drop max CoM error [mm] (x passive) | soft max CoM error [mm] "
+                              "(x passive) | score | motor work + [J] | claims that hold (of 3, 5, 6, 7a, 7b) |"):]
+    assert table[2:4] == ["| 20 | 2 | 20.0 (0.90) | 1.5 (0.25) | 0.900 | 3.0 | none |",
+                          "| 30 | 4 | 12.0 (0.50) | 1.5 (0.25) | 0.500 **best** | 3.0 | 3 |"]
+    assert "Best: 30 Hz force loop, 4 Hz CoM loop. The defaults are this point." in lines
+    assert lines[-1] == "| 2 | 12.0 mm (0.50) | 1.5 mm (0.25) | 4.0 / 2.0 | 3 |"
+    assert lines[-3].startswith("| I [kg.m2] | drop max CoM error (x passive) |")
+    moved = {"settings": {"predictive": {"force_bandwidth": 30.0, "com_bandwidth": 3.0}}}
+    said = [line for line in _predictive_sweep_section(moved, ([best], best, [])) if line.startswith("Best:")]
+    assert said == ["Best: 30 Hz force loop, 4 Hz CoM loop. **The defaults (30 / 3 Hz) are not the sweep's best.**"]
+
+
+def test_the_targets_section_gives_each_verdict_and_the_drops_limits_when_a_drop_target_is_missed():
+    from cosim.reproduction.report import _number, _targets_section
+    from cosim.reproduction.targets import Target
+
+    meta = {"step_size": 1e-3, "target_step": 4e-3,
+            "physical_limits": {"leg_acceleration": 86.0, "leg_mass": 2.5, "fastest_search_ms": 28.04, "search_delay_ms": 31.2,
+                                "force_cap": 330.0, "time_at_cap_ms": 41.0}}
+    targets = [Target("undisturbed: max |y - y_passive| [mm]", "<= 0.1 mm", 0.0017, 0.002, 7.4, True, True),
+               Target("drop: max CoM deviation from the nominal [mm]", "<= 10 mm", 11.6, float("nan"), 17.9, False, False)]
+    lines = _targets_section(meta, targets)
+    assert lines[5] == "| target | bound | predictive, 1 ms | met | predictive, 4 ms | thesis law, 1 ms | 4 ms beats thesis at 1 ms |"
+    assert lines[7:9] == ["| undisturbed: max \\|y - y_passive\\| [mm] | <= 0.1 mm | 0.0017 | yes | 0.002 | 7.4 | yes |",
+                          "| drop: max CoM deviation from the nominal [mm] | <= 10 mm | 11.6 | **no** | n/a | 17.9 | **no** |"]
+    assert lines[10] == "Met at 1 ms: 1 of 2; at 4 ms as good as the thesis law at 1 ms: 1 of 2."
+    assert "86 m/s2" in lines[12] and "2.5 kg at the toe" in lines[12] and "28.0 ms" in lines[12] and "31.2 ms late" in lines[12]
+    assert "330 N" in lines[12] and "41 ms of the stance" in lines[12]
+    met = _targets_section(meta, targets[:1])
+    assert len(met) == 10 and met[-1] == "Met at 1 ms: 1 of 1; at 4 ms as good as the thesis law at 1 ms: 1 of 1."
+    assert [_number(v) for v in (None, float("inf"), 0.012345, 12345.0)] == ["n/a", "n/a", "0.0123", "1.23e+04"]
