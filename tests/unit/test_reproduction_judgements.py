@@ -50,6 +50,9 @@ def test_every_target_is_met_on_the_good_side_of_its_bound():
                     "largest commanded torque / limit [1]": 0.5}
     assert targets["undisturbed: |W+| + |W-| of the motor [J]"].new_1ms == pytest.approx(0.008)
     assert targets["undisturbed: max |y - y_passive| [mm]"].new_1ms == 0.0
+    bounds = {name: t.bound for name, t in targets.items()}
+    assert [bounds[f"undisturbed: {n}"] for n in ("max |y - y_passive| [mm]", "|W+| + |W-| of the motor [J]")] == ["<= 0.1 mm", "<= 0.01 J"]
+    assert [b for n, b in bounds.items() if n.startswith("soft")] == ["<= 10 mm", "<= 2 mm", "<= 2 ms", "<= 1.1", "<= 1"]
 
 
 @pytest.mark.parametrize("scenario, runs_1ms, name", [
@@ -153,3 +156,16 @@ def test_the_targets_section_gives_each_verdict_and_the_drops_limits_when_a_drop
     met = _targets_section(meta, targets[:1])
     assert len(met) == 10 and met[-1] == "Met at 1 ms: 1 of 1; at 4 ms as good as the thesis law at 1 ms: 1 of 1."
     assert [_number(v) for v in (None, float("inf"), 0.012345, 12345.0)] == ["n/a", "n/a", "0.0123", "1.23e+04"]
+
+
+def test_a_sweep_point_in_metrics_json_keeps_every_number_under_its_name():
+    from cosim.reproduction.study import _point_dict
+
+    point = sweep_point(30, 4)
+    point.drop.rms_force_error, point.soft.rms_force_error = 3.5, 1.25
+    point.drop.last_apex_phase_shift_ms, point.soft.last_apex_phase_shift_ms = -1.5, 0.5
+    assert _point_dict(point) == {
+        "force_hz": 30, "retract_hz": 4, "reflected_inertia": 1.0, "drop_max_body_error_mm": 12.0, "soft_max_body_error_mm": 1.5,
+        "drop_ratio": 0.5, "soft_ratio": 0.25, "score": 0.5, "motor_positive_work": 3.0, "drop_rms_force_error": 3.5,
+        "soft_rms_force_error": 1.25, "drop_last_apex_shift_ms": -1.5, "soft_last_apex_shift_ms": 0.5,
+        "claims": {"3": True, "5": False}}
