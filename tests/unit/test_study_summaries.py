@@ -83,6 +83,7 @@ def test_a_missed_row_lists_its_first_misses_per_scenario_with_their_values():
     assert [(m["scenario"], m["case"], m["max_com_deviation_mm"]) for m in verdict["misses"]] == [
         ("drop", "sample 1", 30), ("drop", "sample 2", 40), ("soft", "sample 1", 30), ("soft", "sample 2", 40)]
     assert verdict["misses"][0]["plant.body_mass"] == 11.0 and verdict["misses"][0]["error"] == ""
+    assert verdict["by_scenario"]["soft"] == {"runs": 4, "meeting": 1, "valid": 1, "deviation_max_mm": 50, "apex_max_mm": 25.0}
     seeded = TargetStudy(6, "terrain-samples", ("random",), {"plant.body_mass": (9.0, 11.0)}, terrain_seeds=(0, 1))
     miss = _row_verdict(seeded, [row(scenario="random", survived=0, **{"ground.terrain_seed": 7})])["misses"][0]
     assert miss["ground.terrain_seed"] == 7 and set(miss) >= {"time_in_saturation_s", "period_error_ms"}
@@ -95,6 +96,10 @@ def test_row_1_counts_both_signs_of_the_motors_work():
     assert verdict["undisturbed_work_J"] == pytest.approx(0.008) and verdict["met"]
     rows[0]["motor_negative_work_J"] = -0.007
     assert not _row_verdict(target(1), rows)["met"]
+    rows[0]["motor_negative_work_J"], rows[2]["max_com_deviation_mm"] = -0.004, 1.1  # the bound itself is met
+    assert _row_verdict(target(1), rows)["met"]
+    alone = _row_verdict(target(1), rows[:1])  # no drop or soft run: not met, their numbers unknown
+    assert not alone["met"] and math.isnan(alone["drop_mm"]) and math.isnan(alone["soft_mm"])
 
 
 def test_the_targets_files_hold_the_table_and_where_it_was_measured(tmp_path):
@@ -109,6 +114,9 @@ def test_the_targets_files_hold_the_table_and_where_it_was_measured(tmp_path):
     assert lines[6] == "| 5 | terrain | 1 ms | physically valid on at least 95 of 100 | 96/100 valid (met) |"
     payload = json.loads(js.read_text())
     assert payload["measured"]["command"] == "hopper-cosim robustness-targets"
+    import re
+
+    assert re.fullmatch(r"\d{4}-\d\d-\d\d", payload["measured"]["date"]) and js.read_text().startswith('{\n "measured"')
     assert payload["measured"]["wall_time_s"] == {"1ms/terrain": 2.5}
     assert payload["table"] == lines[4:7] and payload["law_names"] == {"thesis": "thesis law"}
     assert payload["entries"][0]["valid"] == 96 and payload["step_sizes"] == [1e-3]
@@ -166,3 +174,53 @@ def test_a_step_size_study_compares_each_run_with_the_reference_and_writes_every
     assert [float(r["step_size"]) for r in table] == [1e-3, 2e-3, 3e-3, 4e-3]
     assert [r["disturbance_rejected"] for r in table[:3]] == ["1", "1", "0"] and table[3]["max_body_error_mm"] == "nan"
     assert float(table[1]["rms_body_error_mm"]) == pytest.approx(5 * amplitude) and png.stat().st_size > 0
+
+
+def test_a_journal_keeps_each_result_whole_resumes_only_its_own_sweep_and_says_what_differs(tmp_path):
+    from cosim.errors import SystemDescriptionError
+    from cosim.studies.journal import Journal
+
+    journal = Journal(tmp_path, {"scenario": "random", "seeds": "0..3", "set": []})
+    assert not Journal.exists_in(tmp_path) and journal.finished_runs() == 0
+    with pytest.raises(SystemDescriptionError, match=f"--resume: no journal of an interrupted sweep in {tmp_path}"):
+        journal.start(resume=True)
+    journal.start(resume=False)
+    assert Journal.exists_in(tmp_path)
+    journal.record(0, "task 0", {"value": 1.5})
+    journal.record(2, "task 2", {"value": 2.5})
+    assert journal.finished_runs() == 2
+    assert journal.load(["task 0", "task 1", "other task"]) == {0: {"value": 1.5}}  # a file of another task is ignored
+    journal.start(resume=True)  # the same arguments: resumed, nothing removed
+    assert journal.finished_runs() == 2
+    other = Journal(tmp_path, {"scenario": "random", "seeds": "0..4", "set": None})
+    assert other.differences() == ['seeds: journal "0..3", now "0..4"', "set: journal [], now (none)"]
+    with pytest.raises(SystemDescriptionError) as refused:
+        other.start(resume=True)
+    assert refused.value.problems == [f"--resume: the journal in {other.folder} is of a sweep with other arguments:",
+                                      '  seeds: journal "0..3", now "0..4"', "  set: journal [], now (none)",
+                                      "give the same arguments, or drop --resume (with --force) to start over"]
+    other.start(resume=False)  # a fresh journal: the old runs are gone
+    assert other.finished_runs() == 0 and other.differences() == []
+    other.remove()
+    assert not Journal.exists_in(tmp_path)
+
+
+def test_a_passive_hopper_dropped_from_1_mm_higher_is_judged_1_mm_off_its_apex_every_hop():
+    """Energy is conserved: every apex is 1 mm above the nominal y0, the period is the higher
+    hop's (its own nominal), and nothing fails."""
+    from cosim.analysis.cases import reference_case
+    from cosim.analysis.reference import simulate_reference
+    from cosim.hopper.model import nominal_from_start_values
+    from cosim.studies.robustness import judge
+
+    nominal = reference_case("undisturbed", "passive", []).nominal
+    higher = reference_case("undisturbed", "passive", [f"plant.initial_body_height={nominal.initial_body_height + 1e-3!r}"])
+    result = simulate_reference(higher.plant, higher.schedule, None, 8 * nominal.period)
+    verdict = judge(result, nominal, 25.0)
+    assert (verdict["survived"], verdict["physically_valid"], verdict["fallen"]) == (1, 1, 0)
+    assert verdict["apex_error_mm"] == pytest.approx(1.0, abs=1e-6)
+    own_period = nominal_from_start_values({"initial_body_height": nominal.initial_body_height + 1e-3}).period
+    assert verdict["mean_period_ms"] == pytest.approx(1e3 * own_period, abs=1e-6)
+    assert verdict["period_error_ms"] == pytest.approx(1e3 * abs(own_period - nominal.period), abs=1e-6)
+    assert verdict["hops"] >= 7 and verdict["motor_positive_work_J"] == 0.0 and verdict["time_in_saturation_s"] == 0.0
+    assert verdict["max_com_deviation_mm"] > 1.0  # the higher hop drifts out of phase with the nominal one
