@@ -223,13 +223,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
     model_start(&c->m);
     return c;
 }}
-fmi3Instance fmi3InstantiateModelExchange(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
-        fmi3InstanceEnvironment f, fmi3LogMessageCallback g) {{ return NULL; }}
-fmi3Instance fmi3InstantiateScheduledExecution(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
-        fmi3InstanceEnvironment f, fmi3LogMessageCallback g, fmi3ClockUpdateCallback h, fmi3LockPreemptionCallback k,
-        fmi3UnlockPreemptionCallback l) {{ return NULL; }}
-void fmi3FreeInstance(fmi3Instance i) {{ free(i); }}
-fmi3Status fmi3EnterInitializationMode(fmi3Instance i, fmi3Boolean td, fmi3Float64 tol, fmi3Float64 start, fmi3Boolean sd,
+{_FMI3_OTHER_INTERFACES}fmi3Status fmi3EnterInitializationMode(fmi3Instance i, fmi3Boolean td, fmi3Float64 tol, fmi3Float64 start, fmi3Boolean sd,
         fmi3Float64 stop) {{ Instance *c = i; c->time = start; c->m.clock = start; return fmi3OK; }}
 fmi3Status fmi3ExitInitializationMode(fmi3Instance i) {{ Instance *c = i; model_compute(&c->m, c->time); return fmi3OK; }}
 fmi3Status fmi3Terminate(fmi3Instance i) {{ return fmi3OK; }}
@@ -376,6 +370,28 @@ def _unsupported_fmi3(header: Path, implemented: set[str]) -> str:
             lines.append(f"fmi3Status {name}({' '.join(parameters.split())}) {{ return fmi3Error; }}")
     return "\n".join(lines)
 
+# FMI 3's other two interfaces, which the test FMUs do not offer, and freeing an instance.
+_FMI3_OTHER_INTERFACES = """fmi3Instance fmi3InstantiateModelExchange(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
+        fmi3InstanceEnvironment f, fmi3LogMessageCallback g) { return NULL; }
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
+        fmi3InstanceEnvironment f, fmi3LogMessageCallback g, fmi3ClockUpdateCallback h, fmi3LockPreemptionCallback k,
+        fmi3UnlockPreemptionCallback l) { return NULL; }
+void fmi3FreeInstance(fmi3Instance i) { free(i); }
+"""
+
+
+def _fmi3_instances(start: str) -> str:
+    """The FMI 3 functions every test FMU has alike: version, logging, instantiation (co-simulation
+    only, its ``Instance`` zeroed and then ``start``, C statements on ``m``) and freeing."""
+    return f"""const char *fmi3GetVersion(void) {{ return fmi3Version; }}
+fmi3Status fmi3SetDebugLogging(fmi3Instance i, fmi3Boolean on, size_t n, const fmi3String c[]) {{ return fmi3OK; }}
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String resources, fmi3Boolean visible,
+        fmi3Boolean logging, fmi3Boolean event_mode, fmi3Boolean early_return, const fmi3ValueReference required[],
+        size_t n_required, fmi3InstanceEnvironment env, fmi3LogMessageCallback log, fmi3IntermediateUpdateCallback update) {{
+    if (!token || strcmp(token, TOKEN) != 0 || event_mode) return NULL;
+    Instance *m = calloc(1, sizeof(Instance)); {start} return m; }}
+{_FMI3_OTHER_INTERFACES}"""
+
 
 def _source(version: int, token: str) -> str:
     import fmpy
@@ -392,7 +408,7 @@ def _source(version: int, token: str) -> str:
         implemented = {"fmi3SetDebugLogging", "fmi3EnterInitializationMode", "fmi3ExitInitializationMode", "fmi3Terminate",
                        "fmi3Reset", "fmi3DoStep"} | {f"fmi3Get{k}" for k, _ in kinds} | {f"fmi3Set{k}" for k, _ in kinds}
         header = Path(fmpy.__file__).parent / "c-code" / "fmi3FunctionTypes.h"
-        api = _FMI3_API.format(getters=getters, setters=setters) + _unsupported_fmi3(header, implemented)
+        api = _FMI3_API.format(getters=getters, setters=setters, _FMI3_OTHER_INTERFACES=_FMI3_OTHER_INTERFACES) + _unsupported_fmi3(header, implemented)
         return '#include <stdlib.h>\n#include "fmi3Functions.h"\n' + model + api
     kinds = [("Real", "fmi2Real"), ("Integer", "fmi2Integer"), ("Boolean", "fmi2Boolean"), ("String", "fmi2String")]
     getters = "".join(_FMI2_GETTER.format(kind=k, ctype=ctype, cases=_cases_c(_fmi2_cases(cases), k, True, 2)) for k, ctype in kinds)
@@ -628,19 +644,7 @@ _RESETTER3 = """
 #include "fmi3Functions.h"
 typedef struct { double k, y, tolerance, stop; } Instance;
 #define TOKEN "{3d8c1f52-7a4b-4e0c-9b1d-2f6e8a9c0b14}"
-const char *fmi3GetVersion(void) { return fmi3Version; }
-fmi3Status fmi3SetDebugLogging(fmi3Instance i, fmi3Boolean on, size_t n, const fmi3String c[]) { return fmi3OK; }
-fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String resources, fmi3Boolean visible,
-        fmi3Boolean logging, fmi3Boolean event_mode, fmi3Boolean early_return, const fmi3ValueReference required[],
-        size_t n_required, fmi3InstanceEnvironment env, fmi3LogMessageCallback log, fmi3IntermediateUpdateCallback update) {
-    if (!token || strcmp(token, TOKEN) != 0 || event_mode) return NULL;
-    Instance *m = calloc(1, sizeof(Instance)); m->k = 1.0; m->tolerance = -2.0; m->stop = -2.0; return m; }
-fmi3Instance fmi3InstantiateModelExchange(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
-        fmi3InstanceEnvironment f, fmi3LogMessageCallback g) { return NULL; }
-fmi3Instance fmi3InstantiateScheduledExecution(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
-        fmi3InstanceEnvironment f, fmi3LogMessageCallback g, fmi3ClockUpdateCallback h, fmi3LockPreemptionCallback k,
-        fmi3UnlockPreemptionCallback l) { return NULL; }
-void fmi3FreeInstance(fmi3Instance i) { free(i); }
+""" + _fmi3_instances("m->k = 1.0; m->tolerance = -2.0; m->stop = -2.0;") + """
 fmi3Status fmi3EnterInitializationMode(fmi3Instance i, fmi3Boolean td, fmi3Float64 tol, fmi3Float64 start, fmi3Boolean sd,
         fmi3Float64 stop) {
     Instance *m = i; m->tolerance = td ? tol : -1.0; m->stop = sd ? stop : -1.0; return fmi3OK; }
@@ -892,19 +896,7 @@ _FAULTY3 = """
 typedef struct { double fail_at, counter, time; int mode; } Instance;
 #define TOKEN "{0c4e6a8b-2d1f-4e3a-9b5c-7d8e9f0a1b2d}"
 """ + _FAULT + """
-const char *fmi3GetVersion(void) { return fmi3Version; }
-fmi3Status fmi3SetDebugLogging(fmi3Instance i, fmi3Boolean on, size_t n, const fmi3String c[]) { return fmi3OK; }
-fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String resources, fmi3Boolean visible,
-        fmi3Boolean logging, fmi3Boolean event_mode, fmi3Boolean early_return, const fmi3ValueReference required[],
-        size_t n_required, fmi3InstanceEnvironment env, fmi3LogMessageCallback log, fmi3IntermediateUpdateCallback update) {
-    if (!token || strcmp(token, TOKEN) != 0 || event_mode) return NULL;
-    Instance *m = calloc(1, sizeof(Instance)); m->fail_at = 1e300; return m; }
-fmi3Instance fmi3InstantiateModelExchange(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
-        fmi3InstanceEnvironment f, fmi3LogMessageCallback g) { return NULL; }
-fmi3Instance fmi3InstantiateScheduledExecution(fmi3String a, fmi3String b, fmi3String c, fmi3Boolean d, fmi3Boolean e,
-        fmi3InstanceEnvironment f, fmi3LogMessageCallback g, fmi3ClockUpdateCallback h, fmi3LockPreemptionCallback k,
-        fmi3UnlockPreemptionCallback l) { return NULL; }
-void fmi3FreeInstance(fmi3Instance i) { free(i); }
+""" + _fmi3_instances("m->fail_at = 1e300;") + """
 fmi3Status fmi3EnterInitializationMode(fmi3Instance i, fmi3Boolean td, fmi3Float64 tol, fmi3Float64 start, fmi3Boolean sd,
         fmi3Float64 stop) { ((Instance *)i)->time = start; return fmi3OK; }
 fmi3Status fmi3ExitInitializationMode(fmi3Instance i) { return fmi3OK; }
