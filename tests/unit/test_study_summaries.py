@@ -142,7 +142,7 @@ def test_a_step_size_study_compares_each_run_with_the_reference_and_writes_every
     from cosim.studies.sensitivity import sensitivity_study, write_sensitivity
     from cosim.studies.tasks import KEPT_COLUMNS, CosimOutcome
 
-    case = reference_case("undisturbed", "passive", [])
+    case = reference_case("undisturbed", "passive", ["plant.body_mass=12"])  # the reference takes the runs' --set values
     reference = simulate_reference(case.plant, case.schedule, None, 3 * case.nominal.period)
     amplitude = case.nominal.initial_body_height - case.nominal.minimum_body_height
     shifts = {1e-3: 0.0, 2e-3: 0.005 * amplitude, 3e-3: 0.02 * amplitude}
@@ -155,9 +155,9 @@ def test_a_step_size_study_compares_each_run_with_the_reference_and_writes_every
         return CosimOutcome(task, wall_time=0.25, trajectory=trajectory)
 
     executor = RunsGiven(answer)
-    study = sensitivity_study("undisturbed", "passive", [4e-3, 1e-3, 3e-3, 2e-3, 1e-3], executor, "jacobi", ("plant.body_mass=10",))
+    study = sensitivity_study("undisturbed", "passive", [4e-3, 1e-3, 3e-3, 2e-3, 1e-3], executor, "jacobi", ("plant.body_mass=12",))
     assert [(t.step_size, t.coupling, t.assignments, t.keep_trajectory) for t in executor.tasks] == [
-        (h, "jacobi", ("plant.body_mass=10",), True) for h in (1e-3, 2e-3, 3e-3, 4e-3)]
+        (h, "jacobi", ("plant.body_mass=12",), True) for h in (1e-3, 2e-3, 3e-3, 4e-3)]
     rows = study["rows"]
     assert [r["step_size"] for r in rows] == [1e-3, 2e-3, 3e-3, 4e-3]
     assert rows[0]["max_body_error_mm"] == 0.0 and rows[0]["rms_body_error_mm"] == 0.0
@@ -224,3 +224,45 @@ def test_a_passive_hopper_dropped_from_1_mm_higher_is_judged_1_mm_off_its_apex_e
     assert verdict["period_error_ms"] == pytest.approx(1e3 * abs(own_period - nominal.period), abs=1e-6)
     assert verdict["hops"] >= 7 and verdict["motor_positive_work_J"] == 0.0 and verdict["time_in_saturation_s"] == 0.0
     assert verdict["max_com_deviation_mm"] > 1.0  # the higher hop drifts out of phase with the nominal one
+
+
+def test_a_robustness_study_runs_every_case_and_keeps_a_failed_run_as_a_row():
+    from cosim.studies.robustness import robustness_study
+    from cosim.studies.tasks import CosimOutcome
+
+    def answer(task):
+        kind, index, values = task.label
+        if index == 1:
+            return CosimOutcome(task, error="plant: doStep failed at t = 0.2 s: status 3")
+        return CosimOutcome(task, {"survived": 1, "max_com_deviation_mm": 2.0 + index}, 0.5)
+
+    executor = RunsGiven(answer)
+    study = robustness_study(["thesis"], ["drop"], {"plant.body_mass": (9.0, 11.0)}, executor, samples=1, stop_time=0.5,
+                             assignments=("sensors.encoder_counts=4096",), sensors=True)
+    assert [(t.scenario, t.controller, t.stop_time, t.sensors, t.assignments) for t in executor.tasks] == [
+        ("drop", "thesis", 0.5, True, ("sensors.encoder_counts=4096", f"plant.body_mass={mass!r}"))
+        for mass in (9.0, 11.0, study["rows"][2]["plant.body_mass"])]
+    assert [(r["case"], r["index"], r["survived"], r["error"]) for r in study["rows"]] == [
+        ("corner", 0, 1, ""), ("corner", 1, 0, "plant: doStep failed at t = 0.2 s: status 3"), ("sample", 0, 1, "")]
+    assert study["rows"][0] == {"controller": "thesis", "scenario": "drop", "case": "corner", "index": 0, "plant.body_mass": 9.0,
+                                "survived": 1, "max_com_deviation_mm": 2.0, "wall_time_s": 0.5, "error": ""}
+    assert 9.0 <= study["rows"][2]["plant.body_mass"] <= 11.0 and summarize(study)[0]["failed"] == 1
+
+
+def test_the_targets_run_each_study_per_step_with_its_sensors_and_keep_its_rows(tmp_path):
+    from cosim.studies.targets import run_targets
+    from cosim.studies.tasks import CosimOutcome
+
+    studies = (TargetStudy(2, "corners", ("undisturbed",), {"sensors.spring_deflection_offset": (-1e-4, 1e-4)}, stop_time=0.5),
+               TargetStudy(1, "nominal", ("undisturbed", "drop"), {"plant.body_mass": (10.0, 10.0)}, corners=False, samples=1,
+                           stop_time=0.5, per_step=False))
+    executor = RunsGiven(lambda task: CosimOutcome(task, {"survived": 1, "physically_valid": 1, "max_com_deviation_mm": 1.0}, 0.1))
+    said = []
+    results = run_targets(["thesis"], [1e-3, 4e-3], executor, tmp_path, studies, progress=said.append)
+    assert sorted(results["studies"]) == ["1ms/corners", "1ms/nominal", "4ms/corners"]
+    assert [len(rows) for rows in results["studies"].values()] == [2, 2, 2]
+    assert said[:3] == ["row 2 (corners), undisturbed, h = 1 ms", "row 1 (nominal), undisturbed, h = 1 ms", "row 1 (nominal), drop, h = 1 ms"]
+    assert [t.sensors for t in executor.tasks[:2]] == [True, True] and not executor.tasks[2].sensors
+    assert {t.step_size for t in executor.tasks} == {1e-3, 4e-3}
+    assert (tmp_path / "4ms" / "corners" / "robustness.csv").exists() and not (tmp_path / "4ms" / "nominal").exists()
+    assert "| thesis | drop | 1 | 1 | 100.0 % |" in (tmp_path / "1ms" / "nominal" / "summary.md").read_text()
