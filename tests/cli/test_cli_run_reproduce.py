@@ -109,9 +109,18 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys
     largest = {name: sweep["largest_rejecting_step"] for name, sweep in data["step_sweep"].items()}
     assert largest["predictive"] > largest["force"]
     report = (out / "report.md").read_text()
-    assert "## The thesis's claims" in report and "Criterion:" in report and "## Reflected inertia" in report
-    assert "## The predictive law: its targets" in report and "What stands in the way on the drop" in report
-    assert "## Communication step" in report and "### Predictive law" in report
+    # Its sections, each heading a line of its own, in the order docs/reproduction.md describes them.
+    assert [line for line in report.splitlines() if line.startswith("#")] == [
+        "# Reproduction of Koepl (2009), chapter 6, and a predictive law beyond it", "## The thesis's claims", "## Runs",
+        "## Co-simulation versus the monolithic reference", "## Physically invalid states", "## Default gains: the sweep",
+        "## Reflected inertia", "## The predictive law: its targets", "## The predictive law: its sweep", "### Reflected inertia",
+        "## Communication step", "### Thesis law", "### Predictive law", "## The laws on an uncertain robot: the robustness targets",
+        "## Figures"]
+    assert "Criterion:" in report and "What stands in the way on the drop" in report
+    # The runs table: a peak force per hop for every run (numbers, not a placeholder).
+    runs = report.split("\n## Runs\n", 1)[1].split("\n## ", 1)[0].splitlines()
+    rows = [line for line in runs if line.startswith("| ") and not line.startswith(("| run |", "|---"))]
+    assert len(rows) >= 9 and all(float(row.split("|")[3].split()[0]) > 0 for row in rows)
     assert not any(name.endswith(".part") for name in names)
     # The defaults are the sweep's best point (the report would say otherwise).
     assert "The defaults are this point." in report
