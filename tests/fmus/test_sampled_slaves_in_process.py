@@ -67,10 +67,11 @@ def test_a_controllers_state_restored_gives_the_same_run_again_through_a_touchdo
     loop = Loop(initialized(slave_class))
     for _ in range(100):
         loop.step()
-    saved = loop.save()
+    saved, at_save = loop.save(), every_output(loop.controller)
     first = [loop.step() for _ in range(150)]  # through the first touchdown, about 0.2 s
     assert first[0]["mode"] != first[-1]["mode"] or first[-1]["motor_torque"] != first[0]["motor_torque"]
     loop.restore(saved)
+    assert every_output(loop.controller) == at_save  # read before any step: the outputs of the saved instant
     again = [loop.step() for _ in range(150)]
     assert again == first
 
