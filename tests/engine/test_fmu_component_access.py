@@ -94,12 +94,24 @@ def _fmi_function_names() -> set[str]:
 _OURS = {"get", "set"}
 
 
+def _calls_outside_mutants(tree):
+    """Every node, but inside mutmut's copies of a function (``x_name__mutmut_3``): a checkout
+    that mutmut has mutated holds every mutant beside the original, which this test reads."""
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and re.search(r"__mutmut_\d+$", node.name):
+            continue
+        yield node
+        stack.extend(ast.iter_child_nodes(node))
+
+
 def test_every_fmi_call_named_in_an_error_is_an_fmi_function():
     known = _fmi_function_names() | _OURS
     assert {"doStep", "getFMUstate", "enterInitializationMode", "getBinary", "instantiate"} <= known
     named = []
     for path in sorted((ROOT / "cosim" / "fmi").glob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text())):
+        for node in _calls_outside_mutants(ast.parse(path.read_text())):
             if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr in ("_call", "_failed", "call_failed"):
                 first = node.args[0] if node.args else None
                 if isinstance(first, ast.Name) and first.id == "call":
