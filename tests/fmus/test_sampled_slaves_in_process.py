@@ -77,6 +77,11 @@ def test_a_controllers_state_restored_gives_the_same_run_again_through_a_touchdo
 
 
 @pytest.mark.parametrize("slave_class", [Predictive, Adaptive])
+def test_a_step_of_no_length_is_refused(slave_class):
+    assert initialized(slave_class).do_step(0.0, 0.0) is False
+
+
+@pytest.mark.parametrize("slave_class", [Predictive, Adaptive])
 def test_a_non_finite_measurement_is_a_refused_step_that_changes_nothing(slave_class):
     loop = Loop(initialized(slave_class))
     for _ in range(50):
@@ -103,7 +108,10 @@ def test_the_sensors_class_samples_as_the_sensor_model_does():
     true = plant.outputs()
     for name in CHANNELS:
         setattr(slave, name, getattr(true, name))
+    before_any_step = every_output(slave)  # the start's sample, shown before the first step
     measured = [model.sample(0.0, tuple(getattr(true, n) for n in CHANNELS))]
+    assert tuple(before_any_step[f"measured_{c}"] for c in CHANNELS) == tuple(measured[0])
+    assert before_any_step["sample_count"] == 1
     saved = None
     for n in range(200):
         plant.step(STEP, 0.0, 0.0, 0.0)

@@ -202,3 +202,9 @@ def test_the_fmi3_class_of_an_adapter_has_the_fmi2_value_references_and_reads_th
             vrs = [vr for vr, g in fmi2.variable_groups.items() if g == group]
             assert read2(vrs) == read3(vrs), group
     assert fmi3.get_float64([len(names2)]) == [pytest.approx(0.15, abs=1e-12)]
+    # Parameters are fixed; a Real set through either version's call reads back through both.
+    assert {v.variability.name for v in fmi3.vars.values() if v.causality.name == "parameter"} == {"fixed"}
+    real = next(vr for vr, g in fmi2.variable_groups.items() if g == "Real" and fmi2.vars[vr].causality.name in ("input", "parameter"))
+    fmi3.set_float64([real], [0.125])
+    fmi2.set_real([real], [0.125])
+    assert fmi3.get_float64([real]) == fmi2.get_real([real]) == [0.125]
