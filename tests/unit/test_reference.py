@@ -193,3 +193,23 @@ def test_reference_runs_none_of_the_code_it_checks(monkeypatch):
     assert after.columns.keys() == before.columns.keys()
     for name, values in before.columns.items():
         np.testing.assert_array_equal(after[name], values, err_msg=name)
+
+
+def test_reference_columns_are_named_as_the_cosimulations_and_derived_from_its_own_state(runs):
+    """The columns a comparison reads, under the co-simulation's names; the derived flags and
+    torques computed here again from the state columns (docs/physics.md section 1)."""
+    result = runs["soft", "force"]
+    assert {"plant.body_height", "plant.motor_angle", "plant.spring_force", "plant.applied_motor_torque", "plant.actuator_length",
+            "plant.actuator_out_of_travel", "ground.ground_height", "ground.ground_compliance", "controller.motor_torque",
+            "controller.desired_force", "controller.mode"} <= set(result.columns)
+    plant = PlantParameters()
+    rho = plant.output_radius / plant.gear_ratio
+    length = result["plant.actuator_length"]
+    assert np.allclose(length, plant.actuator_rest_length + rho * result["plant.motor_angle"], atol=1e-15)
+    out_of_travel = ((length < 0.0) | (length > plant.actuator_max_length)).astype(float)
+    assert result["plant.actuator_out_of_travel"].dtype == np.float64 and np.array_equal(result["plant.actuator_out_of_travel"], out_of_travel)
+    applied = result["plant.applied_motor_torque"]
+    assert np.all(np.abs(applied) <= plant.motor_torque_limit) and applied.min() < 0 < applied.max()
+    assert set(np.unique(result["ground.ground_compliance"])) == {0.0, scenario("soft").changes[0].surface.compliance}
+    # The force law's desired force is its nominal profile in stance: zero at both ends of the stance.
+    assert result["controller.desired_force"].max() > 400.0 and result["controller.desired_force"].min() >= 0.0
