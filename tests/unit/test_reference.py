@@ -195,10 +195,12 @@ def test_reference_runs_none_of_the_code_it_checks(monkeypatch):
         np.testing.assert_array_equal(after[name], values, err_msg=name)
 
 
-def test_reference_columns_are_named_as_the_cosimulations_and_derived_from_its_own_state(runs):
+def test_reference_columns_are_named_as_the_cosimulations_and_derived_from_its_own_state():
     """The columns a comparison reads, under the co-simulation's names; the derived flags and
-    torques computed here again from the state columns (docs/physics.md section 1)."""
-    result = runs["soft", "force"]
+    torques computed here again from the state columns (docs/physics.md section 1). Its own run,
+    not the module's: mutmut credits a module fixture's work to the first test that asks for it."""
+    case = reference_case("soft", "force")
+    result = simulate_reference(case.plant, case.schedule, case.controller, 2 * T)
     assert {"plant.body_height", "plant.motor_angle", "plant.spring_force", "plant.applied_motor_torque", "plant.actuator_length",
             "plant.actuator_out_of_travel", "ground.ground_height", "ground.ground_compliance", "controller.motor_torque",
             "controller.desired_force", "controller.mode"} <= set(result.columns)
