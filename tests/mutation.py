@@ -2,7 +2,7 @@
 take some 35 minutes on two cores; the others more).
 
     pip install -e ".[test,mutation]"
-    python tests/mutation.py [--target physics|predictive|stepping|all] [--survivors FILE]
+    python tests/mutation.py [--target NAME|all] [--sample N [--seed S]] [--survivors FILE] [--rerun FILE]
 
 Each target is run in a throw-away copy of the checkout's tracked files (mutmut writes a
 ``mutants/`` folder and rewrites ``pyproject.toml``), so the checkout is left as it was. The
@@ -20,7 +20,11 @@ Targets:
   hopper's FMUs);
 - ``analysis``, ``system``, ``fmi``, ``studies``, ``reproduction`` (``cosim/...``) and
   ``adapters`` (``fmus/adapters/``), each against the tests that own it and run it in process
-  (see ``TARGETS``).
+  (see ``TARGETS``); ``reference``: the reference's integrator, which ``analysis`` leaves to it.
+
+``--sample N`` runs N mutants of each target drawn at random with a fixed seed (the larger
+targets take hours whole); ``--rerun FILE`` runs again the mutants an earlier ``--survivors``
+file lists, after tests were added (a killed mutant stays killed).
 """
 
 from __future__ import annotations
