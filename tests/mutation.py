@@ -194,10 +194,11 @@ def _run_mutmut(name: str, folder: Path, environment: dict, only: list[str] | No
 
 
 def run_target(name: str, survivors: list[str], only: list[str] | None = None, sample: int | None = None,
-               seed: int = 33) -> Counter:
+               seed: int = 33, tests: list[str] | None = None) -> Counter:
     """Run mutmut on one target in a copy (``only``: these mutants alone, by name; ``sample``:
-    that many drawn at random with ``seed``); print and return its counts by package and status."""
-    target = TARGETS[name]
+    that many drawn at random with ``seed``; ``tests``: these instead of the target's own, for a
+    lower bound of what they kill); print and return its counts by package and status."""
+    target = {**TARGETS[name], **({"tests": tests} if tests else {})}
     with tempfile.TemporaryDirectory(prefix=f"hopper-mutation-{name}-") as scratch:
         folder = Path(scratch)
         _copy_checkout(folder)
@@ -238,6 +239,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sample", type=int, metavar="N",
                         help="run N of each target's mutants, drawn at random (when all would take hours)")
     parser.add_argument("--seed", type=int, default=33, help="the seed of --sample's draw (default: 33)")
+    parser.add_argument("--tests", nargs="+", metavar="TEST",
+                        help="run these tests instead of the target's (what they kill, the target's tests kill too)")
     parser.add_argument("--rerun", type=Path, metavar="FILE",
                         help="run only the mutants of an earlier --survivors file (after tests were added: a killed "
                              "mutant stays killed, so the earlier counts and these give the new ones)")
@@ -245,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     survivors: list[str] = []
     only = [line[3:].strip() for line in args.rerun.read_text().splitlines() if line.startswith("## ")] if args.rerun else None
     for name in TARGETS if args.target == "all" else [args.target]:
-        run_target(name, survivors, only, args.sample, args.seed)
+        run_target(name, survivors, only, args.sample, args.seed, args.tests)
     if args.survivors:
         args.survivors.write_text("\n".join(survivors))
         print(f"{len(survivors)} surviving or untested mutants written to {args.survivors}")
