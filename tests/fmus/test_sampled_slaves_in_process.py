@@ -10,6 +10,7 @@ refused step that changes nothing.
 import math
 
 import pytest
+from support.adapter_slaves import initialized
 
 from fmus.adapters import adaptive_controller_fmu, hopper_fmi2, predictive_controller_fmu, sensors_fmu
 from plant import HopperPlant as Plant
@@ -21,16 +22,6 @@ Sensors = hopper_fmi2.fmu_class(sensors_fmu.Sensors)
 Predictive = hopper_fmi2.fmu_class(predictive_controller_fmu.PredictiveController)
 Adaptive = hopper_fmi2.fmu_class(adaptive_controller_fmu.AdaptiveController)
 STEP = 1e-3
-
-
-def initialized(slave_class, **values):
-    slave = slave_class(instance_name="test")
-    for name, value in values.items():
-        setattr(slave, name, value)
-    slave.setup_experiment(0.0)
-    slave.enter_initialization_mode()
-    slave.exit_initialization_mode()
-    return slave
 
 
 def every_output(slave) -> dict:

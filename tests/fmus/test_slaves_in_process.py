@@ -7,6 +7,7 @@ built FMUs are exercised through fmpy in ``test_built_fmus.py``.
 import math
 
 import pytest
+from support.adapter_slaves import initialized
 
 from controller import ForceController as Law
 from controller import ForceControllerParameters
@@ -19,16 +20,6 @@ from plant import PlantParameters
 ForceController = hopper_fmi2.fmu_class(force_controller_fmu.ForceController)
 Ground = hopper_fmi2.fmu_class(ground_fmu.Ground)
 HopperPlant = hopper_fmi2.fmu_class(hopper_plant_fmu.HopperPlant)
-
-
-def initialized(slave_class, **values):
-    slave = slave_class(instance_name="test")
-    for name, value in values.items():
-        setattr(slave, name, value)
-    slave.setup_experiment(0.0)
-    slave.enter_initialization_mode()
-    slave.exit_initialization_mode()
-    return slave
 
 
 def outputs(slave, names):
