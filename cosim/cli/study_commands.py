@@ -19,11 +19,11 @@ def reproduce_command(args: argparse.Namespace) -> int:
 
     try:
         controllers = check_controllers(args.controller or FORCE_CONTROLLERS)
-        default_processes()  # a bad HOPPER_COSIM_PROCESSES refused before the output folder is made
+        processes = default_processes()  # a bad HOPPER_COSIM_PROCESSES refused before the output folder is made
     except SystemDescriptionError as error:
         raise BadInput(str(error)) from None
     out = output_folder(args.out, "--out-dir")
-    data = reproduce(out, args.step_size, sweep=not args.no_sweep, full_sweep=args.full_sweep,
+    data = reproduce(out, args.step_size, processes=processes, sweep=not args.no_sweep, full_sweep=args.full_sweep,
                      progress=TaskProgress("reference sweeps"), controllers=controllers,
                      stage_progress=lambda stage: TaskProgress(f"{stage} runs"), targets_file=args.targets,
                      fmi_version=args.fmi_version)

@@ -256,21 +256,19 @@ def load_ssp(path: str | Path) -> SystemSpec:
                 experiment["coupling"] = ours.get("coupling", "gauss-seidel")
                 if ours.get("order"):
                     experiment["order"] = ours.get("order").split()
+                # A component's own settings; one named in no ssd:Component is left to parse_system's checks.
+                by_name = {component["name"]: component for component in components}
                 for element in ours.iterfind("Component"):
-                    if element.get("isolate") is not None:
-                        if element.get("isolate") not in ("true", "false"):
-                            problems.append(f"{where}: annotation isolate {element.get('isolate')!r} must be true or false")
-                        for component in components:
-                            if component["name"] == element.get("name"):
-                                component["isolate"] = element.get("isolate") == "true"
-                for element in ours.iterfind("Component"):
-                    text = element.get("step_multiple")
-                    if text is not None and not (text.isdigit() and int(text) >= 1):
-                        problems.append(f"{where}: annotation step_multiple {text!r} must be an integer >= 1")
-                    elif text is not None:
-                        for component in components:
-                            if component["name"] == element.get("name"):
-                                component["step_multiple"] = int(text)
+                    settings = by_name.get(element.get("name"), {})
+                    isolate, multiple = element.get("isolate"), element.get("step_multiple")
+                    if isolate is not None:
+                        if isolate not in ("true", "false"):
+                            problems.append(f"{where}: annotation isolate {isolate!r} must be true or false")
+                        settings["isolate"] = isolate == "true"
+                    if multiple is not None and not (multiple.isdigit() and int(multiple) >= 1):
+                        problems.append(f"{where}: annotation step_multiple {multiple!r} must be an integer >= 1")
+                    elif multiple is not None:
+                        settings["step_multiple"] = int(multiple)
                 tolerances = {"": ours.get("tolerance"), **{c.get("name"): c.get("tolerance") for c in ours.iterfind("Component")}}
                 for name, text in tolerances.items():
                     if text is None:
@@ -282,9 +280,8 @@ def load_ssp(path: str | Path) -> SystemSpec:
                         continue
                     if not name:
                         experiment["tolerance"] = value
-                    for component in components:
-                        if component["name"] == name:
-                            component["tolerance"] = value
+                    elif name in by_name:
+                        by_name[name]["tolerance"] = value
     if problems:
         workspace.cleanup()
         raise SystemDescriptionError(problems)
