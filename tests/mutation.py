@@ -84,6 +84,8 @@ TARGETS = {
                       "tests/engine/test_fmu_component_access.py",
                       "tests/engine/test_coupling_beyond_explicit.py::test_the_iterative_coupling_solves_the_algebraic_loop_ten_times_better_than_jacobi",
                       "tests/exchange/test_exchange.py::test_host_check_steps_every_built_fmu_in_a_bare_native_host",
+                      "tests/exchange/test_exchange.py::test_host_check_fails_a_pythonfmu_fmu_without_our_loader_and_says_what_it_needs",
+                      "tests/engine/test_failed_calls_named.py",
                       "tests/cli/test_unit_conversions.py", "tests/cli/test_bad_input_table.py",
                       "tests/engine/test_capabilities.py", "tests/engine/test_failing_fmus.py",
                       "tests/fmus/test_startup_caches.py", "tests/engine/test_data_source.py", "tests/engine/test_isolation.py"]},

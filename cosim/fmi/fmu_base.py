@@ -64,7 +64,9 @@ class FmuBase(Component):
         self._callbacks = None
         self._bound: dict[str, Any] = {}
         self._step_end: float | None = None  # where the doStep under way was to end [s]
-        self._time = self.description.defaultExperiment.startTime if self.description.defaultExperiment else 0.0
+        # Until setupExperiment the FMU's own start time, if it names one (fmpy reads it as text).
+        experiment = self.description.defaultExperiment
+        self._time = float(experiment.startTime) if experiment is not None and experiment.startTime is not None else 0.0
 
     # -- structure -----------------------------------------------------------------------------
     def output_dependencies(self) -> dict[str, set[str] | None]:

@@ -198,3 +198,32 @@ def test_an_isolated_component_refuses_calls_before_it_is_instantiated_and_after
     component.free()
     assert not alive(pid)
     component.free()  # twice: nothing more to do
+
+
+def test_a_killed_host_is_named_in_the_next_call_with_the_time_of_the_last_one(faulty):
+    """After the child dies between calls, the next call says so: the FMI call it was, the
+    time the component was at (here the experiment's start) and the signal; its log so far."""
+    import signal
+
+    from cosim.errors import ComponentError
+
+    component = IsolatedComponent("faulty", faulty[2])
+    try:
+        component.instantiate()
+        component.setup_experiment(0.25, 1.0)
+        write = component.writer(["fail_at"])
+        os.kill(component.pid, signal.SIGKILL)
+        with pytest.raises(ComponentError) as raised:
+            for _ in range(100):  # the write is not answered: the pipe reports the death only once it is closed
+                write([0.5])
+                time.sleep(0.01)
+        assert (raised.value.call, raised.value.time) == ("set values", 0.25)
+        with pytest.raises(ComponentError) as raised:
+            component.enter_initialization()
+        error = raised.value
+        assert (error.instance, error.call, error.time, error.status) == ("faulty", "enterInitializationMode", 0.25, None)
+        assert "the process hosting the FMU ended (SIGKILL)" in error.detail
+        assert component.log_messages() == []
+    finally:
+        component.free()
+    assert component.pid is None

@@ -156,7 +156,7 @@ def test_host_check_fails_a_pythonfmu_fmu_without_our_loader_and_says_what_it_ne
     assert main(["host-check", str(misbehaving_fmu)]) == 1
     out = capsys.readouterr().out
     assert "fails in a native host (bare environment): cannot load:" in out and "undefined symbol" in out
-    assert "with libpython preloaded:" in out
+    assert f"{misbehaving_fmu.name}: with libpython preloaded: steps" in out  # what the hint says works does
     assert "hint: pythonfmu FMUs made elsewhere call into Python" in out and "LD_PRELOAD=" in out
 
 
