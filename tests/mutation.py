@@ -101,7 +101,7 @@ TARGETS = {
                      "tests": ["tests/unit/test_reproduction_judgements.py", "tests/cli/test_cli_run_reproduce.py",
                                "tests/cli/test_targets.py", "tests/cli/test_cli_predictive.py"]},
     "adapters": {"source_paths": ["fmus/adapters/"], "also_copy": _EVERYTHING,
-                 "tests": ["tests/fmus/test_slaves_in_process.py", "tests/fmus/test_sampled_slaves_in_process.py",
+                 "tests": ["tests/fmus/test_slaves_in_process.py", "tests/fmus/test_sampled_slaves_in_process.py", "tests/fmus/test_adapter_glue.py",
                            "tests/fmus/test_model_descriptions.py",
                            "tests/fmus/test_built_fmus.py", "tests/fmus/test_fmi3_set.py", "tests/fmus/test_predictive_fmu.py",
                            "tests/fmus/test_adaptive_fmu.py", "tests/fmus/test_sensors_fmu.py"]},

@@ -80,13 +80,18 @@ def test_a_non_finite_measurement_is_a_refused_step_that_changes_nothing(slave_c
     before, measured = every_output(loop.controller), loop.controller.spring_deflection
     loop.controller.spring_deflection = math.nan
     assert loop.controller.do_step(loop.time, STEP) is False
-    assert math.isnan(every_output(loop.controller)["motor_torque"])  # no number from a non-finite input
+    refused = every_output(loop.controller)
+    assert math.isnan(refused["motor_torque"])  # no number from a non-finite input: no torque, no force, flight mode
+    assert (refused["desired_force"], refused["mode"]) == (0.0, 0)
     loop.controller.spring_deflection = measured  # the measurement back: as if the refused step had not been
     assert every_output(loop.controller) == before
 
 
-def test_the_sensors_class_samples_as_the_sensor_model_does():
-    settings = {"seed": 7, "spring_deflection_offset": 1e-4, "spring_deflection_noise": 5e-5, "spring_deflection_rate_resolution": 1e-3,
+@pytest.mark.parametrize("rates_from_positions", [False, True])
+def test_the_sensors_class_samples_as_the_sensor_model_does(rates_from_positions):
+    # With rates from positions, each rate is the difference of two samples over their times.
+    settings = {"rates_from_positions": rates_from_positions,
+                "seed": 7, "spring_deflection_offset": 1e-4, "spring_deflection_noise": 5e-5, "spring_deflection_rate_resolution": 1e-3,
                 "motor_velocity_gain_error": 0.02, "spring_deflection_rate_delay": 2, "encoder_counts": 4096}
     slave = initialized(Sensors, **settings)
     values = {name: (settings.get(f"{name}_offset", 0.0), settings.get(f"{name}_gain_error", 0.0),
@@ -94,7 +99,7 @@ def test_the_sensors_class_samples_as_the_sensor_model_does():
               for name in CHANNELS}
     from plant.sensors import ChannelErrors
 
-    model = SensorModel(SensorParameters({n: ChannelErrors(*v) for n, v in values.items()}, 7, 4096, False))
+    model = SensorModel(SensorParameters({n: ChannelErrors(*v) for n, v in values.items()}, 7, 4096, rates_from_positions))
     plant = Plant(PlantParameters())
     true = plant.outputs()
     for name in CHANNELS:
@@ -110,7 +115,7 @@ def test_the_sensors_class_samples_as_the_sensor_model_does():
         for name in CHANNELS:
             setattr(slave, name, getattr(true, name))
         assert slave.do_step(n * STEP, STEP)
-        measured.append(model.sample((n + 1) * STEP, tuple(getattr(true, c) for c in CHANNELS)))
+        measured.append(model.sample(n * STEP + STEP, tuple(getattr(true, c) for c in CHANNELS)))  # the slave's step end
         out = every_output(slave)
         assert tuple(out[f"measured_{c}"] for c in CHANNELS) == tuple(measured[-1]) and out["sample_count"] == n + 2
         if n == 99:
