@@ -93,7 +93,7 @@ TARGETS = {
     # nothing; HOPPER_COSIM_PROCESSES=1 runs them in the test's process (tests that are about
     # workers ask for --processes 2 themselves).
     "studies": {"source_paths": ["cosim/studies/"], "also_copy": _EVERYTHING, "environment": {"HOPPER_COSIM_PROCESSES": "1"},
-                "tests": ["tests/unit/test_study_summaries.py", "tests/cli/test_sweeps.py", "tests/cli/test_robustness.py",
+                "tests": ["tests/unit/test_study_summaries.py", "tests/unit/test_study_pieces.py", "tests/cli/test_sweeps.py", "tests/cli/test_robustness.py",
                           "tests/cli/test_targets.py",
                           "tests/cli/test_faults.py"]},
     "reproduction": {"source_paths": ["cosim/reproduction/"], "also_copy": _EVERYTHING,

@@ -265,4 +265,5 @@ def test_the_targets_run_each_study_per_step_with_its_sensors_and_keep_its_rows(
     assert [t.sensors for t in executor.tasks[:2]] == [True, True] and not executor.tasks[2].sensors
     assert {t.step_size for t in executor.tasks} == {1e-3, 4e-3}
     assert (tmp_path / "4ms" / "corners" / "robustness.csv").exists() and not (tmp_path / "4ms" / "nominal").exists()
-    assert "| thesis | drop | 1 | 1 | 100.0 % |" in (tmp_path / "1ms" / "nominal" / "summary.md").read_text()
+    nominal = (tmp_path / "1ms" / "nominal" / "summary.md").read_text()  # a study of two scenarios: both in one summary
+    assert "| thesis | undisturbed | 1 | 1 | 100.0 % |" in nominal and "| thesis | drop | 1 | 1 | 100.0 % |" in nominal

@@ -1,0 +1,157 @@
+"""The studies' smaller pieces, each on inputs made here: the reference gain sweeps, the
+``--grid`` grammar, the robustness summary's text, the targets table's cells, a task's FMU
+swaps and the progress a sweep reports.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from cosim.errors import SystemDescriptionError
+from cosim.studies import gains
+from cosim.studies.gains import ReferenceJob, gain_sweep, inertia_sweep, run_jobs, run_reference_job, sweep_jobs
+
+
+class Here:
+    """An executor that runs each job in this process and keeps the jobs it was given."""
+
+    def __init__(self, function=None):
+        self.jobs, self.function = [], function
+
+    def map(self, function, jobs):
+        self.jobs += jobs
+        return [(self.function or function)(job) for job in jobs]
+
+
+def test_a_gain_sweep_runs_the_passive_hopper_then_each_points_drop_and_soft_run():
+    executor = Here()
+    points, best = gain_sweep([10.0, 20.0], [5.0], inertia=0.5, executor=executor)
+    assignments = ("plant.reflected_inertia=0.5", "controller.reflected_inertia=0.5")
+    assert [(j.scenario, j.controller, j.assignments, j.bandwidths) for j in executor.jobs] == [
+        ("drop", "passive", (), None), ("soft", "passive", (), None),
+        ("drop", "force", assignments, (10.0, 5.0)), ("soft", "force", assignments, (10.0, 5.0)),
+        ("drop", "force", assignments, (20.0, 5.0)), ("soft", "force", assignments, (20.0, 5.0))]
+    outcomes = [run_reference_job(job) for job in executor.jobs]
+    for point, drop, soft in zip(points, outcomes[2::2], outcomes[3::2]):
+        assert point.drop.max_body_error_mm == drop[1].max_body_error_mm and point.soft.max_body_error_mm == soft[1].max_body_error_mm
+        assert point.drop_ratio == drop[1].max_body_error_mm / outcomes[0][1].max_body_error_mm
+        assert point.soft_ratio == soft[1].max_body_error_mm / outcomes[1][1].max_body_error_mm
+        assert set(point.claims) == {"3", "5", "6", "7a", "7b"}
+    assert [(p.force_hz, p.retract_hz, p.reflected_inertia, p.controller) for p in points] == [
+        (10.0, 5.0, 0.5, "force"), (20.0, 5.0, 0.5, "force")]
+    assert best is min(points, key=lambda p: (round(p.score, 6), p.motor_work))
+    # The thesis law's bandwidths are its force and retract loops, at the point's inertia.
+    assert outcomes[4][2] == outcomes[2][2].with_bandwidths(20.0, 5.0) and outcomes[2][2].reflected_inertia == 0.5
+
+
+class Stop(Exception):
+    pass
+
+
+def test_a_predictive_job_sets_its_force_and_com_bandwidths(monkeypatch):
+    seen = []
+
+    def simulate(plant, schedule, controller, stop, options):
+        seen.append((controller, stop, options))
+        raise Stop
+
+    monkeypatch.setattr(gains, "simulate_reference", simulate)
+    with pytest.raises(Stop):
+        run_reference_job(ReferenceJob("drop", "predictive", (), (40.0, 3.0)))
+    controller, stop, options = seen[0]
+    assert (type(controller).__name__, controller.force_bandwidth, controller.com_bandwidth) == ("PredictiveControllerParameters", 40.0, 3.0)
+    with pytest.raises(Stop):
+        run_reference_job(ReferenceJob("drop", "force", (), (40.0, 3.0)))
+    assert seen[1][0] == seen[1][0].with_bandwidths(40.0, 3.0)  # the thesis law's two loops
+
+
+def test_an_inertia_sweep_runs_the_law_it_is_given_at_each_inertia():
+    executor = Here(function=lambda job: (_ for _ in ()).throw(Stop()))
+    with pytest.raises(Stop):
+        inertia_sweep([0.1, 0.3], 40.0, 3.0, executor=executor, controller="predictive")
+    assert [(j.controller, j.bandwidths, j.assignments[0]) for j in executor.jobs[2:]] == [
+        ("predictive", (40.0, 3.0), f"plant.reflected_inertia={inertia}") for inertia in (0.1, 0.1, 0.3, 0.3)]
+
+
+def test_jobs_run_on_local_workers_come_back_in_job_order(monkeypatch):
+    monkeypatch.setenv("HOPPER_COSIM_PROCESSES", "2")
+    jobs = sweep_jobs([], "force")  # the two passive runs, the fastest there are
+    here = [run_reference_job(job) for job in jobs]
+    there = run_jobs(jobs)
+    assert [outcome[1].max_body_error_mm for outcome in there] == [outcome[1].max_body_error_mm for outcome in here]
+    assert [outcome[0] for outcome in there] == [None, None]  # results not kept: only metrics cross back
+
+
+def test_every_bad_grid_is_named_at_once():
+    from cosim.studies.grid import parse_grid
+
+    assert parse_grid(["plant.body_mass=9,10, 11,", "controller.force_kp=80"]) == {
+        "plant.body_mass": [9.0, 10.0, 11.0], "controller.force_kp": [80.0]}
+    with pytest.raises(SystemDescriptionError) as raised:
+        parse_grid(["plant.body_mass=", "body_mass=1,2", "plant.gravity", "plant.x=1"])
+    problems = raised.value.problems
+    assert len(problems) == 3, problems
+    assert problems[0] == "--grid 'plant.body_mass=': expected instance.variable=V1,V2,..."
+    assert all("V1,V2,..." in p for p in problems), problems
+
+
+def test_a_label_has_its_unit_only_when_there_is_one():
+    from cosim.studies.grid import _label
+
+    assert _label("plant.body_mass", {"plant.body_mass": "kg"}) == "plant.body_mass [kg]"
+    assert _label("plant.seed", {}) == "plant.seed"
+
+
+def robustness_row(index, deviation, **values):
+    return {"controller": "thesis", "scenario": "random", "case": "sample", "index": index, "survived": 1, "physically_valid": 1,
+            "fallen": 0, "body_below_ground_s": 0.0, "actuator_out_of_travel_s": 0.0, "max_com_deviation_mm": deviation,
+            "apex_error_mm": 0.0, "period_error_ms": 0.0, "error": "", "wall_time_s": 0.1, **values}
+
+
+def test_a_study_with_nothing_to_vary_names_its_worst_runs_by_case_alone(tmp_path):
+    from cosim.studies.robustness import format_summary, summarize, write_robustness
+
+    study = {"rows": [robustness_row(0, 1.0), robustness_row(1, 2.0)], "box": {}, "controllers": ["thesis"],
+             "scenarios": ["random"], "samples": 2, "sampling": "lhs", "seed": 3, "corners": True, "step_size": 1e-3,
+             "coupling": "jacobi", "terrain_seeds": None}
+    lines = format_summary(study, summarize(study))
+    assert lines[-2:] == ["  sample 1: 2 mm, survived", "  sample 0: 1 mm, survived"]
+    summary = write_robustness(study, summarize(study), tmp_path)[1].read_text()
+    assert summary.splitlines()[2] == "Box: . Cases: the corners and 2 samples (lhs, seed 3). Step 0.001 s, jacobi."
+
+
+def test_the_targets_table_says_what_each_row_measured():
+    from cosim.studies.targets import _cell
+
+    assert _cell({"row": 1, "undisturbed_mm": 0.0512, "undisturbed_work_J": 0.0081, "drop_mm": 9.123, "soft_mm": 1.234}) == \
+        "0.0512 mm, 0.0081 J; drop 9.123 mm; soft 1.23 mm"
+    assert _cell({"row": 3, "meeting": 60, "runs": 64, "valid": 63, "apex_max_mm": 1.5, "period_max_ms": 1.25}) == \
+        "60/64 meet (63 valid); apex <= 1.5 mm, period <= 1.25 ms"
+    assert _cell({"row": 4, "by_scenario": {"drop": {"meeting": 2, "runs": 4, "valid": 3, "deviation_max_mm": 12.5, "apex_max_mm": 2.0}}}) == \
+        "drop: 2/4 meet (3 valid), CoM <= 12.5 mm, apex <= 2 mm"
+    assert _cell({"row": 5, "valid": 96, "runs": 100}) == "96/100 valid"
+
+
+def test_a_task_runs_the_fmus_its_bundle_ships_for_its_swapped_components(tmp_path):
+    from cosim.studies.tasks import CosimTask, task_system
+
+    task = CosimTask("drop", "force", 1e-3, fmus=(("controller", "MyController.fmu"),))
+    system = task_system(task, tmp_path)
+    fmus = {component.name: component.fmu for component in system.components}
+    assert fmus["controller"] == str(tmp_path / "MyController.fmu")
+    assert fmus["plant"] == str(tmp_path / "HopperPlant.fmu")  # the bundle's built FMUs, not builtin: names
+
+
+def negated(task, fmu_folder):
+    return -task
+
+
+def test_a_sweep_reports_each_result_as_it_is_gathered():
+    from cosim.studies.executors import LocalExecutor
+
+    said = []
+    with LocalExecutor(None, 1) as executor:
+        executor.progress = lambda done, total, result: said.append((done, total, result))
+        futures = [executor.submit(negated, -n) for n in (3, 4)]
+        assert executor.gather(futures) == [3, 4]
+    assert said == [(1, 2, 3), (2, 2, 4)]
