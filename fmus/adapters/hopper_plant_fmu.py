@@ -79,6 +79,12 @@ _ROW_NAMES = PlantOutputs._fields + _EVENT_FIELDS
 assert sorted(_ROW_NAMES) == sorted(var.name for var in OUTPUTS), "every output comes from the model or the events"
 
 
+def _no_events() -> dict:
+    """The event fields before any event: counts 0, times 0.0 (Real outputs are floats, which
+    the fast readers rely on)."""
+    return {name: 0 if name.endswith("_count") else 0.0 for name in _EVENT_FIELDS}
+
+
 class HopperPlant(support.FastAccess):
     """Series-elastic hopper mechanics, exact for inputs held over each communication step."""
 
@@ -92,7 +98,7 @@ class HopperPlant(support.FastAccess):
         self._outputs = self._model.outputs()
         self._start_time = 0.0
         self._initialized = False
-        self._events = dict.fromkeys(_EVENT_FIELDS, 0)
+        self._events = _no_events()
         self._events["last_apex_height"] = PlantParameters().initial_body_height
         self._row = None
         getters = {var.name: self._output_getter(var.name) for var in OUTPUTS}
@@ -124,7 +130,7 @@ class HopperPlant(support.FastAccess):
         self._model = PlantModel(parameters)
         state = self._model.initial_state(self._start_time)
         self._model.reset(state, self.ground_height, self.ground_compliance)
-        self._events = dict.fromkeys(_EVENT_FIELDS, 0)
+        self._events = _no_events()
         self._events["last_apex_height"] = parameters.initial_body_height
         self._events["last_apex_time"] = self._start_time
         self._outputs, self._row = self._model.outputs(), None

@@ -95,7 +95,7 @@ def test_a_step_before_initialization_is_refused_with_its_time():
     slave = HopperPlant(instance_name="early")
     slave.setup_experiment(0.0)
     assert slave.do_step(0.0, 1e-3) is False
-    assert "early at t = 0.0 s" in slave.log_queue[-1].msg and "doStep before the end of initialization" in slave.log_queue[-1].msg
+    assert slave.log_queue[-1].msg.endswith("early at t = 0.0 s: doStep before the end of initialization"), slave.log_queue[-1].msg
 
 
 def test_every_bad_input_is_named_in_one_refusal():
@@ -161,3 +161,29 @@ def test_an_fmi3_class_reads_its_time_and_keeps_the_adapters_module_and_texts(ad
     for n in range(3):
         assert slave.do_step(n * 1e-3, 1e-3)
     assert clock.getter() == pytest.approx(3e-3, abs=1e-15)
+
+
+def test_outputs_read_in_initialization_mode_and_after_steps_are_values_of_their_type():
+    from pythonfmu import Boolean, Integer, Real
+
+    slave = HopperPlant(instance_name="t")
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()  # FMI allows reading outputs here, before the first step
+    read = {Real: (slave.get_real, float), Integer: (slave.get_integer, int), Boolean: (slave.get_boolean, bool)}
+    outputs = {}
+    for vr, variable in slave.vars.items():
+        if variable.causality.name == "output":
+            outputs.setdefault(type(variable), []).append(vr)
+
+    def check() -> None:
+        for kind, vrs in outputs.items():
+            getter, python_type = read[kind]
+            for values in (getter(vrs), [getter([vr])[0] for vr in vrs]):  # in one call, and one by one
+                assert [type(v) for v in values] == [python_type] * len(vrs), kind
+
+    check()
+    assert output(slave, "last_apex_height") == PlantParameters().initial_body_height
+    slave.exit_initialization_mode()
+    for n in range(200):
+        assert slave.do_step(n * 1e-3, 1e-3)
+    check()

@@ -124,6 +124,7 @@ def test_the_sensors_class_samples_as_the_sensor_model_does(rates_from_positions
     assert every_output(slave) == at  # the held sample and its count come back with the state
     slave.spring_deflection = math.inf
     assert slave.do_step(0.1, STEP) is False and every_output(slave) == at
+    assert slave.log_queue[-1].msg.endswith(": invalid input, step refused: spring_deflection = inf"), slave.log_queue[-1].msg
 
 
 def test_the_sensors_refuse_a_step_longer_than_their_sample_period_and_hold_between_samples():
@@ -136,3 +137,20 @@ def test_the_sensors_refuse_a_step_longer_than_their_sample_period_and_hold_betw
         counts.append((every_output(slave)["sample_count"], every_output(slave)["measured_spring_deflection"]))
     # The start's sample is of the inputs given before the first step; then one every 2 ms, held.
     assert counts == [(1, 1e-3), (2, 2e-3), (2, 2e-3), (3, 4e-3), (3, 4e-3), (4, 6e-3)]
+
+
+@pytest.mark.parametrize("slave_class", [Predictive, Adaptive])
+def test_a_step_commits_the_sample_read_at_its_start_not_inputs_set_after_it(slave_class):
+    """A Gauss-Seidel master reads the controller's outputs at t, steps the plant and sets the
+    controller's inputs of t + h before the controller's step from t: that step must commit the
+    sample it was read at, as if the inputs had not been set again."""
+    asked, plain = Loop(initialized(slave_class)), Loop(initialized(slave_class))
+    for _ in range(120):  # into the stance, where the measurements move the law's memory
+        asked.step(), plain.step()
+    for loop in (asked, plain):
+        every_output(loop.controller)
+    asked.controller.spring_deflection += 1e-3  # the next point's measurement, set before the step
+    assert asked.controller.do_step(asked.time, STEP) and plain.controller.do_step(plain.time, STEP)
+    asked.time = plain.time = plain.time + STEP
+    asked.controller.spring_deflection = plain.controller.spring_deflection
+    assert every_output(asked.controller) == every_output(plain.controller)
