@@ -70,7 +70,7 @@ TARGETS = {
     "reference": {"source_paths": [f"cosim/analysis/reference/{name}.py" for name in
                                    ("simulate", "model", "events", "columns", "terrain")],
                   "also_copy": _EVERYTHING,
-                  "tests": ["tests/unit/test_reference.py", "tests/unit/test_sampled_coupling.py",
+                  "tests": ["tests/unit/test_reference.py", "tests/unit/test_reference_jacobian.py", "tests/unit/test_sampled_coupling.py",
                             "tests/unit/test_analysis_helpers.py", "tests/engine/test_cosim_runs.py"]},
     "system": {"source_paths": ["cosim/system/"], "also_copy": _EVERYTHING,
                "tests": ["tests/unit/test_system_grammar.py", "tests/unit/test_wiring_checks.py", "tests/exchange/test_ssp_reader.py",

@@ -8,6 +8,7 @@ rounded figures are checked against the same closed form to the digits it prints
 """
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ import pytest
 from controller import ForceControllerParameters, NominalHopper
 from cosim.analysis.cases import reference_case
 from cosim.analysis.metrics import compute_metrics
-from cosim.analysis.reference import simulate_reference
+from cosim.analysis.reference import ReferenceOptions, simulate_reference
 from ground import scenario
 from plant import PlantParameters
 
@@ -193,6 +194,32 @@ def test_reference_runs_none_of_the_code_it_checks(monkeypatch):
     assert after.columns.keys() == before.columns.keys()
     for name, values in before.columns.items():
         np.testing.assert_array_equal(after[name], values, err_msg=name)
+
+
+def test_a_sampled_laws_reference_applies_its_held_torque_clipped_and_records_its_plan():
+    """The predictive law sampled and held on the reference's plant: the torque applied is the
+    held command clipped at the motor's limit, and its desired force is the plan's."""
+    from controller import PredictiveControllerParameters
+
+    case = reference_case("drop", "predictive")
+    limit = 6.0  # low enough that the drop's commands reach it
+    plant = replace(case.plant, motor_torque_limit=limit)
+    controller = replace(case.controller, motor_torque_limit=limit)
+    assert isinstance(controller, PredictiveControllerParameters)
+    result = simulate_reference(plant, case.schedule, controller, 1.5 * T,
+                               ReferenceOptions(rtol=1e-6, atol=1e-8, controller_period=1e-3))  # loose: the columns' relations are exact
+    commanded, applied = result["controller.motor_torque"], result["plant.applied_motor_torque"]
+    assert np.array_equal(applied, np.clip(commanded, -limit, limit))
+    assert np.abs(commanded).max() >= limit and applied.min() < 0.0 < applied.max()
+    desired = result["controller.desired_force"]
+    assert desired.min() >= 0.0 and desired.max() > 400.0
+    assert set(np.unique(result["controller.mode"])) == {0.0, 1.0}
+    # The command is held between samples: it changes only at multiples of the period (in flight it is 0).
+    changed = result.time[1:][np.diff(commanded) != 0.0]
+    assert np.allclose(changed / 1e-3, np.round(changed / 1e-3), rtol=0, atol=1e-9) and len(changed) > 100  # each sample of the stances
+    # Every point of the sample grid is a sample (the events' instants come on top).
+    grid = np.arange(int(1.5 * T / 5e-4) + 1) * 5e-4
+    assert np.all(np.isin(np.round(grid, 12), np.round(result.time, 12)))
 
 
 def test_reference_columns_are_named_as_the_cosimulations_and_derived_from_its_own_state():
