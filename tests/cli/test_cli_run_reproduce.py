@@ -7,6 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 from support.commands import console
+from support.reproduction_shape import RECORDED, differences, figure_shape, shape_of
 
 from controller import NominalHopper
 from cosim.cli import main
@@ -55,7 +56,10 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys
 
     shaded = []
 
+    figure_shapes = []
+
     def checked_render(figure):
+        figure_shapes.append(figure_shape(figure))
         # The time of a disturbance is shaded on every axis of the drop and soft figures.
         title = figure.axes[0].get_title()
         if "drop" in title or "soft" in title:
@@ -109,6 +113,11 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys
     largest = {name: sweep["largest_rejecting_step"] for name, sweep in data["step_sweep"].items()}
     assert largest["predictive"] > largest["force"]
     report = (out / "report.md").read_text()
+    # Its wording, tables, verdicts, keys and figures are the ones recorded (numbers aside).
+    found = shape_of(out, figure_shapes)
+    changed = differences(found, json.loads(RECORDED.read_text()))
+    assert not changed, ("the reproduction's output changed shape; if that was meant, run "
+                         "`python tests/support/reproduction_shape.py` and read its diff:\n" + "\n".join(changed))
     # Its sections, each heading a line of its own, in the order docs/reproduction.md describes them.
     assert [line for line in report.splitlines() if line.startswith("#")] == [
         "# Reproduction of Koepl (2009), chapter 6, and a predictive law beyond it", "## The thesis's claims", "## Runs",

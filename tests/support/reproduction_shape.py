@@ -1,0 +1,154 @@
+"""The shape of what ``hopper-cosim reproduce`` writes, with the numbers left out.
+
+``report.md``, ``metrics.json`` and the figures are read by people and by scripts: the report's
+wording, tables and verdicts, the metrics file's keys and verdicts, each figure's titles, axis
+labels, legends and what each line plots. Their *numbers* are checked elsewhere against the
+physics; their *shape* is recorded once in ``tests/data/reproduction_shape.json`` and each run
+of the reproduction test compares with it, so that a change of any of them is a decision, not
+an accident. After a deliberate change, record the new shape and read its diff before committing:
+
+    python tests/support/reproduction_shape.py
+
+Numbers become ``#``; a figure line keeps its label, style, length and its range to three
+significant digits (what the eye reads off a plot).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from pathlib import Path
+
+RECORDED = Path(__file__).resolve().parents[1] / "data" / "reproduction_shape.json"
+
+_NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def masked(text: str) -> str:
+    """``text`` with every number replaced by ``#``."""
+    return _NUMBER.sub("#", text)
+
+
+def report_shape(text: str) -> list[str]:
+    """The report's lines, numbers masked."""
+    return [masked(line) for line in text.splitlines()]
+
+
+def metrics_shape(value, path: str = "") -> list[str]:
+    """Every key path of ``metrics.json``, each with the kind of its value: ``number``, the
+    text (numbers masked) or the truth value of a leaf, the length of a list."""
+    if isinstance(value, dict):
+        return [line for key in sorted(value) for line in metrics_shape(value[key], f"{path}/{key}")]
+    if isinstance(value, list):
+        if value and all(isinstance(item, dict) for item in value):
+            keys = sorted({key for item in value for key in item})
+            merged = {key: next(item[key] for item in value if key in item) for key in keys}
+            return [f"{path}: list of {len(value)}"] + metrics_shape(merged, f"{path}[]")
+        return [f"{path}: list of {len(value)}"]
+    if isinstance(value, bool) or value is None:
+        return [f"{path} = {value}"]
+    if isinstance(value, (int, float)):
+        return [f"{path}: number"]
+    return [f"{path} = {masked(str(value))}"]
+
+
+def _range(values) -> list:
+    import numpy as np
+
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    return [float(f"{finite.min():.3g}"), float(f"{finite.max():.3g}")] if finite.size else []
+
+
+def figure_shape(figure) -> dict:
+    """A figure's titles, labels, legends, lines, shaded spans and axis sharing."""
+    from matplotlib.colors import to_hex
+
+    axes = figure.axes
+    shape = {"size": [float(v) for v in figure.get_size_inches()], "axes": []}
+    for axis in axes:
+        legend = axis.get_legend()
+        shape["axes"].append({
+            "title": axis.get_title(), "xlabel": axis.get_xlabel(), "ylabel": axis.get_ylabel(),
+            "shares x with the first": bool(axis is axes[0] or axis.get_shared_x_axes().joined(axes[0], axis)),
+            "legend": None if legend is None else {"texts": [t.get_text() for t in legend.get_texts()],
+                                                   "fontsize": float(legend.get_texts()[0].get_fontsize()) if legend.get_texts() else None},
+            "lines": [{"label": line.get_label(), "color": to_hex(line.get_color()), "style": line.get_linestyle(),
+                       "width": float(line.get_linewidth()), "points": len(line.get_ydata()), "y": _range(line.get_ydata()),
+                       "x": _range(line.get_xdata())} for line in axis.get_lines()],
+            "spans": [{"label": patch.get_label(), "color": to_hex(patch.get_facecolor()), "alpha": patch.get_alpha()}
+                      for patch in axis.patches],
+            "texts": [masked(text.get_text()) for text in axis.texts],
+        })
+    return shape
+
+
+def shape_of(out_dir: Path, figures: list[dict]) -> dict:
+    """The whole shape of a reproduction folder, with the figure shapes captured while it was made."""
+    return {"report.md": report_shape((out_dir / "report.md").read_text()),
+            "metrics.json": metrics_shape(json.loads((out_dir / "metrics.json").read_text())),
+            "figures": figures}
+
+
+def differences(found: dict, recorded: dict, limit: int = 20) -> list[str]:
+    """The first ``limit`` differences between two shapes, each as where, recorded, found."""
+    out: list[str] = []
+
+    def walk(a, b, where: str) -> None:
+        if len(out) >= limit:
+            return
+        if isinstance(a, dict) and isinstance(b, dict):
+            for key in list(dict.fromkeys([*b, *a])):
+                walk(a.get(key), b.get(key), f"{where}/{key}")
+        elif isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+            for index, (x, y) in enumerate(zip(a, b)):
+                walk(x, y, f"{where}[{index}]")
+        elif a != b:
+            out.append(f"{where}: recorded {json.dumps(b)[:300]}, found {json.dumps(a)[:300]}")
+
+    walk(found, recorded, "")
+    return out
+
+
+def capture(monkeypatch=None) -> tuple[list[dict], callable]:
+    """A list that fills with the shape of each figure the reproduction renders, and the undo."""
+    import cosim.reproduction.figures as figures
+
+    shapes: list[dict] = []
+    real = figures.figure_png
+
+    def recording(figure):
+        shapes.append(figure_shape(figure))
+        return real(figure)
+
+    if monkeypatch is not None:
+        monkeypatch.setattr(figures, "figure_png", recording)
+        return shapes, lambda: None
+    figures.figure_png = recording
+    return shapes, lambda: setattr(figures, "figure_png", real)
+
+
+def main() -> int:
+    """Run the reproduction in a scratch folder and record its shape."""
+    import tempfile
+
+    from cosim.cli import main as cli
+
+    with tempfile.TemporaryDirectory(prefix="hopper-cosim-shape-") as scratch:
+        shapes, undo = capture()
+        try:
+            if cli(["reproduce", "--out-dir", str(Path(scratch) / "reproduction")]) != 0:
+                return 1
+        finally:
+            undo()
+        shape = shape_of(Path(scratch) / "reproduction", shapes)
+    RECORDED.parent.mkdir(parents=True, exist_ok=True)
+    RECORDED.write_text(json.dumps(shape, indent=1, sort_keys=False) + "\n")
+    print(f"recorded {RECORDED}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    sys.exit(main())
