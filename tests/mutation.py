@@ -86,6 +86,8 @@ TARGETS = {
                       "tests/exchange/test_exchange.py::test_host_check_steps_every_built_fmu_in_a_bare_native_host",
                       "tests/exchange/test_exchange.py::test_host_check_fails_a_pythonfmu_fmu_without_our_loader_and_says_what_it_needs",
                       "tests/engine/test_failed_calls_named.py",
+                      "tests/exchange/test_exchange.py::test_the_native_host_hint_names_this_machines_libpython_or_what_to_look_for",
+                      "tests/exchange/test_exchange.py::test_the_native_host_check_refuses_an_fmu_without_co_simulation",
                       "tests/cli/test_unit_conversions.py", "tests/cli/test_bad_input_table.py",
                       "tests/engine/test_capabilities.py", "tests/engine/test_failing_fmus.py",
                       "tests/fmus/test_startup_caches.py", "tests/engine/test_data_source.py", "tests/engine/test_isolation.py"]},

@@ -142,3 +142,47 @@ def test_text_an_fmu_gives_in_another_form_is_still_read(fmus):
         assert component.text_reader(["Binary_out"])() == [""]
     finally:
         component.free()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_what_an_fmu_logs_while_it_is_instantiated_is_kept(fmus, version, monkeypatch):
+    import fmpy.fmi2
+    import fmpy.fmi3
+
+    slave = fmpy.fmi3.FMU3Slave if version == 3 else fmpy.fmi2.FMU2Slave
+    real = slave.instantiate
+
+    def logging_instantiate(self, **keywords):
+        real(self, **keywords)
+        if version == 3:
+            keywords["logMessage"](None, 1, b"logStatusWarning", b"calibration table missing, using defaults")
+        else:
+            keywords["callbacks"].logger(None, b"m", 1, b"logStatusWarning", b"calibration table missing, using defaults")
+
+    monkeypatch.setattr(slave, "instantiate", logging_instantiate)
+    component = open_fmu_component("m", fmus[version])
+    try:
+        component.instantiate()
+        assert any("calibration table missing, using defaults" in line for line in component.log_messages()), component.log_messages()
+    finally:
+        component.free()
+
+
+def test_an_fmu_is_extracted_into_this_process_scratch_folder_once(fmus):
+    import os
+
+    from cosim.fmi.caches import extracted
+    from cosim.scratch import PREFIX
+
+    folder = extracted(fmus[2])
+    assert folder.name.startswith(f"{PREFIX}fmu-{os.getpid()}-") and (folder / "modelDescription.xml").exists()
+    assert extracted(fmus[2]) == folder
+
+
+def test_the_built_in_set_comes_from_the_folder_it_is_given(built_fmus, tmp_path, monkeypatch):
+    from cosim.fmi.builtin import builtin_set
+
+    folder = next(iter(built_fmus.values())).parent
+    monkeypatch.setenv("HOPPER_COSIM_BUILD_DIR", str(tmp_path / "elsewhere"))
+    paths = builtin_set("2", folder)
+    assert paths and {path.parent for path in paths} == {folder} and not (tmp_path / "elsewhere").exists()

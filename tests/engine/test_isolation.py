@@ -55,7 +55,7 @@ def test_a_failing_isolated_fmu_is_a_step_failure_with_the_samples_so_far(tmp_pa
     with pytest.raises(StepFailedError) as raised:
         master.run()
     error = raised.value
-    assert (error.instance, error.call, error.time) == ("faulty", "doStep", pytest.approx(0.4))
+    assert (error.instance, error.call, error.time, error.status) == ("faulty", "doStep", pytest.approx(0.4), None)
     assert CAUSES[mode] in error.detail, error.detail
     # The samples of every finished step: 0 to 0.4 s, the counter one per step.
     assert error.result.time[-1] == pytest.approx(0.4)
@@ -224,6 +224,34 @@ def test_a_killed_host_is_named_in_the_next_call_with_the_time_of_the_last_one(f
         assert (error.instance, error.call, error.time, error.status) == ("faulty", "enterInitializationMode", 0.25, None)
         assert "the process hosting the FMU ended (SIGKILL)" in error.detail
         assert component.log_messages() == []
+        with pytest.raises(ComponentError) as raised:  # the death known now: said at once, of every call
+            write([0.5])
+        assert (raised.value.call, raised.value.time) == ("set values", 0.25)
     finally:
         component.free()
     assert component.pid is None
+
+
+def test_the_log_of_a_failed_call_outlives_the_host(misbehaving_fmu):
+    """The FMU's log sent with an error is kept: after the child is gone it is still there."""
+    import signal
+
+    from cosim.errors import ComponentError
+
+    component = IsolatedComponent("bad", misbehaving_fmu)
+    try:
+        component.instantiate()
+        write = component.writer(["behaviour", "fail_time"])
+        component.setup(0.0, 1.0)
+        write([1, 0.1])
+        component.exit_initialization()
+        with pytest.raises(ComponentError) as raised:
+            for n in range(5):
+                component.do_step(0.1 * n, 0.1)
+        said = raised.value.log
+        assert any("refusing the step" in line for line in said), said
+        os.kill(component.pid, signal.SIGKILL)
+        component._process.wait()
+        assert component.log_messages() == said
+    finally:
+        component.free()

@@ -1,7 +1,9 @@
 """Exchanging components and systems with other tools: foreign controllers, SSP, ecos, libcosim."""
 
+import re
 import xml.etree.ElementTree as ET
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -168,3 +170,24 @@ def test_fmpy_simulates_the_c_controller_alone(built_fmus):
     result = simulate_fmu(str(built_fmus["ForceControllerC"]), stop_time=0.5, step_size=1e-3, output_interval=1e-3)
     law = ForceController()
     assert result["motor_torque"] == pytest.approx([law(t, 0.0, 0.0, 0.0, 0.0).motor_torque for t in result["time"]], abs=1e-12)
+
+
+def test_the_native_host_hint_names_this_machines_libpython_or_what_to_look_for(monkeypatch):
+    from cosim.fmi import hosting
+
+    monkeypatch.setattr(hosting, "libpython_path", lambda: Path("/opt/python/lib/libpython3.11.so.1.0"))
+    assert "`LD_PRELOAD=/opt/python/lib/libpython3.11.so.1.0 PYTHONHOME=" in hosting.native_host_hint()
+    monkeypatch.setattr(hosting, "libpython_path", lambda: None)
+    assert "`LD_PRELOAD=<path to libpython3.X.so.1.0> PYTHONHOME=" in hosting.native_host_hint()
+
+
+def test_the_native_host_check_refuses_an_fmu_without_co_simulation(tmp_path):
+    from cosim.fmi.hosting import check_native_host
+
+    path = tmp_path / "me.fmu"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("modelDescription.xml", '<?xml version="1.0"?><fmiModelDescription fmiVersion="2.0" modelName="m" '
+                         'guid="{x}"><ModelExchange modelIdentifier="m"/><ModelVariables><ScalarVariable name="x" valueReference="0" '
+                         'causality="local"><Real/></ScalarVariable></ModelVariables><ModelStructure/></fmiModelDescription>')
+    with pytest.raises(RuntimeError, match=rf"^{re.escape(str(path))}: not a co-simulation FMU$"):
+        check_native_host(path)
