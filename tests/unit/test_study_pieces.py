@@ -155,3 +155,52 @@ def test_a_sweep_reports_each_result_as_it_is_gathered():
         futures = [executor.submit(negated, -n) for n in (3, 4)]
         assert executor.gather(futures) == [3, 4]
     assert said == [(1, 2, 3), (2, 2, 4)]
+
+
+def test_the_robustness_figures_show_each_run_where_it_fell_and_each_bin_of_the_box():
+    import numpy as np
+    from matplotlib.colors import to_hex
+
+    from cosim.studies.robustness import _deviation_figure, _survival_figure
+
+    rows = [robustness_row(i, 1.0 + i, survived=int(i % 3 != 0), **{"plant.body_mass": 9.0 + 0.2 * i}) for i in range(10)]
+    study = {"rows": rows, "box": {"plant.body_mass": (9.0, 11.0)}, "controllers": ["thesis"], "scenarios": ["random"],
+             "terrain_seeds": None}
+    deviation = _deviation_figure(study).axes[0]
+    crosses, dots = deviation.collections[-1], deviation.collections[-2]
+    assert to_hex(crosses.get_facecolor()[0]) == "#ff0000" and to_hex(dots.get_facecolor()[0]) == to_hex("tab:blue")
+    assert sorted(crosses.get_offsets()[:, 1]) == [1.0, 4.0, 7.0, 10.0]  # the runs that did not survive
+    assert sorted(dots.get_offsets()[:, 1]) == [2.0, 3.0, 5.0, 6.0, 8.0, 9.0]
+    survival = _survival_figure(study).axes[0]
+    (line,) = survival.get_lines()
+    assert np.allclose(line.get_xdata(), 9.0 + (np.arange(6) + 0.5) / 3)  # six bins over the box
+    assert survival.get_xlabel() == "plant.body_mass" and survival.get_ylabel() == "survived [%]"
+    formatter = survival.xaxis.get_major_formatter()
+    assert formatter._scientific and tuple(formatter._powerlimits) == (-3, 4)
+
+
+def test_the_sensitivity_figure_says_what_its_errors_are_of_and_the_largest_rejecting_step(tmp_path, monkeypatch):
+    from matplotlib.colors import to_hex
+
+    from cosim.studies import sensitivity
+
+    shown = []
+    monkeypatch.setattr(sensitivity, "save_figure", lambda figure, path: shown.append(figure) or path)
+    rows = [{"step_size": h, "max_body_error_mm": e, "rms_body_error_mm": e / 2, "disturbance_rejected": h < 3e-3, "error": ""}
+            for h, e in ((1e-3, 0.5), (2e-3, 1.0), (4e-3, 2.0))]
+    study = {"scenario": "drop", "controller": "predictive", "coupling": "gauss-seidel", "rows": rows, "order_rms": 1.0,
+             "order_max": 1.0, "order_caveat": None, "largest_rejecting_step": 2e-3, "sampled_reference": True,
+             "criterion": "claim 3"}
+    sensitivity.write_sensitivity(study, tmp_path)
+    (text,) = shown[0].axes[0].texts
+    assert text.get_text() == "reference sampled at each step: errors of the chain alone\nlargest step that still rejects: 2 ms"
+    box = text.get_bbox_patch()
+    assert box is not None and to_hex(box.get_facecolor()) == "#ffffff" and text.get_fontsize() == 9
+    assert shown[0].axes[0].title.get_fontsize() == 10
+
+
+def test_an_empty_grid_writes_an_empty_table(tmp_path):
+    from cosim.studies.grid import write_grid
+
+    table, figure = write_grid({"rows": [], "keys": ["plant.body_mass"]}, tmp_path)
+    assert table.read_text() == "\n" and figure.exists()
