@@ -86,6 +86,10 @@ TARGETS = {
                       "tests/exchange/test_exchange.py::test_host_check_steps_every_built_fmu_in_a_bare_native_host",
                       "tests/exchange/test_exchange.py::test_host_check_fails_a_pythonfmu_fmu_without_our_loader_and_says_what_it_needs",
                       "tests/engine/test_failed_calls_named.py",
+                      # The compiled pass's errors, made by the Component base class for components without their own.
+                      "tests/engine/test_compiled_pass.py::test_failures_give_the_same_error_and_the_same_partial_result",
+                      "tests/engine/test_compiled_pass.py::test_an_fmi3_request_to_terminate_ends_the_run_cleanly_the_same_way",
+                      "tests/engine/test_compiled_pass.py::test_a_request_to_terminate_after_finishing_the_step_records_that_step_in_both_passes",
                       "tests/exchange/test_exchange.py::test_the_native_host_hint_names_this_machines_libpython_or_what_to_look_for",
                       "tests/exchange/test_exchange.py::test_the_native_host_check_refuses_an_fmu_without_co_simulation",
                       "tests/cli/test_unit_conversions.py", "tests/cli/test_bad_input_table.py",

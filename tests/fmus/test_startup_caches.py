@@ -44,15 +44,27 @@ def test_fmpy_has_what_the_binding_cache_relies_on():
 def test_the_cache_takes_fmpys_binding_once_per_class(built_fmus, monkeypatch):
     from fmpy.fmi2 import FMU2Slave
 
+    # A fresh table, as in a new process (an earlier test's would hide how it is filled).
+    monkeypatch.setattr(caches, "_FAST_SLAVES", {})
     fast = caches.signatures_cached(FMU2Slave)
     calls = []
     original = FMU2Slave._loadFunctions
     monkeypatch.setattr(FMU2Slave, "_loadFunctions", lambda self: calls.append(1) or original(self))
-    for _ in range(2):
+    for _ in range(3):
         unit = FmuComponent("c", built_fmus["ForceControllerC"])
         unit.instantiate()
-        unit.free()
-    assert issubclass(fast, FMU2Slave) and len(calls) <= 1  # once at most: the first instance of the process
+        try:
+            bound = unit._fmu._functions
+            assert type(unit._fmu) is fast and bound["fmi2DoStep"].argtypes is not None
+            # fmpy's call logging names each argument from the table too.
+            assert bound["fmi2DoStep"].argnames == ["c", "currentCommunicationPoint", "communicationStepSize",
+                                                   "noSetFMUStatePriorToCurrentPoint"]
+            unit.setup(0.0, 1.0)
+            unit.exit_initialization()
+            assert unit.do_step(0.0, 1e-3) == 0
+        finally:
+            unit.free()
+    assert issubclass(fast, FMU2Slave) and calls == [1]  # once: the first instance of the process
 
 
 def test_an_fmpy_without_the_private_binding_still_works(built_fmus, monkeypatch):
