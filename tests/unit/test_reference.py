@@ -242,3 +242,5 @@ def test_reference_columns_are_named_as_the_cosimulations_and_derived_from_its_o
     assert set(np.unique(result["ground.ground_compliance"])) == {0.0, scenario("soft").changes[0].surface.compliance}
     # The force law's desired force is its nominal profile in stance: zero at both ends of the stance.
     assert result["controller.desired_force"].max() > 400.0 and result["controller.desired_force"].min() >= 0.0
+    # The first row is the start's: at the apex, in flight, nothing asked of the leg yet.
+    assert (result.time[0], result["controller.mode"][0], result["controller.desired_force"][0]) == (0.0, 0.0, 0.0)
