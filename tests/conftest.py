@@ -73,6 +73,34 @@ def built_fmus(tmp_path_factory) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="session")
+def reproduction(tmp_path_factory, built_fmus):
+    """``hopper-cosim reproduce`` run once per session, in this process, with the session's
+    FMUs: its folder (``out_dir``), exit code, printed text (``out``, ``err``) and what
+    :func:`support.reproduction_shape.looked_at` read of each figure (``figures``).
+
+    The README's quick-start command and the reproduction's own test read this one run (some 20
+    seconds): in process, the figures can be looked at before they are written, and mutation
+    testing credits the run to the test that asked for it first.
+    """
+    import contextlib
+    import io
+    from types import SimpleNamespace
+
+    from support.reproduction_shape import capture
+
+    from cosim.cli import main
+
+    out_dir = tmp_path_factory.mktemp("reproduction") / "reproduction"
+    printed, said = io.StringIO(), io.StringIO()
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("HOPPER_COSIM_BUILD_DIR", str(next(iter(built_fmus.values())).parent))
+        figures, _ = capture(patch)
+        with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(said):
+            code = main(["reproduce", "--out-dir", str(out_dir)])
+    return SimpleNamespace(out_dir=out_dir, code=code, out=printed.getvalue(), err=said.getvalue(), figures=figures)
+
+
+@pytest.fixture(scope="session")
 def misbehaving_fmu(tmp_path_factory) -> Path:
     """A pythonfmu FMU that fails on purpose (see tests/support/fmu_sources/misbehaving_slave.py)."""
     from pythonfmu import FmuBuilder

@@ -61,7 +61,15 @@ def test_reference_runs_the_law_at_the_given_hold(tmp_path, capsys):
 
 
 def test_reproduce_with_one_controller_and_a_wrong_name(tmp_path, build_env, capsys):
-    assert main(["reproduce", "--controller", "predictive", "--no-sweep", "--out-dir", str(tmp_path / "r")]) == 0
+    # As the installed program (the README's `reproduce` reads the session's in-process run).
+    import os
+    import subprocess
+
+    from support.commands import console
+
+    done = subprocess.run([console(), "reproduce", "--controller", "predictive", "--no-sweep", "--out-dir", str(tmp_path / "r")],
+                          env=os.environ.copy(), capture_output=True, text=True)
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
     data = json.loads((tmp_path / "r" / "metrics.json").read_text())
     assert list(data["claims"]) == ["predictive"] and "targets" not in data
     assert main(["reproduce", "--controller", "predictiv", "--out-dir", str(tmp_path / "x")]) == 2

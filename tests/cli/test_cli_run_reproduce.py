@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 from support.commands import console
-from support.reproduction_shape import RECORDED, differences, figure_shape, shape_of
+from support.reproduction_shape import RECORDED, differences, shape_of
 
 from controller import NominalHopper
 from cosim.cli import main
@@ -48,43 +48,18 @@ def test_run_refuses_bad_options(tmp_path, build_env, capsys):
     assert not (tmp_path / "x.csv").exists()
 
 
-def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys, monkeypatch):
-    import cosim.reproduction.figures as figures
-
-    overlaps = []
-    real_render = figures.figure_png
-
-    shaded = []
-
-    figure_shapes = []
-
-    def checked_render(figure):
-        figure_shapes.append(figure_shape(figure))
-        # The time of a disturbance is shaded on every axis of the drop and soft figures.
-        title = figure.axes[0].get_title()
-        if "drop" in title or "soft" in title:
-            labels = {p.get_label() for axis in figure.axes for p in axis.patches}
-            shaded.append(all(len(axis.patches) > 0 for axis in figure.axes) and bool(labels & {"soft ground", "ground 5 cm lower"}))
-        # Laid out as figure_png lays it out, no legend may cover any axes' plotting area.
-        figure.tight_layout()
-        renderer = figure.canvas.get_renderer()
-        for legend in (a.get_legend() for a in figure.axes):
-            if legend is not None:
-                box = legend.get_window_extent(renderer)
-                overlaps.extend(figure.axes[0].get_title() for a in figure.axes if box.overlaps(a.get_window_extent(renderer)))
-        return real_render(figure)
-
-    monkeypatch.setattr(figures, "figure_png", checked_render)
-    out = tmp_path / "reproduction"
-    assert main(["reproduce", "--out-dir", str(out)]) == 0
-    assert overlaps == []
-    assert shaded == [True] * 6
-    captured = capsys.readouterr()
-    printed = captured.out
+def test_reproduce_writes_figures_metrics_and_report(reproduction):
+    out = reproduction.out_dir
+    assert reproduction.code == 0
+    # Laid out as figure_png lays it out, no legend covers any axes' plotting area; the time of a
+    # disturbance is shaded on every axis of the drop and soft figures.
+    assert [title for record in reproduction.figures for title in record["covered"]] == []
+    assert [record["shaded"] for record in reproduction.figures if record["shaded"] is not None] == [True] * 6
+    printed = reproduction.out
     # Every stage that takes a while shows its runs, each under its own name, and the log says
     # when each stage was done (times since the start, not per stage).
     for line in ("co-simulation runs: 39/39 runs", "reference runs: 9/9 runs", "reference sweeps: 86/86 runs"):
-        assert line in captured.err, captured.err
+        assert line in reproduction.err, reproduction.err
     assert "co-simulation: 9 runs at h = 0.001 s (done at " in printed
     # Both verdicts per claim and controller, the reference's and the co-simulation's: claim 1
     # differs for the thesis law, holds in both for the predictive law.
@@ -114,7 +89,7 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path, build_env, capsys
     assert largest["predictive"] > largest["force"]
     report = (out / "report.md").read_text()
     # Its wording, tables, verdicts, keys and figures are the ones recorded (numbers aside).
-    found = shape_of(out, figure_shapes)
+    found = shape_of(out, [record["shape"] for record in reproduction.figures])
     changed = differences(found, json.loads(RECORDED.read_text()))
     assert not changed, ("the reproduction's output changed shape; if that was meant, run "
                          "`python tests/support/reproduction_shape.py` and read its diff:\n" + "\n".join(changed))

@@ -3,13 +3,18 @@ a fresh folder.
 
 The ``sh`` blocks are the commands a new user types; templates with placeholders live in
 ``text`` blocks. The pages are read in the order the README's documentation table links them. The stand-ins the commands name (``MyController.fmu``,
-``my_system.toml``) are made here first. Three lines are not run as they stand:
+``my_system.toml``) are made here first. Four lines are not run as they stand:
 
 - the quick start's ``python3 -m venv ... && pip install ... &&`` prefix: this test runs in an
   installed environment already, so it runs what follows it (``.ci/run`` and the fresh-venv
   check before each release run the whole line);
 - the test command's ``pytest`` (it would run this test again);
-- the Dask line, unless a scheduler answers at its address.
+- the Dask line, unless a scheduler answers at its address;
+- ``hopper-cosim reproduce``, the suite's longest command (some 20 s): its folder is the one
+  the ``reproduction`` fixture (tests/conftest.py) wrote, running the same command in this
+  process once per session for the reproduction's own test too. Every other line runs the
+  installed ``hopper-cosim`` program, and so does ``reproduce`` in tests/cli/test_cli_predictive.py
+  (one law, no sweeps) and in the fresh-venv check of the quick start before each release.
 """
 
 from __future__ import annotations
@@ -110,7 +115,7 @@ def test_the_readme_has_the_commands_this_test_expects():
     assert not [c for c in commands if "..." in c or "<" in c.split("#")[0]], "placeholders belong in text blocks"
 
 
-def test_every_readme_command_runs_as_written(tmp_path, built_fmus):
+def test_every_readme_command_runs_as_written(tmp_path, built_fmus, reproduction):
     folder = tmp_path / "user"
     folder.mkdir()
     cache = next(iter(built_fmus.values())).parent
@@ -124,7 +129,11 @@ def test_every_readme_command_runs_as_written(tmp_path, built_fmus):
         line = runnable(command)
         if line is None:
             continue
-        done = subprocess.run(["bash", "-c", line], cwd=folder, env=environment, capture_output=True, text=True, timeout=600)
+        if line == "hopper-cosim reproduce":  # run once per session (the module docstring says why)
+            shutil.copytree(reproduction.out_dir, folder / "reproduction")
+            done = subprocess.CompletedProcess(line, reproduction.code, reproduction.out, reproduction.err)
+        else:
+            done = subprocess.run(["bash", "-c", line], cwd=folder, env=environment, capture_output=True, text=True, timeout=600)
         assert done.returncode == 0, f"{command}\n{done.stdout}\n{done.stderr}"
         assert "Traceback" not in done.stderr, f"{command}\n{done.stderr}"
         for start, fragment in PROMISED.items():

@@ -130,12 +130,20 @@ def fmucheck() -> Path:
 
 @pytest.mark.parametrize("name", PYTHON_FMUS)
 def test_the_compliance_checker_simulates_each_python_fmu_20_times(fmucheck, built_fmus, name, tmp_path):
-    # Twenty in a row: an interpreter finalized at exit from freed memory crashed about half
-    # the runs of the ground before our loader (exit 134 after the results were written).
-    for run in range(20):
+    # Twenty runs: an interpreter finalized at exit from freed memory crashed about half the
+    # runs of the ground before our loader (exit 134 after the results were written). Two at a
+    # time (each is its own process), as many as the machine has cores.
+    from concurrent.futures import ThreadPoolExecutor
+
+    def check(run: int):
         log, out = tmp_path / f"{run}.log", tmp_path / f"{run}.csv"
         done = subprocess.run([str(fmucheck), "-h", repr(STEP), "-s", repr(STOP), "-o", str(out), "-e", str(log), str(built_fmus[name])],
                               env=bare_environment(tmp_path), capture_output=True, text=True, timeout=120)
+        return run, log, out, done
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        checked = list(pool.map(check, range(20)))
+    for run, log, out, done in checked:
         text = log.read_text()
         assert done.returncode == 0, f"run {run}: exit {done.returncode}\n{text[-3000:]}"
         assert "Simulation finished successfully" in text and "[ERROR]" not in text and "[FATAL]" not in text, text[-3000:]

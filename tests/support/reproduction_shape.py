@@ -111,22 +111,39 @@ def differences(found: dict, recorded: dict, limit: int = 20) -> list[str]:
     return out
 
 
+def looked_at(figure) -> dict:
+    """What a test reads of a finished figure before it is rendered: its shape, the titles of
+    the axes a legend covers once laid out as ``figure_png`` lays it out, and (drop and soft
+    figures) whether every axis shades the disturbance."""
+    record = {"shape": figure_shape(figure), "title": figure.axes[0].get_title(), "covered": [], "shaded": None}
+    if "drop" in record["title"] or "soft" in record["title"]:
+        labels = {p.get_label() for axis in figure.axes for p in axis.patches}
+        record["shaded"] = all(len(axis.patches) > 0 for axis in figure.axes) and bool(labels & {"soft ground", "ground 5 cm lower"})
+    figure.tight_layout()
+    renderer = figure.canvas.get_renderer()
+    for legend in (a.get_legend() for a in figure.axes):
+        if legend is not None:
+            box = legend.get_window_extent(renderer)
+            record["covered"] += [record["title"] for a in figure.axes if box.overlaps(a.get_window_extent(renderer))]
+    return record
+
+
 def capture(monkeypatch=None) -> tuple[list[dict], callable]:
-    """A list that fills with the shape of each figure the reproduction renders, and the undo."""
+    """A list that fills with :func:`looked_at` of each figure the reproduction renders, and the undo."""
     import cosim.reproduction.figures as figures
 
-    shapes: list[dict] = []
+    records: list[dict] = []
     real = figures.figure_png
 
     def recording(figure):
-        shapes.append(figure_shape(figure))
+        records.append(looked_at(figure))
         return real(figure)
 
     if monkeypatch is not None:
         monkeypatch.setattr(figures, "figure_png", recording)
-        return shapes, lambda: None
+        return records, lambda: None
     figures.figure_png = recording
-    return shapes, lambda: setattr(figures, "figure_png", real)
+    return records, lambda: setattr(figures, "figure_png", real)
 
 
 def main() -> int:
@@ -136,13 +153,13 @@ def main() -> int:
     from cosim.cli import main as cli
 
     with tempfile.TemporaryDirectory(prefix="hopper-cosim-shape-") as scratch:
-        shapes, undo = capture()
+        records, undo = capture()
         try:
             if cli(["reproduce", "--out-dir", str(Path(scratch) / "reproduction")]) != 0:
                 return 1
         finally:
             undo()
-        shape = shape_of(Path(scratch) / "reproduction", shapes)
+        shape = shape_of(Path(scratch) / "reproduction", [r["shape"] for r in records])
     RECORDED.parent.mkdir(parents=True, exist_ok=True)
     RECORDED.write_text(json.dumps(shape, indent=1, sort_keys=False) + "\n")
     print(f"recorded {RECORDED}")
