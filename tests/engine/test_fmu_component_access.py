@@ -122,3 +122,18 @@ def test_every_fmi_call_named_in_an_error_is_an_fmi_function():
     assert len(named) > 20
     unknown = [f"{name}:{line}: {call!r}" for name, line, call in named if call not in known]
     assert unknown == []
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_every_variable_keeps_the_start_value_its_model_description_gives(fmus, version):
+    from fmpy import read_model_description
+
+    component = open_fmu_component("m", fmus[version])
+    try:
+        # (An FMI 3 array is a variable per element here, each with its own start: tested above.)
+        described = {v.name: v.start for v in read_model_description(str(fmus[version])).modelVariables
+                     if v.name in component.variables}
+        assert {name: component.variables[name].start for name in described} == described
+        assert len(described) > 10 and sum(start is not None for start in described.values()) > 5
+    finally:
+        component.free()
