@@ -169,3 +169,47 @@ def test_a_sweep_point_in_metrics_json_keeps_every_number_under_its_name():
         "drop_ratio": 0.5, "soft_ratio": 0.25, "score": 0.5, "motor_positive_work": 3.0, "drop_rms_force_error": 3.5,
         "soft_rms_force_error": 1.25, "drop_last_apex_shift_ms": -1.5, "soft_last_apex_shift_ms": 0.5,
         "claims": {"3": True, "5": False}}
+
+
+LIVE = {"adaptive": {"undisturbed_mm": 0.0512, "undisturbed_work_J": 0.0081, "drop_mm": 9.123, "soft_mm": float("nan")}}
+LAWS = {"adaptive": "adaptive law"}
+LIVE_TABLE = ["", "Row 1 measured by this reproduction (Gauss-Seidel, three nominal periods, CoM deviation from the nominal hopper):",
+              "", "| law | undisturbed [mm] | undisturbed motor work [J] | drop [mm] | soft [mm] |", "|---|---|---|---|---|",
+              "| adaptive law | 0.0512 | 0.0081 | 9.123 | n/a |"]
+
+
+def test_without_a_targets_table_the_section_says_how_to_make_one_and_shows_row_1():
+    from cosim.reproduction.robustness_targets import targets_section
+
+    assert targets_section(None, "nowhere", LIVE, LAWS) == [
+        "", "## The laws on an uncertain robot: the robustness targets", "",
+        "No targets.json given and none shipped: run `hopper-cosim robustness-targets --out-dir DIR` and "
+        "`hopper-cosim reproduce --targets DIR/targets.json`.", *LIVE_TABLE]
+
+
+def test_a_targets_table_is_shown_with_what_missed_it():
+    from cosim.reproduction.robustness_targets import targets_section
+
+    targets = {"measured": {"date": "2026-12-17", "machine": "2 cores", "command": "hopper-cosim robustness-targets"},
+               "table": ["| # | case |", "|---|---|"],
+               "entries": [{"row": 1, "name": "nominal", "controller": "adaptive", "met": False, "undisturbed_mm": 0.2,
+                            "undisturbed_work_J": 0.01, "drop_mm": 12.0, "soft_mm": float("inf"), "runs": 3},
+                           {"row": 5, "name": "terrain", "controller": "adaptive", "met": True, "runs": 100}]}
+    lines = targets_section(targets, "targets.json", LIVE, LAWS)
+    assert lines[3].startswith("From targets.json, measured 2026-12-17 (2 cores) by `hopper-cosim robustness-targets`; ")
+    assert lines[4:7] == ["", "| # | case |", "|---|---|"]
+    assert "- row 1, adaptive law: undisturbed 0.2 mm / 0.01 J, drop 12 mm, soft n/a mm" in lines
+    assert lines[-len(LIVE_TABLE):] == LIVE_TABLE
+
+
+def test_the_full_sweep_adds_the_thesis_laws_force_bandwidths_at_each_other_inertia():
+    from cosim.reproduction.study import FORCE_BANDWIDTHS, INERTIAS, _sweep_plans
+    from cosim.studies.gains import SWEEP_OPTIONS
+
+    plans = _sweep_plans(True, True, "force", None, 12.0, 10.0, None, None)
+    others = [inertia for inertia in INERTIAS if inertia != 1.0]
+    assert sorted(k for k in plans if isinstance(k, tuple)) == [("best", inertia) for inertia in sorted(others)]
+    for inertia in others:
+        settings, controller, options = plans["best", inertia]
+        assert settings == [(f, 10.0, inertia) for f in FORCE_BANDWIDTHS] and (controller, options) == ("force", SWEEP_OPTIONS)
+    assert not any(isinstance(k, tuple) for k in _sweep_plans(True, False, "force", None, 12.0, 10.0, None, None))
