@@ -92,6 +92,7 @@ TARGETS = {
                       "tests/engine/test_compiled_pass.py::test_a_request_to_terminate_after_finishing_the_step_records_that_step_in_both_passes",
                       "tests/exchange/test_exchange.py::test_the_native_host_hint_names_this_machines_libpython_or_what_to_look_for",
                       "tests/exchange/test_exchange.py::test_the_native_host_check_refuses_an_fmu_without_co_simulation",
+                      "tests/exchange/test_exchange.py::test_a_fresh_cache_builds_the_native_host_and_it_steps_an_fmu",
                       "tests/cli/test_unit_conversions.py", "tests/cli/test_bad_input_table.py",
                       "tests/engine/test_capabilities.py", "tests/engine/test_failing_fmus.py",
                       "tests/fmus/test_startup_caches.py", "tests/engine/test_data_source.py", "tests/engine/test_isolation.py"]},

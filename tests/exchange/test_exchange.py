@@ -191,3 +191,12 @@ def test_the_native_host_check_refuses_an_fmu_without_co_simulation(tmp_path):
                          'causality="local"><Real/></ScalarVariable></ModelVariables><ModelStructure/></fmiModelDescription>')
     with pytest.raises(RuntimeError, match=rf"^{re.escape(str(path))}: not a co-simulation FMU$"):
         check_native_host(path)
+
+
+def test_a_fresh_cache_builds_the_native_host_and_it_steps_an_fmu(built_fmus, tmp_path, monkeypatch):
+    from cosim.fmi import hosting
+
+    monkeypatch.setattr(hosting, "native_dir", lambda: tmp_path)
+    check = hosting.check_native_host(built_fmus["ForceControllerC"])
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith("host-check-")], "built into the cache"
+    assert check.steps and check.preloaded is None, check.outcome
