@@ -204,3 +204,26 @@ def test_an_empty_grid_writes_an_empty_table(tmp_path):
 
     table, figure = write_grid({"rows": [], "keys": ["plant.body_mass"]}, tmp_path)
     assert table.read_text() == "\n" and figure.exists()
+
+
+def test_a_step_size_study_judges_the_drop_against_the_passive_hopper_of_its_own_ground():
+    """With a 1 cm drop the passive hopper deviates 20 mm, not the 97 mm of the default 5 cm:
+    the force law's run (given here for a study of the passive law, whose reference is quick)
+    beats it, and the same run 10 mm lower does not."""
+    from cosim.analysis.cases import reference_case
+    from cosim.analysis.reference import simulate_reference
+    from cosim.studies.gains import SWEEP_OPTIONS
+    from cosim.studies.sensitivity import sensitivity_study
+    from cosim.studies.tasks import KEPT_COLUMNS, CosimOutcome
+
+    case = reference_case("drop", "force", ["ground.drop_depth=0.01"])
+    run = simulate_reference(case.plant, case.schedule, case.controller, 3 * case.nominal.period, SWEEP_OPTIONS)
+    shifts = {1e-3: 0.0, 2e-3: -0.010}
+
+    def answer(task):
+        trajectory = {"time": run.time, **{n: run[n] for n in KEPT_COLUMNS if n in run.columns}}
+        trajectory["plant.body_height"] = trajectory["plant.body_height"] + shifts[task.step_size]
+        return CosimOutcome(task, wall_time=0.1, trajectory=trajectory)
+
+    study = sensitivity_study("drop", "passive", [1e-3, 2e-3], Here(answer), "gauss-seidel", ("ground.drop_depth=0.01",))
+    assert [row["disturbance_rejected"] for row in study["rows"]] == [True, False]
