@@ -196,6 +196,22 @@ def test_reference_runs_none_of_the_code_it_checks(monkeypatch):
         np.testing.assert_array_equal(after[name], values, err_msg=name)
 
 
+@pytest.mark.parametrize("scenario", ["drop", "soft"])
+def test_every_sample_of_the_reference_is_in_contact_exactly_when_the_leg_overlaps_the_ground(scenario):
+    """Each sample carries the state and mode of its own segment: one just past a touchdown is
+    in contact and pushes, one just past a liftoff is in flight (the columns are derived from
+    state and mode separately, so a sample taken from the wrong segment shows here)."""
+    case = reference_case(scenario, "passive")
+    result = simulate_reference(case.plant, case.schedule, None, 3 * T)
+    plant = case.plant
+    overlap = (result["ground.ground_height"] + plant.actuator_rest_length + plant.spring_rest_length
+               - result["plant.body_height"] + plant.output_radius / plant.gear_ratio * result["plant.motor_angle"])
+    contact = result["plant.in_contact"] == 1.0
+    assert np.all(contact[overlap > 1e-9]) and not np.any(contact[overlap < -1e-9])
+    assert np.all(result["plant.spring_force"][overlap > 1e-9] > 0.0)
+    assert contact.sum() > 100 and (~contact).sum() > 100
+
+
 def test_a_sampled_laws_reference_applies_its_held_torque_clipped_and_records_its_plan():
     """The predictive law sampled and held on the reference's plant: the torque applied is the
     held command clipped at the motor's limit, and its desired force is the plan's."""
