@@ -72,32 +72,43 @@ def built_fmus(tmp_path_factory) -> dict[str, Path]:
     return {path.stem: path for path in build_fmus(out, only_stale=bool(kept), fmi_version="all")}
 
 
-@pytest.fixture(scope="session")
-def reproduction(tmp_path_factory, built_fmus):
+class Reproduction:
     """``hopper-cosim reproduce`` run once per session, in this process, with the session's
-    FMUs: its folder (``out_dir``), exit code, printed text (``out``, ``err``) and what
-    :func:`support.reproduction_shape.looked_at` read of each figure (``figures``).
+    FMUs, on the first call of :meth:`result` (inside a test's body, so that its time counts
+    as that test's: mutmut's time limit for a mutant adds up the tests' bodies, not fixtures)."""
 
-    The README's quick-start command and the reproduction's own test read this one run (some 20
-    seconds): in process, the figures can be looked at before they are written, and mutation
-    testing credits the run to the test that asked for it first.
-    """
-    import contextlib
-    import io
-    from types import SimpleNamespace
+    def __init__(self, out_dir: Path, build_dir: Path) -> None:
+        self._out_dir, self._build_dir, self._result = out_dir, build_dir, None
 
-    from support.reproduction_shape import capture
+    def result(self):
+        """The run's folder (``out_dir``), exit code, printed text (``out``, ``err``) and what
+        :func:`support.reproduction_shape.looked_at` read of each figure (``figures``)."""
+        if self._result is None:
+            import contextlib
+            import io
+            from types import SimpleNamespace
 
-    from cosim.cli import main
+            from support.reproduction_shape import capture
 
-    out_dir = tmp_path_factory.mktemp("reproduction") / "reproduction"
-    printed, said = io.StringIO(), io.StringIO()
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("HOPPER_COSIM_BUILD_DIR", str(next(iter(built_fmus.values())).parent))
-        figures, _ = capture(patch)
-        with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(said):
-            code = main(["reproduce", "--out-dir", str(out_dir)])
-    return SimpleNamespace(out_dir=out_dir, code=code, out=printed.getvalue(), err=said.getvalue(), figures=figures)
+            from cosim.cli import main
+
+            printed, said = io.StringIO(), io.StringIO()
+            with pytest.MonkeyPatch.context() as patch:
+                patch.setenv("HOPPER_COSIM_BUILD_DIR", str(self._build_dir))
+                figures, _ = capture(patch)
+                with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(said):
+                    code = main(["reproduce", "--out-dir", str(self._out_dir)])
+            self._result = SimpleNamespace(out_dir=self._out_dir, code=code, out=printed.getvalue(), err=said.getvalue(),
+                                           figures=figures)
+        return self._result
+
+
+@pytest.fixture(scope="session")
+def reproduction(tmp_path_factory, built_fmus) -> Reproduction:
+    """The session's one reproduction (some 20 seconds), read by the README's quick-start
+    command and the reproduction's own test: in process, its figures can be looked at before
+    they are written, and mutation testing credits the run to the first test that reads it."""
+    return Reproduction(tmp_path_factory.mktemp("reproduction") / "reproduction", next(iter(built_fmus.values())).parent)
 
 
 @pytest.fixture(scope="session")

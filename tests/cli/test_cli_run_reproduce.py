@@ -49,6 +49,7 @@ def test_run_refuses_bad_options(tmp_path, build_env, capsys):
 
 
 def test_reproduce_writes_figures_metrics_and_report(reproduction):
+    reproduction = reproduction.result()
     out = reproduction.out_dir
     assert reproduction.code == 0
     # Laid out as figure_png lays it out, no legend covers any axes' plotting area; the time of a

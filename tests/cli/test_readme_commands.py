@@ -130,8 +130,9 @@ def test_every_readme_command_runs_as_written(tmp_path, built_fmus, reproduction
         if line is None:
             continue
         if line == "hopper-cosim reproduce":  # run once per session (the module docstring says why)
-            shutil.copytree(reproduction.out_dir, folder / "reproduction")
-            done = subprocess.CompletedProcess(line, reproduction.code, reproduction.out, reproduction.err)
+            run = reproduction.result()
+            shutil.copytree(run.out_dir, folder / "reproduction")
+            done = subprocess.CompletedProcess(line, run.code, run.out, run.err)
         else:
             done = subprocess.run(["bash", "-c", line], cwd=folder, env=environment, capture_output=True, text=True, timeout=600)
         assert done.returncode == 0, f"{command}\n{done.stdout}\n{done.stderr}"
