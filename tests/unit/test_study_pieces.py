@@ -199,6 +199,7 @@ def test_the_sensitivity_figure_says_what_its_errors_are_of_and_the_largest_reje
     assert shown[0].axes[0].title.get_fontsize() == 10
 
 
+@pytest.mark.filterwarnings("ignore:No artists with labels found")  # matplotlib's, of the figure's empty legend
 def test_an_empty_grid_writes_an_empty_table(tmp_path):
     from cosim.studies.grid import write_grid
 
