@@ -95,7 +95,7 @@ class Reproduction:
             printed, said = io.StringIO(), io.StringIO()
             with pytest.MonkeyPatch.context() as patch:
                 patch.setenv("HOPPER_COSIM_BUILD_DIR", str(self._build_dir))
-                figures, _ = capture(patch)
+                figures = capture(patch)
                 with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(said):
                     code = main(["reproduce", "--out-dir", str(self._out_dir)])
             self._result = SimpleNamespace(out_dir=self._out_dir, code=code, out=printed.getvalue(), err=said.getvalue(),

@@ -128,8 +128,9 @@ def looked_at(figure) -> dict:
     return record
 
 
-def capture(monkeypatch=None) -> tuple[list[dict], callable]:
-    """A list that fills with :func:`looked_at` of each figure the reproduction renders, and the undo."""
+def capture(monkeypatch) -> list[dict]:
+    """A list that fills with :func:`looked_at` of each figure the reproduction renders while
+    ``monkeypatch`` (pytest's) holds."""
     import cosim.reproduction.figures as figures
 
     records: list[dict] = []
@@ -139,26 +140,22 @@ def capture(monkeypatch=None) -> tuple[list[dict], callable]:
         records.append(looked_at(figure))
         return real(figure)
 
-    if monkeypatch is not None:
-        monkeypatch.setattr(figures, "figure_png", recording)
-        return records, lambda: None
-    figures.figure_png = recording
-    return records, lambda: setattr(figures, "figure_png", real)
+    monkeypatch.setattr(figures, "figure_png", recording)
+    return records
 
 
 def main() -> int:
     """Run the reproduction in a scratch folder and record its shape."""
     import tempfile
 
+    import pytest
+
     from cosim.cli import main as cli
 
-    with tempfile.TemporaryDirectory(prefix="hopper-cosim-shape-") as scratch:
-        records, undo = capture()
-        try:
-            if cli(["reproduce", "--out-dir", str(Path(scratch) / "reproduction")]) != 0:
-                return 1
-        finally:
-            undo()
+    with tempfile.TemporaryDirectory(prefix="hopper-cosim-shape-") as scratch, pytest.MonkeyPatch.context() as patch:
+        records = capture(patch)
+        if cli(["reproduce", "--out-dir", str(Path(scratch) / "reproduction")]) != 0:
+            return 1
         shape = shape_of(Path(scratch) / "reproduction", [r["shape"] for r in records])
     RECORDED.parent.mkdir(parents=True, exist_ok=True)
     RECORDED.write_text(json.dumps(shape, indent=1, sort_keys=False) + "\n")
@@ -167,5 +164,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
     sys.exit(main())

@@ -6,32 +6,22 @@ swaps and the progress a sweep reports.
 from __future__ import annotations
 
 import pytest
+from support.executors import RunsHere
 
 from cosim.errors import SystemDescriptionError
 from cosim.studies import gains
 from cosim.studies.gains import ReferenceJob, gain_sweep, inertia_sweep, run_jobs, run_reference_job, sweep_jobs
 
 
-class Here:
-    """An executor that runs each job in this process and keeps the jobs it was given."""
-
-    def __init__(self, function=None):
-        self.jobs, self.function = [], function
-
-    def map(self, function, jobs):
-        self.jobs += jobs
-        return [(self.function or function)(job) for job in jobs]
-
-
 def test_a_gain_sweep_runs_the_passive_hopper_then_each_points_drop_and_soft_run():
-    executor = Here()
+    executor = RunsHere()
     points, best = gain_sweep([10.0, 20.0], [5.0], inertia=0.5, executor=executor)
     assignments = ("plant.reflected_inertia=0.5", "controller.reflected_inertia=0.5")
-    assert [(j.scenario, j.controller, j.assignments, j.bandwidths) for j in executor.jobs] == [
+    assert [(j.scenario, j.controller, j.assignments, j.bandwidths) for j in executor.tasks] == [
         ("drop", "passive", (), None), ("soft", "passive", (), None),
         ("drop", "force", assignments, (10.0, 5.0)), ("soft", "force", assignments, (10.0, 5.0)),
         ("drop", "force", assignments, (20.0, 5.0)), ("soft", "force", assignments, (20.0, 5.0))]
-    outcomes = [run_reference_job(job) for job in executor.jobs]
+    outcomes = [run_reference_job(job) for job in executor.tasks]
     for point, drop, soft in zip(points, outcomes[2::2], outcomes[3::2]):
         assert point.drop.max_body_error_mm == drop[1].max_body_error_mm and point.soft.max_body_error_mm == soft[1].max_body_error_mm
         assert point.drop_ratio == drop[1].max_body_error_mm / outcomes[0][1].max_body_error_mm
@@ -66,10 +56,10 @@ def test_a_predictive_job_sets_its_force_and_com_bandwidths(monkeypatch):
 
 
 def test_an_inertia_sweep_runs_the_law_it_is_given_at_each_inertia():
-    executor = Here(function=lambda job: (_ for _ in ()).throw(Stop()))
+    executor = RunsHere(lambda job: (_ for _ in ()).throw(Stop()))
     with pytest.raises(Stop):
         inertia_sweep([0.1, 0.3], 40.0, 3.0, executor=executor, controller="predictive")
-    assert [(j.controller, j.bandwidths, j.assignments[0]) for j in executor.jobs[2:]] == [
+    assert [(j.controller, j.bandwidths, j.assignments[0]) for j in executor.tasks[2:]] == [
         ("predictive", (40.0, 3.0), f"plant.reflected_inertia={inertia}") for inertia in (0.1, 0.1, 0.3, 0.3)]
 
 
@@ -226,5 +216,5 @@ def test_a_step_size_study_judges_the_drop_against_the_passive_hopper_of_its_own
         trajectory["plant.body_height"] = trajectory["plant.body_height"] + shifts[task.step_size]
         return CosimOutcome(task, wall_time=0.1, trajectory=trajectory)
 
-    study = sensitivity_study("drop", "passive", [1e-3, 2e-3], Here(answer), "gauss-seidel", ("ground.drop_depth=0.01",))
+    study = sensitivity_study("drop", "passive", [1e-3, 2e-3], RunsHere(answer), "gauss-seidel", ("ground.drop_depth=0.01",))
     assert [row["disturbance_rejected"] for row in study["rows"]] == [True, False]

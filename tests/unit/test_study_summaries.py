@@ -9,6 +9,7 @@ import json
 import math
 
 import pytest
+from support.executors import RunsHere
 
 from cosim.studies.robustness import format_summary, summarize, write_robustness
 from cosim.studies.targets import STUDIES, TargetStudy, _row_verdict, verdicts, write_targets
@@ -122,17 +123,6 @@ def test_the_targets_files_hold_the_table_and_where_it_was_measured(tmp_path):
     assert payload["entries"][0]["valid"] == 96 and payload["step_sizes"] == [1e-3]
 
 
-class RunsGiven:
-    """An executor that answers each task with the outcome ``answer(task)`` makes (no FMU runs)."""
-
-    def __init__(self, answer):
-        self.answer, self.tasks = answer, []
-
-    def map(self, function, tasks):
-        self.tasks += tasks
-        return [self.answer(task) for task in tasks]
-
-
 def test_a_step_size_study_compares_each_run_with_the_reference_and_writes_every_column(tmp_path):
     """The passive hopper undisturbed, its runs made from the study's own reference: the same
     trajectory at 1 ms (errors 0), the body 0.5 % of the hop amplitude higher at 2 ms (still the
@@ -154,7 +144,7 @@ def test_a_step_size_study_compares_each_run_with_the_reference_and_writes_every
         trajectory["plant.body_height"] = trajectory["plant.body_height"] + shifts[task.step_size]
         return CosimOutcome(task, wall_time=0.25, trajectory=trajectory)
 
-    executor = RunsGiven(answer)
+    executor = RunsHere(answer)
     study = sensitivity_study("undisturbed", "passive", [4e-3, 1e-3, 3e-3, 2e-3, 1e-3], executor, "jacobi", ("plant.body_mass=12",))
     assert [(t.step_size, t.coupling, t.assignments, t.keep_trajectory) for t in executor.tasks] == [
         (h, "jacobi", ("plant.body_mass=12",), True) for h in (1e-3, 2e-3, 3e-3, 4e-3)]
@@ -236,7 +226,7 @@ def test_a_robustness_study_runs_every_case_and_keeps_a_failed_run_as_a_row():
             return CosimOutcome(task, error="plant: doStep failed at t = 0.2 s: status 3")
         return CosimOutcome(task, {"survived": 1, "max_com_deviation_mm": 2.0 + index}, 0.5)
 
-    executor = RunsGiven(answer)
+    executor = RunsHere(answer)
     study = robustness_study(["thesis"], ["drop"], {"plant.body_mass": (9.0, 11.0)}, executor, samples=1, stop_time=0.5,
                              assignments=("sensors.encoder_counts=4096",), sensors=True)
     assert [(t.scenario, t.controller, t.stop_time, t.sensors, t.assignments) for t in executor.tasks] == [
@@ -256,7 +246,7 @@ def test_the_targets_run_each_study_per_step_with_its_sensors_and_keep_its_rows(
     studies = (TargetStudy(2, "corners", ("undisturbed",), {"sensors.spring_deflection_offset": (-1e-4, 1e-4)}, stop_time=0.5),
                TargetStudy(1, "nominal", ("undisturbed", "drop"), {"plant.body_mass": (10.0, 10.0)}, corners=False, samples=1,
                            stop_time=0.5, per_step=False))
-    executor = RunsGiven(lambda task: CosimOutcome(task, {"survived": 1, "physically_valid": 1, "max_com_deviation_mm": 1.0}, 0.1))
+    executor = RunsHere(lambda task: CosimOutcome(task, {"survived": 1, "physically_valid": 1, "max_com_deviation_mm": 1.0}, 0.1))
     said = []
     results = run_targets(["thesis"], [1e-3, 4e-3], executor, tmp_path, studies, progress=said.append)
     assert sorted(results["studies"]) == ["1ms/corners", "1ms/nominal", "4ms/corners"]
