@@ -68,11 +68,15 @@ def lambda_free_call(task, folder):
     return die_on(task)
 
 
-def test_a_dask_worker_killed_mid_map_has_its_tasks_rescheduled():
+def test_a_dask_worker_killed_mid_map_has_its_tasks_rescheduled(tmp_path):
     distributed = pytest.importorskip("distributed")
+    import dask
+
     from cosim.studies.executors import DaskExecutor
 
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+    # Dask's scratch space here, not left in $TMPDIR as dask-scratch-space.
+    with dask.config.set({"temporary-directory": str(tmp_path)}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         executor = DaskExecutor(None, cluster.scheduler_address)
         try:
             victims = list(executor.client.run(os.getpid).values())

@@ -113,7 +113,7 @@ def test_an_fmu_swap_wins_over_the_fmi_version(built_fmus, tmp_path):
     assert fmus == {"plant": "builtin:HopperPlant3", "ground": "builtin:Ground3", "controller": "builtin:ForceControllerC"}
 
 
-def test_the_fmi3_plant_saves_and_restores_its_state_across_a_touchdown(built_fmus):
+def test_the_fmi3_plant_saves_and_restores_its_state_across_a_touchdown(built_fmus, tmp_path):
     # Save before the touchdown, step through it, restore, step again: every output and
     # counter as the first time, also after a serialize and deserialize of the state.
     from fmpy import extract, read_model_description
@@ -125,8 +125,8 @@ def test_the_fmi3_plant_saves_and_restores_its_state_across_a_touchdown(built_fm
     outputs = [v for v in description.modelVariables if v.causality == "output"]
     floats = [v.valueReference for v in outputs if v.type == "Float64"]
     ints = [v.valueReference for v in outputs if v.type == "Int32"]
-    fmu = FMU3Slave(guid=description.instantiationToken, unzipDirectory=extract(str(path)), modelIdentifier="HopperPlant3",
-                    instanceName="plant")
+    fmu = FMU3Slave(guid=description.instantiationToken, unzipDirectory=extract(str(path), unzipdir=str(tmp_path / "unzipped")),
+                    modelIdentifier="HopperPlant3", instanceName="plant")
     try:
         fmu.instantiate()
         fmu.setBoolean([refs["motor_locked"]], [True])
