@@ -85,6 +85,19 @@ def largest(a: list, b: list) -> float:
     return max((abs(x - y) for x, y in zip(a, b)), default=0.0)
 
 
+def differences(kind: str, scenario: str) -> dict:
+    """The grid run against the early-return run of one law and scenario: the largest difference
+    of the body height [m], the motor angle [rad], the torque [N.m] and the touchdown times [s]
+    (inf when their counts differ), and how much earlier each change of the ground came [s]."""
+    grid, early = (run(kind, scenario, 1e-3, 6.0, flag) for flag in (False, True))
+    columns = [largest([s[i] for s in grid["samples"]], [s[i] for s in early["samples"]]) for i in range(3)]
+    touchdowns = largest(grid["touchdowns"], early["touchdowns"])
+    if len(grid["touchdowns"]) != len(early["touchdowns"]):
+        touchdowns = float("inf")
+    return {"body_height": columns[0], "motor_angle": columns[1], "torque": columns[2], "touchdowns": touchdowns,
+            "earlier": [g - e for g, e in zip(grid["changes"], early["changes"])]}
+
+
 def main() -> None:
     print(f"machine: {machine()}")
     print("early return at touchdown and liftoff against the 1 ms grid, 6 nominal periods; largest differences on the grid")
@@ -92,15 +105,11 @@ def main() -> None:
           f"{'touchdowns [s]':>15} {'ground changes':>28}")
     for kind in LAWS:
         for scenario in ("undisturbed", "drop", "soft"):
-            grid, early = (run(kind, scenario, 1e-3, 6.0, flag) for flag in (False, True))
-            columns = [largest([s[i] for s in grid["samples"]], [s[i] for s in early["samples"]]) for i in range(3)]
-            touchdowns = largest(grid["touchdowns"], early["touchdowns"])
-            if len(grid["touchdowns"]) != len(early["touchdowns"]):
-                touchdowns = float("inf")
-            moved = [g - e for g, e in zip(grid["changes"], early["changes"])]
+            found = differences(kind, scenario)
+            moved = found["earlier"]
             changes = (f"{len(moved)}, earlier by {1e3 * min(moved):.3f}-{1e3 * max(moved):.3f} ms" if moved else "none")
-            print(f"{kind:<11} {scenario:<12} {columns[0]:16.3g} {columns[1]:18.3g} {columns[2]:13.3g} {touchdowns:15.3g} "
-                  f"{changes:>28}")
+            print(f"{kind:<11} {scenario:<12} {found['body_height']:16.3g} {found['motor_angle']:18.3g} {found['torque']:13.3g} "
+                  f"{found['touchdowns']:15.3g} {changes:>28}")
 
 
 if __name__ == "__main__":

@@ -7,11 +7,12 @@ numbers they were applied to.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from cosim.analysis.metrics import RunMetrics
+from cosim.analysis.resolution import EXACT, Resolution, at_resolution
 from cosim.result import SimulationResult
 
 __all__ = ["Claim", "verdict", "evaluate_claims", "Runs", "drop_is_rejected", "soft_is_rejected", "gain_dependent_claims",
@@ -33,8 +34,11 @@ class Claim:
     criterion : str
         What was checked, with its thresholds.
     measured : str
-        The numbers the criterion was applied to.
+        The numbers the criterion was applied to, as printed (below the runs' resolution, a bound).
     holds : bool
+    values : dict of str to float
+        The measured numbers unrounded, by name with their unit (kept in metrics.json), where the
+        printed text may show a bound instead.
     """
 
     number: str
@@ -42,6 +46,7 @@ class Claim:
     criterion: str
     measured: str
     holds: bool
+    values: dict[str, float] = field(default_factory=dict)
 
 
 def verdict(number: str, holds: bool) -> str:
@@ -115,7 +120,7 @@ def _difference(a: SimulationResult, b: SimulationResult, column: str) -> float:
 
 
 def evaluate_claims(runs: Runs, nominal_peak: float, hop_amplitude: float, peak_spring_energy: float,
-                    apex_height: float, controller: str = "force") -> list[Claim]:
+                    apex_height: float, controller: str = "force", resolution: Resolution = EXACT) -> list[Claim]:
     """Judge the seven claims on ``runs``.
 
     Parameters
@@ -133,6 +138,9 @@ def evaluate_claims(runs: Runs, nominal_peak: float, hop_amplitude: float, peak_
         y0 [m].
     controller : str
         The force-controlled runs' key: whose claims these are.
+    resolution : Resolution
+        What the runs resolve (:data:`cosim.analysis.resolution.REFERENCE_RESOLUTION` for the
+        reference's): a measured number below it is printed as a bound.
     """
     runs = {**runs, **{(scenario, "force"): value for (scenario, name), value in runs.items() if name == controller}}
     claims = []
@@ -143,8 +151,9 @@ def evaluate_claims(runs: Runs, nominal_peak: float, hop_amplitude: float, peak_
         "1", "Undisturbed, the force-controlled hopper is indistinguishable from the passive one and its motor does no work.",
         f"max |y_force - y_passive| < 1 % of the hop amplitude ({10 * hop_amplitude:.2f} mm) and motor work "
         f"|W+| + |W-| < 1 % of the peak spring energy ({0.01 * peak_spring_energy:.3f} J)",
-        f"max |dy| = {1e3 * deviation:.3g} mm, |W+| + |W-| = {work:.3g} J",
+        f"max |dy| = {at_resolution(1e3 * deviation, resolution.length_mm)} mm, |W+| + |W-| = {at_resolution(work, resolution.work_j)} J",
         deviation < 0.01 * hop_amplitude and work < 0.01 * peak_spring_energy,
+        {"max_deviation_mm": 1e3 * deviation, "motor_work_J": work},
     ))
 
     _, drop_p = runs["drop", "passive"]
@@ -192,7 +201,7 @@ def evaluate_claims(runs: Runs, nominal_peak: float, hop_amplitude: float, peak_
     claims.append(Claim(
         "6", "The spring does most of the mechanical work; the motor works only against disturbances.",
         "spring share of the positive mechanical work >= 50 % in every force-controlled run, and claim 1's motor-work test undisturbed",
-        ", ".join(f"{name} {100 * share:.0f} %" for name, share in shares.items()) + f"; undisturbed motor work {work:.3g} J",
+        ", ".join(f"{name} {100 * share:.0f} %" for name, share in shares.items()) + f"; undisturbed motor work {at_resolution(work, resolution.work_j)} J",
         all(share >= 0.5 for share in shares.values()) and work < 0.01 * peak_spring_energy,
     ))
 

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from cosim.analysis.claims import verdict
+from cosim.analysis.resolution import REFERENCE_RESOLUTION, at_resolution
 from cosim.hopper.controllers import law_name
 
 __all__ = ["render_report"]
@@ -114,16 +115,19 @@ def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points
                 f"{m['rms_force_error']:.1f} | {m['motor_positive_work']:.2f} / {m['motor_negative_work']:.2f} | "
                 f"{m['spring_work_share']:.2f} |"
             )
+    r = REFERENCE_RESOLUTION
     lines += ["", "## Co-simulation versus the monolithic reference", "",
               f"Errors of the FMU co-simulation at h = {s['step_size']:g} s against the reference, on the co-simulation's grid. "
               "The passive runs are exact (the plant is exact for held inputs and a locked motor needs none); the thesis law's "
               "runs carry the coupling error of a controller sampled and held at the communication step. The predictive law is "
               "sampled and held in its reference too, so its rows measure the FMU adapter, the master and the exact stepper "
-              "against an independent plant solution.", "",
+              "against an independent plant solution. An error below what the reference resolves is printed as a bound "
+              f"(< {r.length_mm:g} mm, < {r.force_n:g} N, < {r.time_ms:g} ms; docs/testing.md says why).", "",
               "| run | max / RMS CoM error [mm] | RMS toe-force error [N] | max touchdown / liftoff time error [ms] |", "|---|---|---|---|"]
     for name, c in data["cosim_vs_reference"].items():
-        lines.append(f"| {name} | {c['max_body_error_mm']:.4g} / {c['rms_body_error_mm']:.4g} | {c['rms_force_error_N']:.4g} | "
-                     f"{c['max_touchdown_time_error_ms']:.3g} / {c['max_liftoff_time_error_ms']:.3g} |")
+        lines.append(f"| {name} | {at_resolution(c['max_body_error_mm'], r.length_mm, '.4g')} / "
+                     f"{at_resolution(c['rms_body_error_mm'], r.length_mm, '.4g')} | {at_resolution(c['rms_force_error_N'], r.force_n, '.4g')} | "
+                     f"{at_resolution(c['max_touchdown_time_error_ms'], r.time_ms)} / {at_resolution(c['max_liftoff_time_error_ms'], r.time_ms)} |")
     lines += ["", "## Physically invalid states", "",
               "Spring bottoming, actuator out of travel (below zero or beyond actuator_max_length) and body below the ground, "
               "and any FMU warning, per run:", ""]

@@ -22,6 +22,7 @@ from cosim.analysis.comparison import event_errors, trajectory_errors
 from cosim.analysis.metrics import compute_metrics
 from cosim.analysis.physical import physical_warnings
 from cosim.analysis.reference import ReferenceOptions
+from cosim.analysis.resolution import REFERENCE_RESOLUTION
 from cosim.engine.master import Master
 from cosim.errors import SystemDescriptionError, did_you_mean
 from cosim.files import write_atomically
@@ -250,7 +251,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     for name in controllers:
         claims[name] = {
             "reference": evaluate_claims({k: (reference[k], reference_metrics[k]) for k in reference}, nominal.peak_force,
-                                         amplitude, peak_energy, nominal.initial_body_height, name),
+                                         amplitude, peak_energy, nominal.initial_body_height, name, REFERENCE_RESOLUTION),
             "cosim": evaluate_claims({k: (cosim[k], cosim_metrics[k]) for k in cosim}, nominal.peak_force,
                                      amplitude, peak_energy, nominal.initial_body_height, name),
         }

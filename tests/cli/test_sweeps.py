@@ -49,6 +49,16 @@ def test_error_falls_with_the_step_at_first_order(bundle, scenario):
         assert row["wall_time_s"] > 0 and row["hop_count_difference"] == 0
 
 
+def test_a_sampled_laws_study_measures_the_chain_alone_below_the_bound_docs_studies_quotes(bundle):
+    # The predictive law's reference samples and holds it at each step: what is left is the
+    # solvers' rounding, which docs/studies.md quotes as a bound (below 1e-6 mm).
+    with LocalExecutor(bundle, processes=2) as executor:
+        study = sensitivity_study("soft", "predictive", [2e-3, 1e-3], executor)
+    assert study["sampled_reference"]
+    for row in study["rows"]:
+        assert row["max_body_error_mm"] < 1e-6 and row["rms_body_error_mm"] < 1e-6, row
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["undisturbed", "soft"])
 def test_error_falls_with_the_step_down_to_60_microseconds(bundle, scenario):

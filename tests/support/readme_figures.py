@@ -22,7 +22,11 @@ __all__ = ["FIGURES", "check_readme_figures", "reads_as"]
 
 
 def reads_as(printed: str, value: float) -> bool:
-    """Whether ``value`` rounded to the precision of ``printed`` is ``printed``'s number."""
+    """Whether ``value`` rounded to the precision of ``printed`` is ``printed``'s number; for a
+    bound (``below 1e-10``, a figure that is numerical noise: docs/testing.md), whether the
+    magnitude of ``value`` is below it."""
+    if printed.startswith("below "):
+        return abs(value) < float(printed.removeprefix("below "))
     if "e" in printed.lower():
         mantissa = printed.lower().split("e")[0].lstrip("+-")
         significant = len(mantissa.replace(".", "").lstrip("0"))
@@ -90,10 +94,12 @@ def _largest_rejecting_ms(out: Outputs) -> float:
 
 _DEFAULTS = ForceControllerParameters()
 _NUMBER = r"([-+]?\d+\.?\d*(?:e-?\d+)?)"
+_BOUND = r"(below \d+\.?\d*(?:e-?\d+)?)"  # a figure that is noise, quoted as a bound
 
 FIGURES: list[tuple[str, object]] = [
     # The reproduction table (reference column, then co-simulation column).
-    (rf"reproduced \({_NUMBER} mm, {_NUMBER} J\)", lambda o: o.measured("reference", "1")),
+    (rf"reproduced \({_BOUND} mm, {_BOUND} J\)",
+     lambda o: [o.claim("reference", "1")["values"][k] for k in ("max_deviation_mm", "motor_work_J")]),
     (rf"drifts {_NUMBER} mm from the passive one and the motor does {_NUMBER} / {_NUMBER} J",
      lambda o: [o.measured("cosim", "1")[0], o.run("undisturbed/force", "cosim", "motor_positive_work"),
                 o.run("undisturbed/force", "cosim", "motor_negative_work")]),
