@@ -21,6 +21,19 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()}"
 
 
+def load_tbb() -> Path | None:
+    """``libtbb.so.12`` from the tbb wheel of the test extra, loaded globally into this process so
+    that ecospy finds it (ecospy's binaries carry no path to it); None where the wheel is absent."""
+    import ctypes
+    import sysconfig
+
+    library = Path(sysconfig.get_paths()["data"]) / "lib" / "libtbb.so.12"
+    if not library.exists():
+        return None
+    ctypes.CDLL(str(library), mode=ctypes.RTLD_GLOBAL)
+    return library
+
+
 def best_of(function, repeats: int = 5) -> float:
     """Smallest wall time of ``repeats`` calls [s] (the least disturbed by other load)."""
     times = []

@@ -7,7 +7,7 @@ process (interpreter start and imports included). ecos and libcosim step the SSP
 at all (what they do fastest), in process and, for ecos, in a fresh process too; the ecos
 command line (the native C++ program in the ecospy wheel) runs the SSP in a bare environment,
 its FMUs stepped in parallel threads and in one thread, with its CSV and without. ecospy needs
-the Debian package libtbb12.
+Intel TBB, which the test extra's tbb wheel brings.
 
     python benchmarks/bench_engines.py
 """
@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import best_of, machine
+from _common import best_of, load_tbb, machine
 
 from cosim.engine.master import Master
 from cosim.hopper.systems import prepare_system
@@ -39,6 +39,7 @@ def ours(ssp: Path, coupling: str, csv: Path | None = None) -> None:
 
 
 def ecos(ssp: Path) -> None:
+    load_tbb()
     import ecospy
 
     simulation = ecospy.EcosSimulation(step_size=STEP, ssp_path=str(ssp))
@@ -67,7 +68,9 @@ def in_a_fresh_process(command: list[str], folder: Path, environment: dict | Non
 
 
 def ecos_cli(folder: Path) -> Path | None:
-    """The ecos command line from the ecospy wheel, with its execute bits (the wheel drops them)."""
+    """The ecos command line from the ecospy wheel, with its execute bits (the wheel drops them)
+    and the tbb wheel's library beside it (run it with LD_LIBRARY_PATH set to ``folder``)."""
+    tbb = load_tbb()
     try:
         import ecospy
     except (ImportError, OSError):
@@ -75,6 +78,8 @@ def ecos_cli(folder: Path) -> Path | None:
     for name in ("ecos", "proxyfmu", "libecosc.so"):
         shutil.copy2(Path(ecospy.__file__).parent / "binaries" / name, folder / name)
         os.chmod(folder / name, 0o755)
+    if tbb is not None:
+        shutil.copy2(tbb, folder / tbb.name)
     return folder / "ecos"
 
 
@@ -113,7 +118,7 @@ def main() -> None:
                 print(f"{name}: not available ({error})")
         cli = ecos_cli(folder)
         if cli is not None:
-            bare = {"PATH": "/usr/bin:/bin", "HOME": str(folder), "TMPDIR": str(folder)}
+            bare = {"PATH": "/usr/bin:/bin", "HOME": str(folder), "TMPDIR": str(folder), "LD_LIBRARY_PATH": str(folder)}
             base = [str(cli), "simulate", "--path", str(ssp), "--stepSize", repr(STEP), "--stopTime", repr(STOP),
                     "--parameterSet", PARAMETER_SET]
             for label, options in (("threads", []), ("one thread", ["--noParallel"])):

@@ -7,13 +7,12 @@ and gives our Jacobi run's values at every sample to the 6 decimals its CSV prin
 from __future__ import annotations
 
 import csv
-import shutil
-import stat
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support.ecos import ecos_cli, ecos_environment
 from support.native import FMUCHECK_BUILD, FMUCHECK_SCRIPT, PYTHON_FMUS, bare_environment
 
 from cosim.engine.master import Master
@@ -25,22 +24,14 @@ STEP, STOP = 1e-3, 1.0
 
 @pytest.fixture(scope="module")
 def ecos(tmp_path_factory) -> Path:
-    """The ecos CLI from the ecospy wheel, copied with its execute bits (the wheel drops them)."""
-    try:
-        import ecospy
-    except (ImportError, OSError) as error:
-        pytest.skip(f"ecospy cannot load ({error}); it needs the Debian package libtbb12, which .ci/run installs")
-    folder = tmp_path_factory.mktemp("ecos")
-    for name in ("ecos", "proxyfmu", "libecosc.so"):
-        shutil.copy2(Path(ecospy.__file__).parent / "binaries" / name, folder / name)
-        (folder / name).chmod((folder / name).stat().st_mode | stat.S_IXUSR)
-    return folder / "ecos"
+    """The ecos CLI from the ecospy wheel, with its execute bits and the tbb wheel's library (tests/support/ecos.py)."""
+    return ecos_cli(tmp_path_factory.mktemp("ecos"))
 
 
 def _ecos_run(ecos: Path, model: Path, folder: Path, parallel: bool, *options: str) -> dict[str, np.ndarray]:
     # TMPDIR only keeps ecos's SSP extraction in the test's folder (it leaves it behind); it
     # plays no part in finding Python.
-    environment = {**bare_environment(folder), "TMPDIR": str(folder)}
+    environment = ecos_environment(ecos.parent, {**bare_environment(folder), "TMPDIR": str(folder)})
     command = [str(ecos), "simulate", "--path", str(model), "--stepSize", repr(STEP), "--stopTime", repr(STOP), *options]
     done = subprocess.run(command + ([] if parallel else ["--noParallel"]), cwd=folder, env=environment,
                           capture_output=True, text=True, timeout=300)

@@ -12,6 +12,7 @@ seen (5e-15 m in ecos, 6e-16 m in libcosim).
 
 import numpy as np
 import pytest
+from support.ecos import import_ecospy
 
 from cosim.engine.master import Master
 from cosim.hopper.systems import prepare_system
@@ -39,10 +40,7 @@ def ours(path):
 def test_ecos_runs_our_ssp_with_our_numbers(exported, scenario, tmp_path, monkeypatch):
     # ecos unpacks the SSP into $TMPDIR/ecos_ssp_* and leaves it there: keep it in the test's folder.
     monkeypatch.setenv("TMPDIR", str(tmp_path))
-    try:
-        import ecospy
-    except (ImportError, OSError) as error:  # a missing libtbb12 surfaces as an OSError of the loader
-        pytest.skip(f"ecospy cannot load ({error}); it needs the Debian package libtbb12, which .ci/run installs")
+    ecospy = import_ecospy()
     rows = []
 
     class Recorder(ecospy.SimulationListener):
