@@ -73,7 +73,7 @@ def sweep_command(args: argparse.Namespace) -> int:
     bundle = bundle_fmus(fmus)
     journal = Journal(out, {"scenario": args.scenario, "controller": args.controller, "grid": grid, "terrain_seeds": args.terrain_seeds,
                             "step_sizes": steps, "coupling": args.coupling, "set": list(assignments), "sensors": args.sensors,
-                            "fmus": bundle["digest"]})
+                            "fmi_version": args.fmi_version, "fmus": bundle["digest"]})
     if Journal.exists_in(out) and not (args.resume or args.force):
         raise BadInput(f"--out-dir {args.out}: holds the journal of an interrupted sweep ({journal.finished_runs()} runs finished); "
                        f"--resume to run only the missing ones, or --force to start over")
