@@ -114,11 +114,19 @@ def build_parser() -> argparse.ArgumentParser:
                 "import a single FMU", "FMU", fmu_commands.export_fmu_command)
 
     sweep = commands.add_parser("sweep", help="step-size sensitivity, or a grid of parameters and terrains")
-    sweep.add_argument("scenario", help="undisturbed, drop, soft or random")
+    sweep.add_argument("scenario", nargs="?", help="undisturbed, drop, soft or random (sets ground.scenario; a --system keeps its own without it)")
     sweep.add_argument("--controller", default="force", help=controller_help())
+    sweep.add_argument("--system", help="a system file (TOML) or an SSP 1.0 archive, ours or another tool's, instead of the "
+                                         "shipped system: its step-size study takes the system at a finer step as its reference")
+    sweep.add_argument("--fmu", action="append", metavar="INST=PATH",
+                       help="swap a component's FMU, e.g. your controller (repeatable); a step-size study then takes the "
+                            "system at a finer step as its reference (ours runs our controllers only)")
+    sweep.add_argument("--outputs", nargs="+", metavar="INST.VAR",
+                       help="the outputs a step-size study of a --system or --fmu judges (default: the hopper's "
+                            "plant.body_height and plant.spring_force, else every Real output)")
     sweep.add_argument("--step-sizes", type=positive_float, nargs="+", metavar="H",
                        help="communication steps [s]; two or more alone make a sensitivity study")
-    sweep.add_argument("--coupling", choices=COUPLINGS, default="gauss-seidel", help="coupling scheme (default gauss-seidel)")
+    sweep.add_argument("--coupling", choices=COUPLINGS, help="coupling scheme (default gauss-seidel, or a --system's own)")
     sweep.add_argument("--grid", action="append", metavar="INST.VAR=V1,V2,...", help="a swept parameter (repeatable)")
     sweep.add_argument("--terrain-seeds", metavar="FIRST..LAST", help="random terrains with these seeds (scenario random)")
     sweep.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value for every run")

@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput, output_folder
+from cosim.cli.system_sweeps import needs_system_study, system_step_sweep
 
 __all__ = ["sweep_command", "reproduce_command"]
 
@@ -58,21 +60,37 @@ def sweep_command(args: argparse.Namespace) -> int:
     from cosim.studies.journal import Journal
     from cosim.studies.sensitivity import sensitivity_study, write_sensitivity
     from cosim.studies.tasks import lost_run
+    from cosim.system.assignments import parse_fmu_swaps
+
+    if needs_system_study(args):
+        return system_step_sweep(args)
+    if args.system is not None:
+        raise BadInput(f"--system {args.system}: a grid or terrains of a system file are not studied yet; its step-size study "
+                       "is (--step-sizes H1 H2 ... without --grid and --terrain-seeds)")
+    if args.scenario is None:
+        raise BadInput("sweep: give a scenario (undisturbed, drop, soft or random), or --system FILE")
+    if args.outputs:
+        raise BadInput("--outputs: the judged outputs of a step-size study of a --system or a --fmu swap; the hopper's own "
+                       "studies judge its metrics (sweep.csv, sensitivity.csv)")
+    coupling = args.coupling or "gauss-seidel"
     fmus = builtin_set(args.fmi_version)
     steps = args.step_sizes or [1e-3]
     assignments = tuple(args.set or [])
     try:
+        swaps = {instance: Path(path).expanduser().resolve() for instance, (path, _) in parse_fmu_swaps(args.fmu or []).items()}
         grid = parse_grid(args.grid or [])
         seeds = parse_seeds(args.terrain_seeds) if args.terrain_seeds else None
         # Every name and value, as run checks them, before the first of many runs starts.
-        units = check_sweep(args.scenario, args.controller, grid, seeds, steps, args.coupling, assignments, sensors=args.sensors,
-                            fmi_version=args.fmi_version)
+        units = check_sweep(args.scenario, args.controller, grid, seeds, steps, coupling, assignments, sensors=args.sensors,
+                            fmu_overrides=tuple(f"{i}={p}" for i, p in swaps.items()), fmi_version=args.fmi_version)
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
     out = output_folder(args.out, "--out-dir")
-    bundle = bundle_fmus(fmus)
+    # A swapped FMU travels with the bundle (and is part of its digest), as in robustness.
+    swapped = tuple((instance, f"swap-{instance}-{path.name}") for instance, path in swaps.items())
+    bundle = bundle_fmus(fmus, {name: swaps[instance] for instance, name in swapped})
     journal = Journal(out, {"scenario": args.scenario, "controller": args.controller, "grid": grid, "terrain_seeds": args.terrain_seeds,
-                            "step_sizes": steps, "coupling": args.coupling, "set": list(assignments), "sensors": args.sensors,
+                            "step_sizes": steps, "coupling": coupling, "set": list(assignments), "sensors": args.sensors,
                             "fmi_version": args.fmi_version, "fmus": bundle["digest"]})
     if Journal.exists_in(out) and not (args.resume or args.force):
         raise BadInput(f"--out-dir {args.out}: holds the journal of an interrupted sweep ({journal.finished_runs()} runs finished); "
@@ -96,7 +114,7 @@ def sweep_command(args: argparse.Namespace) -> int:
         executor.progress = TaskProgress("sweep")
         where = args.scheduler or f"{getattr(executor, 'processes', 1)} local process(es)"
         if not grid and not seeds and len(steps) >= 2:
-            study = sensitivity_study(args.scenario, args.controller, steps, executor, args.coupling, assignments, args.sensors,
+            study = sensitivity_study(args.scenario, args.controller, steps, executor, coupling, assignments, args.sensors,
                                       args.fmi_version)
             files = write_sensitivity(study, out)
             print(f"{len(steps)} step sizes on {where} ({time.perf_counter() - started:.1f} s); wrote {', '.join(map(str, files))}")
@@ -112,8 +130,8 @@ def sweep_command(args: argparse.Namespace) -> int:
             failed = [r for r in study["rows"] if r.get("error")]
             invalid = []
         else:
-            study = grid_study(args.scenario, args.controller, grid, seeds, steps, executor, args.coupling, assignments, args.sensors,
-                               args.fmi_version)
+            study = grid_study(args.scenario, args.controller, grid, seeds, steps, executor, coupling, assignments, args.sensors,
+                               args.fmi_version, swapped)
             files = write_grid(study, out, units)
             failed = [r for r in study["rows"] if r["error"]]
             invalid = invalid_runs(study)

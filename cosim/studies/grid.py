@@ -58,9 +58,10 @@ GRID_METRICS = ("max_body_error_mm", "rms_body_error_mm", "rms_force_error", "la
 
 def grid_study(scenario: str, controller: str, grid: dict[str, list], seeds: list[int] | None, step_sizes: list[float],
                executor, coupling: str = "gauss-seidel", assignments: tuple[str, ...] = (), sensors: bool = False,
-               fmi_version: str = "2") -> dict:
+               fmi_version: str = "2", fmus: tuple[tuple[str, str], ...] = ()) -> dict:
     """Every combination of grid values, seeds and steps; returns ``names`` and tidy ``rows``
-    (``sensors``: with the Sensors FMU, :mod:`cosim.hopper.sensors`; ``fmi_version``: of our Python FMUs)."""
+    (``sensors``: with the Sensors FMU, :mod:`cosim.hopper.sensors`; ``fmi_version``: of our Python FMUs;
+    ``fmus``: components swapped for FMUs of the bundle, as :class:`~cosim.studies.tasks.CosimTask` takes them)."""
     keys = list(grid)
     combinations = list(itertools.product(*(grid[k] for k in keys))) if keys else [()]
     seed_list = seeds if seeds else [None]
@@ -72,12 +73,15 @@ def grid_study(scenario: str, controller: str, grid: dict[str, list], seeds: lis
                 if seed is not None:
                     sets.append(f"ground.terrain_seed={seed}")
                 tasks.append(CosimTask(scenario, controller, h, coupling, tuple(sets), None, False, (values, seed, h), sensors,
-                                       fmi_version=fmi_version))
+                                       fmus=fmus, fmi_version=fmi_version))
     outcomes = executor.map(run_cosim_task, tasks)
+    # A swapped component is named by the file the user gave (the bundle's name ends with it).
+    swapped = [f"{instance}={name.removeprefix(f'swap-{instance}-')}" for instance, name in fmus]
+    label = ", ".join(([] if any(instance == "controller" for instance, _ in fmus) else [controller]) + swapped)
     rows = []
     for outcome in outcomes:
         values, seed, h = outcome.task.label
-        row = {"scenario": outcome.task.scenario, "controller": controller, "coupling": coupling, "step_size": h,
+        row = {"scenario": outcome.task.scenario, "controller": label, "coupling": coupling, "step_size": h,
                **dict(zip(keys, values)), "terrain_seed": seed if seed is not None else ""}
         for name in GRID_METRICS:
             row[name] = outcome.metrics.get(name, float("nan"))

@@ -1,0 +1,110 @@
+"""``sweep`` on the user's own system: ``--system`` (an SSP or TOML of other FMUs) and ``--fmu``
+(our hopper with their controller). A step-size study then takes the system itself at a finer
+step as its reference (tests/unit/test_system_steps.py checks its orders against the exact
+solution)."""
+
+from __future__ import annotations
+
+import csv
+import shutil
+
+import pytest
+from support.c_test_fmus import build_oscillator_fmus
+
+from cosim.cli import main
+from cosim.system.spec import load_system
+from cosim.system.ssp import export_ssp
+
+
+@pytest.fixture(scope="module")
+def oscillator_ssp(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("oscillator")
+    fmus = build_oscillator_fmus(folder / "fmus")
+    text = (f'[experiment]\nstop = 2.0\nstep = 0.01\ncoupling = "jacobi"\n\n[[components]]\nname = "a"\nfmu = "{fmus["Mass"]}"\n\n'
+            f'[[components]]\nname = "b"\nfmu = "{fmus["Coupler"]}"\n')
+    for source, target in [("a.x1", "b.x1"), ("a.v1", "b.v1"), ("b.F", "a.F")]:
+        text += f'\n[[connections]]\nfrom = "{source}"\nto = "{target}"\n'
+    (folder / "oscillator.toml").write_text(text)
+    return export_ssp(load_system(folder / "oscillator.toml"), folder / "oscillator.ssp")
+
+
+@pytest.fixture
+def build_env(built_fmus, monkeypatch):
+    build = next(iter(built_fmus.values())).parent
+    monkeypatch.setenv("HOPPER_COSIM_BUILD_DIR", str(build))
+    return build
+
+
+def _orders(folder):
+    with open(folder / "orders.csv") as stream:
+        return {row["output"]: (float(row["order_max"]), float(row["order_rms"])) for row in csv.DictReader(stream)}
+
+
+def test_a_step_size_study_of_another_tools_ssp_finds_the_couplings_order(oscillator_ssp, tmp_path, capsys, build_env):
+    out = tmp_path / "steps"
+    code = main(["sweep", "--system", str(oscillator_ssp), "--step-sizes", "2.5e-3", "1.25e-3", "6.25e-4", "--processes", "1",
+                 "--out-dir", str(out)])
+    printed = capsys.readouterr()
+    assert code == 0, printed.err
+    assert "judged outputs (the default: every Real output; --outputs INST.VAR ... to choose): a.x1, a.v1, b.x2, b.v2, b.F" in printed.out
+    assert "a reference run at h = 3.90625e-05 s (the finest / 16)" in printed.out and "(jacobi)" in printed.out
+    orders = _orders(out)
+    assert list(orders) == ["a.x1", "a.v1", "b.x2", "b.v2", "b.F"]
+    assert all(0.95 < o < 1.15 for pair in orders.values() for o in pair), orders  # Jacobi: first order
+    with open(out / "sensitivity.csv") as stream:
+        rows = list(csv.DictReader(stream))
+    assert [float(r["step_size"]) for r in rows] == [6.25e-4, 1.25e-3, 2.5e-3]
+    assert float(rows[0]["a.x1:max_error"]) < float(rows[1]["a.x1:max_error"]) < float(rows[2]["a.x1:max_error"])
+    # The system's own coupling unless asked: Gauss-Seidel too is first order here.
+    code = main(["sweep", "--system", str(oscillator_ssp), "--coupling", "gauss-seidel", "--outputs", "a.x1", "--step-sizes", "2.5e-3",
+                 "1.25e-3", "6.25e-4", "--processes", "1", "--out-dir", str(tmp_path / "gs")])
+    assert code == 0 and "(gauss-seidel)" in capsys.readouterr().out
+    assert list(_orders(tmp_path / "gs")) == ["a.x1"]
+
+
+def test_the_hopper_with_the_users_controller_is_studied_against_itself_at_a_finer_step(build_env, tmp_path, capsys):
+    mine = tmp_path / "MyController.fmu"
+    shutil.copy(build_env / "ForceController.fmu", mine)
+    out = tmp_path / "s"
+    code = main(["sweep", "soft", "--fmu", f"controller={mine}", "--step-sizes", "4e-3", "2e-3", "1e-3", "--processes", "1",
+                 "--out-dir", str(out)])
+    printed = capsys.readouterr()
+    assert code == 0, printed.err
+    assert "judged outputs (the default: the hopper's CoM and toe force" in printed.out
+    assert f"of the soft hopper with controller={mine} (gauss-seidel)" in printed.out
+    # The thesis law held over each step: first order, as its own study against the monolithic reference finds.
+    body = _orders(out)["plant.body_height"]
+    assert 0.8 < body[0] < 1.4 and 0.8 < body[1] < 1.4, body
+
+
+def test_a_grid_with_a_swapped_controller_names_the_file_in_its_table(build_env, tmp_path, capsys):
+    mine = tmp_path / "MyController.fmu"
+    shutil.copy(build_env / "ForceController.fmu", mine)
+    code = main(["sweep", "undisturbed", "--fmu", f"controller={mine}", "--grid", "plant.body_mass=10,10.5", "--processes", "1",
+                 "--out-dir", str(tmp_path / "g")])
+    assert code == 0, capsys.readouterr().err
+    with open(tmp_path / "g" / "sweep.csv") as stream:
+        rows = list(csv.DictReader(stream))
+    assert [r["controller"] for r in rows] == ["controller=MyController.fmu"] * 2
+    # The same FMU as ours gives our numbers: the swap reached the runs.
+    code = main(["sweep", "undisturbed", "--grid", "plant.body_mass=10,10.5", "--processes", "1", "--out-dir", str(tmp_path / "ours")])
+    assert code == 0
+    with open(tmp_path / "ours" / "sweep.csv") as stream:
+        ours = list(csv.DictReader(stream))
+    assert [r["max_body_error_mm"] for r in rows] == [r["max_body_error_mm"] for r in ours]
+
+
+@pytest.mark.parametrize(("arguments", "said"), [
+    (["--step-sizes", "2e-3", "1e-3", "--outputs", "a.x", "b.F"], "--outputs a.x: the system has no Real output of that name (did you mean 'a.x1'?)"),
+    (["--step-sizes", "1e-3"], "--step-sizes: a step-size study needs at least two steps, got 1"),
+    (["--grid", "b.kc=100,200"], "a grid or terrains of a system file are not studied yet"),
+])
+def test_bad_input_for_a_system_study_is_named_before_any_run(oscillator_ssp, tmp_path, capsys, arguments, said, build_env):
+    code = main(["sweep", "--system", str(oscillator_ssp), *arguments, "--processes", "1", "--out-dir", str(tmp_path / "x")])
+    assert code == 2
+    assert said in capsys.readouterr().err
+
+
+def test_a_sweep_needs_a_scenario_or_a_system(tmp_path, capsys, build_env):
+    assert main(["sweep", "--step-sizes", "2e-3", "1e-3", "--out-dir", str(tmp_path / "x")]) == 2
+    assert "give a scenario (undisturbed, drop, soft or random), or --system FILE" in capsys.readouterr().err
