@@ -48,19 +48,25 @@ def _fmu_files(names: list[str]) -> tuple[list[str], list[str]]:
 
 
 def validate_command(args: argparse.Namespace) -> int:
-    from cosim.fmi.conformance import validate_fmu_file
+    """Every FMU's findings; exit 2 if a name is not an FMU, else 1 if one has an error, else 0
+    (warnings included: what hosts accept and the standard only asks for)."""
+    from cosim.fmi.conformance import ERROR, NOT_AN_FMU, WARNING, check_fmu_file
 
-    failed = False
+    kinds = set()
     files, missing = _fmu_files(args.fmu)
     for name in files:
-        problems = validate_fmu_file(Path(name))
-        if problems:
-            failed = True
-            for problem in problems:
-                print(f"{name}: {problem}")
-        else:
+        findings = check_fmu_file(Path(name))
+        kinds |= {finding.kind for finding in findings}
+        for finding in findings:
+            stream = sys.stderr if finding.kind == NOT_AN_FMU else sys.stdout
+            print(f"{name}: {finding}", file=stream)
+        if not findings:
             print(f"{name}: no problems")
-    return EXIT_BAD_INPUT if missing else EXIT_FAILED if failed else EXIT_OK
+        elif all(finding.kind == WARNING for finding in findings):
+            print(f"{name}: no errors; {len(findings)} warning(s): hosts run it as it is")
+    if missing or NOT_AN_FMU in kinds:
+        return EXIT_BAD_INPUT
+    return EXIT_FAILED if ERROR in kinds else EXIT_OK
 
 
 def export_ssp_command(args: argparse.Namespace) -> int:

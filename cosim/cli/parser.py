@@ -216,7 +216,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "in both versions either way")
     build.set_defaults(run=fmu_commands.build_command)
 
-    validate = commands.add_parser("validate", help="check FMUs against the FMI standard (fmpy.validation)")
+    validate = commands.add_parser("validate", help="check FMUs against the FMI standard (fmpy.validation): exit 0 with warnings "
+                                   "only (what hosts accept), 1 on errors, 2 for a file that is not an FMU")
     validate.add_argument("fmu", nargs="+", help="FMU files (hopper-cosim build writes ours to ./build/fmus)")
     validate.set_defaults(run=fmu_commands.validate_command)
     return parser

@@ -98,6 +98,7 @@ def test_validate_names_an_archive_without_a_model_description(tmp_path):
 
     path = zip_with(tmp_path, "empty.fmu", {"readme.txt": "hello"})
     assert validate_fmu_file(path) == ["not an FMU: the archive has no modelDescription.xml"]
+    assert validate_fmu_file(tmp_path / "missing.fmu") == ["not an FMU: no such file"]
 
 
 def test_corrupt_and_truncated_archives(tmp_path, built_fmus):

@@ -21,18 +21,43 @@ def test_build_then_validate(tmp_path, capsys):
 
 
 def test_validate_reports_bad_files(tmp_path, capsys):
+    # A file that is not an FMU is bad input (exit 2), as a missing one is; the others are still checked.
     text = tmp_path / "notes.fmu"
     text.write_text("not a zip")
     empty = tmp_path / "empty.fmu"
     with zipfile.ZipFile(empty, "w"):
         pass
-    assert main(["validate", str(text), str(empty)]) == 1
-    out = capsys.readouterr().out
-    assert "not a zip archive" in out and "no modelDescription.xml" in out
-    # A file that is not there is bad input (exit 2); the others are still checked.
+    assert main(["validate", str(text), str(empty)]) == 2
+    err = capsys.readouterr().err
+    assert f"{text}: not an FMU: the file is not a zip archive" in err and f"{empty}: not an FMU: the archive has no modelDescription.xml" in err
     assert main(["validate", str(text), str(tmp_path / "missing.fmu")]) == 2
     captured = capsys.readouterr()
-    assert "not a zip archive" in captured.out and "missing.fmu: no such file" in captured.err
+    assert "not a zip archive" in captured.err and "missing.fmu: no such file" in captured.err
+
+
+def test_validate_tells_errors_from_warnings(tmp_path, capsys, built_fmus):
+    # A standard's error (a host may refuse the FMU) exits 1; a missing InitialUnknowns, which
+    # pythonfmu never writes and hosts accept, is a warning that says so, exit 0.
+    plant = next(p for name, p in built_fmus.items() if name == "HopperPlant")
+    broken = tmp_path / "Broken.fmu"
+    without = tmp_path / "Without.fmu"
+    with zipfile.ZipFile(plant) as source, zipfile.ZipFile(broken, "w") as bad, zipfile.ZipFile(without, "w") as plain:
+        for item in source.infolist():
+            data = source.read(item)
+            if item.filename == "modelDescription.xml":
+                text = data.decode()
+                start, end = text.index("<InitialUnknowns>"), text.index("</InitialUnknowns>") + len("</InitialUnknowns>")
+                plain.writestr(item.filename, text[:start] + text[end:])
+                bad.writestr(item.filename, text.replace('fmiVersion="2.0"', 'fmiVersion="2.0" numberOfEventIndicators="x"', 1))
+            else:
+                plain.writestr(item, data)
+                bad.writestr(item, data)
+    assert main(["validate", str(without)]) == 0
+    out = capsys.readouterr().out
+    assert f"{without}: warning: ModelStructure/InitialUnknowns does not contain the expected set of variables" in out
+    assert "pythonfmu does not write them" in out and f"{without}: no errors; 1 warning(s): hosts run it as it is" in out
+    assert main(["validate", str(broken), str(without)]) == 1
+    assert f"{broken}: error: " in capsys.readouterr().out
 
 
 def test_build_writes_to_build_fmus_of_the_working_folder_with_the_umask(tmp_path, monkeypatch, capsys):
