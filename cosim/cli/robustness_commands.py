@@ -24,6 +24,7 @@ def robustness_command(args: argparse.Namespace) -> int:
     from cosim.studies.executors import bundle_fmus
     from cosim.studies.grid import parse_seeds
     from cosim.studies.robustness import format_summary, parse_vary, robustness_study, study_cases, summarize, write_robustness
+    from cosim.studies.tasks import swap_name
     from cosim.system.assignments import parse_fmu_swaps
 
     controllers = list(dict.fromkeys(args.controller or ["force", "predictive"]))
@@ -68,12 +69,18 @@ def robustness_command(args: argparse.Namespace) -> int:
     except SystemDescriptionError as error:
         problems += error.problems
         swaps = {}
+    if "controller" in swaps:  # the user's controller, in the shipped system of the one --controller (default force)
+        if len(controllers) > 1 or not args.controller:
+            controllers = controllers[:1] if args.controller else ["force"]
+        if args.controller and len(dict.fromkeys(args.controller)) > 1:
+            problems.append(f"--fmu controller={swaps['controller'][0]} replaces the controller: give at most one --controller "
+                            "(the shipped system it goes into; default force)")
     if problems:
         raise BadInput("\n".join(dict.fromkeys(problems)))
     # The Sensors FMU goes in when asked for, or when a sensor error is varied or set.
     sensors = args.sensors or any(name.startswith(f"{SENSORS_INSTANCE}.") for name in [*box, *assignments])
     shipped = {f"{instance}": Path(path).expanduser().resolve() for instance, (path, _) in swaps.items()}
-    fmus = tuple((instance, f"swap-{instance}-{path.name}") for instance, path in shipped.items())
+    fmus = tuple((instance, swap_name(instance, path)) for instance, path in shipped.items())
     stop_time = args.stop_time
     try:
         for controller in controllers:

@@ -59,7 +59,7 @@ def sweep_command(args: argparse.Namespace) -> int:
     from cosim.studies.grid import grid_study, invalid_runs, parse_grid, parse_seeds, write_grid
     from cosim.studies.journal import Journal
     from cosim.studies.sensitivity import sensitivity_study, write_sensitivity
-    from cosim.studies.tasks import lost_run
+    from cosim.studies.tasks import lost_run, swap_name
     from cosim.system.assignments import parse_fmu_swaps
 
     if needs_system_study(args):
@@ -87,7 +87,7 @@ def sweep_command(args: argparse.Namespace) -> int:
         raise BadInput("\n".join(error.problems)) from error
     out = output_folder(args.out, "--out-dir")
     # A swapped FMU travels with the bundle (and is part of its digest), as in robustness.
-    swapped = tuple((instance, f"swap-{instance}-{path.name}") for instance, path in swaps.items())
+    swapped = tuple((instance, swap_name(instance, path)) for instance, path in swaps.items())
     bundle = bundle_fmus(fmus, {name: swaps[instance] for instance, name in swapped})
     journal = Journal(out, {"scenario": args.scenario, "controller": args.controller, "grid": grid, "terrain_seeds": args.terrain_seeds,
                             "step_sizes": steps, "coupling": coupling, "set": list(assignments), "sensors": args.sensors,

@@ -11,7 +11,7 @@ import numpy as np
 from cosim.analysis.physical import CHECK_NAMES
 from cosim.errors import SystemDescriptionError
 from cosim.files import save_figure, write_atomically
-from cosim.studies.tasks import CosimTask, run_cosim_task
+from cosim.studies.tasks import CosimTask, controller_label, run_cosim_task
 from cosim.system.assignments import parse_value, split_assignment
 
 __all__ = ["parse_grid", "parse_seeds", "grid_study", "write_grid", "GRID_METRICS", "invalid_runs", "is_physically_valid"]
@@ -75,9 +75,7 @@ def grid_study(scenario: str, controller: str, grid: dict[str, list], seeds: lis
                 tasks.append(CosimTask(scenario, controller, h, coupling, tuple(sets), None, False, (values, seed, h), sensors,
                                        fmus=fmus, fmi_version=fmi_version))
     outcomes = executor.map(run_cosim_task, tasks)
-    # A swapped component is named by the file the user gave (the bundle's name ends with it).
-    swapped = [f"{instance}={name.removeprefix(f'swap-{instance}-')}" for instance, name in fmus]
-    label = ", ".join(([] if any(instance == "controller" for instance, _ in fmus) else [controller]) + swapped)
+    label = controller_label(controller, fmus)
     rows = []
     for outcome in outcomes:
         values, seed, h = outcome.task.label

@@ -34,7 +34,7 @@ from cosim.analysis.metrics import compute_metrics
 from cosim.analysis.physical import CHECK_NAMES, invalid_durations
 from cosim.errors import CosimError, SystemDescriptionError
 from cosim.hopper.model import nominal_from_start_values
-from cosim.studies.tasks import CosimOutcome, CosimTask, failure_text, run_task
+from cosim.studies.tasks import CosimOutcome, CosimTask, controller_label, failure_text, run_task
 
 __all__ = ["parse_vary", "corner_cases", "sample_cases", "study_cases", "judge", "run_robustness_task", "robustness_study", "summarize",
            "write_robustness", "SAMPLINGS", "STEADY_FROM_HOP"]
@@ -177,7 +177,9 @@ def robustness_study(controllers: list[str], scenarios: list[str], box: dict[str
                      coupling: str = "gauss-seidel", assignments: tuple[str, ...] = (), stop_time: float | None = None,
                      sensors: bool = False, fmus: tuple[tuple[str, str], ...] = (), terrain_seeds: list[int] | None = None) -> dict:
     """Every controller and scenario at every case of the box (:func:`study_cases`); returns
-    ``rows`` (one per run, in task order) and what was asked."""
+    ``rows`` (one per run, in task order) and what was asked. With ``fmus`` swapped in, the rows
+    and the summary name the controller by :func:`~cosim.studies.tasks.controller_label`."""
+    labels = {controller: controller_label(controller, fmus) for controller in controllers}
     cases = study_cases(box, corners=corners, samples=samples, sampling=sampling, seed=seed, terrain_seeds=terrain_seeds)
     tasks = [CosimTask(scenario, controller, step_size, coupling,
                        tuple(assignments) + tuple(f"{name}={value!r}" for name, value in values.items()), stop_time, False,
@@ -187,12 +189,13 @@ def robustness_study(controllers: list[str], scenarios: list[str], box: dict[str
     for outcome in executor.map(run_robustness_task, tasks):
         task = outcome.task
         kind, index, values = task.label
-        row = {"controller": task.controller, "scenario": task.scenario, "case": kind, "index": index, **dict(values)}
+        row = {"controller": labels.get(task.controller, task.controller), "scenario": task.scenario, "case": kind, "index": index,
+               **dict(values)}
         row.update(outcome.metrics if not outcome.error else {"survived": 0})
         row["wall_time_s"] = outcome.wall_time
         row["error"] = outcome.error or ""
         rows.append(row)
-    return {"rows": rows, "box": box, "controllers": controllers, "scenarios": scenarios, "samples": samples,
+    return {"rows": rows, "box": box, "controllers": [labels.get(c, c) for c in controllers], "scenarios": scenarios, "samples": samples,
             "sampling": sampling, "seed": seed, "corners": corners, "step_size": step_size, "coupling": coupling,
             "terrain_seeds": terrain_seeds}
 

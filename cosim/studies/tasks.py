@@ -13,7 +13,8 @@ from cosim.errors import CosimError
 from cosim.hopper.model import nominal_from_start_values
 from cosim.hopper.systems import prepare_system
 
-__all__ = ["CosimTask", "CosimOutcome", "run_cosim_task", "run_task", "task_system", "lost_run", "failure_text", "KEPT_COLUMNS"]
+__all__ = ["CosimTask", "CosimOutcome", "run_cosim_task", "run_task", "task_system", "lost_run", "failure_text", "KEPT_COLUMNS",
+           "swap_name", "controller_label"]
 
 # The plant columns a trajectory keeps when a task asks for it (what the metrics read).
 KEPT_COLUMNS = ("plant.body_height", "plant.spring_force", "plant.motor_angle", "plant.in_contact", "plant.motor_power", "plant.motor_work",
@@ -53,6 +54,18 @@ class CosimOutcome:
     wall_time: float = float("nan")
     trajectory: dict | None = None
     error: str | None = None
+
+
+def swap_name(instance: str, path: Path) -> str:
+    """The name in a bundle of the FMU file swapped into ``instance`` (``--fmu``)."""
+    return f"swap-{instance}-{Path(path).name}"
+
+
+def controller_label(controller: str, fmus: tuple[tuple[str, str], ...]) -> str:
+    """What a study's table calls the controller of runs with ``fmus`` swapped in: the file
+    given for the controller itself, else the shipped controller with the other swaps."""
+    swapped = [f"{instance}={name.removeprefix(f'swap-{instance}-')}" for instance, name in fmus]
+    return ", ".join(([] if any(instance == "controller" for instance, _ in fmus) else [controller]) + swapped)
 
 
 def task_system(task: CosimTask, fmu_folder: Path | None):

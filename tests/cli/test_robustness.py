@@ -112,9 +112,23 @@ def test_an_external_controller_fmu_is_judged_like_ours(tmp_path, build_env, bui
     assert main(["robustness", "--controller", "force", *common, "--out-dir", str(tmp_path / "ours")]) == 0
     assert main(["robustness", "--controller", "force", "--fmu", f"controller={tmp_path / 'TheirController.fmu'}", *common,
                  "--out-dir", str(tmp_path / "theirs")]) == 0
-    strip = lambda table: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in table]  # noqa: E731
+    strip = lambda table: [{k: v for k, v in r.items() if k not in ("wall_time_s", "controller")} for r in table]  # noqa: E731
     assert not [r["error"] for r in rows(tmp_path / "theirs") if r["error"]]
     assert strip(rows(tmp_path / "theirs")) == strip(rows(tmp_path / "ours"))
+    # Named by its file, not as the shipped controller whose system it went into.
+    assert {r["controller"] for r in rows(tmp_path / "theirs")} == {"controller=TheirController.fmu"}
+    assert {r["controller"] for r in rows(tmp_path / "ours")} == {"force"}
+
+
+def test_a_swapped_controller_is_one_study_whatever_the_default_controllers(tmp_path, build_env, built_fmus, capsys):
+    # Without --controller the study would run force and predictive, both with the swap: the
+    # same runs twice under our names. It runs the user's controller once, in the force system.
+    shutil.copy(built_fmus["ForceController"], tmp_path / "TheirController.fmu")
+    common = ["--vary", "plant.body_mass=9.5:10.5", "--fmu", f"controller={tmp_path / 'TheirController.fmu'}"]
+    assert main(["robustness", *common, "--out-dir", str(tmp_path / "one")]) == 0
+    assert [r["controller"] for r in rows(tmp_path / "one")] == ["controller=TheirController.fmu"] * 2
+    assert main(["robustness", *common, "--controller", "force", "--controller", "predictive", "--out-dir", str(tmp_path / "two")]) == 2
+    assert "replaces the controller: give at most one --controller" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("arguments, message", [
