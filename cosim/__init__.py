@@ -12,7 +12,9 @@ Layers, each importing only those below it (checked by ``lint-imports``):
 - :mod:`cosim.fmi`: opening FMI 2 and FMI 3 FMUs;
 - :mod:`cosim.result`, :mod:`cosim.files`, :mod:`cosim.errors`, :mod:`cosim.scratch`.
 
-The names below are loaded on first use, so ``import cosim`` stays cheap for worker processes.
+The names below are the public API, and only they: what docs/python.md shows, kept from one
+release to the next; every other module is internal and may change. They are loaded on first
+use, so ``import cosim`` stays cheap for worker processes.
 
 Examples
 --------
@@ -26,7 +28,7 @@ import importlib
 
 __all__ = ["Master", "SimulationResult", "SystemSpec", "load_system", "load_ssp", "export_ssp", "prepare_system",
            "simulate_reference", "CosimError", "SystemDescriptionError", "ConnectionCheckError", "ComponentError",
-           "StepFailedError"]
+           "StepFailedError", "step_size_study", "grid_sweep", "robustness_box", "as_table"]
 
 _WHERE = {
     "Master": "cosim.engine.master", "SimulationResult": "cosim.result", "SystemSpec": "cosim.system.spec",
@@ -34,6 +36,8 @@ _WHERE = {
     "prepare_system": "cosim.hopper.systems", "simulate_reference": "cosim.analysis.reference",
     "CosimError": "cosim.errors", "SystemDescriptionError": "cosim.errors", "ConnectionCheckError": "cosim.errors",
     "ComponentError": "cosim.errors", "StepFailedError": "cosim.errors",
+    "step_size_study": "cosim.studies.api", "grid_sweep": "cosim.studies.api", "robustness_box": "cosim.studies.api",
+    "as_table": "cosim.studies.api",
 }
 
 

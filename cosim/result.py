@@ -113,6 +113,37 @@ class SimulationResult:
             arrays[name] = column.astype(str) if column.dtype.kind == "O" else column
         return arrays
 
+    def to_structured(self) -> np.ndarray:
+        """The result as a NumPy structured array: a field ``time`` and one per column, named
+        as in the CSV, one record per sample (the shape ``fmpy.simulate_fmu`` returns).
+
+        Examples
+        --------
+        >>> result = SimulationResult(np.array([0.0, 0.5]), {"a.y": np.array([1.0, 2.0])})
+        >>> result.to_structured()["a.y"]
+        array([1., 2.])
+        """
+        arrays = self._arrays()
+        table = np.empty(len(self.time), dtype=[(name, array.dtype) for name, array in arrays.items()])
+        for name, array in arrays.items():
+            table[name] = array
+        return table
+
+    def to_dataframe(self):
+        """The result as a pandas DataFrame, columns ``time`` and then as in the CSV.
+
+        Raises
+        ------
+        ImportError
+            Where pandas is not installed (``pip install pandas``; hopper-cosim does not need it).
+        """
+        try:
+            import pandas
+        except ImportError as error:
+            raise ImportError("SimulationResult.to_dataframe needs pandas (pip install pandas); to_structured() needs "
+                              "nothing more") from error
+        return pandas.DataFrame(self._arrays())
+
     def to_npz(self, path: str | os.PathLike) -> Path:
         """Write a numpy ``.npz`` archive atomically: one array per column, named as in the CSV
         (``time``, ``plant.body_height``, ...), plus ``__complete__`` (False for a run that
