@@ -3,7 +3,8 @@ a fresh folder.
 
 The ``sh`` blocks are the commands a new user types; templates with placeholders live in
 ``text`` blocks. The pages are read in the order the README's documentation table links them. The stand-ins the commands name (``MyController.fmu``,
-``my_system.toml``) are made here first. Four lines are not run as they stand:
+``my_system.toml``) are made here first, and so are the sources the pages show as ``python``
+blocks whose first line names their file (``# hold_controller.py``). Four lines are not run as they stand:
 
 - the quick start's ``python3 -m venv ... && pip install ... &&`` prefix: this test runs in an
   installed environment already, so it runs what follows it (``.ci/run`` and the fresh-venv
@@ -54,6 +55,18 @@ def readme_commands(text: str) -> list[str]:
             if line.strip() and not line.lstrip().startswith("#"):
                 commands.append(line.strip())
     return commands
+
+
+def source_files(text: str) -> dict[str, str]:
+    """The ``python`` blocks that name their file in a first-line comment (``# my_fmu.py``): the
+    sources the pages' commands build, by file name."""
+    found = {}
+    for block in re.findall(r"^```python\n(.*?)^```", text, flags=re.S | re.M):
+        first, _, rest = block.partition("\n")
+        name = re.fullmatch(r"# ([\w.-]+\.py)", first.strip())
+        if name:
+            found[name.group(1)] = block
+    return found
 
 
 def _scheduler_answers(address: str) -> bool:
@@ -121,6 +134,8 @@ def test_every_readme_command_runs_as_written(tmp_path, built_fmus, reproduction
     cache = next(iter(built_fmus.values())).parent
     shutil.copy(cache / "ForceController.fmu", folder / "MyController.fmu")
     shutil.copy(Path(__file__).resolve().parents[2] / "cosim" / "system" / "shipped" / "force.toml", folder / "my_system.toml")
+    for name, source in source_files(documentation_text()).items():  # the pages' own sources, as a reader saves them
+        (folder / name).write_text(source)
     bin_dir = str(Path(sys.executable).parent)
     environment = {**os.environ, "PATH": bin_dir + os.pathsep + os.environ.get("PATH", ""),
                    "HOPPER_COSIM_BUILD_DIR": str(cache), "TMPDIR": str(tmp_path)}
@@ -144,7 +159,8 @@ def test_every_readme_command_runs_as_written(tmp_path, built_fmus, reproduction
     assert ran >= 18
     # What the commands promise is there.
     for name in ("reproduction/report.md", "build/fmus/HopperPlant.fmu", "sens/sensitivity.csv", "grid/sweep.csv",
-                 "terrain/sweep.csv", "soft.ssp", "drop.csv", "soft.csv", "plant.csv"):
+                 "terrain/sweep.csv", "soft.ssp", "drop.csv", "soft.csv", "plant.csv", "HoldController.fmu", "hold-drop.csv",
+                 "hold-steps/orders.csv", "hold-gains/sweep.csv", "hold-box/robustness.csv"):
         assert (folder / name).exists(), name
     # And the figures the README quotes are what those commands wrote (tests/support/readme_figures.py).
     mismatches = check_readme_figures(documentation_text(), folder)
