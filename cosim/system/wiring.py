@@ -177,6 +177,9 @@ def check_connections(system: SystemSpec, components: dict[str, Component]) -> l
     """
     problems, fed, warnings = [], {}, []
     source = system.source
+    # A swapped FMU (--fmu) that lacks names the system connects: one problem for that FMU.
+    swapped = {instance for instance in components if f"fmu:{instance}" in system.origins}
+    lacking: dict[str, list[str]] = {}
     for connection in system.connections:
         where = f"{source}: connection {connection.source} -> {connection.target}"
         ends = []
@@ -191,7 +194,10 @@ def check_connections(system: SystemSpec, components: dict[str, Component]) -> l
                 continue
             info = component.variables.get(variable)
             if info is None:
-                problems.append(f"{where}: {instance} has no variable {variable!r}{did_you_mean(variable, component.variables)}")
+                if instance in swapped:
+                    lacking.setdefault(instance, []).append(f"{variable}{did_you_mean(variable, component.variables)}")
+                else:
+                    problems.append(f"{where}: {instance} has no variable {variable!r}{did_you_mean(variable, component.variables)}")
                 ends.append(None)
                 continue
             if info.causality != causality:
@@ -219,6 +225,8 @@ def check_connections(system: SystemSpec, components: dict[str, Component]) -> l
         if connection.target in fed:
             problems.append(f"{where}: {connection.target} already has a source, {fed[connection.target]}")
         fed.setdefault(connection.target, connection.source)
+    for instance, names in lacking.items():
+        problems.append(_lacking_names(system, instance, components[instance], names))
     given = {f"{spec.name}.{variable}" for spec in system.components for variable in spec.start}
     for name, component in components.items():
         for info in component.variables.values():
@@ -231,6 +239,16 @@ def check_connections(system: SystemSpec, components: dict[str, Component]) -> l
     if problems:
         raise ConnectionCheckError(problems)
     return warnings
+
+
+def _lacking_names(system: SystemSpec, instance: str, component: Component, names: list[str]) -> str:
+    """One problem for a swapped FMU without variables the system connects to its instance:
+    each name with the nearest one it has, and the names it has."""
+    has = {causality: [v.name for v in component.variables.values() if v.causality == causality] for causality in ("input", "output")}
+    return (f"{system.origin(f'fmu:{instance}', instance)}: the FMU has no variable of {len(names)} name(s) the system connects "
+            f"to {instance}: {', '.join(names)}; its inputs are {', '.join(has['input']) or 'none'}, its outputs "
+            f"{', '.join(has['output']) or 'none'}. Rename them in the FMU, or wire its own names in a system file "
+            f"(docs/own-controller.md, 'A controller from another tool')")
 
 
 def derive_order(components: dict[str, Component], connections: tuple[ConnectionSpec, ...], declared: list[str],
