@@ -159,9 +159,13 @@ def build_parser() -> argparse.ArgumentParser:
                              "sample i on seed i (give --no-corners and one sample per seed)")
     robust.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value for every run (repeatable)")
     robust.add_argument("--fmu", action="append", metavar="INST=PATH", help="swap a component's FMU, e.g. an external controller")
+    robust.add_argument("--system", help="a system file (TOML or SSP) of your own instead of the hopper: each case is judged "
+                                          "by its --outputs (min, max, final, deviation from the nominal run)")
+    robust.add_argument("--outputs", nargs="+", metavar="INST.VAR",
+                        help="the outputs a --system study judges (default: every Real output)")
     robust.add_argument("--sensors", action="store_true", help="put the Sensors FMU in even when no sensors.* value is given")
-    robust.add_argument("--step-size", type=positive_float, default=1e-3, help="communication step [s] (default 1e-3)")
-    robust.add_argument("--coupling", choices=COUPLINGS, default="gauss-seidel", help="coupling scheme (default gauss-seidel)")
+    robust.add_argument("--step-size", type=positive_float, help="communication step [s] (default 1e-3, or a --system's own)")
+    robust.add_argument("--coupling", choices=COUPLINGS, help="coupling scheme (default gauss-seidel, or a --system's own)")
     length = robust.add_mutually_exclusive_group()
     length.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
     length.add_argument("--hops", type=positive_int, help="run this many nominal periods")

@@ -30,12 +30,16 @@ def robustness_command(args: argparse.Namespace) -> int:
     controllers = list(dict.fromkeys(args.controller or ["force", "predictive"]))
     scenarios = list(dict.fromkeys(args.scenario or ["undisturbed"]))
     assignments = tuple(args.set or [])
+    # The shipped hopper's defaults; a --system keeps its own step and coupling unless given.
+    step_size, coupling = args.step_size or 1e-3, args.coupling or "gauss-seidel"
     problems = []
     try:
         box = parse_vary(args.vary or [])
     except SystemDescriptionError as error:
         problems += error.problems
         box = {}
+    if args.system is not None or args.outputs:
+        return _system_robustness(args, box, problems)
     seeds = None
     if args.terrain_seeds:
         try:
@@ -86,8 +90,8 @@ def robustness_command(args: argparse.Namespace) -> int:
         for controller in controllers:
             for scenario in scenarios:
                 # Every name and both ends of every range, as run checks them, before the first run.
-                check_sweep(scenario, controller, {name: [low, high] for name, (low, high) in box.items()}, seeds, [args.step_size],
-                            args.coupling, assignments, sensors=sensors,
+                check_sweep(scenario, controller, {name: [low, high] for name, (low, high) in box.items()}, seeds, [step_size],
+                            coupling, assignments, sensors=sensors,
                             fmu_overrides=tuple(f"{i}={p}" for i, p in shipped.items()),
                             labels={name: f"--vary {name}={low:g}:{high:g}" for name, (low, high) in box.items()})
         if args.hops is not None:  # in nominal periods of the plant's --set values (the box's plant values aside)
@@ -105,7 +109,7 @@ def robustness_command(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     with executor:
         study = robustness_study(controllers, scenarios, box, executor, corners=not args.no_corners, samples=args.samples or 0,
-                                 sampling=args.sampling, seed=args.seed, step_size=args.step_size, coupling=args.coupling,
+                                 sampling=args.sampling, seed=args.seed, step_size=step_size, coupling=coupling,
                                  assignments=assignments, stop_time=stop_time, sensors=sensors, fmus=fmus, terrain_seeds=seeds)
         where = args.scheduler or f"{getattr(executor, 'processes', 1)} local process(es)"
     elapsed = time.perf_counter() - started
@@ -120,6 +124,24 @@ def robustness_command(args: argparse.Namespace) -> int:
         print(f"hopper-cosim: warning: run failed ({row['controller']}, {row['scenario']}, {row['case']} {row['index']}): "
               f"{row['error']}", file=sys.stderr)
     return EXIT_FAILED if failed else EXIT_OK
+
+
+def _system_robustness(args: argparse.Namespace, box: dict, problems: list[str]) -> int:
+    """``robustness --system FILE``: the box over any system, judged by its outputs."""
+    from cosim.cli.system_sweeps import system_robustness
+
+    if args.system is None:
+        problems.append("--outputs: the judged outputs of a robustness study of a --system; the hopper's own study judges its gait")
+    if args.controller:
+        problems.append("--controller: a --system names its own controller (swap it with --fmu controller=PATH)")
+    if len(args.scenario or []) > 1 or args.terrain_seeds:
+        problems.append("--scenario and --terrain-seeds: a --system study takes one scenario at most (it sets ground.scenario)")
+    if not box:
+        problems.append("--vary: give at least one range to vary, INST.VAR=LO:HI")
+    if problems:
+        raise BadInput("\n".join(dict.fromkeys(problems)))
+    args.scenario = (args.scenario or [None])[0]
+    return system_robustness(args, box)
 
 
 def targets_command(args: argparse.Namespace) -> int:

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput, output_folder
-from cosim.cli.system_sweeps import needs_system_study, system_step_sweep
+from cosim.cli.system_sweeps import needs_system_study, system_grid_sweep, system_step_sweep
 
 __all__ = ["sweep_command", "reproduce_command"]
 
@@ -65,8 +65,7 @@ def sweep_command(args: argparse.Namespace) -> int:
     if needs_system_study(args):
         return system_step_sweep(args)
     if args.system is not None:
-        raise BadInput(f"--system {args.system}: a grid or terrains of a system file are not studied yet; its step-size study "
-                       "is (--step-sizes H1 H2 ... without --grid and --terrain-seeds)")
+        return system_grid_sweep(args)
     if args.scenario is None:
         raise BadInput("sweep: give a scenario (undisturbed, drop, soft or random), or --system FILE")
     if args.outputs:

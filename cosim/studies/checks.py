@@ -15,7 +15,7 @@ from cosim.hopper.scenarios import check_scenario_value
 from cosim.hopper.systems import prepare_system
 from cosim.system.spec import SystemSpec
 
-__all__ = ["check_sweep"]
+__all__ = ["check_sweep", "initializes"]
 
 
 def _variants(grid: dict[str, list], seeds: list[int] | None, labels: dict[str, str]) -> list[tuple[str, dict, dict]]:
@@ -30,7 +30,7 @@ def _variants(grid: dict[str, list], seeds: list[int] | None, labels: dict[str, 
     return variants
 
 
-def _initializes(system: SystemSpec) -> tuple[str | None, dict]:
+def initializes(system: SystemSpec) -> tuple[str | None, dict]:
     """Open and initialize ``system``: (None, or why a component refused; the components'
     variables by instance)."""
     master = Master(system)  # opens the FMUs, checks names, types and connections
@@ -78,7 +78,7 @@ def check_sweep(scenario: str, controller: str, grid: dict[str, list], seeds: li
     for label, starts, origins in _variants(grid, seeds, labels or {}):
         try:
             check_scenario_value(base, starts, origins)
-            refusal, variables = _initializes(base.with_start_values(starts, origins))
+            refusal, variables = initializes(base.with_start_values(starts, origins))
         except SystemDescriptionError as error:
             problems += [p if p.startswith("--") or not label else f"{label}: {p}" for p in error.problems]
             continue

@@ -97,7 +97,7 @@ def test_a_grid_with_a_swapped_controller_names_the_file_in_its_table(build_env,
 @pytest.mark.parametrize(("arguments", "said"), [
     (["--step-sizes", "2e-3", "1e-3", "--outputs", "a.x", "b.F"], "--outputs a.x: the system has no Real output of that name (did you mean 'a.x1'?)"),
     (["--step-sizes", "1e-3"], "--step-sizes: a step-size study needs at least two steps, got 1"),
-    (["--grid", "b.kc=100,200"], "a grid or terrains of a system file are not studied yet"),
+    (["--grid", "b.kcc=100,200"], "--grid b.kcc=100,200: b has no variable 'kcc' (did you mean 'kc'?)"),
 ])
 def test_bad_input_for_a_system_study_is_named_before_any_run(oscillator_ssp, tmp_path, capsys, arguments, said, build_env):
     code = main(["sweep", "--system", str(oscillator_ssp), *arguments, "--processes", "1", "--out-dir", str(tmp_path / "x")])
@@ -108,3 +108,45 @@ def test_bad_input_for_a_system_study_is_named_before_any_run(oscillator_ssp, tm
 def test_a_sweep_needs_a_scenario_or_a_system(tmp_path, capsys, build_env):
     assert main(["sweep", "--step-sizes", "2e-3", "1e-3", "--out-dir", str(tmp_path / "x")]) == 2
     assert "give a scenario (undisturbed, drop, soft or random), or --system FILE" in capsys.readouterr().err
+
+
+def test_a_grid_of_another_tools_ssp_gives_each_outputs_statistics(oscillator_ssp, tmp_path, capsys, build_env):
+    out = tmp_path / "grid"
+    code = main(["sweep", "--system", str(oscillator_ssp), "--grid", "b.kc=50,100,200", "--outputs", "a.x1", "--processes", "1",
+                 "--out-dir", str(out)])
+    assert code == 0, capsys.readouterr().err
+    with open(out / "sweep.csv") as stream:
+        rows = list(csv.DictReader(stream))
+    assert [r["b.kc"] for r in rows] == ["50", "100", "200"]
+    assert list(rows[0]) == ["step_size", "b.kc", "a.x1:min", "a.x1:max", "a.x1:final", "a.x1:max_deviation", "wall_time_s", "error"]
+    # kc = 100 is the system's own value: the nominal run, so no deviation; the others deviate.
+    assert float(rows[1]["a.x1:max_deviation"]) == 0.0
+    assert float(rows[0]["a.x1:max_deviation"]) > 0.01 and float(rows[2]["a.x1:max_deviation"]) > 0.01
+    # The start of every run is the mass's own x0 = 0.1 m.
+    assert all(float(r["a.x1:max"]) >= 0.1 for r in rows)
+
+
+def test_robustness_of_another_tools_ssp_reports_each_outputs_range_and_failures(oscillator_ssp, tmp_path, capsys, build_env):
+    out = tmp_path / "box"
+    code = main(["robustness", "--system", str(oscillator_ssp), "--vary", "b.kc=50:200", "--vary", "a.m1=0.9:1.1", "--samples", "3",
+                 "--outputs", "a.x1", "b.F", "--processes", "1", "--out-dir", str(out)])
+    printed = capsys.readouterr()
+    assert code == 0, printed.err
+    with open(out / "robustness.csv") as stream:
+        rows = list(csv.DictReader(stream))
+    assert [r["case"] for r in rows] == ["corner"] * 4 + ["sample"] * 3 and not any(r["error"] for r in rows)
+    summary = (out / "summary.md").read_text()
+    assert "7 runs over b.kc 50 to 200, a.m1 0.9 to 1.1; 0 failed." in summary
+    largest = max(float(r["a.x1:max_deviation"]) for r in rows)
+    assert f"| a.x1 | {min(float(r['a.x1:min']) for r in rows):.6g} | " in summary and f"| {largest:.6g} |" in summary
+
+
+@pytest.mark.parametrize(("arguments", "said"), [
+    (["--vary", "b.kcc=50:200"], "--vary b.kcc=50:200: b has no variable 'kcc' (did you mean 'kc'?)"),
+    (["--vary", "b.kc=50:200", "--controller", "force"], "--controller: a --system names its own controller"),
+    (["--vary", "b.kc=50:200", "--outputs", "a.y"], "--outputs a.y: the system has no Real output of that name"),
+])
+def test_robustness_of_a_system_refuses_bad_input_before_any_run(oscillator_ssp, tmp_path, capsys, build_env, arguments, said):
+    assert main(["robustness", "--system", str(oscillator_ssp), *arguments, "--out-dir", str(tmp_path / "x")]) == 2
+    assert said in capsys.readouterr().err
+    assert not (tmp_path / "x" / "robustness.csv").exists()
