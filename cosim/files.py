@@ -141,3 +141,17 @@ def write_csv_atomically(
             stream.write(rows)
 
     return replace_atomically(path, write)
+
+
+def write_rows_atomically(path: str | os.PathLike, rows: list[dict]) -> Path:
+    """A study's rows as a tidy CSV, one row per dict, the first row's keys as the header, floats
+    by ``repr`` (the shortest text that reads back the same), written atomically."""
+    import csv
+    import io
+
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else [], lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    return write_atomically(path, buffer.getvalue())

@@ -9,13 +9,26 @@ from pathlib import Path
 from cosim.system.spec import COUPLINGS
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "BadInput", "positive_float",
-           "non_negative_int", "positive_int", "add_system_options", "output_folder", "output_file"]
+           "non_negative_int", "positive_int", "add_system_options", "output_folder", "output_file", "report_failed_runs"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 class BadInput(ValueError):
     """An error in what the user typed; printed without a traceback, exit code 2."""
+
+
+def report_failed_runs(failed: list[dict], total: int) -> int:
+    """Each failed run of a study on standard error, then how many of ``total`` failed; the
+    study's exit code (1 when any failed)."""
+    import sys
+
+    for row in failed:
+        print(f"hopper-cosim: warning: run failed: {row['error']}", file=sys.stderr)
+    if failed:
+        print(f"hopper-cosim: {len(failed)} of {total} runs failed (rows with an error in the table); exit code {EXIT_FAILED}",
+              file=sys.stderr)
+    return EXIT_FAILED if failed else EXIT_OK
 
 
 def positive_float(text: str) -> float:

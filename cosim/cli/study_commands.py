@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput, output_folder
+from cosim.cli.common import EXIT_OK, BadInput, output_folder, report_failed_runs
 from cosim.cli.system_sweeps import needs_system_study, system_grid_sweep, system_step_sweep
 
 __all__ = ["sweep_command", "reproduce_command"]
@@ -141,9 +141,4 @@ def sweep_command(args: argparse.Namespace) -> int:
               f"(columns *_s and physically_valid of sweep.csv; red crosses in sweep.png):", file=sys.stderr)
         for line in invalid:
             print(f"  {line}", file=sys.stderr)
-    for row in failed:
-        print(f"hopper-cosim: warning: run failed: {row['error']}", file=sys.stderr)
-    if failed:
-        print(f"hopper-cosim: {len(failed)} of {len(study['rows'])} runs failed (rows with an error in the table); exit code {EXIT_FAILED}",
-              file=sys.stderr)
-    return EXIT_FAILED if failed else EXIT_OK
+    return report_failed_runs(failed, len(study["rows"]))

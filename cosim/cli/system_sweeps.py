@@ -9,10 +9,10 @@ import argparse
 import sys
 import time
 
-from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput, output_folder
+from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput, output_folder, report_failed_runs
+from cosim.files import write_rows_atomically
 
-__all__ = ["needs_system_study", "system_step_sweep", "system_grid_sweep", "system_robustness", "system_and_outputs",
-           "write_rows"]
+__all__ = ["needs_system_study", "system_step_sweep", "system_grid_sweep", "system_robustness", "system_and_outputs"]
 
 
 def needs_system_study(args: argparse.Namespace) -> bool:
@@ -70,30 +70,9 @@ def _check_values(system, variants: dict[str, list], labels: dict[str, str]) -> 
         raise BadInput("\n".join(dict.fromkeys(problems)))
 
 
-def write_rows(rows: list[dict], path) -> None:
-    """A study's rows as a tidy CSV (floats by repr), written atomically."""
-    import csv
-    import io
-
-    from cosim.files import write_atomically
-
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else [], lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
-    write_atomically(path, buffer.getvalue())
-
-
 def _finish(rows: list[dict], started: float, files: list, where: str) -> int:
-    failed = [r for r in rows if r["error"]]
     print(f"{len(rows)} runs on {where} ({time.perf_counter() - started:.1f} s); wrote {', '.join(map(str, files))}")
-    for row in failed:
-        print(f"hopper-cosim: warning: run failed: {row['error']}", file=sys.stderr)
-    if failed:
-        print(f"hopper-cosim: {len(failed)} of {len(rows)} runs failed (rows with an error in the table); exit code {EXIT_FAILED}",
-              file=sys.stderr)
-    return EXIT_FAILED if failed else EXIT_OK
+    return report_failed_runs([r for r in rows if r["error"]], len(rows))
 
 
 def system_grid_sweep(args: argparse.Namespace) -> int:
@@ -125,7 +104,7 @@ def system_grid_sweep(args: argparse.Namespace) -> int:
         executor.progress = TaskProgress("sweep")
         study = system_grid_study(system, grid, executor, outputs, args.step_sizes or ())
         where = args.scheduler or f"{getattr(executor, 'processes', 1)} local process(es)"
-    write_rows(study["rows"], out / "sweep.csv")
+    write_rows_atomically(out / "sweep.csv", study["rows"])
     return _finish(study["rows"], started, [out / "sweep.csv"], where)
 
 
@@ -154,7 +133,7 @@ def system_robustness(args: argparse.Namespace, box: dict) -> int:
                                  sampling=args.sampling, seed=args.seed)
         where = args.scheduler or f"{getattr(executor, 'processes', 1)} local process(es)"
     rows = study["rows"]
-    write_rows(rows, out / "robustness.csv")
+    write_rows_atomically(out / "robustness.csv", rows)
     lines = [f"# Robustness of {args.system}", "", f"{len(rows)} runs over {', '.join(f'{k} {lo:g} to {hi:g}' for k, (lo, hi) in box.items())}; "
              f"{sum(1 for r in rows if r['error'])} failed.", "", "| output | min | max | largest deviation from the nominal run |",
              "|---|---|---|---|"]

@@ -10,7 +10,7 @@ import numpy as np
 
 from cosim.analysis.physical import CHECK_NAMES
 from cosim.errors import SystemDescriptionError
-from cosim.files import save_figure, write_atomically
+from cosim.files import save_figure, write_rows_atomically
 from cosim.studies.tasks import CosimTask, controller_label, run_cosim_task
 from cosim.system.assignments import parse_value, split_assignment
 
@@ -115,18 +115,8 @@ def invalid_runs(study: dict) -> list[str]:
 def write_grid(study: dict, out_dir: Path, units: dict[str, str] | None = None) -> list[Path]:
     """``sweep.csv`` (tidy: one row per run) and ``sweep.png`` into ``out_dir``; ``units`` of
     the swept variables label the plot's axis."""
-    import csv as csv_module
-    import io
-
     out_dir.mkdir(parents=True, exist_ok=True)
-    rows = study["rows"]
-    names = list(rows[0]) if rows else []
-    buffer = io.StringIO()
-    writer = csv_module.DictWriter(buffer, fieldnames=names, lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
-    target = write_atomically(out_dir / "sweep.csv", buffer.getvalue())
+    target = write_rows_atomically(out_dir / "sweep.csv", study["rows"])
 
     png = save_figure(_grid_figure(study, units or {}), out_dir / "sweep.png")
     return [target, png]
