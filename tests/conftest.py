@@ -112,6 +112,14 @@ def reproduction(tmp_path_factory, built_fmus) -> Reproduction:
 
 
 @pytest.fixture(scope="session")
+def oscillator_fmus(tmp_path_factory) -> dict[str, Path]:
+    """The two-mass oscillator's C test FMUs, compiled once per session (tests/support/c_test_fmus.py)."""
+    from support.c_test_fmus import build_oscillator_fmus
+
+    return build_oscillator_fmus(tmp_path_factory.mktemp("oscillator"))
+
+
+@pytest.fixture(scope="session")
 def misbehaving_fmu(tmp_path_factory) -> Path:
     """A pythonfmu FMU that fails on purpose (see tests/support/fmu_sources/misbehaving_slave.py)."""
     from pythonfmu import FmuBuilder

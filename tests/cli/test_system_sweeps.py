@@ -9,7 +9,6 @@ import csv
 import shutil
 
 import pytest
-from support.c_test_fmus import build_oscillator_fmus
 
 from cosim.cli import main
 from cosim.system.spec import load_system
@@ -17,9 +16,9 @@ from cosim.system.ssp import export_ssp
 
 
 @pytest.fixture(scope="module")
-def oscillator_ssp(tmp_path_factory):
+def oscillator_ssp(tmp_path_factory, oscillator_fmus):
     folder = tmp_path_factory.mktemp("oscillator")
-    fmus = build_oscillator_fmus(folder / "fmus")
+    fmus = oscillator_fmus
     text = (f'[experiment]\nstop = 2.0\nstep = 0.01\ncoupling = "jacobi"\n\n[[components]]\nname = "a"\nfmu = "{fmus["Mass"]}"\n\n'
             f'[[components]]\nname = "b"\nfmu = "{fmus["Coupler"]}"\n')
     for source, target in [("a.x1", "b.x1"), ("a.v1", "b.v1"), ("b.F", "a.F")]:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.linalg import expm
-from support.c_test_fmus import OSCILLATOR, build_mixer_fmu, build_oscillator_fmus
+from support.c_test_fmus import OSCILLATOR, build_mixer_fmu
 
 from cosim.engine.master import Master
 from cosim.engine.stepping.adaptive import StepControl
@@ -25,8 +25,8 @@ from cosim.system.spec import load_system
 
 
 @pytest.fixture(scope="module")
-def oscillator(tmp_path_factory):
-    return build_oscillator_fmus(tmp_path_factory.mktemp("oscillator"))
+def oscillator(oscillator_fmus):
+    return oscillator_fmus
 
 
 def system_file(tmp_path, fmus, mass="Mass", loop=False, coupling="gauss-seidel", step=0.01, start=None):

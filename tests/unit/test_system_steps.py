@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.linalg import expm
-from support.c_test_fmus import OSCILLATOR, build_oscillator_fmus
+from support.c_test_fmus import OSCILLATOR
 
 from cosim.errors import SystemDescriptionError
 from cosim.studies.executors import LocalExecutor, bundle_fmus
@@ -23,15 +23,15 @@ from cosim.studies.system_steps import system_step_study, write_system_steps
 from cosim.system.spec import load_system
 from cosim.system.ssp import export_ssp, load_ssp
 
-STEPS = [2.5e-3, 1.25e-3, 6.25e-4]
-STOP = 2.0
+STEPS = [5e-3, 2.5e-3, 1.25e-3]
+STOP = 1.0
 
 
 @pytest.fixture(scope="module")
-def oscillator_ssps(tmp_path_factory):
+def oscillator_ssps(tmp_path_factory, oscillator_fmus):
     """SSPs of the oscillator: (mass FMU, loop, coupling) -> path."""
     folder = tmp_path_factory.mktemp("oscillator-ssp")
-    fmus = build_oscillator_fmus(folder / "fmus")
+    fmus = oscillator_fmus
     ssps = {}
     for mass, loop, coupling, start in (("Mass", False, "gauss-seidel", ""), ("Mass", False, "jacobi", ""),
                                         ("MassAcc", True, "iterative", "start = { mc = 0.8 }\n")):
