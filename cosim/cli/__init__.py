@@ -62,6 +62,8 @@ def main(argv: list[str] | None = None) -> int:
 
     def interrupt(signum, frame) -> None:
         interruption.record(signum)
+        if interruption.deferring():  # inside a call that must not be broken; raised when it returns
+            return
         raise KeyboardInterrupt
 
     # Python drops an exception raised in a destructor or a weakref callback ("Exception
@@ -70,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     previous_hook = sys.unraisablehook
 
     def redeliver(unraisable) -> None:
-        if interruption.requested() and issubclass(unraisable.exc_type, KeyboardInterrupt):
+        if interruption.requested() and issubclass(unraisable.exc_type, KeyboardInterrupt) and not interruption.deferring():
             import _thread
 
             # From another thread, a moment later, so that it arrives once this hook (where it

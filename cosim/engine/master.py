@@ -40,6 +40,7 @@ from typing import Callable
 
 import numpy as np
 
+from cosim import interruption
 from cosim.engine.recorder import Recorder
 from cosim.engine.stepping.ports import Port, input_values, wire
 from cosim.engine.stepping.selection import choose_pass
@@ -213,8 +214,11 @@ class Master:
     def _initialize(self) -> None:
         for spec in self.system.components:
             component = self.components[spec.name]
-            component.instantiate()
-            self._instantiated.append(component)
+            # Not broken by a Ctrl-C (pythonfmu's instantiation does not survive one), and
+            # kept for freeing before the Ctrl-C is raised.
+            with interruption.deferred():
+                component.instantiate()
+                self._instantiated.append(component)
         # As fmpy and libcosim do: the experiment first, then the start values (some tools' FMUs
         # reset every variable to its default in fmi2SetupExperiment), then initialization mode.
         tolerances = self.tolerances()

@@ -13,6 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
+from cosim import interruption
 from cosim.errors import ComponentError, TerminationRequested
 from cosim.fmi.binding import bind
 from cosim.fmi.caches import read_description
@@ -292,7 +293,8 @@ class FmuBase(Component):
         try:
             if fmu is not None and not self._fatal:
                 try:
-                    fmu.freeInstance()
+                    with interruption.deferred(raising=False):  # pythonfmu's C++ frees Python objects here
+                        fmu.freeInstance()
                 except Exception:
                     pass  # a failing fmi2FreeInstance must not stop the cleanup
             # After fmi2Fatal nothing may be called, not even fmi2FreeInstance, and unloading
