@@ -114,6 +114,12 @@ def _theta_profile(result: SimulationResult, touchdown: float, liftoff: float) -
     return tuple(float(np.interp(x, t, theta)) for x in (touchdown, 0.5 * (touchdown + liftoff), liftoff))
 
 
+def _equals(value: float, floor: float) -> str:
+    """``= value``, or ``< floor`` where the value is below what the runs resolve."""
+    text = at_resolution(value, floor)
+    return text if text.startswith("<") else f"= {text}"
+
+
 def _difference(a: SimulationResult, b: SimulationResult, column: str) -> float:
     grid = a.time
     return float(np.abs(a[column] - np.interp(grid, b.time, b[column])).max())
@@ -151,7 +157,7 @@ def evaluate_claims(runs: Runs, nominal_peak: float, hop_amplitude: float, peak_
         "1", "Undisturbed, the force-controlled hopper is indistinguishable from the passive one and its motor does no work.",
         f"max |y_force - y_passive| < 1 % of the hop amplitude ({10 * hop_amplitude:.2f} mm) and motor work "
         f"|W+| + |W-| < 1 % of the peak spring energy ({0.01 * peak_spring_energy:.3f} J)",
-        f"max |dy| = {at_resolution(1e3 * deviation, resolution.length_mm)} mm, |W+| + |W-| = {at_resolution(work, resolution.work_j)} J",
+        f"max |dy| {_equals(1e3 * deviation, resolution.length_mm)} mm, |W+| + |W-| {_equals(work, resolution.work_j)} J",
         deviation < 0.01 * hop_amplitude and work < 0.01 * peak_spring_energy,
         {"max_deviation_mm": 1e3 * deviation, "motor_work_J": work},
     ))

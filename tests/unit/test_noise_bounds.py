@@ -47,13 +47,13 @@ def test_claim_one_of_the_reference_is_noise_below_its_floor_and_the_report_says
     deviation, work = claim["values"]["max_deviation_mm"], claim["values"]["motor_work_J"]
     # The floors are far above the noise, so another machine stays below them too.
     assert 0 <= deviation < REFERENCE_RESOLUTION.length_mm / 17 and abs(work) < REFERENCE_RESOLUTION.work_j / 10
-    assert claim["measured"] == "max |dy| = < 1e-05 mm, |W+| + |W-| = < 1e-10 J"
+    assert claim["measured"] == "max |dy| < 1e-05 mm, |W+| + |W-| < 1e-10 J"
     # Ten times looser, the solver leaves about ten times more: the figure is the solver's, not the law's.
     looser_deviation, looser_work = _claim_one_of_the_reference(ReferenceOptions(rtol=1e-8, atol=1e-10))
     assert looser_deviation > 4 * deviation and abs(looser_work) > 4 * abs(work)
     # The report prints the bound in claim 1 and claim 6, and the reference's resolution in the error table.
     report = (run.out_dir / "report.md").read_text()
-    assert "max \\|dy\\| = < 1e-05 mm, \\|W+\\| + \\|W-\\| = < 1e-10 J" in report
+    assert "max \\|dy\\| < 1e-05 mm, \\|W+\\| + \\|W-\\| < 1e-10 J" in report
     assert "undisturbed motor work < 1e-10 J" in report
     rows = {line.split(" | ")[0].strip("| "): line for line in report.splitlines() if re.match(r"\| \w+/\w+ \| ", line)}
     errors = data["cosim_vs_reference"]
