@@ -9,7 +9,8 @@ from pathlib import Path
 from cosim.system.spec import COUPLINGS
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "BadInput", "positive_float",
-           "non_negative_int", "positive_int", "add_system_options", "output_folder", "output_file", "report_failed_runs"]
+           "non_negative_int", "positive_int", "add_system_options", "output_folder", "output_file", "report_failed_runs",
+           "journaled_executor"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -29,6 +30,43 @@ def report_failed_runs(failed: list[dict], total: int) -> int:
         print(f"hopper-cosim: {len(failed)} of {total} runs failed (rows with an error in the table); exit code {EXIT_FAILED}",
               file=sys.stderr)
     return EXIT_FAILED if failed else EXIT_OK
+
+
+def journaled_executor(args: argparse.Namespace, out: Path, key: dict, bundle):
+    """The executor of a sweep into ``out``, with its journal (:mod:`cosim.studies.journal`):
+    ``key`` is what identifies the sweep; ``--resume`` and ``--force`` decide what an earlier
+    journal or table in ``out`` means. Returns ``(executor, journal)``.
+
+    Raises
+    ------
+    BadInput
+        For an earlier journal or table without ``--resume`` or ``--force``, a resume of another
+        sweep (naming what differs), or a Dask scheduler that does not answer.
+    """
+    from cosim.errors import SystemDescriptionError
+    from cosim.studies.executors import make_executor
+    from cosim.studies.journal import Journal
+    from cosim.studies.tasks import lost_run
+
+    journal = Journal(out, key)
+    if Journal.exists_in(out) and not (args.resume or args.force):
+        raise BadInput(f"--out-dir {args.out}: holds the journal of an interrupted sweep ({journal.finished_runs()} runs finished); "
+                       f"--resume to run only the missing ones, or --force to start over")
+    earlier = [name for name in ("sensitivity.csv", "sweep.csv") if (out / name).exists()]
+    if earlier and not (args.force or args.resume):
+        raise BadInput(f"--out-dir {args.out}: holds {earlier[0]} from an earlier sweep; give another folder, or --force to replace it")
+    try:
+        journal.start(resume=args.resume)
+    except SystemDescriptionError as error:
+        raise BadInput("\n".join(error.problems)) from None
+    try:  # a Dask executor first asks whether a scheduler answers at the address
+        executor = make_executor(bundle, args.scheduler, args.processes, args.retries)
+    except SystemDescriptionError as error:
+        raise BadInput(str(error)) from None
+    executor.journal, executor.lost = journal, lost_run
+    if args.resume:
+        print(f"resuming: {journal.finished_runs()} finished runs in {journal.folder}; running the rest")
+    return executor, journal
 
 
 def positive_float(text: str) -> float:

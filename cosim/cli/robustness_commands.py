@@ -6,7 +6,6 @@ import argparse
 import resource
 import sys
 import time
-from pathlib import Path
 
 from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput, output_folder
 
@@ -24,7 +23,7 @@ def robustness_command(args: argparse.Namespace) -> int:
     from cosim.studies.executors import bundle_fmus
     from cosim.studies.grid import parse_seeds
     from cosim.studies.robustness import format_summary, parse_vary, robustness_study, study_cases, summarize, write_robustness
-    from cosim.studies.tasks import swap_name
+    from cosim.studies.tasks import bundled_swaps
     from cosim.system.assignments import parse_fmu_swaps
 
     controllers = list(dict.fromkeys(args.controller or ["force", "predictive"]))
@@ -74,17 +73,15 @@ def robustness_command(args: argparse.Namespace) -> int:
         problems += error.problems
         swaps = {}
     if "controller" in swaps:  # the user's controller, in the shipped system of the one --controller (default force)
-        if len(controllers) > 1 or not args.controller:
-            controllers = controllers[:1] if args.controller else ["force"]
-        if args.controller and len(dict.fromkeys(args.controller)) > 1:
+        controllers = controllers[:1] if args.controller else ["force"]
+        if len(dict.fromkeys(args.controller or [])) > 1:
             problems.append(f"--fmu controller={swaps['controller'][0]} replaces the controller: give at most one --controller "
                             "(the shipped system it goes into; default force)")
     if problems:
         raise BadInput("\n".join(dict.fromkeys(problems)))
     # The Sensors FMU goes in when asked for, or when a sensor error is varied or set.
     sensors = args.sensors or any(name.startswith(f"{SENSORS_INSTANCE}.") for name in [*box, *assignments])
-    shipped = {f"{instance}": Path(path).expanduser().resolve() for instance, (path, _) in swaps.items()}
-    fmus = tuple((instance, swap_name(instance, path)) for instance, path in shipped.items())
+    fmus, shipped = bundled_swaps({instance: path for instance, (path, _) in swaps.items()})
     stop_time = args.stop_time
     try:
         for controller in controllers:
@@ -92,7 +89,7 @@ def robustness_command(args: argparse.Namespace) -> int:
                 # Every name and both ends of every range, as run checks them, before the first run.
                 check_sweep(scenario, controller, {name: [low, high] for name, (low, high) in box.items()}, seeds, [step_size],
                             coupling, assignments, sensors=sensors,
-                            fmu_overrides=tuple(f"{i}={p}" for i, p in shipped.items()),
+                            fmu_overrides=tuple(f"{i}={shipped[n]}" for i, n in fmus),
                             labels={name: f"--vary {name}={low:g}:{high:g}" for name, (low, high) in box.items()})
         if args.hops is not None:  # in nominal periods of the plant's --set values (the box's plant values aside)
             system = prepare_system(scenarios[0], controllers[0], assignments=list(assignments), sensors=sensors, hops=args.hops)
@@ -103,8 +100,7 @@ def robustness_command(args: argparse.Namespace) -> int:
     if (out / "robustness.csv").exists() and not args.force:
         raise BadInput(f"--out-dir {args.out}: holds robustness.csv from an earlier study; give another folder, or --force to replace it")
     # An external controller travels with the bundle (and is part of its digest).
-    bundle = bundle_fmus(builtin_set("2"),
-                         {name: shipped[instance] for instance, name in fmus})
+    bundle = bundle_fmus(builtin_set("2"), shipped)
     executor = _study_executor(bundle, args, "robustness")
     started = time.perf_counter()
     with executor:

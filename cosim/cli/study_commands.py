@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
-from cosim.cli.common import EXIT_OK, BadInput, output_folder, report_failed_runs
+from cosim.cli.common import EXIT_OK, BadInput, journaled_executor, output_folder, report_failed_runs
 from cosim.cli.system_sweeps import needs_system_study, system_grid_sweep, system_step_sweep
 
 __all__ = ["sweep_command", "reproduce_command"]
@@ -55,11 +54,10 @@ def sweep_command(args: argparse.Namespace) -> int:
     from cosim.errors import SystemDescriptionError
     from cosim.fmi.builtin import builtin_set
     from cosim.studies.checks import check_sweep
-    from cosim.studies.executors import bundle_fmus, make_executor
+    from cosim.studies.executors import bundle_fmus
     from cosim.studies.grid import grid_study, invalid_runs, parse_grid, parse_seeds, write_grid
-    from cosim.studies.journal import Journal
     from cosim.studies.sensitivity import sensitivity_study, write_sensitivity
-    from cosim.studies.tasks import lost_run, swap_name
+    from cosim.studies.tasks import bundled_swaps
     from cosim.system.assignments import parse_fmu_swaps
 
     if needs_system_study(args):
@@ -76,38 +74,21 @@ def sweep_command(args: argparse.Namespace) -> int:
     steps = args.step_sizes or [1e-3]
     assignments = tuple(args.set or [])
     try:
-        swaps = {instance: Path(path).expanduser().resolve() for instance, (path, _) in parse_fmu_swaps(args.fmu or []).items()}
+        # A swapped FMU travels with the bundle (and is part of its digest), as in robustness.
+        swapped, swap_files = bundled_swaps({instance: path for instance, (path, _) in parse_fmu_swaps(args.fmu or []).items()})
         grid = parse_grid(args.grid or [])
         seeds = parse_seeds(args.terrain_seeds) if args.terrain_seeds else None
         # Every name and value, as run checks them, before the first of many runs starts.
         units = check_sweep(args.scenario, args.controller, grid, seeds, steps, coupling, assignments, sensors=args.sensors,
-                            fmu_overrides=tuple(f"{i}={p}" for i, p in swaps.items()), fmi_version=args.fmi_version)
+                            fmu_overrides=tuple(f"{i}={swap_files[n]}" for i, n in swapped), fmi_version=args.fmi_version)
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
     out = output_folder(args.out, "--out-dir")
-    # A swapped FMU travels with the bundle (and is part of its digest), as in robustness.
-    swapped = tuple((instance, swap_name(instance, path)) for instance, path in swaps.items())
-    bundle = bundle_fmus(fmus, {name: swaps[instance] for instance, name in swapped})
-    journal = Journal(out, {"scenario": args.scenario, "controller": args.controller, "grid": grid, "terrain_seeds": args.terrain_seeds,
-                            "step_sizes": steps, "coupling": coupling, "set": list(assignments), "sensors": args.sensors,
-                            "fmi_version": args.fmi_version, "fmus": bundle["digest"]})
-    if Journal.exists_in(out) and not (args.resume or args.force):
-        raise BadInput(f"--out-dir {args.out}: holds the journal of an interrupted sweep ({journal.finished_runs()} runs finished); "
-                       f"--resume to run only the missing ones, or --force to start over")
-    earlier = [name for name in ("sensitivity.csv", "sweep.csv") if (out / name).exists()]
-    if earlier and not (args.force or args.resume):
-        raise BadInput(f"--out-dir {args.out}: holds {earlier[0]} from an earlier sweep; give another folder, or --force to replace it")
-    try:
-        journal.start(resume=args.resume)
-    except SystemDescriptionError as error:
-        raise BadInput("\n".join(error.problems)) from None
-    try:  # a Dask executor first asks whether a scheduler answers at the address
-        executor = make_executor(bundle, args.scheduler, args.processes, args.retries)
-    except SystemDescriptionError as error:
-        raise BadInput(str(error)) from None
-    executor.journal, executor.lost = journal, lost_run
-    if args.resume:
-        print(f"resuming: {journal.finished_runs()} finished runs in {journal.folder}; running the rest")
+    bundle = bundle_fmus(fmus, swap_files)
+    executor, journal = journaled_executor(args, out, {
+        "scenario": args.scenario, "controller": args.controller, "grid": grid, "terrain_seeds": args.terrain_seeds,
+        "step_sizes": steps, "coupling": coupling, "set": list(assignments), "sensors": args.sensors,
+        "fmi_version": args.fmi_version, "fmus": bundle["digest"]}, bundle)
     started = time.perf_counter()
     with executor:
         executor.progress = TaskProgress("sweep")

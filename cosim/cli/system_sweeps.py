@@ -9,7 +9,7 @@ import argparse
 import sys
 import time
 
-from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput, output_folder, report_failed_runs
+from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput, journaled_executor, output_folder, report_failed_runs
 from cosim.files import write_rows_atomically
 
 __all__ = ["needs_system_study", "system_step_sweep", "system_grid_sweep", "system_robustness", "system_and_outputs"]
@@ -80,7 +80,7 @@ def system_grid_sweep(args: argparse.Namespace) -> int:
     every point judged by its outputs (:mod:`cosim.studies.system_stats`), into ``sweep.csv``."""
     from cosim.errors import SystemDescriptionError
     from cosim.fmi.builtin import builtin_set
-    from cosim.studies.executors import bundle_fmus, make_executor
+    from cosim.studies.executors import bundle_fmus
     from cosim.studies.grid import parse_grid, parse_seeds
     from cosim.studies.system_runs import shippable
     from cosim.studies.system_stats import system_grid_study
@@ -94,16 +94,21 @@ def system_grid_sweep(args: argparse.Namespace) -> int:
     system, outputs = system_and_outputs(args)
     _check_values(system, grid, {name: f"--grid {name}={','.join(map(str, values))}" for name, values in grid.items()})
     out = output_folder(args.out, "--out-dir")
-    if (out / "sweep.csv").exists() and not args.force:
-        raise BadInput(f"--out-dir {args.out}: holds sweep.csv from an earlier sweep; give another folder, or --force to replace it")
     _, files = shippable(system)
+    bundle = bundle_fmus(builtin_set(args.fmi_version), files)
+    executor, journal = journaled_executor(args, out, {
+        "system": args.system, "scenario": args.scenario, "controller": args.controller, "grid": grid,
+        "step_sizes": args.step_sizes, "coupling": system.experiment.coupling, "set": list(args.set or []),
+        "fmu": list(args.fmu or []), "sensors": args.sensors, "fmi_version": args.fmi_version, "outputs": outputs,
+        "fmus": bundle["digest"]}, bundle)
     started = time.perf_counter()
-    with make_executor(bundle_fmus(builtin_set(args.fmi_version), files), args.scheduler, args.processes, args.retries) as executor:
+    with executor:
         from cosim.cli.progress import TaskProgress
 
         executor.progress = TaskProgress("sweep")
         study = system_grid_study(system, grid, executor, outputs, args.step_sizes or ())
         where = args.scheduler or f"{getattr(executor, 'processes', 1)} local process(es)"
+    journal.remove()
     write_rows_atomically(out / "sweep.csv", study["rows"])
     return _finish(study["rows"], started, [out / "sweep.csv"], where)
 
@@ -134,31 +139,24 @@ def system_robustness(args: argparse.Namespace, box: dict) -> int:
         where = args.scheduler or f"{getattr(executor, 'processes', 1)} local process(es)"
     rows = study["rows"]
     write_rows_atomically(out / "robustness.csv", rows)
-    lines = [f"# Robustness of {args.system}", "", f"{len(rows)} runs over {', '.join(f'{k} {lo:g} to {hi:g}' for k, (lo, hi) in box.items())}; "
-             f"{sum(1 for r in rows if r['error'])} failed.", "", "| output | min | max | largest deviation from the nominal run |",
-             "|---|---|---|---|"]
     good = [r for r in rows if not r["error"]]
-    for name in outputs:
-        if good:
-            lines.append(f"| {name} | {min(r[f'{name}:min'] for r in good):.6g} | {max(r[f'{name}:max'] for r in good):.6g} | "
-                         f"{max(r[f'{name}:max_deviation'] for r in good):.6g} |")
-    lines += ["", *[f"- failed: {r['case']} {r['index']}: {r['error']}" for r in rows if r["error"]]]
+    table = ["| output | min | max | largest deviation from the nominal run |", "|---|---|---|---|"]
+    table += [f"| {name} | {min(r[f'{name}:min'] for r in good):.6g} | {max(r[f'{name}:max'] for r in good):.6g} | "
+              f"{max(r[f'{name}:max_deviation'] for r in good):.6g} |" for name in outputs if good]
+    lines = [f"# Robustness of {args.system}", "", f"{len(rows)} runs over {', '.join(f'{k} {lo:g} to {hi:g}' for k, (lo, hi) in box.items())}; "
+             f"{len(rows) - len(good)} failed.", "", *table, "", *[f"- failed: {r['case']} {r['index']}: {r['error']}" for r in rows if r["error"]]]
     write_atomically(out / "summary.md", "\n".join(lines) + "\n")
-    for line in lines[4:4 + len(outputs) + 2]:
-        print(line)
+    print("\n".join(table))
     return _finish(rows, started, [out / "robustness.csv", out / "summary.md"], where)
 
 
 def system_step_sweep(args: argparse.Namespace) -> int:
     """The step-size study of ``--system`` or of the hopper with ``--fmu`` swaps."""
     from cosim.cli.progress import TaskProgress
-    from cosim.errors import SystemDescriptionError
     from cosim.fmi.builtin import builtin_set
-    from cosim.studies.executors import bundle_fmus, make_executor
-    from cosim.studies.journal import Journal
+    from cosim.studies.executors import bundle_fmus
     from cosim.studies.system_runs import shippable
     from cosim.studies.system_steps import REFERENCE_DIVISOR, format_orders, system_step_study, write_system_steps
-    from cosim.studies.tasks import lost_run
 
     steps = sorted(set(args.step_sizes or []))
     if len(steps) < 2:
@@ -168,21 +166,10 @@ def system_step_sweep(args: argparse.Namespace) -> int:
     _, files = shippable(system)
     bundle = bundle_fmus(builtin_set(args.fmi_version), files)
     out = output_folder(args.out, "--out-dir")
-    journal = Journal(out, {"system": args.system, "scenario": args.scenario, "controller": args.controller, "step_sizes": steps,
-                            "coupling": system.experiment.coupling, "set": list(args.set or []), "fmu": list(args.fmu or []),
-                            "sensors": args.sensors, "fmi_version": args.fmi_version,
-                            "outputs": outputs, "fmus": bundle["digest"]})
-    if Journal.exists_in(out) and not (args.resume or args.force):
-        raise BadInput(f"--out-dir {args.out}: holds the journal of an interrupted sweep ({journal.finished_runs()} runs finished); "
-                       f"--resume to run only the missing ones, or --force to start over")
-    if (out / "sensitivity.csv").exists() and not (args.force or args.resume):
-        raise BadInput(f"--out-dir {args.out}: holds sensitivity.csv from an earlier sweep; give another folder, or --force to replace it")
-    try:
-        journal.start(resume=args.resume)
-        executor = make_executor(bundle, args.scheduler, args.processes, args.retries)
-    except SystemDescriptionError as error:
-        raise BadInput("\n".join(error.problems)) from None
-    executor.journal, executor.lost = journal, lost_run
+    executor, journal = journaled_executor(args, out, {
+        "system": args.system, "scenario": args.scenario, "controller": args.controller, "step_sizes": steps,
+        "coupling": system.experiment.coupling, "set": list(args.set or []), "fmu": list(args.fmu or []), "sensors": args.sensors,
+        "fmi_version": args.fmi_version, "outputs": outputs, "fmus": bundle["digest"]}, bundle)
     started = time.perf_counter()
     with executor:
         executor.progress = TaskProgress("sweep")

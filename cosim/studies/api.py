@@ -16,17 +16,10 @@ from cosim.fmi.builtin import builtin_set
 from cosim.studies.executors import LocalExecutor, bundle_fmus
 from cosim.studies.system_runs import check_outputs, real_outputs, shippable
 from cosim.studies.system_steps import default_outputs, system_step_study
-from cosim.studies.tasks import swap_name
+from cosim.studies.tasks import bundled_swaps
 from cosim.system.spec import SystemSpec
 
 __all__ = ["step_size_study", "grid_sweep", "robustness_box", "as_table"]
-
-
-def _swaps(fmus: dict[str, str | Path] | None) -> tuple[tuple[tuple[str, str], ...], dict[str, Path]]:
-    """``--fmu`` swaps as the tasks name them, and the files by those names."""
-    paths = {instance: Path(path).expanduser().resolve() for instance, path in (fmus or {}).items()}
-    named = tuple((instance, swap_name(instance, path)) for instance, path in paths.items())
-    return named, {name: paths[instance] for instance, name in named}
 
 
 def step_size_study(system: SystemSpec, step_sizes: list[float], outputs: list[str] | None = None, processes: int = 1,
@@ -65,7 +58,7 @@ def grid_sweep(scenario: str, controller: str, grid: dict[str, list], step_sizes
     from cosim.studies.checks import check_sweep
     from cosim.studies.grid import grid_study
 
-    named, files = _swaps(fmus)
+    named, files = bundled_swaps(fmus or {})
     check_sweep(scenario, controller, grid, None, list(step_sizes), coupling, tuple(assignments),
                 fmu_overrides=tuple(f"{i}={files[n]}" for i, n in named))
     with LocalExecutor(bundle_fmus(builtin_set("2"), files), processes=processes) as executor:
@@ -79,7 +72,7 @@ def robustness_box(controllers: list[str], box: dict[str, tuple[float, float]], 
     keywords: ``step_size``, ``coupling``, ``assignments``, ``stop_time``, ``sensors``, ``seed``)."""
     from cosim.studies.robustness import robustness_study
 
-    named, files = _swaps(fmus)
+    named, files = bundled_swaps(fmus or {})
     with LocalExecutor(bundle_fmus(builtin_set("2"), files), processes=processes) as executor:
         return robustness_study(list(controllers), list(scenarios), dict(box), executor, samples=samples, fmus=named, **options)
 

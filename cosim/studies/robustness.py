@@ -189,13 +189,13 @@ def robustness_study(controllers: list[str], scenarios: list[str], box: dict[str
     for outcome in executor.map(run_robustness_task, tasks):
         task = outcome.task
         kind, index, values = task.label
-        row = {"controller": labels.get(task.controller, task.controller), "scenario": task.scenario, "case": kind, "index": index,
+        row = {"controller": labels[task.controller], "scenario": task.scenario, "case": kind, "index": index,
                **dict(values)}
         row.update(outcome.metrics if not outcome.error else {"survived": 0})
         row["wall_time_s"] = outcome.wall_time
         row["error"] = outcome.error or ""
         rows.append(row)
-    return {"rows": rows, "box": box, "controllers": [labels.get(c, c) for c in controllers], "scenarios": scenarios, "samples": samples,
+    return {"rows": rows, "box": box, "controllers": [labels[c] for c in controllers], "scenarios": scenarios, "samples": samples,
             "sampling": sampling, "seed": seed, "corners": corners, "step_size": step_size, "coupling": coupling,
             "terrain_seeds": terrain_seeds}
 

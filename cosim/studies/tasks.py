@@ -14,7 +14,7 @@ from cosim.hopper.model import nominal_from_start_values
 from cosim.hopper.systems import prepare_system
 
 __all__ = ["CosimTask", "CosimOutcome", "run_cosim_task", "run_task", "task_system", "lost_run", "failure_text", "KEPT_COLUMNS",
-           "swap_name", "controller_label"]
+           "swap_name", "bundled_swaps", "controller_label"]
 
 # The plant columns a trajectory keeps when a task asks for it (what the metrics read).
 KEPT_COLUMNS = ("plant.body_height", "plant.spring_force", "plant.motor_angle", "plant.in_contact", "plant.motor_power", "plant.motor_work",
@@ -59,6 +59,14 @@ class CosimOutcome:
 def swap_name(instance: str, path: Path) -> str:
     """The name in a bundle of the FMU file swapped into ``instance`` (``--fmu``)."""
     return f"swap-{instance}-{Path(path).name}"
+
+
+def bundled_swaps(paths: dict[str, str | Path]) -> tuple[tuple[tuple[str, str], ...], dict[str, Path]]:
+    """``--fmu`` swaps ``{instance: path}`` as tasks name them (``CosimTask.fmus``), and the files
+    by those names, for the bundle (:func:`cosim.studies.executors.bundle_fmus`)."""
+    resolved = {instance: Path(path).expanduser().resolve() for instance, path in paths.items()}
+    named = tuple((instance, swap_name(instance, path)) for instance, path in resolved.items())
+    return named, {name: resolved[instance] for instance, name in named}
 
 
 def controller_label(controller: str, fmus: tuple[tuple[str, str], ...]) -> str:

@@ -149,3 +149,18 @@ def test_robustness_of_a_system_refuses_bad_input_before_any_run(oscillator_ssp,
     assert main(["robustness", "--system", str(oscillator_ssp), *arguments, "--out-dir", str(tmp_path / "x")]) == 2
     assert said in capsys.readouterr().err
     assert not (tmp_path / "x" / "robustness.csv").exists()
+
+
+def test_a_grid_of_a_system_keeps_a_journal_and_resumes_only_its_own_sweep(oscillator_ssp, tmp_path, capsys, build_env, monkeypatch):
+    from cosim.studies.journal import Journal
+
+    command = ["sweep", "--system", str(oscillator_ssp), "--grid", "b.kc=50,100", "--processes", "1", "--out-dir", str(tmp_path / "g")]
+    with monkeypatch.context() as patch:  # interrupted just before the table: the journal stays
+        patch.setattr(Journal, "remove", lambda self: None)
+        assert main([*command, "--outputs", "a.x1"]) == 0
+    capsys.readouterr()
+    assert main([*command, "--outputs", "b.F", "--resume"]) == 2
+    assert 'outputs: journal ["a.x1"], now ["b.F"]' in capsys.readouterr().err
+    assert main([*command, "--outputs", "a.x1", "--resume"]) == 0
+    assert "resuming: 3 finished runs" in capsys.readouterr().out  # the nominal run and both points
+    assert not (tmp_path / "g" / "journal").exists()
