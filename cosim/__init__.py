@@ -28,7 +28,7 @@ import importlib
 
 __all__ = ["Master", "SimulationResult", "SystemSpec", "load_system", "load_ssp", "export_ssp", "prepare_system",
            "simulate_reference", "CosimError", "SystemDescriptionError", "ConnectionCheckError", "ComponentError",
-           "StepFailedError", "step_size_study", "grid_sweep", "robustness_box", "as_table"]
+           "StepFailedError", "step_size_study", "grid_sweep", "robustness_box", "as_table", "reproduce"]
 
 _WHERE = {
     "Master": "cosim.engine.master", "SimulationResult": "cosim.result", "SystemSpec": "cosim.system.spec",
@@ -37,7 +37,7 @@ _WHERE = {
     "CosimError": "cosim.errors", "SystemDescriptionError": "cosim.errors", "ConnectionCheckError": "cosim.errors",
     "ComponentError": "cosim.errors", "StepFailedError": "cosim.errors",
     "step_size_study": "cosim.studies.api", "grid_sweep": "cosim.studies.api", "robustness_box": "cosim.studies.api",
-    "as_table": "cosim.studies.api",
+    "as_table": "cosim.studies.api", "reproduce": "cosim.reproduction.api",
 }
 
 

@@ -9,7 +9,32 @@ from pathlib import Path
 
 from cosim.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput, output_file, output_folder
 
-__all__ = ["build_command", "validate_command", "host_check_command", "export_ssp_command", "export_fmu_command"]
+__all__ = ["build_command", "validate_command", "host_check_command", "export_ssp_command", "export_fmu_command",
+           "template_command"]
+
+# What ``template`` writes: the sources of a component of the user's, to edit and build.
+TEMPLATES = {"c-controller": ("c_controller", "a controller FMU in plain C (FMI 2.0): hold_controller.c, "
+                                              "modelDescription.xml and build.sh, which makes HoldControllerC.fmu")}
+
+
+def template_command(args: argparse.Namespace) -> int:
+    """``template KIND --out-dir DIR``: copy a template's files into DIR, none overwritten
+    without ``--force``."""
+    import shutil
+
+    from fmus.packaging.specs import FMUS_DIR
+
+    source = FMUS_DIR / "templates" / TEMPLATES[args.kind][0]
+    files = sorted(p for p in source.iterdir() if p.is_file())
+    out = output_folder(args.out, "--out-dir")
+    taken = [p.name for p in files if (out / p.name).exists()]
+    if taken and not args.force:
+        raise BadInput(f"--out-dir {args.out}: already holds {', '.join(taken)}; give another folder, or --force to replace them")
+    for path in files:
+        shutil.copyfile(path, out / path.name)
+        print(out / path.name)
+    print(f"edit the law in {out / 'hold_controller.c'} (control_law), then: sh {out / 'build.sh'}")
+    return EXIT_OK
 
 
 def build_command(args: argparse.Namespace) -> int:

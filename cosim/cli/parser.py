@@ -181,6 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
     targets.add_argument("--step-size", action="append", type=positive_float,
                          help="communication step [s] (repeatable; default 1e-3 and 4e-3: row 1 at the first, rows 2 to 6 at each)")
     targets.add_argument("--rows", metavar="N,N", help="run these rows only (default all, 1 to 6)")
+    targets.add_argument("--fmu", action="append", metavar="INST=PATH",
+                         help="judge your controller in every row: swap it into the thesis law's system (controller=PATH; "
+                              "other swaps go with it); ours only with --controller")
+    targets.add_argument("--system", help="a hopper system file of your own (TOML or SSP, your controller in it), judged as --fmu is")
     targets.add_argument("--processes", type=non_negative_int, help="local worker processes (default: 2, or $HOPPER_COSIM_PROCESSES)")
     targets.add_argument("--scheduler", help="run on a Dask cluster: tcp://HOST:PORT")
     targets.add_argument("--force", action="store_true", help="replace the results of an earlier run in --out-dir")
@@ -201,6 +205,12 @@ def build_parser() -> argparse.ArgumentParser:
                                 + controller_help(None).replace("passive (locked motor), ", "")
                                 + "; default: force and predictive")
     add_fmi_version_option(reproduce)
+    reproduce.add_argument("--fmu", action="append", metavar="INST=PATH",
+                           help="judge your controller beside ours: swap it into the thesis law's system (controller=PATH; "
+                                "other swaps go with it); its claims, runs, figures and step sweep through the FMUs, and "
+                                "'not available' where our monolithic reference is needed")
+    reproduce.add_argument("--system", help="a hopper system file of your own (TOML or SSP, your controller in it), judged "
+                                            "beside ours as --fmu is")
     reproduce.add_argument("--targets", type=Path, metavar="FILE",
                            help="targets.json of robustness-targets for the report (default: the table shipped with the project)")
     reproduce.set_defaults(run=study_commands.reproduce_command)
@@ -219,6 +229,14 @@ def build_parser() -> argparse.ArgumentParser:
                             "what the runs use), 3 (pythonfmu3; model names end in 3) or all; the C controller is built "
                             "in both versions either way")
     build.set_defaults(run=fmu_commands.build_command)
+
+    template = commands.add_parser("template", help="write the sources of a component of your own to start from: "
+                                   "c-controller (an FMI 2.0 controller in plain C, with its build script)")
+    template.add_argument("kind", choices=tuple(fmu_commands.TEMPLATES), help="; ".join(
+        f"{name}: {what}" for name, (_, what) in fmu_commands.TEMPLATES.items()))
+    _add_output_folder(template, None, "the template's files")
+    template.add_argument("--force", action="store_true", help="replace files of the same names in --out-dir")
+    template.set_defaults(run=fmu_commands.template_command)
 
     validate = commands.add_parser("validate", help="check FMUs against the FMI standard (fmpy.validation): exit 0 with warnings "
                                    "only (what hosts accept), 1 on errors, 2 for a file that is not an FMU")

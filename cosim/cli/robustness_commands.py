@@ -148,9 +148,17 @@ def targets_command(args: argparse.Namespace) -> int:
     from cosim.studies.executors import bundle_fmus
     from cosim.studies.targets import STUDIES, run_targets, verdicts, write_targets
 
-    controllers = list(dict.fromkeys(args.controller or ["force", "adaptive"]))
+    mine = bool(args.fmu or args.system)
+    # The user's controller alone unless ours are asked for too: the table is hours of runs.
+    controllers = list(dict.fromkeys(args.controller or ([] if mine else ["force", "adaptive"])))
     steps = list(dict.fromkeys(args.step_size or [1e-3, 4e-3]))
     problems = [f"--controller {name!r}: unknown; known: {', '.join(CONTROLLERS)}" for name in controllers if name not in CONTROLLERS]
+    external, files = None, {}
+    if mine and not problems:
+        try:
+            external, files = _target_entry(args, controllers)
+        except SystemDescriptionError as error:
+            problems += error.problems
     rows = set(range(1, len(STUDIES) + 1))
     if args.rows:
         try:
@@ -166,25 +174,51 @@ def targets_command(args: argparse.Namespace) -> int:
     if (out / "targets.json").exists() and not args.force:
         raise BadInput(f"--out-dir {args.out}: holds targets.json from an earlier run; give another folder, or --force to replace it")
     studies = [s for s in STUDIES if s.row in rows]
-    bundle = bundle_fmus(builtin_set("2"), {})
+    bundle = bundle_fmus(builtin_set("2"), files)
     executor = _study_executor(bundle, args, "targets")
     started = time.perf_counter()
     with executor:
         try:
             results = run_targets(controllers, steps, executor, out, studies,
-                                  progress=lambda text: print(f"hopper-cosim: {text}", file=sys.stderr, flush=True))
+                                  progress=lambda text: print(f"hopper-cosim: {text}", file=sys.stderr, flush=True),
+                                  external=external)
         except SystemDescriptionError as error:
             raise BadInput("\n".join(error.problems)) from error
     entries = verdicts(results, studies)
     command = " ".join(["hopper-cosim robustness-targets", *(f"--controller {c}" for c in args.controller or []),
                         *(f"--step-size {h:g}" for h in args.step_size or []), *([f"--rows {args.rows}"] if args.rows else []),
+                        *(f"--fmu {text}" for text in args.fmu or []), *([f"--system {args.system}"] if args.system else []),
                         f"--out-dir {args.out}"])
-    files = write_targets(results, entries, out, {c: law_name(c) for c in controllers}, command)
+    files = write_targets(results, entries, out, {c: law_name(c) for c in results["controllers"]}, command)
     print((out / "targets.md").read_text())
     runs = sum(len(r) for r in results["studies"].values())
     print(f"{runs} runs ({time.perf_counter() - started:.0f} s); wrote {', '.join(map(str, files))} and each row's study under {out}")
     failed = sum(1 for r in results["studies"].values() for row in r if row.get("error"))
     return EXIT_FAILED if failed else EXIT_OK
+
+
+def _target_entry(args: argparse.Namespace, controllers: list[str]):
+    """The user's controller of ``robustness-targets --fmu/--system``, checked as ``reproduce``
+    checks it, and the files it adds to the bundle: its swaps, and its system as an SSP (a TOML
+    system packed with its FMUs, so that any worker runs it)."""
+    from pathlib import Path
+
+    from cosim.reproduction.external import external_controller
+    from cosim.scratch import scratch_folder
+    from cosim.studies.targets import TargetEntry
+    from cosim.studies.tasks import bundled_swaps
+    from cosim.system.ssp import export_ssp
+
+    external = external_controller(args.fmu or [], args.system, tuple(controllers))
+    swaps, files = bundled_swaps(dict(text.split("=", 1) for text in external.fmus))
+    ssp = None
+    if external.system is not None:
+        from cosim.system.spec import load_system
+
+        ssp = external.system if external.system.suffix.lower() == ".ssp" else export_ssp(
+            load_system(external.system), scratch_folder("targets") / f"{Path(external.system).stem}.ssp")
+        files[f"system-{ssp.name}"] = Path(ssp)
+    return TargetEntry(external.label, swaps, f"system-{ssp.name}" if ssp else None, ssp), files
 
 
 def _study_executor(bundle, args: argparse.Namespace, name: str):

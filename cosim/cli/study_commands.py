@@ -15,20 +15,24 @@ __all__ = ["sweep_command", "reproduce_command"]
 def reproduce_command(args: argparse.Namespace) -> int:
     from cosim.cli.progress import TaskProgress
     from cosim.errors import SystemDescriptionError
+    from cosim.reproduction.external import external_controller
     from cosim.reproduction.study import FORCE_CONTROLLERS, check_controllers, reproduce
     from cosim.studies.executors import default_processes
 
     try:
         controllers = check_controllers(args.controller or FORCE_CONTROLLERS)
         processes = default_processes()  # a bad HOPPER_COSIM_PROCESSES refused before the output folder is made
+        # The user's controller, checked (loads, wires, has every output read) before any run.
+        external = external_controller(args.fmu or [], args.system, ("passive", *controllers))
     except SystemDescriptionError as error:
-        raise BadInput(str(error)) from None
+        raise BadInput("\n".join(error.problems)) from None
     out = output_folder(args.out, "--out-dir")
     data = reproduce(out, args.step_size, processes=processes, sweep=not args.no_sweep, full_sweep=args.full_sweep,
                      progress=TaskProgress("reference sweeps"), controllers=controllers,
                      stage_progress=lambda stage: TaskProgress(f"{stage} runs"), targets_file=args.targets,
-                     fmi_version=args.fmi_version)
+                     fmi_version=args.fmi_version, external=external)
     columns = [(name, source) for name in controllers for source in ("reference", "cosim")]
+    columns += [(external.label, "cosim")] if external is not None else []
     print(f"{'claim':<6}" + "".join(f"{_column(name, source, args.step_size):<34}" for name, source in columns))
     for i, first in enumerate(data["claims"][controllers[0]]["reference"]):
         print(f"{first['number']:<6}" + "".join(f"{_verdict(data['claims'][name][source][i]):<34}" for name, source in columns))

@@ -27,7 +27,7 @@ def _legend_below(axis, handles_from=None) -> None:
     axis.legend(handles, labels, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, below), ncol=3, frameon=False)
 
 
-_COLORS = ("tab:red", "tab:green", "tab:purple", "tab:orange")
+_COLORS = ("tab:red", "tab:green", "tab:purple", "tab:orange", "tab:olive", "tab:cyan", "tab:pink")
 # What each disturbance is, as the shading of the time it lasts is labelled, and how the ground
 # columns tell when it is on.
 _DISTURBED = {"soft": ("soft ground", "ground.ground_compliance", 1.0), "drop": ("ground 5 cm lower", "ground.ground_height", -1.0)}
@@ -61,7 +61,8 @@ def render_figures(runs: dict, nominal, step_size: float, controllers=("force",)
     Parameters
     ----------
     runs : dict
-        ``(scenario, controller, source) -> SimulationResult`` with source ``cosim`` or ``reference``.
+        ``(scenario, controller, source) -> SimulationResult`` with source ``cosim`` or ``reference``;
+        a controller without reference runs (one of the user's) has co-simulation curves only.
     nominal : controller.NominalHopper
         For the undisturbed nominal trajectory and the desired force.
     step_size : float
@@ -89,10 +90,11 @@ def render_figures(runs: dict, nominal, step_size: float, controllers=("force",)
         axis.plot(t, 1e2 * y_nominal, "k--", lw=1, label="undisturbed nominal")
         axis.plot(passive.time, 1e2 * passive["plant.body_height"], color="tab:blue", label="passive spring-mass")
         for controller in controllers:
-            force, reference = runs[scenario, controller, "cosim"], runs[scenario, controller, "reference"]
+            force, reference = runs[scenario, controller, "cosim"], runs.get((scenario, controller, "reference"))
             axis.plot(force.time, 1e2 * force["plant.body_height"], color=colors[controller], label=f"{law_name(controller)} ({label})")
-            axis.plot(reference.time, 1e2 * reference["plant.body_height"], color=colors[controller], lw=0.9, ls=":", alpha=0.8,
-                      label=f"{law_name(controller)} (monolithic reference)")
+            if reference is not None:
+                axis.plot(reference.time, 1e2 * reference["plant.body_height"], color=colors[controller], lw=0.9, ls=":", alpha=0.8,
+                          label=f"{law_name(controller)} (monolithic reference)")
         axis.plot(t, 1e2 * runs[scenario, controllers[0], "cosim"]["ground.ground_height"], color="tab:brown", lw=1, label="ground height")
         axis.set(xlabel="time [s]", ylabel="height [cm]", title=f"Centre-of-mass trajectories, {_TITLES[scenario]}")
         _shade_disturbance(axis, disturbed, scenario, True)
@@ -104,10 +106,11 @@ def render_figures(runs: dict, nominal, step_size: float, controllers=("force",)
         axis.plot(t, f_desired, "k--", lw=1, label="desired (ideal passive hopper)")
         axis.plot(passive.time, passive["plant.spring_force"], color="tab:blue", label="passive spring-mass")
         for controller in controllers:
-            force, reference = runs[scenario, controller, "cosim"], runs[scenario, controller, "reference"]
+            force, reference = runs[scenario, controller, "cosim"], runs.get((scenario, controller, "reference"))
             axis.plot(force.time, force["plant.spring_force"], color=colors[controller], label=f"{law_name(controller)} ({label})")
-            axis.plot(reference.time, reference["plant.spring_force"], color=colors[controller], lw=0.9, ls=":", alpha=0.8,
-                      label=f"{law_name(controller)} (reference)")
+            if reference is not None:
+                axis.plot(reference.time, reference["plant.spring_force"], color=colors[controller], lw=0.9, ls=":", alpha=0.8,
+                          label=f"{law_name(controller)} (reference)")
         axis.set(xlabel="time [s]", ylabel="toe force [N]", title=f"Toe-force profiles, {_TITLES[scenario]}")
         _shade_disturbance(axis, disturbed, scenario, True)
         _legend_below(axis)
@@ -124,9 +127,10 @@ def render_figures(runs: dict, nominal, step_size: float, controllers=("force",)
         figure, axes = plt.subplots(len(panels), 1, figsize=(9, 9.5), sharex=True)
         for axis, (column, scale, ylabel) in zip(axes, panels):
             for controller in controllers:
-                force, reference = runs[scenario, controller, "cosim"], runs[scenario, controller, "reference"]
+                force, reference = runs[scenario, controller, "cosim"], runs.get((scenario, controller, "reference"))
                 axis.plot(force.time, scale * force[column], color=colors[controller], lw=1, label=f"{law_name(controller)} ({label})")
-                axis.plot(reference.time, scale * reference[column], color=colors[controller], lw=0.9, ls=":", alpha=0.8, label=f"{law_name(controller)} (reference)")
+                if reference is not None:
+                    axis.plot(reference.time, scale * reference[column], color=colors[controller], lw=0.9, ls=":", alpha=0.8, label=f"{law_name(controller)} (reference)")
             axis.set_ylabel(ylabel, fontsize=8)
             axis.grid(alpha=0.3)
             _shade_disturbance(axis, disturbed, scenario, axis is axes[0])

@@ -9,6 +9,7 @@ from pathlib import Path
 from cosim.analysis.claims import verdict
 from cosim.analysis.resolution import REFERENCE_RESOLUTION, at_resolution
 from cosim.hopper.controllers import law_name
+from cosim.reproduction.external import NOT_AVAILABLE
 
 __all__ = ["render_report"]
 
@@ -49,29 +50,41 @@ def _and(items: list[str]) -> str:
     return items[0] if len(items) == 1 else f"{', '.join(items[:-1])} and {items[-1]}"
 
 
-def _summary(reference: list) -> str:
-    """One line on the reference's verdicts: the claims not reproduced, the shortcomings not shown."""
-    failing = [c.number for c in reference if not c.holds and not c.number.startswith("7")]
-    absent = [c.number for c in reference if not c.holds and c.number.startswith("7")]
-    said = [f"not reproduced in the reference: {', '.join(failing)}" if failing else "every claim reproduced in the reference"]
+def _summary(judged: list, source: str = "the reference") -> str:
+    """One line on the verdicts of ``source``: the claims not reproduced, the shortcomings not shown."""
+    failing = [c.number for c in judged if not c.holds and not c.number.startswith("7")]
+    absent = [c.number for c in judged if not c.holds and c.number.startswith("7")]
+    said = [f"not reproduced in {source}: {', '.join(failing)}" if failing else f"every claim reproduced in {source}"]
     if absent:
         said.append(f"shortcoming{'s' if len(absent) > 1 else ''} not shown: {', '.join(absent)}")
     return "; ".join(said) + "."
 
 
 def _claims_table(claims: dict) -> list[str]:
-    """The claims, each controller's measured numbers and verdicts side by side."""
+    """The claims, each controller's measured numbers and verdicts side by side; a controller
+    without reference claims (the user's) shows its co-simulation's numbers and says why its
+    reference column is empty."""
     names = list(claims)
-    header = "| # | claim | criterion |" + "".join(f" measured ({law_name(n)}, reference) | {law_name(n)}: reference | {law_name(n)}: co-simulation |" for n in names)
+    header = "| # | claim | criterion |" + "".join(
+        f" measured ({law_name(n)}, {'reference' if claims[n]['reference'] is not None else 'co-simulation'}) | "
+        f"{law_name(n)}: reference | {law_name(n)}: co-simulation |" for n in names)
     lines = [header, "|---|---|---|" + "---|---|---|" * len(names)]
-    first = claims[names[0]]["reference"]
+    first = claims[names[0]]["reference"] or claims[names[0]]["cosim"]
     for i, claim in enumerate(first):
         row = f"| {claim.number} | {_cell(claim.text)} | {_cell(claim.criterion)} |"
         for name in names:
-            ref, co = claims[name]["reference"][i], claims[name]["cosim"][i]
-            row += f" {_cell(ref.measured)} | {_verdict(ref)} | {_verdict(co)} |"
+            ref, co = claims[name]["reference"], claims[name]["cosim"][i]
+            if ref is None:
+                row += f" {_cell(co.measured)} | {NOT_AVAILABLE} | {_verdict(co)} |"
+            else:
+                row += f" {_cell(ref[i].measured)} | {_verdict(ref[i])} | {_verdict(co)} |"
         lines.append(row)
     return lines
+
+
+def _title(name: str, external: str | None) -> str:
+    """A controller's name at the start of a sentence or heading: the user's as it is."""
+    return name if name == external else law_name(name).capitalize()
 
 
 def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points, targets, figures, elapsed,
@@ -79,10 +92,12 @@ def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points
     s = data["settings"]
     g = s["gains"]
     names = list(claims)
+    external = s.get("external", {}).get("label")
     lines = [
         "# Reproduction of Koepl (2009), chapter 6, and a predictive law beyond it",
         "",
-        f"{_and(['The passive hopper'] + ['the ' + law_name(n) for n in names])} in the undisturbed, drop and soft scenarios, through the "
+        f"{_and(['The passive hopper'] + [f'your controller {n}' if n == external else 'the ' + law_name(n) for n in names])} "
+        "in the undisturbed, drop and soft scenarios, through the "
         f"FMUs (Gauss-Seidel, h = {s['step_size']:g} s) and through the monolithic reference (Radau, rtol {s['reference']['rtol']:g}). "
         f"Thesis law: {g['force_bandwidth_hz']:.3g} Hz force loop (Kp = {g['force_kp']:.4g} N.m/rad, "
         f"Kd = {g['force_kd']:.4g} N.m.s/rad), {g['retract_bandwidth_hz']:.3g} Hz retract loop "
@@ -100,7 +115,11 @@ def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points
     ]
     lines += _claims_table(claims)
     for name in names:
-        lines += ["", f"{law_name(name).capitalize()}: {_summary(claims[name]['reference'])}"]
+        if name == external:
+            lines += ["", f"{name}: {_summary(claims[name]['cosim'], 'the co-simulation')} Its reference column is "
+                      f"{NOT_AVAILABLE}: the monolithic reference integrates our laws, not a law inside an FMU."]
+        else:
+            lines += ["", f"{law_name(name).capitalize()}: {_summary(claims[name]['reference'])}"]
     lines += ["", "The sweeps below show how the outcome depends on the gains and the reflected inertia."]
     lines += ["", "## Runs", "", "| run | source | peak force per hop [N] | stance per hop [s] | apex lag per hop [ms] | "
               "max / RMS CoM error [mm] | RMS force error [N] | motor work +/- [J] | spring share |", "|---|---|---|---|---|---|---|---|---|"]
@@ -128,6 +147,9 @@ def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points
         lines.append(f"| {name} | {at_resolution(c['max_body_error_mm'], r.length_mm, '.4g')} / "
                      f"{at_resolution(c['rms_body_error_mm'], r.length_mm, '.4g')} | {at_resolution(c['rms_force_error_N'], r.force_n, '.4g')} | "
                      f"{at_resolution(c['max_touchdown_time_error_ms'], r.time_ms)} / {at_resolution(c['max_liftoff_time_error_ms'], r.time_ms)} |")
+    if external:
+        lines += ["", f"{external}: {NOT_AVAILABLE}" + (" (the communication-step section below shows how its runs change with "
+                                                          "the step)." if step_points else ".")]
     lines += ["", "## Physically invalid states", "",
               "Spring bottoming, actuator out of travel (below zero or beyond actuator_max_length) and body below the ground, "
               "and any FMU warning, per run:", ""]
@@ -189,7 +211,7 @@ def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points
     if predictive_sweeps:
         lines += _predictive_sweep_section(data, predictive_sweeps)
     if step_points:
-        lines += _step_section(data, step_points)
+        lines += _step_section(data, step_points, external)
     lines += list(robustness)
     lines += ["", "## Figures", ""] + [f"- `{Path(f).name}`" for f in figures]
     lines += ["", f"Generated in {elapsed:.1f} s.", ""]
@@ -262,14 +284,14 @@ def _predictive_sweep_section(data: dict, predictive_sweeps) -> list[str]:
     return lines
 
 
-def _step_section(data: dict, step_points: dict) -> list[str]:
+def _step_section(data: dict, step_points: dict, external: str | None = None) -> list[str]:
     lines = ["", "## Communication step", "",
              "Each force controller through the FMUs at each communication step (Gauss-Seidel): the undisturbed run against the "
              "passive hopper, the disturbed runs against the nominal trajectory; rejected means claims 3 and 5's criteria "
              "against the passive hopper."]
     for name, points in step_points.items():
         largest = data["step_sweep"][name]["largest_rejecting_step"] if "step_sweep" in data else None
-        lines += ["", f"### {law_name(name).capitalize()}", "",
+        lines += ["", f"### {_title(name, external)}", "",
                   "| h [ms] | undisturbed max \\|y - y_passive\\| [mm] | undisturbed \\|W+\\| + \\|W-\\| [J] | drop / soft max CoM "
                   "error [mm] | drop / soft last-apex shift [ms] | drop / soft peak force [N] | drop / soft rejected |",
                   "|---|---|---|---|---|---|---|"]

@@ -28,6 +28,7 @@ from cosim.errors import SystemDescriptionError, did_you_mean
 from cosim.files import write_atomically
 from cosim.hopper.scenarios import DISTURBANCES
 from cosim.hopper.systems import prepare_system
+from cosim.reproduction.external import NOT_AVAILABLE, ExternalController
 from cosim.reproduction.figures import render_figures
 from cosim.reproduction.report import render_report
 from cosim.reproduction.targets import evaluate_targets, largest_rejecting_step, physical_limits, step_point
@@ -100,12 +101,17 @@ def check_controllers(controllers) -> tuple[str, ...]:
     return chosen
 
 
-def _cosim_runs(controller: str, step_size: float, build_dir, nominal, limit, done=None, fmi_version: str = "2") -> dict:
+def _cosim_runs(controller: str, step_size: float, build_dir, nominal, limit, done=None, fmi_version: str = "2",
+                external: ExternalController | None = None) -> dict:
     """``{scenario: (result, metrics)}`` of one controller through the FMUs (our Python FMUs in
-    ``fmi_version``) at one step; ``done`` is called after each run."""
+    ``fmi_version``) at one step; ``done`` is called after each run. ``controller`` is one of ours,
+    or the label of ``external``."""
     runs = {}
     for scenario in SCENARIOS:
-        system = prepare_system(scenario, controller, step_size=step_size, fmi_version=fmi_version)
+        if external is not None and controller == external.label:
+            system = external.system_for(scenario, step_size, fmi_version)
+        else:
+            system = prepare_system(scenario, controller, step_size=step_size, fmi_version=fmi_version)
         result = Master(system, build_dir=build_dir).run()
         runs[scenario] = (result, compute_metrics(result, nominal, limit))
         if done is not None:
@@ -153,7 +159,7 @@ def _sweep_plans(sweep: bool, full_sweep: bool, thesis, predictive, force_hz: fl
 def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = None, processes: int | None = None,
               sweep: bool = True, full_sweep: bool = False, log=print, progress: Progress | None = None,
               controllers=FORCE_CONTROLLERS, stage_progress=None, targets_file: Path | None = None,
-              fmi_version: str = "2") -> dict:
+              fmi_version: str = "2", external: ExternalController | None = None) -> dict:
     """Run the reproduction and write its files; returns the data of ``metrics.json``.
 
     ``controllers`` are the ``--controller`` names of the force controllers compared with the
@@ -164,7 +170,10 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     ``targets_file`` is the ``targets.json`` of ``robustness-targets`` the report shows (default:
     the one shipped, :data:`cosim.reproduction.robustness_targets.SHIPPED_TARGETS`).
     ``fmi_version`` ("2" or "3", ``--fmi-version``) is the FMI version of the Python FMUs the
-    co-simulation runs go through; the numbers are the same either way.
+    co-simulation runs go through; the numbers are the same either way. ``external``
+    (:func:`cosim.reproduction.external.external_controller`) is a controller of the user's,
+    judged beside ours through the FMUs: its claims, runs, figures and step sweep, and
+    :data:`~cosim.reproduction.external.NOT_AVAILABLE` where our monolithic reference is needed.
     """
     from controller import ForceControllerParameters, PredictiveControllerParameters, bandwidth_of_gains
     from cosim.hopper.controllers import CONTROLLERS as PRESETS
@@ -179,6 +188,8 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     force_hz = bandwidth_of_gains(defaults.rotor_inertia, defaults.force_kp)
     retract_hz = bandwidth_of_gains(defaults.rotor_inertia, defaults.retract_kp)
     names = ("passive", *controllers)
+    # The user's controller runs through the FMUs only: the reference knows our laws alone.
+    mine = (external.label,) if external is not None else ()
     kinds = {name: PRESETS[name].reference for name in names}
     thesis = next((c for c in controllers if kinds[c] == "force"), None)
     predictive = next((c for c in controllers if kinds[c] == "predictive"), None)
@@ -202,14 +213,16 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
         pending_sweeps = {job: pool.submit(run_reference_job, job) for job in sweep_runs}
         # The co-simulation runs here while the workers run the reference.
         steps = STEP_SIZES if sweep else (TARGET_STEP,) if predictive else ()
-        swept = controllers if sweep else (predictive,) if predictive else ()
+        swept = (*controllers, *mine) if sweep else (predictive,) if predictive else ()
         one_more = _counter(stage_progress("co-simulation") if stage_progress else None,
-                            3 * len(names) + 3 * len(swept) * sum(h != step_size for h in steps))
-        by_controller = {name: _cosim_runs(name, step_size, build_dir, nominal, limit, one_more, fmi_version) for name in names}
-        log(f"co-simulation: {3 * len(names)} runs at h = {step_size:g} s (done at {time.perf_counter() - started:.1f} s)")
+                            3 * len(names + mine) + 3 * len(swept) * sum(h != step_size for h in steps))
+        by_controller = {name: _cosim_runs(name, step_size, build_dir, nominal, limit, one_more, fmi_version, external)
+                         for name in names + mine}
+        log(f"co-simulation: {3 * len(names + mine)} runs at h = {step_size:g} s (done at {time.perf_counter() - started:.1f} s)")
         for name in swept:
             step_sweeps[name] = [(h, by_controller[name] if h == step_size else
-                                  _cosim_runs(name, h, build_dir, nominal, limit, one_more, fmi_version)) for h in steps]
+                                  _cosim_runs(name, h, build_dir, nominal, limit, one_more, fmi_version, external))
+                                 for h in steps]
         if step_sweeps:
             log(f"step sizes: {sum(len(v) for v in step_sweeps.values())} x 3 runs (done at {time.perf_counter() - started:.1f} s)")
         one_more = _counter(stage_progress("reference") if stage_progress else None, len(jobs))
@@ -219,11 +232,12 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
             one_more()
         log(f"reference: {len(jobs)} runs (done at {time.perf_counter() - started:.1f} s)")
         reference_by_kind = {(job.scenario, job.controller): outcome for job, outcome in zip(jobs, outcomes)}
-        cosim = {(s, name): by_controller[name][s][0] for name in names for s in SCENARIOS}
+        cosim = {(s, name): by_controller[name][s][0] for name in names + mine for s in SCENARIOS}
         reference = {(s, name): reference_by_kind[s, kinds[name]][0] for name in names for s in SCENARIOS}
         # Drawn while the sweeps run; written with the other files at the end.
         figures = render_figures({**{(s, c, "cosim"): r for (s, c), r in cosim.items()},
-                                  **{(s, c, "reference"): r for (s, c), r in reference.items()}}, nominal, step_size, controllers)
+                                  **{(s, c, "reference"): r for (s, c), r in reference.items()}}, nominal, step_size,
+                                 controllers + mine)
         pool.progress = progress
         done = dict(zip(pending_sweeps, pool.gather(list(pending_sweeps.values()))))
     except BaseException:
@@ -242,7 +256,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
         predictive_sweeps = (points["predictive gains"], best_point(points["predictive gains"]), points["predictive inertias"])
         log(f"sweeps, predictive law: {len(points['predictive gains'])} settings, {len(INERTIAS)} inertias "
             f"(done at {time.perf_counter() - started:.1f} s)")
-    cosim_metrics = {(s, name): by_controller[name][s][1] for name in names for s in SCENARIOS}
+    cosim_metrics = {(s, name): by_controller[name][s][1] for name in names + mine for s in SCENARIOS}
     reference_metrics = {(s, name): reference_by_kind[s, kinds[name]][1] for name in names for s in SCENARIOS}
 
     amplitude = nominal.initial_body_height - nominal.minimum_body_height
@@ -255,6 +269,10 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
             "cosim": evaluate_claims({k: (cosim[k], cosim_metrics[k]) for k in cosim}, nominal.peak_force,
                                      amplitude, peak_energy, nominal.initial_body_height, name),
         }
+    for name in mine:
+        claims[name] = {"reference": None, "cosim": evaluate_claims({k: (cosim[k], cosim_metrics[k]) for k in cosim},
+                                                                    nominal.peak_force, amplitude, peak_energy,
+                                                                    nominal.initial_body_height, name)}
 
     comparison = {
         f"{s}/{c}": {**trajectory_errors(cosim[s, c], reference[s, c]), **_event_errors(cosim_metrics[s, c], reference_metrics[s, c])}
@@ -271,17 +289,21 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
                         "period": nominal.period, "peak_force": nominal.peak_force},
         },
         "runs": {
-            f"{s}/{c}": {"cosim": cosim_metrics[s, c].as_dict(), "reference": reference_metrics[s, c].as_dict()}
-            for s in SCENARIOS for c in names
+            **{f"{s}/{c}": {"cosim": cosim_metrics[s, c].as_dict(), "reference": reference_metrics[s, c].as_dict()}
+               for s in SCENARIOS for c in names},
+            **{f"{s}/{c}": {"cosim": cosim_metrics[s, c].as_dict()} for s in SCENARIOS for c in mine},
         },
         "cosim_vs_reference": comparison,
         "physical_warnings": {
             f"{s}/{c}": {"cosim": physical_warnings(cosim[s, c]) + list(cosim[s, c].metadata.get("warnings", [])),
-                         "reference": physical_warnings(reference[s, c])}
-            for s in SCENARIOS for c in names
+                         **({"reference": physical_warnings(reference[s, c])} if c in names else {})}
+            for s in SCENARIOS for c in names + mine
         },
-        "claims": {name: {source: [asdict(c) for c in found] for source, found in sources.items()} for name, sources in claims.items()},
+        "claims": {name: {source: NOT_AVAILABLE if found is None else [asdict(c) for c in found] for source, found in sources.items()}
+                   for name, sources in claims.items()},
     }
+    if external is not None:
+        data["settings"]["external"] = external.as_dict()
     if sweep_data:
         points, best, inertias, inertia_best = sweep_data
         data["gain_sweep"] = {

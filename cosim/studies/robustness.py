@@ -175,15 +175,18 @@ def study_cases(box: dict[str, tuple[float, float]], *, corners: bool = True, sa
 def robustness_study(controllers: list[str], scenarios: list[str], box: dict[str, tuple[float, float]], executor, *,
                      corners: bool = True, samples: int = 0, sampling: str = "lhs", seed: int = 0, step_size: float = 1e-3,
                      coupling: str = "gauss-seidel", assignments: tuple[str, ...] = (), stop_time: float | None = None,
-                     sensors: bool = False, fmus: tuple[tuple[str, str], ...] = (), terrain_seeds: list[int] | None = None) -> dict:
+                     sensors: bool = False, fmus: tuple[tuple[str, str], ...] = (), terrain_seeds: list[int] | None = None,
+                     system: str | None = None, label: str | None = None) -> dict:
     """Every controller and scenario at every case of the box (:func:`study_cases`); returns
     ``rows`` (one per run, in task order) and what was asked. With ``fmus`` swapped in, the rows
-    and the summary name the controller by :func:`~cosim.studies.tasks.controller_label`."""
-    labels = {controller: controller_label(controller, fmus) for controller in controllers}
+    and the summary name the controller by :func:`~cosim.studies.tasks.controller_label`, or by
+    ``label`` where given. ``system`` (:attr:`CosimTask.system`) runs a hopper SSP of the user's
+    in place of the shipped system."""
+    labels = {controller: label or controller_label(controller, fmus) for controller in controllers}
     cases = study_cases(box, corners=corners, samples=samples, sampling=sampling, seed=seed, terrain_seeds=terrain_seeds)
     tasks = [CosimTask(scenario, controller, step_size, coupling,
                        tuple(assignments) + tuple(f"{name}={value!r}" for name, value in values.items()), stop_time, False,
-                       (kind, index, tuple(values.items())), sensors, fmus)
+                       (kind, index, tuple(values.items())), sensors, fmus, system=system)
              for controller in controllers for scenario in scenarios for kind, index, values in cases]
     rows = []
     for outcome in executor.map(run_robustness_task, tasks):

@@ -19,7 +19,7 @@ from cosim.engine.master import Master
 from cosim.errors import CosimError, SystemDescriptionError, did_you_mean
 from cosim.system.spec import SystemSpec
 
-__all__ = ["SystemTask", "SystemOutcome", "shippable", "run_system_task", "real_outputs", "check_outputs"]
+__all__ = ["SystemTask", "SystemOutcome", "shippable", "run_system_task", "real_outputs", "outputs_of", "check_outputs"]
 
 _BUILTIN, _DATA = "builtin:", "data:"
 
@@ -126,10 +126,17 @@ def real_outputs(system: SystemSpec) -> list[str]:
     SystemDescriptionError
         Where the system does not check (its FMUs, its connections).
     """
+    return outputs_of(system, _REAL)
+
+
+def outputs_of(system: SystemSpec, types: tuple[str, ...] | None = None) -> list[str]:
+    """Every output of ``system`` of one of ``types`` (FMI type names; None: any) as
+    ``inst.var``, as :func:`real_outputs`."""
     master = Master(system if system.experiment.stop is not None else system.with_experiment(stop=system.experiment.start + 1.0))
     try:
         return [f"{name}.{variable.name}" for name, component in master.components.items()
-                for variable in component.variables.values() if variable.causality == "output" and variable.type in _REAL]
+                for variable in component.variables.values()
+                if variable.causality == "output" and (types is None or variable.type in types)]
     finally:
         master.close()
 

@@ -31,7 +31,8 @@ from pathlib import Path
 
 from cosim.studies.robustness import robustness_study, summarize, write_robustness
 
-__all__ = ["TargetStudy", "STUDIES", "BOX", "BOX_SETTINGS", "run_targets", "verdicts", "write_targets", "format_targets"]
+__all__ = ["TargetStudy", "TargetEntry", "STUDIES", "BOX", "BOX_SETTINGS", "run_targets", "verdicts", "write_targets",
+           "format_targets"]
 
 # The uncertainty box of the issue: +-10 % on mass and stiffness, the reflected inertia from half
 # to twice the model's, +-1 N on the force measurement (1e-4 m of deflection at 10 kN/m).
@@ -107,21 +108,47 @@ STUDIES = (
 )
 
 
-def _stop_time(study: TargetStudy, controller: str, scenario: str) -> float | None:
-    """Seconds of each run: the study's, or its nominal periods of the controller's model."""
+@dataclass(frozen=True)
+class TargetEntry:
+    """A controller of the user's in the table, beside ours (``--fmu controller=PATH``, ``--system``).
+
+    Attributes
+    ----------
+    label : str
+        Its column's name: the controller's file name, or the system file's.
+    fmus : tuple of (str, str)
+        Swaps as tasks name them (:attr:`cosim.studies.tasks.CosimTask.fmus`).
+    system : str, optional
+        The name in the bundle of its hopper SSP (:attr:`cosim.studies.tasks.CosimTask.system`).
+    system_path : Path, optional
+        That SSP here, for the nominal periods of its plant.
+    """
+
+    label: str
+    fmus: tuple[tuple[str, str], ...] = ()
+    system: str | None = None
+    system_path: Path | None = None
+
+
+def _stop_time(study: TargetStudy, controller: str, scenario: str, system_path: Path | None = None) -> float | None:
+    """Seconds of each run: the study's, or its nominal periods of the controller's model (of
+    the plant in ``system_path``, when given)."""
     if study.hops is None:
         return study.stop_time
     from cosim.hopper.systems import prepare_system
 
-    return prepare_system(scenario, controller, assignments=list(study.assignments), sensors=study.sensors, hops=study.hops).experiment.stop
+    return prepare_system(scenario, controller, system_path, assignments=list(study.assignments), sensors=study.sensors,
+                          hops=study.hops).experiment.stop
 
 
 def run_targets(controllers: list[str], step_sizes: list[float], executor, out_dir: Path, studies=STUDIES,
-                progress=None) -> dict:
+                progress=None, external: TargetEntry | None = None) -> dict:
     """Run every study for every controller (rows 2 on at every step, row 1 at the first) and
     write each study's outputs under ``out_dir/<step in ms>ms/<name>/``; returns the studies'
-    rows by (step, name) and the wall time of each."""
-    results: dict = {"controllers": controllers, "step_sizes": step_sizes, "studies": {}, "wall_time_s": {}}
+    rows by (step, name) and the wall time of each. ``external`` is judged after ours, in the
+    thesis law's shipped system with its swaps (or in its own), under its label."""
+    labels = [*controllers, *([external.label] if external is not None else [])]
+    results: dict = {"controllers": labels, "step_sizes": step_sizes, "studies": {}, "wall_time_s": {}}
     for step in step_sizes:
         for study in studies:
             if not study.per_step and step != step_sizes[0]:
@@ -129,15 +156,20 @@ def run_targets(controllers: list[str], step_sizes: list[float], executor, out_d
             started = time.perf_counter()
             rows = []
             for scenario in study.scenarios:
-                stop = _stop_time(study, controllers[0], scenario)
                 if progress is not None:
                     progress(f"row {study.row} ({study.name}), {scenario}, h = {1e3 * step:g} ms")
-                found = robustness_study(controllers, [scenario], study.box, executor, corners=study.corners,
-                                         samples=study.samples, step_size=step, assignments=study.assignments,
-                                         stop_time=stop, sensors=study.sensors,
-                                         terrain_seeds=list(study.terrain_seeds) if study.terrain_seeds else None)
-                rows += found["rows"]
-            merged = {**found, "rows": rows, "scenarios": list(study.scenarios)}
+                options = dict(corners=study.corners, samples=study.samples, step_size=step, assignments=study.assignments,
+                               sensors=study.sensors, terrain_seeds=list(study.terrain_seeds) if study.terrain_seeds else None)
+                if controllers:
+                    found = robustness_study(controllers, [scenario], study.box, executor,
+                                             stop_time=_stop_time(study, controllers[0], scenario), **options)
+                    rows += found["rows"]
+                if external is not None:
+                    found = robustness_study(["force"], [scenario], study.box, executor, fmus=external.fmus,
+                                             system=external.system, label=external.label,
+                                             stop_time=_stop_time(study, "force", scenario, external.system_path), **options)
+                    rows += found["rows"]
+            merged = {**found, "rows": rows, "scenarios": list(study.scenarios), "controllers": labels}
             folder = out_dir / f"{1e3 * step:g}ms" / study.name
             write_robustness(merged, summarize(merged), folder)
             key = f"{1e3 * step:g}ms/{study.name}"

@@ -29,7 +29,8 @@ class CosimTask:
 
     ``sensors`` puts the Sensors FMU in (``--sensors``); ``fmus`` swaps components for FMUs
     shipped with the bundle, as ``(instance, file name in the bundle)``; ``fmi_version`` is the
-    version of our Python FMUs (``--fmi-version``).
+    version of our Python FMUs (``--fmi-version``). ``system``, the name in the bundle of a hopper
+    SSP of the user's (``--system``), runs in place of the shipped system of ``controller``.
     """
 
     scenario: str
@@ -43,6 +44,7 @@ class CosimTask:
     sensors: bool = False
     fmus: tuple[tuple[str, str], ...] = ()
     fmi_version: str = "2"
+    system: str | None = None
 
 
 @dataclass
@@ -79,7 +81,8 @@ def controller_label(controller: str, fmus: tuple[tuple[str, str], ...]) -> str:
 def task_system(task: CosimTask, fmu_folder: Path | None):
     """The system ``task`` runs, its FMUs taken from ``fmu_folder`` (no build, no shared directory)."""
     swaps = [f"{instance}={Path(fmu_folder) / name}" for instance, name in task.fmus]
-    system = prepare_system(task.scenario, task.controller, step_size=task.step_size, stop_time=task.stop_time,
+    file = Path(fmu_folder or ".") / task.system if task.system is not None else None
+    system = prepare_system(task.scenario, task.controller, file, step_size=task.step_size, stop_time=task.stop_time,
                             coupling=task.coupling, assignments=list(task.assignments), fmu_overrides=swaps, sensors=task.sensors,
                             fmi_version=task.fmi_version)
     for component in system.components:
