@@ -202,6 +202,13 @@ def load_ssp(path: str | Path) -> SystemSpec:
                 continue
             start = {}
             for binding in element.iterfind(f"{_q('ssd', 'ParameterBindings')}/{_q('ssd', 'ParameterBinding')}"):
+                # A set outside ssd:ParameterValues is not SSP; read past, its values would be lost unsaid.
+                strays = [child.tag.split("}")[-1] for child in binding
+                          if child.tag not in {_q("ssd", "ParameterValues"), _q("ssd", "ParameterMapping"), _q("ssc", "Annotations")}]
+                if strays:
+                    problems.append(f"{where}: component {name!r}: a ParameterBinding holds <{strays[0]}>; SSP 1.0 puts an inline "
+                                    "parameter set inside <ssd:ParameterValues>")
+                    continue
                 values = binding.find(f"{_q('ssd', 'ParameterValues')}/{_q('ssv', 'ParameterSet')}")
                 if values is None and binding.get("source"):
                     ssv = (root_dir / binding.get("source")).resolve()

@@ -164,3 +164,105 @@ def test_a_grid_of_a_system_keeps_a_journal_and_resumes_only_its_own_sweep(oscil
     assert main([*command, "--outputs", "a.x1", "--resume"]) == 0
     assert "resuming: 3 finished runs" in capsys.readouterr().out  # the nominal run and both points
     assert not (tmp_path / "g" / "journal").exists()
+
+
+# Written by hand as another tool writes an SSP: only the connected connectors, the FMUs under
+# names and folders of its own, a parameter in an inline parameter set, no annotation of ours
+# (no step, no coupling: the study's steps and Gauss-Seidel).
+_THIRD_PARTY_SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+    version="1.0" name="TwoMasses" generationTool="a hand, as another tool">
+  <ssd:System name="Root">
+    <ssd:Elements>
+      <ssd:Component name="left" source="resources/models/first_mass.fmu" type="application/x-fmu-sharedlibrary">
+        <ssd:Connectors>
+          <ssd:Connector name="F" kind="input"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="x1" kind="output"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="v1" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="left">
+                <ssv:Parameters><ssv:Parameter name="x0"><ssv:Real value="0.2"/></ssv:Parameter></ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="right" source="resources/models/coupling_mass.fmu" type="application/x-fmu-sharedlibrary">
+        <ssd:Connectors>
+          <ssd:Connector name="x1" kind="input"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="v1" kind="input"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="F" kind="output"><ssc:Real/></ssd:Connector>
+          <ssd:Connector name="x2" kind="output"><ssc:Real/></ssd:Connector>
+        </ssd:Connectors>
+      </ssd:Component>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="left" startConnector="x1" endElement="right" endConnector="x1"/>
+      <ssd:Connection startElement="left" startConnector="v1" endElement="right" endConnector="v1"/>
+      <ssd:Connection startElement="right" startConnector="F" endElement="left" endConnector="F"/>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0.0" stopTime="1.0"/>
+</ssd:SystemStructureDescription>
+"""
+
+
+def test_a_step_size_study_of_a_hand_written_ssp_takes_the_system_at_a_finer_step(oscillator_fmus, tmp_path, capsys, build_env):
+    import zipfile
+
+    ssp = tmp_path / "two-masses.ssp"
+    def pack(path, ssd):
+        with zipfile.ZipFile(path, "w") as archive:
+            archive.writestr("SystemStructure.ssd", ssd)
+            archive.write(oscillator_fmus["Mass"], "resources/models/first_mass.fmu")
+            archive.write(oscillator_fmus["Coupler"], "resources/models/coupling_mass.fmu")
+        return path
+
+    pack(ssp, _THIRD_PARTY_SSD)
+    out = tmp_path / "steps"
+    code = main(["sweep", "--system", str(ssp), "--step-sizes", "5e-3", "2.5e-3", "1.25e-3", "--processes", "1", "--out-dir", str(out)])
+    printed = capsys.readouterr()
+    assert code == 0, printed.err
+    # Every Real output of the FMUs, connected or not (the Coupler's v2 has no connector).
+    assert "(the default: every Real output; --outputs INST.VAR ... to choose): left.x1, left.v1, right.x2, right.v2, right.F" in printed.out
+    assert "a reference run at h = 7.8125e-05 s (the finest / 16)" in printed.out and "(gauss-seidel)" in printed.out
+    orders = _orders(out)
+    assert all(0.9 < o < 1.2 for pair in orders.values() for o in pair), orders  # Gauss-Seidel: first order
+    with open(out / "sensitivity.csv") as stream:
+        rows = list(csv.DictReader(stream))
+    assert float(rows[0]["left.x1:max_error"]) < float(rows[-1]["left.x1:max_error"])
+    # The inline parameter reached the run: x1 starts at 0.2, not the FMU's 0.1.
+    assert main(["run", "--system", str(ssp), "--step-size", "1e-3", "--output", str(tmp_path / "run.csv")]) == 0
+    with open(tmp_path / "run.csv") as stream:
+        assert float(next(csv.DictReader(stream))["left.x1"]) == 0.2
+    # The same set outside ssd:ParameterValues is not SSP: said, not read past.
+    stray = pack(tmp_path / "stray.ssp", _THIRD_PARTY_SSD.replace("<ssd:ParameterValues>", "").replace("</ssd:ParameterValues>", ""))
+    assert main(["run", "--system", str(stray), "--output", str(tmp_path / "stray.csv")]) == 2
+    assert "component 'left': a ParameterBinding holds <ParameterSet>; SSP 1.0 puts an inline parameter set inside" in capsys.readouterr().err
+
+
+def test_random_terrains_take_a_swapped_controller_and_a_system(build_env, tmp_path, capsys):
+    mine = tmp_path / "MyController.fmu"
+    shutil.copy(build_env / "ForceController.fmu", mine)
+
+    def table(folder):
+        with open(tmp_path / folder / "sweep.csv") as stream:
+            return list(csv.DictReader(stream))
+
+    common = ["--terrain-seeds", "3..4", "--processes", "1"]
+    assert main(["sweep", "random", *common, "--out-dir", str(tmp_path / "ours")]) == 0
+    assert main(["sweep", "random", "--fmu", f"controller={mine}", *common, "--out-dir", str(tmp_path / "mine")]) == 0
+    ours, swapped = table("ours"), table("mine")
+    assert [r["controller"] for r in swapped] == ["controller=MyController.fmu"] * 2
+    assert [(r["terrain_seed"], r["max_body_error_mm"]) for r in swapped] == [(r["terrain_seed"], r["max_body_error_mm"]) for r in ours]
+    # A system of one's own on the same terrains: each seed its own run, judged by its outputs.
+    assert main(["export-ssp", "--scenario", "random", "--fmu", f"controller={mine}", "--output", str(tmp_path / "mine.ssp")]) == 0
+    assert main(["sweep", "--system", str(tmp_path / "mine.ssp"), *common, "--out-dir", str(tmp_path / "ssp")]) == 0
+    capsys.readouterr()
+    rows = table("ssp")
+    assert [r["ground.terrain_seed"] for r in rows] == ["3", "4"] and all(not r["error"] for r in rows)
+    assert rows[0]["plant.body_height:min"] != rows[1]["plant.body_height:min"]  # two terrains, two runs
