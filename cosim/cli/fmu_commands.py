@@ -94,6 +94,19 @@ def validate_command(args: argparse.Namespace) -> int:
     return EXIT_FAILED if ERROR in kinds else EXIT_OK
 
 
+def _system_file(args: argparse.Namespace) -> str | None:
+    """An export's system file, given as its argument or as ``--system`` (as ``run`` takes it).
+
+    Raises
+    ------
+    BadInput
+        When both name a file, and not the same one.
+    """
+    if args.system and args.system_option and args.system != args.system_option:
+        raise BadInput(f"--system {args.system_option} and the system argument {args.system}: give one system file")
+    return args.system or args.system_option
+
+
 def export_ssp_command(args: argparse.Namespace) -> int:
     from cosim.errors import SystemDescriptionError
     from cosim.hopper.systems import prepare_system
@@ -101,7 +114,7 @@ def export_ssp_command(args: argparse.Namespace) -> int:
 
     output = output_file(args.output)
     try:
-        system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
+        system = prepare_system(args.scenario, args.controller, _system_file(args), args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
                                 order=args.order, fmi_version=args.fmi_version)
         path = export_ssp(system, output)
@@ -118,7 +131,7 @@ def export_fmu_command(args: argparse.Namespace) -> int:
 
     output = output_file(args.output)
     try:
-        system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
+        system = prepare_system(args.scenario, args.controller, _system_file(args), args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
                                 order=args.order, fmi_version=args.fmi_version)
         path, notes = export_fmu(system, output)

@@ -52,6 +52,7 @@ def _add_export(commands, name: str, summary: str, kind: str, run) -> None:
     """An export command: a system (file or shipped), the system options, one output file."""
     export = commands.add_parser(name, help=summary)
     export.add_argument("system", nargs="?", help="system file (TOML or SSP); default: the shipped one of --controller")
+    export.add_argument("--system", dest="system_option", metavar="FILE", help="the same, as run and the studies name it")
     export.add_argument("--scenario", help="sets ground.scenario (undisturbed, drop, soft, random)")
     export.add_argument("--controller", default="force", help=controller_help() + " (when no system file is given)")
     add_system_options(export)

@@ -266,3 +266,15 @@ def test_random_terrains_take_a_swapped_controller_and_a_system(build_env, tmp_p
     rows = table("ssp")
     assert [r["ground.terrain_seed"] for r in rows] == ["3", "4"] and all(not r["error"] for r in rows)
     assert rows[0]["plant.body_height:min"] != rows[1]["plant.body_height:min"]  # two terrains, two runs
+
+
+def test_the_exports_take_a_system_as_run_does(oscillator_ssp, tmp_path, capsys, build_env):
+    import zipfile
+
+    for command in ("export-ssp", "export-fmu"):
+        target = tmp_path / f"{command}.{'ssp' if command == 'export-ssp' else 'fmu'}"
+        assert main([command, "--system", str(oscillator_ssp), "--output", str(target)]) == 0, capsys.readouterr().err
+        with zipfile.ZipFile(target) as archive:
+            assert any(name.endswith("Coupler.fmu") or name.endswith(".so") for name in archive.namelist())
+    assert main(["export-ssp", str(oscillator_ssp), "--system", str(tmp_path / "other.ssp"), "--output", str(tmp_path / "x.ssp")]) == 2
+    assert "give one system file" in capsys.readouterr().err and not (tmp_path / "x.ssp").exists()
