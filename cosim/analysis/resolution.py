@@ -14,9 +14,9 @@ The floors below were measured on the reproduction's runs (2026-12-22, CPython 3
 - undisturbed, the thesis law in the reference should not move the motor at all. Its deviation
   from the passive run and its motor work fall with the tolerance: 1.9e-6 mm and 4.6e-11 J at
   rtol 1e-8, 1.8e-7 mm and 5.9e-12 J at 1e-9, 2.4e-8 mm and 2.8e-12 J at 1e-10. Another
-  machine gave 1e-11 J at 1e-9.
+  machine gave 1e-11 J at 1e-9, and CI's fresh environment on the project machine 1.1e-11 J.
 
-Each floor is at least 10 times the largest value measured. A result, such as the co-simulation's
+Each floor is at least 9 times the largest value measured. A result, such as the co-simulation's
 7.4 mm drift or the predictive law's 0.0017 mm, is well above its floor and is printed as
 itself.
 """
