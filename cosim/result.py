@@ -147,11 +147,12 @@ class SimulationResult:
     def to_npz(self, path: str | os.PathLike) -> Path:
         """Write a numpy ``.npz`` archive atomically: one array per column, named as in the CSV
         (``time``, ``plant.body_height``, ...), plus ``__complete__`` (False for a run that
-        stopped early). ``numpy.load(path)`` gives back exactly the values recorded."""
+        stopped early) and, when the run warned, ``__warnings__`` (the texts). ``numpy.load(path)`` gives back exactly the values recorded."""
         import io
 
         buffer = io.BytesIO()
-        np.savez(buffer, **self._arrays(), __complete__=np.array(self.complete))
+        warned = {"__warnings__": np.array(self.metadata["warnings"], dtype=str)} if self.metadata.get("warnings") else {}
+        np.savez(buffer, **self._arrays(), __complete__=np.array(self.complete), **warned)
         return write_atomically(path, buffer.getvalue())
 
     def to_mat(self, path: str | os.PathLike) -> Path:
@@ -159,7 +160,8 @@ class SimulationResult:
 
         ``time``; one struct per instance whose fields are its columns (``plant.body_height``
         is ``result.plant.body_height``, an array element ``m.v[1,2]`` the field ``v_1_2``);
-        ``columns`` and ``fields``, the CSV column names and where each went; ``complete``.
+        ``columns`` and ``fields``, the CSV column names and where each went; ``complete``;
+        ``warnings`` when the run warned.
         ``scipy.io.loadmat`` gives back exactly the values recorded (doubles stay doubles).
         """
         import io
@@ -181,6 +183,8 @@ class SimulationResult:
             placed.append(f"{matlab_field(instance)}.{field}")
         content["columns"] = np.array(list(arrays), dtype=object)
         content["fields"] = np.array(placed, dtype=object)
+        if self.metadata.get("warnings"):
+            content["warnings"] = np.array(list(self.metadata["warnings"]), dtype=object)
         buffer = io.BytesIO()
         savemat(buffer, content, do_compression=True)
         return write_atomically(path, buffer.getvalue())
@@ -228,8 +232,9 @@ def load_result(path: str | os.PathLike) -> SimulationResult:
         if "time" not in arrays:
             raise ValueError(f"{path}: no 'time' array")
         time = np.asarray(arrays.pop("time"), dtype=float)
+        warned = {"warnings": [str(w) for w in arrays.pop("__warnings__")]} if "__warnings__" in arrays else {}
         return SimulationResult(time, {k: np.asarray(v, dtype=float) for k, v in arrays.items() if v.dtype.kind in "fiub"},
-                                [], True, {})
+                                [], True, warned)
     if suffix == ".mat":
         from scipy.io import loadmat
 
@@ -244,5 +249,6 @@ def load_result(path: str | os.PathLike) -> SimulationResult:
             value = np.asarray(content[instance][variable])
             if value.dtype.kind in "fiub":
                 columns[str(name)] = value.astype(float).ravel()
-        return SimulationResult(np.asarray(content["time"], dtype=float).ravel(), columns, [], True, {})
+        warned = {"warnings": [str(w) for w in np.atleast_1d(content["warnings"])]} if "warnings" in content else {}
+        return SimulationResult(np.asarray(content["time"], dtype=float).ravel(), columns, [], True, warned)
     raise ValueError(f"{path}: a recorded signal is read from {', '.join(RESULT_FORMATS)}, not {suffix or 'no extension'!r}")

@@ -1,7 +1,7 @@
 """The ``hopper-cosim`` command line.
 
 Exit codes: 0 success, 1 a simulation failed, 2 bad input (one line per problem, no traceback
-unless ``--debug``), 130 interrupted. :mod:`cosim.cli.parser` holds the commands and options,
+unless ``--debug``), 3 a run finished with warnings (``run --strict``), 130 interrupted. :mod:`cosim.cli.parser` holds the commands and options,
 one module per command group runs them.
 """
 

@@ -8,11 +8,14 @@ from pathlib import Path
 
 from cosim.system.spec import COUPLINGS
 
-__all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "BadInput", "positive_float",
+__all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "EXIT_WARNED", "EXIT_INTERRUPTED", "BadInput", "positive_float",
            "non_negative_int", "positive_int", "add_system_options", "output_folder", "output_file", "report_failed_runs",
            "journaled_executor"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+# ``run --strict``: the run finished and its result is written, but with a warning (a physically
+# invalid state, an FMU's fmi2Warning): a code of its own, so that a script can tell.
+EXIT_WARNED = 3
 
 
 class BadInput(ValueError):
@@ -158,12 +161,30 @@ def output_folder(name: str | os.PathLike, option: str, given: str | None = None
 
 
 def output_file(name: str | os.PathLike, option: str = "--output", formats: tuple[str, ...] | None = None) -> Path:
-    """The file ``name`` of ``option``, its folder made now (see :func:`output_folder`);
-    ``formats``, when given, are the extensions it may have."""
+    """The file ``name`` of ``option``, in a folder that exists and can be written to;
+    ``formats``, when given, are the extensions it may have.
+
+    A missing folder is not made: a mistyped path would otherwise become a tree of folders
+    (``/nonexistent/dir/`` at the root), where ``--out-dir`` names a folder to make.
+
+    Raises
+    ------
+    BadInput
+        For another extension, a folder given as the file, or a folder that is missing, is a
+        file, or cannot be written to.
+    """
     path = Path(name)
+    said = f"{option} {str(name)!r}"
     if formats is not None and path.suffix.lower() not in formats:
-        raise BadInput(f"{option} {str(name)!r}: write a {', '.join(formats)} file (the extension picks the format)")
+        raise BadInput(f"{said}: write a {', '.join(formats)} file (the extension picks the format)")
     if path.is_dir():
-        raise BadInput(f"{option} {str(name)!r}: is a folder, expected a file name")
-    output_folder(path.parent, option, repr(str(name)))
+        raise BadInput(f"{said}: is a folder, expected a file name")
+    folder = path.parent
+    in_the_way = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
+    if in_the_way is not None:
+        raise BadInput(f"{said}: the file {str(in_the_way)!r} is in the way (a folder of that name is needed)")
+    if not folder.is_dir():
+        raise BadInput(f"{said}: the folder {str(folder)!r} does not exist (make it first; only --out-dir folders are made)")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise BadInput(f"{said}: the folder {str(folder)!r} is not writable")
     return path

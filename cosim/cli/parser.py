@@ -65,7 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="hopper-cosim",
         description="FMI co-simulation of a force-controlled series-elastic hopper (Koepl 2009): build the FMUs, "
                     "run scenarios, sweep step sizes and parameters, reproduce the thesis.",
-        epilog="Exit codes: 0 success, 1 a simulation failed, 2 bad input, 130 interrupted.")
+        epilog="Exit codes: 0 success, 1 a simulation failed, 2 bad input, 3 a run finished with warnings "
+               "(run --strict), 130 interrupted.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     parser.add_argument("--version", action=_VersionAction, help="show the version and exit")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -98,6 +99,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--discard-retries", type=non_negative_int, default=0,
                      help="on fmi2Discard, retry the step as 2, 4, ... sub-steps, up to N halvings")
     run.add_argument("--stop-on-warning", action="store_true", help="stop when an FMU returns fmi2Warning")
+    run.add_argument("--strict", action="store_true",
+                     help="exit 3 when the run finishes with a warning (a physically invalid state: bottomed spring, "
+                          "actuator out of travel, body below the ground; or an FMU's fmi2Warning); the result is "
+                          "written either way")
     run.add_argument("--error-estimate", action="store_true",
                      help="also carry the solution at half the step and write the estimated coupling error of every Real "
                           "output as a column INST.VAR:error (the run's own columns do not change)")

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from cosim.cli.common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, BadInput, output_file
+from cosim.cli.common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_WARNED, BadInput, output_file
 from cosim.result import RESULT_FORMATS
 
 __all__ = ["run_command", "reference_command", "scenarios_command"]
@@ -89,6 +89,11 @@ def run_command(args: argparse.Namespace) -> int:
         set_hang_handler(None)
     bar.close()
     elapsed = time.perf_counter() - started
+    # The run's warnings go with its result (npz and mat files keep them; the Python API has
+    # them in result.metadata["warnings"]); the system's own were printed before the run.
+    physical = physical_warnings(result)
+    warned = result.metadata.get("warnings", [])[printed:] + physical
+    result.metadata["warnings"] = result.metadata.get("warnings", []) + physical
     path = result.save(output)
     simulated = master.time - master.start  # to the stop time, or to where an FMU ended the run
     print(f"wrote {path} ({len(result.time)} rows, {simulated / elapsed:.1f} x real time, {elapsed:.2f} s)")
@@ -103,9 +108,11 @@ def run_command(args: argparse.Namespace) -> int:
     if ended:
         print(f"hopper-cosim: note: {ended['instance']} asked to end the simulation; the run ends at "
               f"t = {ended['time']!r} s, the last point every component completed", file=sys.stderr)
-    # The system's own warnings were printed before the run; these are the run's.
-    for warning in result.metadata.get("warnings", [])[printed:] + physical_warnings(result):
+    for warning in warned:
         print(f"hopper-cosim: warning: {warning}", file=sys.stderr)
+    if args.strict and (warned or printed):
+        print(f"hopper-cosim: {len(warned) + printed} warning(s) under --strict; exit code {EXIT_WARNED}", file=sys.stderr)
+        return EXIT_WARNED
     return EXIT_OK
 
 

@@ -89,6 +89,10 @@ def check_start_values(system: SystemSpec, components: dict[str, Component]) -> 
     for spec in system.components:
         component = components[spec.name]
         variables = component.variables
+        # The file's start values that an FMU swapped in with --fmu lacks: one problem, in the
+        # words the user typed, not one line per value naming a file they never opened.
+        swapped = f"fmu:{spec.name}" in system.origins
+        unmatched = []
         for name, value in expanded_start(spec.start, component).items():
             if name in component.structural:
                 problems.append(f"{system.origin(f'start:{spec.name}.{name}', system.source)}: {spec.name}.{name} fixes the "
@@ -104,7 +108,10 @@ def check_start_values(system: SystemSpec, components: dict[str, Component]) -> 
                                 f"the value has {given}")
                 continue
             if info is None:
-                problems.append(f"{where}: {spec.name} has no variable {name!r}{did_you_mean(name, variables)}")
+                if swapped and f"start:{spec.name}.{name}" not in system.origins:
+                    unmatched.append(f"{name}{did_you_mean(name, variables)}")
+                else:
+                    problems.append(f"{where}: {spec.name} has no variable {name!r}{did_you_mean(name, variables)}")
                 continue
             if info.causality not in SETTABLE:
                 problems.append(f"{where}: {name} is an {info.causality}, only parameters and inputs take start values")
@@ -120,6 +127,10 @@ def check_start_values(system: SystemSpec, components: dict[str, Component]) -> 
             if not ok:
                 hint = " (give its bytes as hex, 0a0b0c)" if kind == "Binary" else ""
                 problems.append(f"{where}: {name} is {info.type}; the value does not fit{hint}")
+        if unmatched:
+            problems.append(f"{system.origin(f'fmu:{spec.name}', spec.name)}: the FMU has no variable of {len(unmatched)} "
+                            f"name(s) the system ({Path(system.source).name}) gives {spec.name} a start value: "
+                            f"{', '.join(unmatched)}; is it the FMU of {spec.name}?")
     if problems:
         raise SystemDescriptionError(problems)
 

@@ -138,7 +138,7 @@ class _no_exit:
 @pytest.mark.parametrize("argv, fragment", [
     (["reproduce", "--out-dir", "/proc/nope"], "--out-dir '/proc/nope': cannot make the folder '/proc/nope'"),
     (["sweep", "drop", "--step-sizes", "2e-3", "1e-3", "--out", "/proc/nope/sens"], "--out-dir '/proc/nope/sens': cannot make"),
-    (["run", "drop", "--output", "/proc/nope/x.csv"], "--output '/proc/nope/x.csv': cannot make the folder '/proc/nope'"),
+    (["run", "drop", "--output", "/proc/nope/x.csv"], "--output '/proc/nope/x.csv': the folder '/proc/nope' does not exist"),
     (["validate", "nope.fmu"], "nope.fmu: no such file"),
     (["host-check", "nope.fmu"], "nope.fmu: no such file"),
 ])
@@ -282,3 +282,41 @@ def test_a_ground_raised_above_the_toe_at_the_apex_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--set ground.drop_depth=-1: raises the ground 1 m, to or above the toe at the apex (0.0775 m up)" in err
     assert main(["run", "drop", "--set", "ground.drop_depth=-0.05", "--stop-time", "0.05", "--output", str(tmp_path / "y.csv")]) == 0
+
+
+@pytest.mark.parametrize("command", [["run", "drop"], ["reference", "drop"], ["export-ssp"]])
+def test_a_missing_folder_of_an_output_file_is_named_and_not_made(command, tmp_path, capsys):
+    target = tmp_path / "nonexistent" / "dir" / ("x.ssp" if command == ["export-ssp"] else "x.csv")
+    assert main([*command, "--output", str(target)]) == 2
+    assert f"the folder '{target.parent}' does not exist (make it first; only --out-dir folders are made)" in capsys.readouterr().err
+    assert not (tmp_path / "nonexistent").exists()
+
+
+def test_a_swapped_fmu_without_the_files_start_values_is_named_as_typed(built_fmus, tmp_path, capsys):
+    # The ground's FMU given as the plant: the shipped file's start values for the plant are
+    # missing from it. One line, in the words typed, not the installed file's path per value.
+    typed = f"plant={built_fmus['Ground']}"
+    assert main(["run", "drop", "--fmu", typed, "--output", str(tmp_path / "x.csv")]) == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1, lines
+    assert lines[0].startswith(f"hopper-cosim: error: --fmu {typed}: the FMU has no variable of 1 name(s) the system "
+                               "(force.toml) gives plant a start value: motor_locked; is it the FMU of plant?")
+    assert "site-packages" not in lines[0] and "shipped/force.toml" not in lines[0]
+
+
+def test_strict_makes_a_physically_invalid_run_exit_3_and_the_result_keeps_its_warnings(tmp_path, capsys):
+    from cosim.result import load_result
+
+    # Without --strict the run is a success that warns; with it, exit 3 and the result still written.
+    assert main(["run", "drop", "--step-size", "0.3", "--output", str(tmp_path / "plain.npz")]) == 0
+    capsys.readouterr()
+    assert main(["run", "drop", "--step-size", "0.3", "--strict", "--output", str(tmp_path / "strict.npz")]) == 3
+    err = capsys.readouterr().err
+    assert "the leg spring bottomed out" in err and "warning(s) under --strict; exit code 3" in err
+    for name in ("plain.npz", "strict.npz"):
+        assert any("the leg spring bottomed out" in w for w in load_result(tmp_path / name).metadata["warnings"])
+    assert main(["run", "drop", "--step-size", "0.3", "--output", str(tmp_path / "b.mat")]) == 0
+    assert any("bottomed" in w for w in load_result(tmp_path / "b.mat").metadata["warnings"])
+    # A run without a warning is a success under --strict too.
+    assert main(["run", "drop", "--strict", "--output", str(tmp_path / "good.npz")]) == 0
+    assert "warnings" not in load_result(tmp_path / "good.npz").metadata
