@@ -55,7 +55,9 @@ def main(argv: list[str] | None = None) -> int:
     if hasattr(sys.stdout, "reconfigure"):
         sys.stdout.reconfigure(line_buffering=True)
     parser = build_parser()
-    args = parser.parse_args(_negative_values_attached(sys.argv[1:] if argv is None else list(argv)))
+    typed = sys.argv[1:] if argv is None else list(argv)
+    args = parser.parse_args(_negative_values_attached(typed))
+    args.typed = typed  # for the line that says how to finish an interrupted sweep
     # Ctrl-C raises KeyboardInterrupt as usual, and is remembered: raised inside an FMU's own
     # Python code it comes back as that FMU's failure, which is then still an interruption.
     interruption.clear()
@@ -108,10 +110,10 @@ def _run(args) -> int:
             args.processes = default_processes()
         return args.run(args)
     except KeyboardInterrupt:
-        return _interrupted()
+        return _interrupted(args)
     except (BadInput, SystemDescriptionError) as error:
         if interruption.requested():
-            return _interrupted()
+            return _interrupted(args)
         if args.debug:
             raise
         for line in str(error).splitlines():
@@ -119,22 +121,41 @@ def _run(args) -> int:
         return EXIT_BAD_INPUT
     except (ComponentError, RuntimeError, ArithmeticError, OSError) as error:
         if interruption.requested():
-            return _interrupted()
+            return _interrupted(args)
         if args.debug:
             raise
         print(f"hopper-cosim: simulation failed: {error}", file=sys.stderr)
         return EXIT_FAILED
 
 
-def _interrupted() -> int:
-    """One line for Ctrl-C (workers and scratch folders are gone by now), exit code 130."""
+def _interrupted(args) -> int:
+    """One line for Ctrl-C (workers and scratch folders are gone by now), exit code 130; for a
+    sweep that left a journal, a second line with the command that finishes it."""
     import signal
 
     from cosim.cli.common import EXIT_INTERRUPTED
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C while leaving changes nothing
     print("hopper-cosim: interrupted", file=sys.stderr)
+    hint = _resume_hint(args)
+    if hint:
+        print(f"hopper-cosim: {hint}", file=sys.stderr)
     return EXIT_INTERRUPTED
+
+
+def _resume_hint(args) -> str | None:
+    """How to finish an interrupted sweep from its journal, or None (no sweep, no journal)."""
+    import shlex
+    from pathlib import Path
+
+    from cosim.studies.journal import Journal
+
+    if getattr(args, "command", None) != "sweep" or not getattr(args, "out", None) or not Journal.exists_in(Path(args.out)):
+        return None
+    journal = Journal(Path(args.out), {})
+    again = [word for word in args.typed if word not in ("--force", "--resume")] + ["--resume"]
+    return (f"{journal.finished_runs()} finished runs are kept in {journal.folder}; finish the sweep with: "
+            f"hopper-cosim {shlex.join(again)}")
 
 
 def exit_skipping_library_destructors(code: int) -> None:

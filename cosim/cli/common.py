@@ -10,7 +10,7 @@ from cosim.system.spec import COUPLINGS
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "EXIT_WARNED", "EXIT_INTERRUPTED", "BadInput", "positive_float",
            "non_negative_int", "positive_int", "add_system_options", "output_folder", "output_file", "report_failed_runs",
-           "journaled_executor"]
+           "journaled_executor", "sweep_output_folder"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 # ``run --strict``: the run finished and its result is written, but with a warning (a physically
@@ -33,6 +33,23 @@ def report_failed_runs(failed: list[dict], total: int) -> int:
         print(f"hopper-cosim: {len(failed)} of {total} runs failed (rows with an error in the table); exit code {EXIT_FAILED}",
               file=sys.stderr)
     return EXIT_FAILED if failed else EXIT_OK
+
+
+def sweep_output_folder(args: argparse.Namespace) -> Path:
+    """A sweep's ``--out-dir``, made now; with ``--resume`` it must hold a journal, and nothing
+    is made when it does not (a mistyped folder would be left behind empty).
+
+    Raises
+    ------
+    BadInput
+        For ``--resume`` without a journal in the folder, or a folder that cannot be made.
+    """
+    from cosim.studies.journal import Journal
+
+    if args.resume and not Journal.exists_in(Path(args.out)):
+        raise BadInput(f"--resume: no journal of an interrupted sweep in --out-dir {args.out}, so nothing to finish; "
+                       "run the sweep without --resume to start it")
+    return output_folder(args.out, "--out-dir")
 
 
 def journaled_executor(args: argparse.Namespace, out: Path, key: dict, bundle):

@@ -121,6 +121,12 @@ def export_ssp_command(args: argparse.Namespace) -> int:
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
     print(f"wrote {path}")
+    if any(spec.start for spec in system.components):
+        from cosim.system.ssp import PARAMETER_SET
+
+        print(f"hopper-cosim: note: the case's start values are the SSP's parameter set {PARAMETER_SET!r}; an importer that "
+              f"applies a set only by name must be given it (ecos: --parameterSet {PARAMETER_SET}), or it runs every "
+              "component at its FMU's defaults", file=sys.stderr)
     return EXIT_OK
 
 

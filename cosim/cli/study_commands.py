@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
-from cosim.cli.common import EXIT_OK, BadInput, journaled_executor, output_folder, report_failed_runs
+from cosim.cli.common import EXIT_OK, BadInput, journaled_executor, output_folder, report_failed_runs, sweep_output_folder
 from cosim.cli.system_sweeps import needs_system_study, system_grid_sweep, system_step_sweep
 
 __all__ = ["sweep_command", "reproduce_command"]
@@ -26,11 +27,18 @@ def reproduce_command(args: argparse.Namespace) -> int:
         external = external_controller(args.fmu or [], args.system, ("passive", *controllers))
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from None
+    made = not Path(args.out).exists()
     out = output_folder(args.out, "--out-dir")
-    data = reproduce(out, args.step_size, processes=processes, sweep=not args.no_sweep, full_sweep=args.full_sweep,
-                     progress=TaskProgress("reference sweeps"), controllers=controllers,
-                     stage_progress=lambda stage: TaskProgress(f"{stage} runs"), targets_file=args.targets,
-                     fmi_version=args.fmi_version, external=external)
+    try:
+        data = reproduce(out, args.step_size, processes=processes, sweep=not args.no_sweep, full_sweep=args.full_sweep,
+                         progress=TaskProgress("reference sweeps"), controllers=controllers,
+                         stage_progress=lambda stage: TaskProgress(f"{stage} runs"), targets_file=args.targets,
+                         fmi_version=args.fmi_version, external=external)
+    except BaseException:
+        # Every file is written at the end: stopped before, the folder it made is empty; gone too.
+        if made and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
+        raise
     columns = [(name, source) for name in controllers for source in ("reference", "cosim")]
     columns += [(external.label, "cosim")] if external is not None else []
     print(f"{'claim':<6}" + "".join(f"{_column(name, source, args.step_size):<34}" for name, source in columns))
@@ -76,6 +84,11 @@ def sweep_command(args: argparse.Namespace) -> int:
     coupling = args.coupling or "gauss-seidel"
     fmus = builtin_set(args.fmi_version)
     steps = args.step_sizes or [1e-3]
+    if not args.grid and not args.terrain_seeds and len(steps) < 2:
+        # One step and nothing else to vary would be a grid of one run: not a study.
+        given = f"--step-sizes {' '.join(f'{h:g}' for h in steps)}" if args.step_sizes else "no --step-sizes"
+        raise BadInput(f"sweep {args.scenario}: {given} and no --grid or --terrain-seeds: nothing to sweep; a step-size study "
+                       f"needs two steps or more (for one run, hopper-cosim run {args.scenario} --step-size H)")
     assignments = tuple(args.set or [])
     try:
         # A swapped FMU travels with the bundle (and is part of its digest), as in robustness.
@@ -87,7 +100,7 @@ def sweep_command(args: argparse.Namespace) -> int:
                             fmu_overrides=tuple(f"{i}={swap_files[n]}" for i, n in swapped), fmi_version=args.fmi_version)
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
-    out = output_folder(args.out, "--out-dir")
+    out = sweep_output_folder(args)
     bundle = bundle_fmus(fmus, swap_files)
     executor, journal = journaled_executor(args, out, {
         "scenario": args.scenario, "controller": args.controller, "grid": grid, "terrain_seeds": args.terrain_seeds,

@@ -9,7 +9,15 @@ import argparse
 import sys
 import time
 
-from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput, journaled_executor, output_folder, report_failed_runs
+from cosim.cli.common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    BadInput,
+    journaled_executor,
+    output_folder,
+    report_failed_runs,
+    sweep_output_folder,
+)
 from cosim.files import write_rows_atomically
 
 __all__ = ["needs_system_study", "system_step_sweep", "system_grid_sweep", "system_robustness", "system_and_outputs"]
@@ -93,7 +101,7 @@ def system_grid_sweep(args: argparse.Namespace) -> int:
         raise BadInput("\n".join(error.problems)) from error
     system, outputs = system_and_outputs(args)
     _check_values(system, grid, {name: f"--grid {name}={','.join(map(str, values))}" for name, values in grid.items()})
-    out = output_folder(args.out, "--out-dir")
+    out = sweep_output_folder(args)
     _, files = shippable(system)
     bundle = bundle_fmus(builtin_set(args.fmi_version), files)
     executor, journal = journaled_executor(args, out, {
@@ -165,7 +173,7 @@ def system_step_sweep(args: argparse.Namespace) -> int:
     system, outputs = system_and_outputs(args)
     _, files = shippable(system)
     bundle = bundle_fmus(builtin_set(args.fmi_version), files)
-    out = output_folder(args.out, "--out-dir")
+    out = sweep_output_folder(args)
     executor, journal = journaled_executor(args, out, {
         "system": args.system, "scenario": args.scenario, "controller": args.controller, "step_sizes": steps,
         "coupling": system.experiment.coupling, "set": list(args.set or []), "fmu": list(args.fmu or []), "sensors": args.sensors,

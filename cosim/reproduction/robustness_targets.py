@@ -72,9 +72,13 @@ def targets_section(targets: dict | None, source: str, live: dict, law_names: di
     if missed:
         lines += ["What missed its target, with the first two runs per scenario that missed it where not every run did (the physics "
                   "of each miss is in `docs/robustness.md`):", ""]
+    first_step = targets["step_sizes"][0] if targets.get("step_sizes") else None
     for entry in missed:
         law = law_names.get(entry["controller"], entry["controller"])
-        lines.append(f"- row {entry['row']} ({entry['name']}, h = {1e3 * entry['step_size']:g} ms), {law}: "
+        # Named as the table names it: rows 2 to 6 at the second step are its row 7.
+        row = (f"row {entry['row']} ({entry['name']}" if entry["step_size"] == first_step else
+               f"row 7 ({entry['name']}, row {entry['row']}'s study")
+        lines.append(f"- {row}, h = {1e3 * entry['step_size']:g} ms), {law}: "
                      f"{entry.get('missed_runs', '')} of {entry['runs']} runs missed" if entry["row"] != 1 else
                      f"- row 1, {law}: undisturbed {_number(entry['undisturbed_mm'])} mm / {_number(entry['undisturbed_work_J'])} J, "
                      f"drop {_number(entry['drop_mm'])} mm, soft {_number(entry['soft_mm'])} mm")

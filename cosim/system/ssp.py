@@ -67,7 +67,12 @@ def export_ssp(system: SystemSpec, output: str | Path, build_dir: Path | None = 
     components = open_components(system, build_dir)
     check_system(system, components)  # the checks a run makes, nothing instantiated
     output = Path(output)
-    root = ET.Element(_q("ssd", "SystemStructureDescription"), {"version": "1.0", "name": Path(system.source).stem})
+    # Said in the file itself: an importer that applies a set only when told one's name (the ecos
+    # command line) otherwise runs every component at its FMU's defaults, not this case.
+    root = ET.Element(_q("ssd", "SystemStructureDescription"), {
+        "version": "1.0", "name": Path(system.source).stem,
+        "description": f"The start values of this case are the parameter set '{PARAMETER_SET}' of each component: apply it "
+                       f"(ecos: --parameterSet {PARAMETER_SET}); without it the components start at their FMUs' defaults"})
     ssd_system = ET.SubElement(root, _q("ssd", "System"), {"name": Path(system.source).stem})
     elements = ET.SubElement(ssd_system, _q("ssd", "Elements"))
     sources = {}

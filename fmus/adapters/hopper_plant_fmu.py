@@ -98,6 +98,7 @@ class HopperPlant(support.FastAccess):
         self._outputs = self._model.outputs()
         self._start_time = 0.0
         self._initialized = False
+        self._warned_below_ground = False
         self._events = _no_events()
         self._events["last_apex_height"] = PlantParameters().initial_body_height
         self._row = None
@@ -134,6 +135,7 @@ class HopperPlant(support.FastAccess):
         self._events["last_apex_height"] = parameters.initial_body_height
         self._events["last_apex_time"] = self._start_time
         self._outputs, self._row = self._model.outputs(), None
+        self._warned_below_ground = False
         self._initialized = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
@@ -176,6 +178,14 @@ class HopperPlant(support.FastAccess):
             if event.kind == "apex":
                 self._events["last_apex_height"] = event.body_height
         self._outputs, self._row = model.outputs(), None
+        if model.state.body_height < self.ground_height and not self._warned_below_ground:
+            # Once a run: a plant simulated alone (no controller, no ground) falls through the
+            # ground without a word otherwise; a host that shows logs then says why.
+            self._warned_below_ground = True
+            support.log_warning(self, model.state.time, f"the body is below the ground (body_height {model.state.body_height!r} m, "
+                                f"ground_height {self.ground_height!r} m): nothing holds it up. Alone, the plant needs "
+                                "motor_torque from a controller (or motor_locked = true) and its ground inputs connected; "
+                                "see the FMU's documentation/index.html")
         return True
 
     # -- FMU state (canGetAndSetFMUstate, canSerializeFMUstate) ------------------------------

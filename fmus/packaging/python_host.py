@@ -90,6 +90,16 @@ def host_record(needs: tuple[str, ...]) -> str:
     return "\n".join(lines) + "\n"
 
 
+# What a model needs connected to do what it is for, on its documentation page.
+_CONNECTIONS = {
+    "HopperPlant": "<p>Simulated alone, the plant falls through the ground: with the motor free and no torque, nothing "
+                   "holds the leg. Connect <code>motor_torque</code> to a controller (or set <code>motor_locked = true</code> "
+                   "for the passive hopper) and <code>ground_height</code>, <code>ground_compliance</code> to the Ground FMU "
+                   "(0 and 0 are rigid ground at height 0). It logs one warning when the body first goes below the "
+                   "ground.</p>",
+}
+
+
 def _documentation(model: str, record: str, needs: tuple[str, ...], fmi_version: int) -> str:
     values = dict(line.split("=", 1) for line in record.splitlines())
     exporter = "pythonfmu3" if fmi_version == 3 else "pythonfmu"
@@ -97,6 +107,7 @@ def _documentation(model: str, record: str, needs: tuple[str, ...], fmi_version:
     version = values["version"]
     needed = (f"<li>the Python package{'s' if len(needs) > 1 else ''} {', '.join(needs)} for that Python "
               f"(found at build time in <code>{values['paths']}</code>)</li>") if needs else ""
+    connections = f"\n{_CONNECTIONS[model.removesuffix('3')]}" if model.removesuffix("3") in _CONNECTIONS else ""
     return f"""<!DOCTYPE html>
 <html><head><meta charset="utf-8"><title>{model}: what it needs</title></head><body>
 <h1>{model}</h1>
@@ -107,7 +118,7 @@ It runs Python code, so the host process needs:</p>
 <code>{values['library'] or '(a static build: found on the library path)'}</code>, home <code>{values['home']}</code></li>
 {needed}
 </ul>
-<p>Everything else (the model, the physics package it wraps, {exporter}'s Python part) is in <code>resources/</code>.</p>
+<p>Everything else (the model, the physics package it wraps, {exporter}'s Python part) is in <code>resources/</code>.</p>{connections}
 <p>In a Python host (fmpy, hopper-cosim) the FMU uses the host's interpreter. In a native host (C or C++) its
 binary for {LOADER_PLATFORMS[fmi_version]} loads the recorded CPython itself; nothing needs to be set. Otherwise set:</p>
 <ul>

@@ -320,3 +320,16 @@ def test_strict_makes_a_physically_invalid_run_exit_3_and_the_result_keeps_its_w
     # A run without a warning is a success under --strict too.
     assert main(["run", "drop", "--strict", "--output", str(tmp_path / "good.npz")]) == 0
     assert "warnings" not in load_result(tmp_path / "good.npz").metadata
+
+
+def test_a_resume_without_a_journal_and_a_sweep_of_one_step_say_so_and_make_no_folder(tmp_path, capsys):
+    out = tmp_path / "s"
+    assert main(["sweep", "soft", "--step-sizes", "2e-3", "1e-3", "--resume", "--out-dir", str(out)]) == 2
+    assert (f"--resume: no journal of an interrupted sweep in --out-dir {out}, so nothing to finish; run the sweep without "
+            "--resume to start it") in capsys.readouterr().err
+    assert main(["sweep", "soft", "--step-sizes", "1e-3", "--out-dir", str(out)]) == 2
+    assert ("sweep soft: --step-sizes 0.001 and no --grid or --terrain-seeds: nothing to sweep; a step-size study needs two "
+            "steps or more (for one run, hopper-cosim run soft --step-size H)") in capsys.readouterr().err
+    assert main(["sweep", "soft", "--out-dir", str(out)]) == 2
+    assert "sweep soft: no --step-sizes and no --grid or --terrain-seeds: nothing to sweep" in capsys.readouterr().err
+    assert not out.exists()

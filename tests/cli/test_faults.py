@@ -227,10 +227,16 @@ def test_ctrl_c_ends_in_one_line_with_exit_code_130_and_an_empty_temporary_folde
     assert process.returncode == 130, err
     lines = [line for line in err.splitlines() if not line.startswith(("sweep:", "reference sweeps:", "reference runs:",
                                                                        "co-simulation runs:"))]
-    assert lines == ["hopper-cosim: interrupted"], err
+    assert lines[0] == "hopper-cosim: interrupted", err
     assert list(temporary.iterdir()) == []
-    if command[0] == "sweep":  # the journal holds every run that finished, each whole
+    if command[0] == "reproduce":  # its files are written at the end: the folder it made is gone
+        assert lines == ["hopper-cosim: interrupted"] and not (tmp_path / "out").exists(), err
+    if command[0] == "sweep":  # the journal holds every run that finished, each whole, and the line after says how to finish
         import pickle
+
+        finished = len(list((tmp_path / "out" / "journal").glob("run-*.pickle")))
+        assert lines[1:] == [f"hopper-cosim: {finished} finished runs are kept in out/journal; finish the sweep with: hopper-cosim "
+                             f"{' '.join(command)} --resume"], err
 
         for entry in (tmp_path / "out" / "journal").glob("run-*.pickle"):
             pickle.loads(entry.read_bytes())

@@ -160,8 +160,21 @@ def test_every_readme_command_runs_as_written(tmp_path, built_fmus, reproduction
     # What the commands promise is there.
     for name in ("reproduction/report.md", "build/fmus/HopperPlant.fmu", "sens/sensitivity.csv", "grid/sweep.csv",
                  "terrain/sweep.csv", "soft.ssp", "drop.csv", "soft.csv", "plant.csv", "HoldController.fmu", "hold-drop.csv",
-                 "hold-steps/orders.csv", "hold-gains/sweep.csv", "hold-box/robustness.csv"):
+                 "hold-steps/orders.csv", "hold-gains/sweep.csv", "hold-box/robustness.csv", "soft-ecos.csv", "tools-plant.csv",
+                 "hold-c/HoldControllerC.fmu", "hold-reproduction/report.md", "hold-targets/targets.md"):
         assert (folder / name).exists(), name
     # And the figures the README quotes are what those commands wrote (tests/support/readme_figures.py).
     mismatches = check_readme_figures(documentation_text(), folder)
     assert not mismatches, "\n".join(mismatches)
+
+
+def test_the_readme_says_what_ctrl_c_leaves_and_whose_machine_its_timings_are():
+    # What a newcomer found untrue: "Ctrl-C anywhere: one line, nothing left behind" (a run keeps
+    # NAME.incomplete.csv, a sweep its journal), "the same table byte for byte" (wall time aside),
+    # and timings with no machine named.
+    text = " ".join(README.read_text().split())
+    assert "one line, exit 130, nothing left behind" not in text
+    assert "a run keeps its samples in `NAME.incomplete.csv`" in text and "prints the `--resume` command" in text
+    assert "byte for byte but the `wall_time_s` column" in text
+    assert "Every timing here is of that machine (2 cores of an AMD EPYC, x86_64, CPython 3.11.7)" in text
+    assert (ROOT / "benchmarks").is_dir() and "`benchmarks/` measures yours" in text

@@ -213,3 +213,14 @@ def test_the_full_sweep_adds_the_thesis_laws_force_bandwidths_at_each_other_iner
         settings, controller, options = plans["best", inertia]
         assert settings == [(f, 10.0, inertia) for f in FORCE_BANDWIDTHS] and (controller, options) == ("force", SWEEP_OPTIONS)
     assert not any(isinstance(k, tuple) for k in _sweep_plans(True, False, "force", None, 12.0, 10.0, None, None))
+
+
+def test_the_reports_list_of_misses_numbers_the_second_steps_rows_as_the_table_does():
+    # The table calls rows 2 to 6 at the second step "7"; the list of misses below it must too.
+    from cosim.reproduction.robustness_targets import load_targets, targets_section
+
+    targets = load_targets(None)
+    second = f"h = {1e3 * targets['step_sizes'][1]:g} ms"
+    listed = [line for line in targets_section(targets, "shipped", {}, {}) if line.startswith("- row") and second in line]
+    assert listed and all(line.startswith("- row 7 (") and "row's study" not in line for line in listed), listed
+    assert "- row 7 (corners, row 2's study, h = 4 ms)" in "\n".join(listed)
