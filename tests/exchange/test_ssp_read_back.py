@@ -182,3 +182,17 @@ offset = -1.0
     assert [(c.name, c.start, c.step_multiple, c.tolerance, c.isolate) for c in back.components] == [
         (c.name, c.start, c.step_multiple, c.tolerance, c.isolate) for c in written.components]
     assert_valid_ssd(path)
+
+
+def test_an_exported_ssp_says_in_itself_and_on_export_that_its_case_is_the_parameter_set(tmp_path, capsys):
+    # ecos applies a set only when named; without it the soft case runs as its FMUs' defaults.
+    import xml.etree.ElementTree as ET
+
+    from cosim.system.ssp import PARAMETER_SET
+
+    path = _export(tmp_path, "--scenario", "soft")
+    assert (f"note: the case's start values are the SSP's parameter set '{PARAMETER_SET}'; an importer that applies a set only "
+            f"by name must be given it (ecos: --parameterSet {PARAMETER_SET})") in capsys.readouterr().err
+    root = ET.fromstring(zipfile.ZipFile(path).read("SystemStructure.ssd"))
+    assert f"parameter set '{PARAMETER_SET}'" in root.get("description") and f"--parameterSet {PARAMETER_SET}" in root.get("description")
+    assert_valid_ssd(path)  # the description is a schema attribute of the root
