@@ -76,7 +76,7 @@ def targets_section(targets: dict | None, source: str, live: dict, law_names: di
     for entry in missed:
         law = law_names.get(entry["controller"], entry["controller"])
         # Named as the table names it: rows 2 to 6 at the second step are its row 7.
-        row = (f"row {entry['row']} ({entry['name']}" if entry["step_size"] == first_step else
+        row = (f"row {entry['row']} ({entry['name']}" if entry.get("step_size") == first_step else
                f"row 7 ({entry['name']}, row {entry['row']}'s study")
         lines.append(f"- {row}, h = {1e3 * entry['step_size']:g} ms), {law}: "
                      f"{entry.get('missed_runs', '')} of {entry['runs']} runs missed" if entry["row"] != 1 else
