@@ -117,7 +117,13 @@ FORWARD(SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, c
 FORWARD(SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String value[]), (c, vr, n, value))
 FORWARD(GetFMUstate, (fmi2Component c, fmi2FMUstate *state), (c, state))
 FORWARD(SetFMUstate, (fmi2Component c, fmi2FMUstate state), (c, state))
-FORWARD(FreeFMUstate, (fmi2Component c, fmi2FMUstate *state), (c, state))
+/* The standard sets the caller's pointer to NULL once the state is freed; pythonfmu leaves it. */
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
+    if (!ready) return fmi2Error;
+    fmi2Status status = forward.FreeFMUstate(c, state);
+    if (status == fmi2OK && state) *state = NULL;
+    return status;
+}
 FORWARD(SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate state, size_t *size), (c, state, size))
 FORWARD(SerializeFMUstate, (fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size), (c, state, bytes, size))
 FORWARD(DeSerializeFMUstate, (fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state), (c, bytes, size, state))

@@ -54,7 +54,13 @@ def _fmi3_forwards(header: Path) -> str:
     lines += [f'    *(void **)&forward_{name} = dlsym(library, "{name}");' for name, _ in functions]
     lines += ["}", ""]
     for name, parameters in functions:
-        arguments = ", ".join(argument_names(parameters))
+        names = argument_names(parameters)
+        arguments = ", ".join(names)
+        if name == "fmi3FreeFMUState":  # the standard sets the caller's pointer to NULL; pythonfmu3 leaves it
+            lines.append(f"fmi3Status {name}({parameters}) {{ fmi3Status status = ready && forward_{name} ? "
+                         f"forward_{name}({arguments}) : fmi3Error; if (status == fmi3OK && {names[-1]}) *{names[-1]} = NULL; "
+                         "return status; }")
+            continue
         lines.append(f"fmi3Status {name}({parameters}) {{ return ready && forward_{name} ? forward_{name}({arguments}) : fmi3Error; }}")
     return "\n".join(lines) + "\n"
 
