@@ -146,17 +146,53 @@ static void add_paths(char *code, size_t size, const char *paths) {
     }
 }
 
-/* The packages the FMU needs import; else a message naming the first that does not. */
-static int check_modules(Python *py, const Recorded *recorded, char *why, size_t size) {
+/* Which CPython runs the FMU's code, for messages: the host's, or the library loaded here. */
+typedef struct {
+    const char *library; /* NULL: the interpreter was already in the process (a Python host) */
+    const char *home;    /* its prefix, NULL when not known */
+} Which;
+
+/* How to give the CPython of 'which' the package 'module', in words that work on that system. */
+static void install_advice(const Which *which, const char *version, const char *module, char *advice, size_t size) {
+    if (!which->library) {
+        snprintf(advice, size, "install it into the host's Python environment, or set HOPPER_COSIM_PYTHONPATH to a folder "
+                 "that has it");
+        return;
+    }
+    char marker[TEXT + 64];
+    snprintf(marker, sizeof marker, "%s/lib/python%s/EXTERNALLY-MANAGED", which->home ? which->home : "", version);
+    FILE *managed = which->home ? fopen(marker, "r") : NULL;
+    if (managed) { /* Debian's and Ubuntu's system Python: pip refuses to install into it */
+        fclose(managed);
+        char package[256];
+        snprintf(package, sizeof package, "%s", module);
+        for (char *c = package; *c; c++) *c = (*c == '_') ? '-' : (char)((*c >= 'A' && *c <= 'Z') ? *c - 'A' + 'a' : *c);
+        snprintf(advice, size, "that Python is the system's (%s: pip refuses to install into it): install the system's package "
+                 "(Debian, Ubuntu: apt install python3-%s), or set HOPPER_COSIM_PYTHONPATH to a folder that has it, such as "
+                 "a virtualenv's site-packages", marker, package);
+        return;
+    }
+    snprintf(advice, size, "install it for that Python (%s%spython%s -m pip install %s), or set HOPPER_COSIM_PYTHONPATH to "
+             "a folder that has it", which->home ? which->home : "", which->home ? "/bin/" : "", version, module);
+}
+
+/* The packages the FMU needs import; else a message naming the first that does not, the
+ * CPython that tried, and how to give it the package there. */
+static int check_modules(Python *py, const Recorded *recorded, const Which *which, char *why, size_t size) {
     char copy[TEXT];
     snprintf(copy, sizeof copy, "%s", recorded->modules);
     for (char *saved = NULL, *module = strtok_r(copy, ",", &saved); module; module = strtok_r(NULL, ",", &saved)) {
         void *imported = py->ImportModule(module);
         if (!imported) {
             py->ErrClear();
-            snprintf(why, size, "this FMU needs the Python package %s, which the CPython in this process cannot import; "
-                     "install it for that Python (python%s -m pip install %s) or set HOPPER_COSIM_PYTHONPATH to a folder "
-                     "that has it", module, recorded->version, module);
+            char advice[2 * TEXT], python[2 * TEXT + 64];
+            install_advice(which, recorded->version, module, advice, sizeof advice);
+            if (which->library)
+                snprintf(python, sizeof python, "CPython %s (%s, home %s)", recorded->version, which->library,
+                         which->home ? which->home : "its default");
+            else
+                snprintf(python, sizeof python, "the Python of this process (the host's)");
+            snprintf(why, size, "this FMU needs the Python package %s, which %s cannot import; %s", module, python, advice);
             return -1;
         }
         py->DecRef(imported);
@@ -166,7 +202,7 @@ static int check_modules(Python *py, const Recorded *recorded, char *why, size_t
 
 /* With the interpreter lock held: the recorded folders and $HOPPER_COSIM_PYTHONPATH at the end
  * of sys.path (each once), then the packages the FMU needs must import. 0, or -1 with the reason. */
-static int prepare_modules(Python *py, const Recorded *recorded, char *why, size_t size) {
+static int prepare_modules(Python *py, const Recorded *recorded, const Which *which, char *why, size_t size) {
     static char code[3 * TEXT];
     snprintf(code, sizeof code, "import sys\nsys.path.extend(p for p in [");
     add_paths(code, sizeof code, recorded->paths);
@@ -176,7 +212,7 @@ static int prepare_modules(Python *py, const Recorded *recorded, char *why, size
         snprintf(why, size, "setting up the module search path of the CPython in this process failed");
         return -1;
     }
-    return check_modules(py, recorded, why, size);
+    return check_modules(py, recorded, which, why, size);
 }
 
 /* An interpreter in this process, started here if need be; 0, or -1 with the reason in 'why'. */
@@ -186,7 +222,8 @@ static int ensure_python(const Recorded *recorded, char *why, size_t size) {
         /* A Python host, or another of our FMUs brought one in: use it, with this FMU's folders
          * added (appended: a host's own packages come first). */
         int state = py.GILStateEnsure();
-        int prepared = prepare_modules(&py, recorded, why, size);
+        Which host = {NULL, NULL};
+        int prepared = prepare_modules(&py, recorded, &host, why, size);
         py.GILStateRelease(state);
         return prepared;
     }
@@ -235,7 +272,8 @@ static int ensure_python(const Recorded *recorded, char *why, size_t size) {
         snprintf(why, size, "CPython at %s did not initialize (home %s)", used, home ? home : "its default");
         return -1;
     }
-    int prepared = prepare_modules(&py, recorded, why, size);
+    Which loaded = {used, home && *home ? home : NULL};
+    int prepared = prepare_modules(&py, recorded, &loaded, why, size);
     py.SaveThread(); /* release the lock; pythonfmu takes it around every call, from any thread */
     return prepared;
 }

@@ -6,6 +6,7 @@ logged message and a NULL instance, never a crash."""
 from __future__ import annotations
 
 import io
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -77,9 +78,35 @@ def test_another_cpython_minor_version_is_a_message_and_no_instance(host, built_
 
 
 def test_a_missing_package_is_a_message_and_no_instance(host, built_fmus, tmp_path):
+    import sys
+    import sysconfig
+
     fmu = with_record(built_fmus["Ground"], tmp_path / "Needy.fmu", modules="hopper_cosim_no_such_package")
     said = _refused(host, fmu, tmp_path)
     assert "needs the Python package hopper_cosim_no_such_package" in said and "HOPPER_COSIM_PYTHONPATH" in said
+    # The message names the CPython that tried, and a fix that works for it: this one takes pip.
+    version = f"{sys.version_info.major}.{sys.version_info.minor}"
+    assert f"which CPython {version} (" in said and f"home {sys.base_prefix})" in said, said
+    if not (Path(sysconfig.get_paths()["stdlib"]) / "EXTERNALLY-MANAGED").exists():
+        assert f"{sys.base_prefix}/bin/python{version} -m pip install hopper_cosim_no_such_package" in said, said
+
+
+def test_a_missing_package_on_debians_python_names_its_package_not_pip(host, built_fmus, tmp_path):
+    # Debian refuses pip on its own Python (EXTERNALLY-MANAGED): the advice is its package, or the variable.
+    import sys
+
+    version = f"{sys.version_info.major}.{sys.version_info.minor}"
+    library = Path(f"/usr/lib/x86_64-linux-gnu/libpython{version}.so.1.0")
+    marker = Path(f"/usr/lib/python{version}/EXTERNALLY-MANAGED")
+    if not (library.exists() and marker.exists()):
+        pytest.skip(f"no Debian CPython {version} with its shared library here ({library}, {marker})")
+    fmu = with_record(built_fmus["Ground"], tmp_path / "Debian.fmu", modules="hopper_cosim_no_such_package",
+                      library=str(library), home="/usr", paths="")
+    said = _refused(host, fmu, tmp_path)
+    assert f"which CPython {version} ({library}, home /usr) cannot import" in said, said
+    assert f"that Python is the system's ({marker}: pip refuses to install into it)" in said
+    assert "apt install python3-hopper-cosim-no-such-package" in said and "HOPPER_COSIM_PYTHONPATH" in said
+    assert "-m pip install" not in said
 
 
 def test_an_fmi3_fmu_without_its_python_is_a_message_and_no_instance(host3, built_fmus, tmp_path):
