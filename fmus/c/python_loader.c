@@ -6,7 +6,9 @@
  * pythonfmu's library calls into Python but does not link libpython. Inside a Python process
  * (fmpy, our master) the interpreter is there; in a native host (the ecos command line, the FMU
  * Compliance Checker, OMSimulator) loading it fails on an undefined Python symbol. So at the
- * first instantiation (fmi2Instantiate, fmi3InstantiateCoSimulation) of a process this library:
+ * first instantiation (fmi2Instantiate, fmi3InstantiateCoSimulation) of a process this library,
+ * holding a lock that every copy of it in the process shares (process_lock: two FMUs
+ * instantiated at once in two threads must not both start the interpreter):
  *
  *   1. uses the interpreter already in the process, if there is one (a Python host, or another
  *      of our FMUs that brought one in);
@@ -33,11 +35,17 @@
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <errno.h>
 #include <pthread.h>
 #include <stdarg.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <time.h>
+#include <unistd.h>
 #include <wchar.h>
 
 #include "python_loader.h"
@@ -315,12 +323,38 @@ static void *load_pythonfmu(char *why, size_t size) {
     return library;
 }
 
+/* One lock for every copy of this library in the process. Each of our FMUs has its own copy
+ * (its own binary), with statics of its own, so a mutex here would only order one FMU's
+ * threads: two FMUs instantiated at once in two threads would both start the interpreter
+ * (SIGSEGV, "Fatal Python error"). The process's one name is an abstract Unix socket named
+ * after its pid: whoever binds it holds the lock, the others wait; it vanishes when closed or
+ * when the process ends, leaving no file. Returns the socket, or -1 when sockets are not to be
+ * had (then only this copy's own mutex orders the threads, as before). */
+static int process_lock(void) {
+    struct sockaddr_un address;
+    memset(&address, 0, sizeof address);
+    address.sun_family = AF_UNIX;
+    int length = snprintf(address.sun_path + 1, sizeof address.sun_path - 1, "hopper-cosim-python-%ld", (long)getpid());
+    socklen_t size = (socklen_t)(offsetof(struct sockaddr_un, sun_path) + 1 + (size_t)length);
+    for (;;) {
+        int held = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+        if (held < 0) return -1;
+        if (bind(held, (struct sockaddr *)&address, size) == 0) return held;
+        int error = errno;
+        close(held);
+        if (error != EADDRINUSE) return -1;
+        struct timespec pause = {0, 1000000}; /* 1 ms: the holder is starting CPython, some 20 ms */
+        nanosleep(&pause, NULL);
+    }
+}
+
 static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
 static int ready = 0;
 
 int loader_ready(const char *resource_location, Resolver resolve, char *why, size_t size) {
     pthread_mutex_lock(&lock);
     if (!ready) {
+        int held = process_lock(); /* exactly one copy starts the interpreter; the others find it started */
         char resources[TEXT];
         Recorded recorded;
         if (!resource_location || uri_to_path(resource_location, resources, sizeof resources) != 0) {
@@ -329,6 +363,7 @@ int loader_ready(const char *resource_location, Resolver resolve, char *why, siz
             void *library = load_pythonfmu(why, size);
             ready = library && resolve(library, why, size) == 0;
         }
+        if (held >= 0) close(held);
     }
     int result = ready;
     pthread_mutex_unlock(&lock);
