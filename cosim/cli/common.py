@@ -163,15 +163,29 @@ def output_folder(name: str | os.PathLike, option: str, given: str | None = None
     BadInput
         When the folder cannot be made or written to.
     """
-    folder = Path(name)
-    said = f"{option} {given or repr(str(name))}"
+    return _writable_folder(Path(name), f"{option} {given or repr(str(name))}", make=True)
+
+
+def _writable_folder(folder: Path, said: str, make: bool) -> Path:
+    """``folder``, checked (and made, with its parents, if ``make``) for an output; ``said``
+    starts each message (the option and what the user typed).
+
+    Raises
+    ------
+    BadInput
+        For a file in the way, a folder that cannot be made (or, without ``make``, is missing),
+        or one that cannot be written to.
+    """
     in_the_way = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
     if in_the_way is not None:
         raise BadInput(f"{said}: the file {str(in_the_way)!r} is in the way (a folder of that name is needed)")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise BadInput(f"{said}: cannot make the folder {str(folder)!r}: {error.strerror or error}") from error
+    if make:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise BadInput(f"{said}: cannot make the folder {str(folder)!r}: {error.strerror or error}") from error
+    elif not folder.is_dir():
+        raise BadInput(f"{said}: the folder {str(folder)!r} does not exist (make it first; only --out-dir folders are made)")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise BadInput(f"{said}: the folder {str(folder)!r} is not writable")
     return folder
@@ -196,12 +210,5 @@ def output_file(name: str | os.PathLike, option: str = "--output", formats: tupl
         raise BadInput(f"{said}: write a {', '.join(formats)} file (the extension picks the format)")
     if path.is_dir():
         raise BadInput(f"{said}: is a folder, expected a file name")
-    folder = path.parent
-    in_the_way = next((p for p in (folder, *folder.parents) if p.exists() and not p.is_dir()), None)
-    if in_the_way is not None:
-        raise BadInput(f"{said}: the file {str(in_the_way)!r} is in the way (a folder of that name is needed)")
-    if not folder.is_dir():
-        raise BadInput(f"{said}: the folder {str(folder)!r} does not exist (make it first; only --out-dir folders are made)")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise BadInput(f"{said}: the folder {str(folder)!r} is not writable")
+    _writable_folder(path.parent, said, make=False)
     return path
