@@ -16,16 +16,24 @@
  *      its symbols against it): $HOPPER_COSIM_LIBPYTHON, else the one recorded at build time in
  *      resources/python-host.txt, else the recorded soname on the system's library path; checks
  *      its version against the recorded one; sets its home (recorded, or
- *      $HOPPER_COSIM_PYTHONHOME) and initializes it without signal handlers; adds the recorded
- *      folders of the packages the FMU needs besides its own resources (numpy for the ground)
- *      and $HOPPER_COSIM_PYTHONPATH at the end of sys.path; checks that those packages import;
- *      and releases the interpreter lock, which pythonfmu takes around every call from any
- *      thread;
+ *      $HOPPER_COSIM_PYTHONHOME) and its program (the interpreter of the build, a virtualenv's
+ *      included, so that the environment is the build's whatever the host's PATH says: CPython
+ *      otherwise looks for "python3" on PATH and adopts the virtualenv it finds there); then
+ *      initializes it without signal handlers; adds the recorded folders of the packages the FMU
+ *      needs besides its own resources (numpy for the ground) and $HOPPER_COSIM_PYTHONPATH at
+ *      the end of sys.path; checks that those packages import; and releases the interpreter
+ *      lock, which pythonfmu takes around every call from any thread;
  *   3. loads pythonfmu's library (binaries/<platform>/pythonfmu/<model>.so) and resolves its
  *      FMI functions.
  *
+ * A self-contained FMU (hopper-cosim build --self-contained) records its CPython inside itself:
+ * paths in the record that are not absolute are inside resources/, and its interpreter is
+ * isolated from the host (no environment variables, user site or site module, no bytecode
+ * written), so that it reads nothing of the host's but the system's C libraries.
+ *
  * Every failure is logged through the host's logger with the reason and what to set, and the
- * instantiation returns NULL. The interpreter this library starts is never finalized: at
+ * instantiation returns NULL; a fallback (the build's interpreter or a recorded folder gone) is
+ * logged as a warning. The interpreter this library starts is never finalized: at
  * process exit the system reclaims it. (pythonfmu finalizes an interpreter it started itself
  * from an exit-time destructor that can read freed memory; it never starts one here, since
  * one is always running when its library loads.)
@@ -57,8 +65,10 @@ typedef struct {
     char soname[256];    /* its soname, to search the library path with */
     char version[32];    /* major.minor */
     char home[TEXT];     /* its sys.base_prefix */
+    char executable[TEXT]; /* the build's interpreter (sys.executable: a virtualenv's, if built in one) */
     char modules[TEXT];  /* packages the FMU imports besides its resources, comma-separated */
     char paths[TEXT];    /* where the build found them, colon-separated */
+    int self_contained;  /* the CPython is inside the FMU: isolate it from the host */
 } Recorded;
 
 /* ---- the CPython functions used here, looked up once the library is in the process --------- */
@@ -66,6 +76,7 @@ typedef struct {
     int (*IsInitialized)(void);
     const char *(*GetVersion)(void);
     void (*SetPythonHome)(const wchar_t *);
+    void (*SetProgramName)(const wchar_t *);
     void (*InitializeEx)(int);
     int (*RunSimpleString)(const char *);
     void *(*ImportModule)(const char *);
@@ -98,6 +109,25 @@ static int uri_to_path(const char *uri, char *path, size_t size) {
     return 0;
 }
 
+/* 'value' as a path: as it is when absolute (or empty), else inside the FMU's 'resources' folder. */
+static void inside(const char *resources, const char *value, char *path, size_t size) {
+    if (!*value || *value == '/') snprintf(path, size, "%s", value);
+    else snprintf(path, size, "%s/%s", resources, value);
+}
+
+/* The colon-separated 'value', each folder as inside() makes it. */
+static void each_inside(const char *resources, const char *value, char *paths, size_t size) {
+    char copy[TEXT];
+    snprintf(copy, sizeof copy, "%s", value);
+    paths[0] = 0;
+    for (char *saved = NULL, *part = strtok_r(copy, ":", &saved); part; part = strtok_r(NULL, ":", &saved)) {
+        char path[TEXT];
+        inside(resources, part, path, sizeof path);
+        if (paths[0]) strncat(paths, ":", size - strlen(paths) - 1);
+        strncat(paths, path, size - strlen(paths) - 1);
+    }
+}
+
 static int read_recorded(const char *resources, Recorded *recorded, char *why, size_t size) {
     char name[TEXT + 64];
     snprintf(name, sizeof name, "%s/python-host.txt", resources);
@@ -114,12 +144,14 @@ static int read_recorded(const char *resources, Recorded *recorded, char *why, s
         if (!equals) continue;
         *equals = 0;
         const char *key = line, *value = equals + 1;
-        if (!strcmp(key, "library")) snprintf(recorded->library, sizeof recorded->library, "%s", value);
+        if (!strcmp(key, "library")) inside(resources, value, recorded->library, sizeof recorded->library);
         else if (!strcmp(key, "soname")) snprintf(recorded->soname, sizeof recorded->soname, "%s", value);
         else if (!strcmp(key, "version")) snprintf(recorded->version, sizeof recorded->version, "%s", value);
-        else if (!strcmp(key, "home")) snprintf(recorded->home, sizeof recorded->home, "%s", value);
+        else if (!strcmp(key, "home")) inside(resources, value, recorded->home, sizeof recorded->home);
+        else if (!strcmp(key, "executable")) inside(resources, value, recorded->executable, sizeof recorded->executable);
         else if (!strcmp(key, "modules")) snprintf(recorded->modules, sizeof recorded->modules, "%s", value);
-        else if (!strcmp(key, "paths")) snprintf(recorded->paths, sizeof recorded->paths, "%s", value);
+        else if (!strcmp(key, "paths")) each_inside(resources, value, recorded->paths, sizeof recorded->paths);
+        else if (!strcmp(key, "self_contained")) recorded->self_contained = !strcmp(value, "1");
     }
     fclose(file);
     return 0;
@@ -130,6 +162,7 @@ static int bind_python(Python *py, void *scope) {
     BIND(IsInitialized, "Py_IsInitialized");
     BIND(GetVersion, "Py_GetVersion");
     BIND(SetPythonHome, "Py_SetPythonHome");
+    BIND(SetProgramName, "Py_SetProgramName");
     BIND(InitializeEx, "Py_InitializeEx");
     BIND(RunSimpleString, "PyRun_SimpleString");
     BIND(ImportModule, "PyImport_ImportModule");
@@ -208,9 +241,26 @@ static int check_modules(Python *py, const Recorded *recorded, const Which *whic
     return 0;
 }
 
+/* 'text' added to the warnings of the bring-up ("; " between two). */
+static void add_note(char *notes, size_t size, const char *text) {
+    if (notes[0]) strncat(notes, "; ", size - strlen(notes) - 1);
+    strncat(notes, text, size - strlen(notes) - 1);
+}
+
 /* With the interpreter lock held: the recorded folders and $HOPPER_COSIM_PYTHONPATH at the end
- * of sys.path (each once), then the packages the FMU needs must import. 0, or -1 with the reason. */
-static int prepare_modules(Python *py, const Recorded *recorded, const Which *which, char *why, size_t size) {
+ * of sys.path (each once), then the packages the FMU needs must import. 0, or -1 with the
+ * reason; a recorded folder that is gone is a note. */
+static int prepare_modules(Python *py, const Recorded *recorded, const Which *which, char *why, size_t size, char *notes,
+                           size_t notes_size) {
+    char copy[TEXT];
+    snprintf(copy, sizeof copy, "%s", recorded->paths);
+    for (char *saved = NULL, *part = strtok_r(copy, ":", &saved); part; part = strtok_r(NULL, ":", &saved)) {
+        if (access(part, F_OK) == 0) continue;
+        char note[TEXT + 256];
+        snprintf(note, sizeof note, "the folder %s, where the build found %s, is gone: looking for %s where the Python of this "
+                 "process looks", part, recorded->modules, recorded->modules);
+        add_note(notes, notes_size, note);
+    }
     static char code[3 * TEXT];
     snprintf(code, sizeof code, "import sys\nsys.path.extend(p for p in [");
     add_paths(code, sizeof code, recorded->paths);
@@ -223,21 +273,50 @@ static int prepare_modules(Python *py, const Recorded *recorded, const Which *wh
     return check_modules(py, recorded, which, why, size);
 }
 
-/* An interpreter in this process, started here if need be; 0, or -1 with the reason in 'why'. */
-static int ensure_python(const Recorded *recorded, char *why, size_t size) {
+/* Sets the int flag 'name' of the CPython 'library' (a Py_*Flag global) to 1, if it has it. */
+static void set_flag(void *library, const char *name) {
+    int *flag = (int *)dlsym(library, name);
+    if (flag) *flag = 1;
+}
+
+/* Before initialization: the program CPython takes itself to be, which decides its environment.
+ * Without one it searches PATH for "python3" and adopts the virtualenv it finds there; so the
+ * build's interpreter (its virtualenv's, if it was built in one), else, when that is gone (a
+ * note) or another home was given, the home's own interpreter: a path, never a PATH search. */
+static void set_program(Python *py, const Recorded *recorded, const char *home, int recorded_home, char *notes, size_t notes_size) {
+    static char program[TEXT];
+    if (recorded_home && recorded->executable[0] && access(recorded->executable, F_OK) == 0) {
+        snprintf(program, sizeof program, "%s", recorded->executable);
+    } else {
+        snprintf(program, sizeof program, "%s/bin/python%s", home, recorded->version);
+        if (recorded_home && recorded->executable[0] && !recorded->self_contained) {
+            char note[3 * TEXT];
+            snprintf(note, sizeof note, "the interpreter this FMU was built with, %s, is gone: running the CPython of home %s "
+                     "without that interpreter's environment", recorded->executable, home);
+            add_note(notes, notes_size, note);
+        }
+    }
+    static wchar_t wide[TEXT];
+    if (mbstowcs(wide, program, TEXT - 1) != (size_t)-1) py->SetProgramName(wide);
+}
+
+/* An interpreter in this process, started here if need be; 0, or -1 with the reason in 'why'
+ * (fallbacks taken are notes). */
+static int ensure_python(const Recorded *recorded, char *why, size_t size, char *notes, size_t notes_size) {
     Python py;
     if (bind_python(&py, RTLD_DEFAULT) == 0 && py.IsInitialized()) {
         /* A Python host, or another of our FMUs brought one in: use it, with this FMU's folders
          * added (appended: a host's own packages come first). */
         int state = py.GILStateEnsure();
         Which host = {NULL, NULL};
-        int prepared = prepare_modules(&py, recorded, &host, why, size);
+        int prepared = prepare_modules(&py, recorded, &host, why, size, notes, notes_size);
         py.GILStateRelease(state);
         return prepared;
     }
     const char *given = getenv("HOPPER_COSIM_LIBPYTHON");
+    /* A self-contained FMU never falls back to a CPython of the system's. */
     const char *candidates[3] = {given && *given ? given : NULL, recorded->library[0] ? recorded->library : NULL,
-                                 recorded->soname[0] ? recorded->soname : NULL};
+                                 recorded->soname[0] && !recorded->self_contained ? recorded->soname : NULL};
     void *library = NULL;
     const char *used = NULL;
     char errors[2 * TEXT] = "";
@@ -272,16 +351,26 @@ static int ensure_python(const Recorded *recorded, char *why, size_t size) {
     }
     if (py.IsInitialized()) return 0;
     const char *home = getenv("HOPPER_COSIM_PYTHONHOME");
-    if (!(home && *home) && used != candidates[2]) home = recorded->home; /* the recorded library: its own home */
+    int recorded_home = !(home && *home) && used != candidates[2];
+    if (recorded_home) home = recorded->home; /* the recorded library: its own home */
     static wchar_t wide_home[TEXT];
-    if (home && *home && mbstowcs(wide_home, home, TEXT - 1) != (size_t)-1) py.SetPythonHome(wide_home);
+    if (home && *home && mbstowcs(wide_home, home, TEXT - 1) != (size_t)-1) {
+        py.SetPythonHome(wide_home);
+        set_program(&py, recorded, home, recorded_home, notes, notes_size);
+    }
+    if (recorded->self_contained) { /* read nothing of the host's: environment, user site, site-packages */
+        set_flag(library, "Py_IgnoreEnvironmentFlag");
+        set_flag(library, "Py_NoUserSiteDirectory");
+        set_flag(library, "Py_NoSiteFlag");
+        set_flag(library, "Py_DontWriteBytecodeFlag"); /* its bytecode is compiled in; the FMU's folder may be read-only */
+    }
     py.InitializeEx(0); /* 0: the host keeps its signal handlers */
     if (!py.IsInitialized()) {
         snprintf(why, size, "CPython at %s did not initialize (home %s)", used, home ? home : "its default");
         return -1;
     }
     Which loaded = {used, home && *home ? home : NULL};
-    int prepared = prepare_modules(&py, recorded, &loaded, why, size);
+    int prepared = prepare_modules(&py, recorded, &loaded, why, size, notes, notes_size);
     py.SaveThread(); /* release the lock; pythonfmu takes it around every call, from any thread */
     return prepared;
 }
@@ -351,7 +440,7 @@ static int process_lock(void) {
 static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
 static int ready = 0;
 
-int loader_ready(const char *resource_location, Resolver resolve, char *why, size_t size) {
+int loader_ready(const char *resource_location, Resolver resolve, char *why, size_t size, char *notes, size_t notes_size) {
     pthread_mutex_lock(&lock);
     if (!ready) {
         int held = process_lock(); /* exactly one copy starts the interpreter; the others find it started */
@@ -359,7 +448,7 @@ int loader_ready(const char *resource_location, Resolver resolve, char *why, siz
         Recorded recorded;
         if (!resource_location || uri_to_path(resource_location, resources, sizeof resources) != 0) {
             snprintf(why, size, "the resource location %s is not a file: URI or a path", resource_location ? resource_location : "(none)");
-        } else if (read_recorded(resources, &recorded, why, size) == 0 && ensure_python(&recorded, why, size) == 0) {
+        } else if (read_recorded(resources, &recorded, why, size) == 0 && ensure_python(&recorded, why, size, notes, notes_size) == 0) {
             void *library = load_pythonfmu(why, size);
             ready = library && resolve(library, why, size) == 0;
         }

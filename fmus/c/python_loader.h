@@ -19,7 +19,9 @@ typedef int (*Resolver)(void *library, char *why, size_t size);
 
 /* Once per process (the first successful call does the work, under a lock): CPython in the
  * process, pythonfmu's library loaded and 'resolve' given it. 1 when ready, else 0 with the
- * reason in 'why'. Hidden: the FMU's library exports the FMI functions only. */
-__attribute__((visibility("hidden"))) int loader_ready(const char *resource_location, Resolver resolve, char *why, size_t size);
+ * reason in 'why'; fallbacks it took, for a warning, in 'notes' (empty when none). Hidden: the
+ * FMU's library exports the FMI functions only. */
+__attribute__((visibility("hidden"))) int loader_ready(const char *resource_location, Resolver resolve, char *why, size_t size,
+                                                       char *notes, size_t notes_size);
 
 #endif

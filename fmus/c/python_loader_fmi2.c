@@ -49,7 +49,7 @@ static struct {
 static int ready = 0; /* pythonfmu's library is loaded and its functions resolved (python_loader.c) */
 
 /* ---- messages through the host's logger (stderr when it gives none) ------------------------ */
-static void say(const fmi2CallbackFunctions *callbacks, fmi2String instance, const char *format, ...) {
+static void say(const fmi2CallbackFunctions *callbacks, fmi2String instance, fmi2Status status, const char *format, ...) {
     char message[3 * TEXT];
     va_list arguments;
     va_start(arguments, format);
@@ -57,7 +57,8 @@ static void say(const fmi2CallbackFunctions *callbacks, fmi2String instance, con
     va_end(arguments);
     if (callbacks && callbacks->logger) {
         /* The logger takes a printf format: the message goes in as an argument, never as one. */
-        callbacks->logger(callbacks->componentEnvironment, instance ? instance : loader_model(), fmi2Error, "logError", "%s", message);
+        callbacks->logger(callbacks->componentEnvironment, instance ? instance : loader_model(), status,
+                          status == fmi2Error ? "logStatusError" : "logStatusWarning", "%s", message);
     } else {
         fprintf(stderr, "%s: %s\n", instance ? instance : loader_model(), message);
     }
@@ -85,10 +86,11 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID, fmi2String fmuResourceLocation,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean loggingOn) {
-    char why[3 * TEXT] = "";
-    if (!ready) ready = loader_ready(fmuResourceLocation, resolve, why, sizeof why);
+    char why[3 * TEXT] = "", notes[3 * TEXT] = "";
+    if (!ready) ready = loader_ready(fmuResourceLocation, resolve, why, sizeof why, notes, sizeof notes);
+    if (notes[0]) say(functions, instanceName, fmi2Warning, "%s", notes);
     if (!ready) {
-        say(functions, instanceName, "%s", why);
+        say(functions, instanceName, fmi2Error, "%s", why);
         return NULL;
     }
     return forward.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible, loggingOn);

@@ -19,8 +19,8 @@ static fmi3FreeInstanceTYPE *free_instance;
 
 #include "fmi3_forwards.h"
 
-static void say(fmi3InstanceEnvironment environment, fmi3LogMessageCallback logger, const char *message) {
-    if (logger) logger(environment, fmi3Error, "logStatusError", message);
+static void say(fmi3InstanceEnvironment environment, fmi3LogMessageCallback logger, fmi3Status status, const char *message) {
+    if (logger) logger(environment, status, status == fmi3Error ? "logStatusError" : "logStatusWarning", message);
     else fprintf(stderr, "%s: %s\n", loader_model(), message);
 }
 
@@ -43,10 +43,11 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
                                          size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
                                          fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
-    char why[3 * TEXT] = "";
-    if (!ready) ready = loader_ready(resourcePath, resolve, why, sizeof why);
+    char why[3 * TEXT] = "", notes[3 * TEXT] = "";
+    if (!ready) ready = loader_ready(resourcePath, resolve, why, sizeof why, notes, sizeof notes);
+    if (notes[0]) say(instanceEnvironment, logMessage, fmi3Warning, notes);
     if (!ready) {
-        say(instanceEnvironment, logMessage, why);
+        say(instanceEnvironment, logMessage, fmi3Error, why);
         return NULL;
     }
     return instantiate_co_simulation(instanceName, instantiationToken, resourcePath, visible, loggingOn, eventModeUsed,
@@ -59,7 +60,7 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3LogMessageCallback logMessage) {
     char message[512];
     snprintf(message, sizeof message, "%s is a co-simulation FMU (no model exchange)", loader_model());
-    say(instanceEnvironment, logMessage, message);
+    say(instanceEnvironment, logMessage, fmi3Error, message);
     return NULL;
 }
 
@@ -69,7 +70,7 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
                                                fmi3LockPreemptionCallback lockPreemption, fmi3UnlockPreemptionCallback unlockPreemption) {
     char message[512];
     snprintf(message, sizeof message, "%s is a co-simulation FMU (no scheduled execution)", loader_model());
-    say(instanceEnvironment, logMessage, message);
+    say(instanceEnvironment, logMessage, fmi3Error, message);
     return NULL;
 }
 

@@ -87,12 +87,14 @@ def _package_folder(name: str) -> str:
 
 
 def host_record(needs: tuple[str, ...]) -> str:
-    """``resources/python-host.txt``: the CPython library, its version and home, and the
-    packages the FMU needs besides its resources with the folders they were found in."""
+    """``resources/python-host.txt``: the CPython library, its version and home, the build's
+    interpreter (a virtualenv's, if built in one: the loader makes it the embedded one's program,
+    so the environment is the build's whatever the host's PATH says), and the packages the FMU
+    needs besides its resources with the folders they were found in."""
     library, soname = libpython()
     paths = list(dict.fromkeys(_package_folder(name) for name in needs))
     lines = [f"library={library}", f"soname={soname}", f"version={sys.version_info.major}.{sys.version_info.minor}",
-             f"home={sys.base_prefix}", f"modules={','.join(needs)}", f"paths={':'.join(paths)}"]
+             f"home={sys.base_prefix}", f"executable={sys.executable}", f"modules={','.join(needs)}", f"paths={':'.join(paths)}"]
     return "\n".join(lines) + "\n"
 
 

@@ -101,12 +101,50 @@ def test_a_missing_package_on_debians_python_names_its_package_not_pip(host, bui
     if not (library.exists() and marker.exists()):
         pytest.skip(f"no Debian CPython {version} with its shared library here ({library}, {marker})")
     fmu = with_record(built_fmus["Ground"], tmp_path / "Debian.fmu", modules="hopper_cosim_no_such_package",
-                      library=str(library), home="/usr", paths="")
+                      library=str(library), home="/usr", executable=f"/usr/bin/python{version}", paths="")
     said = _refused(host, fmu, tmp_path)
     assert f"which CPython {version} ({library}, home /usr) cannot import" in said, said
     assert f"that Python is the system's ({marker}: pip refuses to install into it)" in said
     assert "apt install python3-hopper-cosim-no-such-package" in said and "HOPPER_COSIM_PYTHONPATH" in said
     assert "-m pip install" not in said
+
+
+def _numpy_less_virtualenv(folder: Path) -> Path:
+    """A virtualenv without numpy (nor pip), as a user's may be, made from the CPython of the build."""
+    import subprocess
+    import sys
+
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(folder)], check=True, capture_output=True)
+    return folder / "bin"
+
+
+@pytest.mark.parametrize("model, host_name", [("Ground", "host"), ("Ground3", "host3")])
+def test_a_virtualenv_first_on_path_leaves_the_fmu_the_python_it_was_built_with(request, built_fmus, tmp_path, model,
+                                                                                  host_name):
+    # CPython embedded without a program name looks for "python3" on PATH and adopts the
+    # virtualenv it finds: there, no numpy. With no folder recorded for numpy, only the build's
+    # own environment (the recorded interpreter's) has it.
+    fmu = with_record(built_fmus[model], tmp_path / f"{model}.fmu", paths="")
+    environment = {"PATH": f"{_numpy_less_virtualenv(tmp_path / 'venv')}:/usr/bin:/bin", "HOME": str(tmp_path)}
+    done, _ = run_in_host(request.getfixturevalue(host_name), fmu, tmp_path, environment=environment, stop=0.01)
+    assert done.returncode == 0, done.stderr
+    assert "Warning" not in done.stderr and "is gone" not in done.stderr, done.stderr
+
+
+def test_the_build_interpreter_gone_is_a_warning_and_its_home_runs_the_fmu(host, built_fmus, tmp_path):
+    fmu = with_record(built_fmus["Ground"], tmp_path / "Moved.fmu", executable="/nonexistent/venv/bin/python3")
+    done, _ = run_in_host(host, fmu, tmp_path, stop=0.01)
+    assert done.returncode == 0, done.stderr
+    assert "1 logStatusWarning: the interpreter this FMU was built with, /nonexistent/venv/bin/python3, is gone: running the " \
+           "CPython of home" in done.stderr, done.stderr
+
+
+def test_a_recorded_package_folder_gone_is_a_warning_and_the_interpreter_looks_for_it(host, built_fmus, tmp_path):
+    # numpy is still where the build's interpreter finds it (its environment), so the FMU runs.
+    fmu = with_record(built_fmus["Ground"], tmp_path / "Pruned.fmu", paths="/nonexistent/site-packages")
+    done, _ = run_in_host(host, fmu, tmp_path, stop=0.01)
+    assert done.returncode == 0, done.stderr
+    assert "1 logStatusWarning: the folder /nonexistent/site-packages, where the build found numpy, is gone" in done.stderr
 
 
 def test_an_fmi3_fmu_without_its_python_is_a_message_and_no_instance(host3, built_fmus, tmp_path):
