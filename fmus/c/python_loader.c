@@ -440,6 +440,29 @@ static int process_lock(void) {
 static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
 static int ready = 0;
 
+/* pythonfmu's (and pythonfmu3's) library keeps its interpreter state in a function-local static
+ * shared pointer, made at its first instantiation, and also releases it from a library
+ * destructor (finalizePythonInterpreter). At exit the C++ runtime destroys the static first
+ * (its exit handler was registered at that first instantiation), then the destructor resets
+ * the destroyed pointer: a use after free that corrupts the heap, so that a later free aborts
+ * ("free(): corrupted unsorted chunks"; every run of the Ground's random terrain in a C host).
+ * The cure: an exit handler of ours, registered after that first instantiation and so run
+ * before the static is destroyed, releases the state through the library's own function; the
+ * pointer is then empty when both of pythonfmu's clean-ups run. Releasing is safe: the
+ * interpreter was running before pythonfmu's state was made, so that state never finalizes it. */
+static void (*release_pythonfmu_state)(void);
+
+static void release_state_at_exit(void) {
+    if (release_pythonfmu_state) release_pythonfmu_state();
+}
+
+void loader_instantiated(void) {
+    static int registered = 0;
+    pthread_mutex_lock(&lock);
+    if (!registered && release_pythonfmu_state) registered = atexit(release_state_at_exit) == 0;
+    pthread_mutex_unlock(&lock);
+}
+
 int loader_ready(const char *resource_location, Resolver resolve, char *why, size_t size, char *notes, size_t notes_size) {
     pthread_mutex_lock(&lock);
     if (!ready) {
@@ -451,6 +474,7 @@ int loader_ready(const char *resource_location, Resolver resolve, char *why, siz
         } else if (read_recorded(resources, &recorded, why, size) == 0 && ensure_python(&recorded, why, size, notes, notes_size) == 0) {
             void *library = load_pythonfmu(why, size);
             ready = library && resolve(library, why, size) == 0;
+            if (ready) *(void **)&release_pythonfmu_state = dlsym(library, "finalizePythonInterpreter");
         }
         if (held >= 0) close(held);
     }

@@ -24,4 +24,8 @@ typedef int (*Resolver)(void *library, char *why, size_t size);
 __attribute__((visibility("hidden"))) int loader_ready(const char *resource_location, Resolver resolve, char *why, size_t size,
                                                        char *notes, size_t notes_size);
 
+/* After each successful instantiation by pythonfmu's library: the first one arranges that its
+ * interpreter state is released at exit before the C++ runtime destroys it (python_loader.c). */
+__attribute__((visibility("hidden"))) void loader_instantiated(void);
+
 #endif

@@ -93,7 +93,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         say(functions, instanceName, fmi2Error, "%s", why);
         return NULL;
     }
-    return forward.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible, loggingOn);
+    fmi2Component instance = forward.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible, loggingOn);
+    if (instance) loader_instantiated();
+    return instance;
 }
 
 /* Every other function goes straight to pythonfmu's; before a successful fmi2Instantiate there

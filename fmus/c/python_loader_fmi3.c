@@ -50,9 +50,12 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
         say(instanceEnvironment, logMessage, fmi3Error, why);
         return NULL;
     }
-    return instantiate_co_simulation(instanceName, instantiationToken, resourcePath, visible, loggingOn, eventModeUsed,
-                                     earlyReturnAllowed, requiredIntermediateVariables, nRequiredIntermediateVariables,
-                                     instanceEnvironment, logMessage, intermediateUpdate);
+    fmi3Instance instance = instantiate_co_simulation(instanceName, instantiationToken, resourcePath, visible, loggingOn,
+                                                      eventModeUsed, earlyReturnAllowed, requiredIntermediateVariables,
+                                                      nRequiredIntermediateVariables, instanceEnvironment, logMessage,
+                                                      intermediateUpdate);
+    if (instance) loader_instantiated();
+    return instance;
 }
 
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,

@@ -48,6 +48,21 @@ def test_the_random_terrain_finds_numpy_where_the_build_found_it(host, built_fmu
     assert done.returncode == 0, done.stderr
 
 
+@pytest.mark.parametrize("name", ["Ground", "Ground3"])
+def test_the_random_terrain_in_a_c_host_ends_cleanly_every_time(host, host3, built_fmus, name, tmp_path):
+    # pythonfmu's library released its interpreter state at exit after the C++ runtime had
+    # destroyed it (valgrind: finalizePythonInterpreter reading a freed block), corrupting the
+    # heap: every run of the random terrain then aborted at exit ("free(): corrupted unsorted
+    # chunks", in libgfortran's clean-up), after its results. The loader releases it first.
+    from fmpy import read_model_description
+
+    number = next(v for v in read_model_description(str(built_fmus[name])).modelVariables if v.name == "scenario_number")
+    for run in range(5):
+        done, _ = run_in_host(host3 if name.endswith("3") else host, built_fmus[name], tmp_path / str(run), stop=0.05,
+                              starts=(f"i{number.valueReference}=3",))
+        assert done.returncode == 0, (run, done.returncode, done.stderr[-2000:])
+
+
 def _refused(host, fmu, tmp_path, environment=None):
     from support.native import bare_environment
 

@@ -1,9 +1,10 @@
 /*
  * A plain native FMI 2.0 co-simulation host for the tests: no Python anywhere in the process.
  *
- *   fmi2_host BINARY RESOURCE_URI GUID INSTANCE STEP STOP REALS INTEGERS BOOLEANS [NAME=VALUE ...]
+ *   fmi2_host BINARY RESOURCE_URI GUID INSTANCE STEP STOP REALS INTEGERS BOOLEANS [VR=VALUE | iVR=VALUE ...]
  *
- * loads BINARY, instantiates, sets the Real start values given as VR=VALUE, runs setup,
+ * loads BINARY, instantiates, sets the Real start values given as VR=VALUE (Integer ones as
+ * iVR=VALUE), runs setup,
  * initialization and doStep from 0 to STOP at STEP (the last step shortened to land on STOP),
  * terminates and frees. REALS, INTEGERS and BOOLEANS are comma-separated value references
  * ("-" for none) printed after initialization and after every step, one CSV row each: the time,
@@ -56,7 +57,7 @@ int main(int argc, char **argv) {
         return 2;
     }
     LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment) LOAD(fmi2EnterInitializationMode) LOAD(fmi2ExitInitializationMode)
-    LOAD(fmi2DoStep) LOAD(fmi2GetReal) LOAD(fmi2GetInteger) LOAD(fmi2GetBoolean) LOAD(fmi2SetReal) LOAD(fmi2Terminate)
+    LOAD(fmi2DoStep) LOAD(fmi2GetReal) LOAD(fmi2GetInteger) LOAD(fmi2GetBoolean) LOAD(fmi2SetReal) LOAD(fmi2SetInteger) LOAD(fmi2Terminate)
     LOAD(fmi2FreeInstance)
     double step = atof(argv[5]), stop = atof(argv[6]), time = 0.0;
     fmi2ValueReference reals[256], integers[256], booleans[256];
@@ -69,9 +70,16 @@ int main(int argc, char **argv) {
         return 3;
     }
     for (int i = 10; i < argc; i++) {
-        fmi2ValueReference vr = (fmi2ValueReference)strtoul(argv[i], NULL, 10);
-        fmi2Real value = atof(strchr(argv[i], '=') + 1);
-        CHECK(fmi2SetReal(c, &vr, 1, &value));
+        int integer = argv[i][0] == 'i';
+        fmi2ValueReference vr = (fmi2ValueReference)strtoul(argv[i] + integer, NULL, 10);
+        const char *text = strchr(argv[i], '=') + 1;
+        if (integer) {
+            fmi2Integer value = atoi(text);
+            CHECK(fmi2SetInteger(c, &vr, 1, &value));
+        } else {
+            fmi2Real value = atof(text);
+            CHECK(fmi2SetReal(c, &vr, 1, &value));
+        }
     }
     CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2True, stop));
     CHECK(fmi2EnterInitializationMode(c));

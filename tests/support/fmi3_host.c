@@ -2,10 +2,10 @@
  * A plain native FMI 3.0 co-simulation host for the tests, as fmi2_host.c is for FMI 2.0: no
  * Python anywhere in the process.
  *
- *   fmi3_host BINARY RESOURCE_PATH TOKEN INSTANCE STEP STOP FLOAT64S INT32S BOOLEANS [VR=VALUE ...]
+ *   fmi3_host BINARY RESOURCE_PATH TOKEN INSTANCE STEP STOP FLOAT64S INT32S BOOLEANS [VR=VALUE | iVR=VALUE ...]
  *
  * loads BINARY, calls fmi3InstantiateCoSimulation (no event mode, no early return), sets the
- * Float64 start values given as VR=VALUE, enters initialization with the start and stop time,
+ * Float64 start values given as VR=VALUE (Int32 ones as iVR=VALUE), enters initialization with the start and stop time,
  * leaves it, and calls fmi3DoStep from 0 to STOP at STEP (the last step shortened to land on
  * STOP); terminates and frees. FLOAT64S, INT32S and BOOLEANS are comma-separated value
  * references ("-" for none), printed after initialization and after every step exactly as
@@ -51,7 +51,7 @@ int main(int argc, char **argv) {
         return 2;
     }
     LOAD(fmi3InstantiateCoSimulation) LOAD(fmi3EnterInitializationMode) LOAD(fmi3ExitInitializationMode)
-    LOAD(fmi3DoStep) LOAD(fmi3GetFloat64) LOAD(fmi3GetInt32) LOAD(fmi3GetBoolean) LOAD(fmi3SetFloat64) LOAD(fmi3Terminate)
+    LOAD(fmi3DoStep) LOAD(fmi3GetFloat64) LOAD(fmi3GetInt32) LOAD(fmi3GetBoolean) LOAD(fmi3SetFloat64) LOAD(fmi3SetInt32) LOAD(fmi3Terminate)
     LOAD(fmi3FreeInstance)
     double step = atof(argv[5]), stop = atof(argv[6]), time = 0.0;
     fmi3ValueReference reals[256], integers[256], booleans[256];
@@ -64,9 +64,16 @@ int main(int argc, char **argv) {
         return 3;
     }
     for (int i = 10; i < argc; i++) {
-        fmi3ValueReference vr = (fmi3ValueReference)strtoul(argv[i], NULL, 10);
-        fmi3Float64 value = atof(strchr(argv[i], '=') + 1);
-        CHECK(fmi3SetFloat64(c, &vr, 1, &value, 1));
+        int integer = argv[i][0] == 'i';
+        fmi3ValueReference vr = (fmi3ValueReference)strtoul(argv[i] + integer, NULL, 10);
+        const char *text = strchr(argv[i], '=') + 1;
+        if (integer) {
+            fmi3Int32 value = atoi(text);
+            CHECK(fmi3SetInt32(c, &vr, 1, &value, 1));
+        } else {
+            fmi3Float64 value = atof(text);
+            CHECK(fmi3SetFloat64(c, &vr, 1, &value, 1));
+        }
     }
     CHECK(fmi3EnterInitializationMode(c, fmi3False, 0.0, 0.0, fmi3True, stop));
     CHECK(fmi3ExitInitializationMode(c));

@@ -83,6 +83,31 @@ def build_host(folder: Path, fmi_version: int = 2) -> Path:
     return compile_c([HERE / f"{name}.c"], folder / name, ["-O1", "-std=c99", "-Wall", f"-I{headers}"], ["-ldl"])
 
 
+def build_parallel_host(folder: Path) -> Path:
+    """``parallel_host.c`` compiled into ``folder``: two FMUs instantiated at once in two threads,
+    then stepped in parallel (the test skips without a C compiler)."""
+    import fmpy
+
+    if c_compiler() is None:
+        pytest.skip("no C compiler to build the parallel host")
+    headers = Path(fmpy.__file__).parent / "c-code"
+    return compile_c([HERE / "parallel_host.c"], folder / "parallel_host",
+                     ["-O1", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Wall", f"-I{headers}"], ["-ldl", "-lpthread"])
+
+
+def parallel_arguments(fmu: Path, folder: Path) -> list[str]:
+    """The parallel host's VERSION BINARY RESOURCES TOKEN NAME of one FMU, unpacked into ``folder``."""
+    from fmpy import read_model_description
+
+    description = read_model_description(str(fmu))
+    with zipfile.ZipFile(fmu) as archive:
+        archive.extractall(folder)
+    model = description.coSimulation.modelIdentifier
+    if description.fmiVersion == "3.0":
+        return ["3", str(folder / "binaries" / "x86_64-linux" / f"{model}.so"), f"{folder / 'resources'}/", description.guid, model]
+    return ["2", str(folder / "binaries" / "linux64" / f"{model}.so"), (folder / "resources").as_uri(), description.guid, model]
+
+
 def unpack(fmu: Path, folder: Path) -> Path:
     """``fmu`` extracted into ``folder``."""
     with zipfile.ZipFile(fmu) as archive:
@@ -112,9 +137,13 @@ def outputs(description) -> tuple[list, list, list]:
 
 
 def run_in_host(host: Path, fmu: Path, folder: Path, step: float = 1e-3, stop: float = 1.0,
-                environment: dict | None = None, instance: str = "native") -> tuple[subprocess.CompletedProcess, list[str]]:
+                environment: dict | None = None, instance: str = "native", starts: tuple[str, ...] = (),
+                wrapper: tuple[str, ...] = ()) -> tuple[subprocess.CompletedProcess, list[str]]:
     """Run ``fmu`` in the plain C host of its FMI version (``host``, built by :func:`build_host`
-    for it) in a bare environment; the process and the names of the printed columns after ``time``."""
+    for it) in a bare environment; the process and the names of the printed columns after ``time``.
+
+    ``starts`` are the host's start-value arguments (``VR=VALUE`` for a Real, ``iVR=VALUE`` for an
+    Integer); ``wrapper`` is a command the host runs under (``unshare ...``, ``strace ...``)."""
     from fmpy import read_model_description
 
     description = read_model_description(str(fmu))
@@ -126,6 +155,6 @@ def run_in_host(host: Path, fmu: Path, folder: Path, step: float = 1e-3, stop: f
         binary, resources, token = unpacked / "binaries" / "x86_64-linux" / f"{model}.so", f"{unpacked / 'resources'}/", description.guid
     else:
         binary, resources, token = unpacked / "binaries" / "linux64" / f"{model}.so", (unpacked / "resources").as_uri(), description.guid
-    command = [str(host), str(binary), resources, token, instance, repr(step), repr(stop), *refs]
+    command = [*wrapper, str(host), str(binary), resources, token, instance, repr(step), repr(stop), *refs, *starts]
     done = subprocess.run(command, capture_output=True, text=True, env=environment or bare_environment(folder), timeout=300)
     return done, [v.name for v in (*reals, *integers, *booleans)]
