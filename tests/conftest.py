@@ -112,6 +112,17 @@ def reproduction(tmp_path_factory, built_fmus) -> Reproduction:
 
 
 @pytest.fixture(scope="session")
+def fmucheck() -> Path:
+    """The FMU Compliance Checker's program, built from ../shared/tools/fmucheck (the test is
+    skipped, with the reason, where those sources are absent)."""
+    from support.native import FMUCHECK_BUILD, FMUCHECK_SCRIPT
+
+    if not FMUCHECK_SCRIPT.exists():
+        pytest.skip(f"the FMU Compliance Checker's sources are not beside this clone ({FMUCHECK_SCRIPT} is absent)")
+    return FMUCHECK_BUILD.result()  # started when the session was collected (pytest_collection_finish)
+
+
+@pytest.fixture(scope="session")
 def oscillator_fmus(tmp_path_factory) -> dict[str, Path]:
     """The two-mass oscillator's C test FMUs, compiled once per session (tests/support/c_test_fmus.py)."""
     from support.c_test_fmus import build_oscillator_fmus

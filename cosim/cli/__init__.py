@@ -165,9 +165,11 @@ def exit_skipping_library_destructors(code: int) -> None:
     pythonfmu 0.7's binary registers a destructor, ``finalizePythonInterpreter``, that reads
     memory a C++ exit handler has already freed (valgrind: "Invalid read ... inside a block of
     size 128 free'd"); depending on the heap's layout the process then aborts at exit with
-    "corrupted double-linked list" (exit code 134) after everything was written. pythonfmu
-    PR #213 reworked that unload path; until a release has it, a process that loaded a
-    pythonfmu FMU leaves this way. Our exit handlers (scratch folders) still run.
+    "corrupted double-linked list" (exit code 134) after everything was written. Our FMUs' loader
+    releases that state first (fmus/c/python_loader.c, loader_instantiated), but an FMU built by
+    plain pythonfmu has no loader; pythonfmu PR #213 reworked that unload path, and until a
+    release has it, a process that loaded a pythonfmu FMU leaves this way. Our exit handlers
+    (scratch folders) still run.
     """
     import atexit
     import os

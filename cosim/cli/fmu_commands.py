@@ -39,10 +39,14 @@ def template_command(args: argparse.Namespace) -> int:
 
 def build_command(args: argparse.Namespace) -> int:
     from fmus.packaging import build_fmus
+    from fmus.packaging.self_contained import SelfContainedError
 
     out = output_folder(args.out, "--out-dir").resolve()
     started = time.perf_counter()
-    paths = build_fmus(out, only_stale=not args.force, fmi_version=args.fmi_version)
+    try:
+        paths = build_fmus(out, only_stale=not args.force, fmi_version=args.fmi_version, self_contained=args.self_contained)
+    except SelfContainedError as error:
+        raise BadInput(f"--self-contained: {error}") from error
     if args.print_dir:
         print(out)
         return EXIT_OK
@@ -111,15 +115,18 @@ def export_ssp_command(args: argparse.Namespace) -> int:
     from cosim.errors import SystemDescriptionError
     from cosim.hopper.systems import prepare_system
     from cosim.system.ssp import export_ssp
+    from fmus.packaging.self_contained import SelfContainedError
 
     output = output_file(args.output)
     try:
         system = prepare_system(args.scenario, args.controller, _system_file(args), args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
                                 order=args.order, fmi_version=args.fmi_version)
-        path = export_ssp(system, output)
+        path = export_ssp(system, output, self_contained=args.self_contained)
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
+    except SelfContainedError as error:
+        raise BadInput(f"--self-contained: {error}") from error
     print(f"wrote {path}")
     if any(spec.start for spec in system.components):
         from cosim.system.ssp import PARAMETER_SET
@@ -134,15 +141,18 @@ def export_fmu_command(args: argparse.Namespace) -> int:
     from cosim.errors import SystemDescriptionError
     from cosim.hopper.fmu_export import export_fmu
     from cosim.hopper.systems import prepare_system
+    from fmus.packaging.self_contained import SelfContainedError
 
     output = output_file(args.output)
     try:
         system = prepare_system(args.scenario, args.controller, _system_file(args), args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
                                 order=args.order, fmi_version=args.fmi_version)
-        path, notes = export_fmu(system, output)
+        path, notes = export_fmu(system, output, self_contained=args.self_contained)
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
+    except SelfContainedError as error:
+        raise BadInput(f"--self-contained: {error}") from error
     for note in notes:
         print(f"hopper-cosim: note: {note}", file=sys.stderr)
     from fmpy import read_model_description

@@ -48,6 +48,11 @@ def _add_output_folder(parser: argparse.ArgumentParser, default: str | None, wha
                         help=f"{_FOLDER_HELP}: {what}{suffix}")
 
 
+_SELF_CONTAINED_HELP = ("each Python FMU carries the CPython it runs on (its shared library, the standard-library modules "
+                        "it imports, numpy for the ground), so that a Linux x86_64 host needs no Python at all; some 10 MB "
+                        "each, 27 MB the ground")
+
+
 def _add_export(commands, name: str, summary: str, kind: str, run) -> None:
     """An export command: a system (file or shipped), the system options, one output file."""
     export = commands.add_parser(name, help=summary)
@@ -55,6 +60,7 @@ def _add_export(commands, name: str, summary: str, kind: str, run) -> None:
     export.add_argument("--system", dest="system_option", metavar="FILE", help="the same, as run and the studies name it")
     export.add_argument("--scenario", help="sets ground.scenario (undisturbed, drop, soft, random)")
     export.add_argument("--controller", default="force", help=controller_help() + " (when no system file is given)")
+    export.add_argument("--self-contained", action="store_true", help=_SELF_CONTAINED_HELP.replace("each Python FMU", "each of our Python FMUs it packs"))
     add_system_options(export)
     _add_output_file(export, kind)
     export.set_defaults(run=run)
@@ -234,6 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="the FMI version of the Python FMUs: 2 (default: what every tool we exchange with imports, and "
                             "what the runs use), 3 (pythonfmu3; model names end in 3) or all; the C controller is built "
                             "in both versions either way")
+    build.add_argument("--self-contained", action="store_true", help=_SELF_CONTAINED_HELP)
     build.set_defaults(run=fmu_commands.build_command)
 
     template = commands.add_parser("template", help="write the sources of a component of your own to start from: "

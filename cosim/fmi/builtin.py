@@ -12,7 +12,7 @@ __all__ = ["resolve_builtin", "builtin_set", "fmi3_twin", "fmi2_name", "BUILTIN_
 BUILTIN_PREFIX = "builtin:"
 
 
-def resolve_builtin(reference: str, build_dir: Path | None = None) -> Path:
+def resolve_builtin(reference: str, build_dir: Path | None = None, self_contained: bool = False) -> Path:
     """The path of the built FMU ``reference`` names, building it when missing or stale.
 
     Parameters
@@ -22,7 +22,10 @@ def resolve_builtin(reference: str, build_dir: Path | None = None) -> Path:
         ``ForceController``, ``PredictiveController``, ``Sensors``, ``AdaptiveController``, the
         same with a 3 for their FMI 3 versions, ``ForceControllerC``, ``ForceControllerC3``).
     build_dir : Path, optional
-        Where the FMUs live (default: :func:`fmus.packaging.fmu_cache_dir`).
+        Where the FMUs live (default: :func:`fmus.packaging.fmu_cache_dir`, its ``self-contained``
+        folder for self-contained ones).
+    self_contained : bool
+        A Python FMU that carries the CPython it runs on (``build --self-contained``).
     """
     from fmus.packaging import FMUS, build_fmu, fmu_cache_dir, is_fresh
 
@@ -30,10 +33,10 @@ def resolve_builtin(reference: str, build_dir: Path | None = None) -> Path:
     specs = {spec.model_name: spec for spec in FMUS}
     if name not in specs:
         raise SystemDescriptionError(f"{reference!r}: no such built-in FMU; known: {', '.join(specs)}")
-    out = Path(build_dir) if build_dir is not None else fmu_cache_dir()
+    out = Path(build_dir) if build_dir is not None else fmu_cache_dir() / ("self-contained" if self_contained else "")
     target = out / f"{name}.fmu"
-    if not is_fresh(target, specs[name]):
-        build_fmu(specs[name], out)
+    if not is_fresh(target, specs[name], self_contained):
+        build_fmu(specs[name], out, self_contained)
     return target
 
 

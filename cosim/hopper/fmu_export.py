@@ -62,9 +62,11 @@ def _start_text(value) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
-def export_fmu(system: SystemSpec, output: str | Path, build_dir: Path | None = None) -> tuple[Path, list[str]]:
+def export_fmu(system: SystemSpec, output: str | Path, build_dir: Path | None = None,
+               self_contained: bool = False) -> tuple[Path, list[str]]:
     """Write ``system`` as one co-simulation FMU at ``output`` (atomically): FMI 3.0 when every
-    FMU in it is FMI 3.0 (``--fmi-version 3``), else FMI 2.0.
+    FMU in it is FMI 3.0 (``--fmi-version 3``), else FMI 2.0; ``self_contained``: our Python
+    FMUs in it carry their CPython.
 
     Returns the path and the notes to show the user (for example that the container steps
     as Jacobi when the system asks for Gauss-Seidel).
@@ -90,7 +92,7 @@ def export_fmu(system: SystemSpec, output: str | Path, build_dir: Path | None = 
     if recorded:
         raise SystemDescriptionError(f"{system.source}: {', '.join(recorded)} is recorded data, which the container "
                                      "cannot hold (it holds FMUs); export the system with an FMU in its place")
-    components = open_components(system, build_dir)
+    components = open_components(system, build_dir, self_contained)
     check_system(system, components)
     problems = [f"component {spec.name!r}: step_multiple = {spec.step_multiple}; the container steps every component "
                 f"at the system's step" for spec in system.components if spec.step_multiple != 1]

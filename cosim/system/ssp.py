@@ -49,8 +49,9 @@ def _type_element(parent: ET.Element, prefix: str, kind: str, unit: str | None =
     ET.SubElement(parent, _q(prefix, kind), attributes)
 
 
-def export_ssp(system: SystemSpec, output: str | Path, build_dir: Path | None = None) -> Path:
-    """Write ``system`` as an SSP 1.0 archive at ``output`` (atomically) and return its path.
+def export_ssp(system: SystemSpec, output: str | Path, build_dir: Path | None = None, self_contained: bool = False) -> Path:
+    """Write ``system`` as an SSP 1.0 archive at ``output`` (atomically) and return its path
+    (``self_contained``: our Python FMUs in it carry their CPython).
 
     Raises
     ------
@@ -64,7 +65,7 @@ def export_ssp(system: SystemSpec, output: str | Path, build_dir: Path | None = 
         raise SystemDescriptionError(f"{system.source}: {', '.join(recorded)} is recorded data ({system.component(recorded[0]).fmu}), "
                                      "which an SSP cannot carry as a component other tools read; export the system with an FMU "
                                      "in its place")
-    components = open_components(system, build_dir)
+    components = open_components(system, build_dir, self_contained)
     check_system(system, components)  # the checks a run makes, nothing instantiated
     output = Path(output)
     # Said in the file itself: an importer that applies a set only when told one's name (the ecos

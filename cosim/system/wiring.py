@@ -27,8 +27,9 @@ TYPE_GROUPS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "
 SETTABLE = {"parameter", "input"}
 
 
-def open_components(system: SystemSpec, build_dir: Path | None = None) -> dict[str, Component]:
-    """Every component of ``system``, its FMU opened (``builtin:`` FMUs built when missing or stale).
+def open_components(system: SystemSpec, build_dir: Path | None = None, self_contained: bool = False) -> dict[str, Component]:
+    """Every component of ``system``, its FMU opened (``builtin:`` FMUs built when missing or
+    stale; ``self_contained``: carrying their CPython, as an export may ask).
 
     Raises
     ------
@@ -45,7 +46,8 @@ def open_components(system: SystemSpec, build_dir: Path | None = None) -> dict[s
                                                  "(fmu = \"data:...\") are read in process")
                 components[spec.name] = DataSource(spec.name, Path(reference[len(DATA_PREFIX):]))
                 continue
-            path = resolve_builtin(reference, build_dir) if reference.startswith(BUILTIN_PREFIX) else Path(reference)
+            path = (resolve_builtin(reference, build_dir, self_contained) if reference.startswith(BUILTIN_PREFIX)
+                    else Path(reference))
             components[spec.name] = IsolatedComponent(spec.name, path) if spec.isolate else open_fmu_component(spec.name, path)
         except SystemDescriptionError as error:
             where = system.origin(f"fmu:{spec.name}", f"{system.source}: component {spec.name!r}")

@@ -9,7 +9,8 @@ into ``resources/``, so an FMU runs from any working directory and needs neither
 nor pythonfmu installed. Its model description is then completed
 (:mod:`fmus.packaging.descriptions`), the source digest added, and our loader put in as its
 binary with the record of its Python (:mod:`fmus.packaging.python_host`), so that native hosts
-run it too.
+run it too. A self-contained FMU also carries the CPython it runs on
+(:mod:`fmus.packaging.self_contained`).
 """
 
 from __future__ import annotations
@@ -30,12 +31,16 @@ from toolchain.atomic import write_atomically
 __all__ = ["build_python_fmu", "fmu_script", "script_module"]
 
 
-def _rewrite(fmu: Path, target: Path, description: bytes, digest: str, added: dict[str, bytes]) -> None:
+def _rewrite(fmu: Path, target: Path, description: bytes, digest: str, added: dict[str, bytes],
+             resources: Path | None = None) -> None:
     """Copy ``fmu`` to ``target`` with a new model description, the digest and the ``added``
     entries, atomically. An added binary takes the place of pythonfmu's, which moves into a
-    ``pythonfmu/`` folder beside it (where our loader finds it)."""
+    ``pythonfmu/`` folder beside it (where our loader finds it). Files under the folder
+    ``resources`` that the FMU does not have are added to its ``resources/`` (a bundled runtime,
+    bytecode)."""
     buffer = io.BytesIO()
     with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as result:
+        names = set(source.namelist())
         for item in source.infolist():
             if item.filename == "modelDescription.xml":
                 continue
@@ -48,6 +53,10 @@ def _rewrite(fmu: Path, target: Path, description: bytes, digest: str, added: di
         result.writestr(DIGEST_ENTRY, digest + "\n")
         for name, data in added.items():
             result.writestr(name, data)
+        for path in sorted(resources.rglob("*")) if resources is not None else ():
+            name = f"resources/{path.relative_to(resources).as_posix()}"
+            if path.is_file() and name not in names and name not in added:
+                result.write(path, name)
     write_atomically(target, buffer.getvalue())
 
 
@@ -81,8 +90,9 @@ def fmu_script(spec: FmuSpec) -> str:
             "        super().__init__(**kwargs)\n")
 
 
-def build_python_fmu(spec: FmuSpec, out_dir: Path) -> Path:
-    """Build the Python FMU ``spec`` into ``out_dir`` (an existing folder) and return its path."""
+def build_python_fmu(spec: FmuSpec, out_dir: Path, self_contained: bool = False) -> Path:
+    """Build the Python FMU ``spec`` into ``out_dir`` (an existing folder) and return its path;
+    ``self_contained``: with the CPython it runs on inside (:mod:`fmus.packaging.self_contained`)."""
     if spec.fmi_version == 3:
         from pythonfmu3 import FmuBuilder
 
@@ -107,7 +117,16 @@ def build_python_fmu(spec: FmuSpec, out_dir: Path) -> Path:
         complete = complete_fmi3_model_description if spec.fmi_version == 3 else complete_model_description
         with zipfile.ZipFile(raw) as archive:
             description = complete(archive.read("modelDescription.xml"), adapter.DIRECT_FEEDTHROUGH, starts)
+        bundled, libraries = None, ()
+        if self_contained:
+            from fmus.packaging.self_contained import bundle_runtime, system_libraries
+
+            with zipfile.ZipFile(raw) as archive:
+                archive.extractall(staging / "unpacked")
+            bundled = staging / "unpacked" / "resources"
+            bundle_runtime(bundled, script_module(spec), spec.needs, spec.exercise)
+            libraries = tuple(system_libraries(staging / "unpacked"))  # the runtime's and pythonfmu's library's
         target = out_dir / f"{spec.model_name}.fmu"
-        _rewrite(Path(raw), target, description, source_digest(spec),
-                 loader_entries(spec.model_name, spec.needs, spec.fmi_version))
+        _rewrite(Path(raw), target, description, source_digest(spec, self_contained),
+                 loader_entries(spec.model_name, spec.needs, spec.fmi_version, self_contained, libraries), bundled)
     return target

@@ -108,33 +108,57 @@ _CONNECTIONS = {
 }
 
 
-def _documentation(model: str, record: str, needs: tuple[str, ...], fmi_version: int) -> str:
-    values = dict(line.split("=", 1) for line in record.splitlines())
+def _needs_page(values: dict[str, str], needs: tuple[str, ...], fmi_version: int) -> str:
+    """What a plain Python FMU needs on the host, for its documentation page."""
     exporter = "pythonfmu3" if fmi_version == 3 else "pythonfmu"
     instantiate = "fmi3InstantiateCoSimulation" if fmi_version == 3 else "fmi2Instantiate"
     version = values["version"]
     needed = (f"<li>the Python package{'s' if len(needs) > 1 else ''} {', '.join(needs)} for that Python "
               f"(found at build time in <code>{values['paths']}</code>)</li>") if needs else ""
-    connections = f"\n{_CONNECTIONS[model.removesuffix('3')]}" if model.removesuffix("3") in _CONNECTIONS else ""
-    return f"""<!DOCTYPE html>
-<html><head><meta charset="utf-8"><title>{model}: what it needs</title></head><body>
-<h1>{model}</h1>
-<p>An FMI {fmi_version}.0 co-simulation FMU of hopper-cosim, written in Python and exported with {exporter}.
-It runs Python code, so the host process needs:</p>
+    return f"""It runs Python code, so the host process needs:</p>
 <ul>
 <li>CPython {version} with its shared library (<code>{values['soname']}</code>); recorded at build time:
 <code>{values['library'] or '(a static build: found on the library path)'}</code>, home <code>{values['home']}</code></li>
 {needed}
 </ul>
-<p>Everything else (the model, the physics package it wraps, {exporter}'s Python part) is in <code>resources/</code>.</p>{connections}
+<p>Everything else (the model, the physics package it wraps, {exporter}'s Python part) is in <code>resources/</code>.</p>
 <p>In a Python host (fmpy, hopper-cosim) the FMU uses the host's interpreter. In a native host (C or C++) its
-binary for {LOADER_PLATFORMS[fmi_version]} loads the recorded CPython itself; nothing needs to be set. Otherwise set:</p>
+binary for {LOADER_PLATFORMS[fmi_version]} loads the recorded CPython itself, in the environment of the interpreter the
+build ran (<code>{values['executable']}</code>) whatever the host's PATH says; nothing needs to be set. Otherwise set:</p>
 <ul>
 <li><code>HOPPER_COSIM_LIBPYTHON</code>: the path of a libpython{version}.so to use instead</li>
 <li><code>HOPPER_COSIM_PYTHONHOME</code>: that Python's prefix (<code>sys.base_prefix</code>)</li>
 <li><code>HOPPER_COSIM_PYTHONPATH</code>: more folders for its module search path, colon-separated</li>
 </ul>
-<p>When something is missing, <code>{instantiate}</code> returns NULL after logging the reason and what to set.</p>
+<p>When something is missing, <code>{instantiate}</code> returns NULL after logging the reason and what to set.</p>"""
+
+
+def _self_contained_page(values: dict[str, str], needs: tuple[str, ...], fmi_version: int) -> str:
+    """What a self-contained Python FMU needs on the host (nothing of Python), for its page."""
+    exporter = "pythonfmu3" if fmi_version == 3 else "pythonfmu"
+    carried = f", and {', '.join(needs)}" if needs else ""
+    libraries = ", ".join(f"<code>{name}</code>" for name in values.get("system_libraries", "").split(",") if name)
+    return f"""It is self-contained: it carries the CPython {values['version']} it runs on in
+<code>resources/{values['home']}/</code> (its shared library, the standard-library modules it imports{carried}),
+beside the model, the physics package it wraps and {exporter}'s Python part. A Linux x86_64 host needs no Python,
+only these libraries of its system, which its binaries link: {libraries}.</p>
+<p>In a Python host (fmpy, hopper-cosim) the FMU uses the host's interpreter, which must be CPython {values['version']}.
+In a native host its binary for {LOADER_PLATFORMS[fmi_version]} starts the carried CPython, isolated from the host's
+environment variables and Python installations; two such FMUs in one process share one interpreter.
+<code>HOPPER_COSIM_LIBPYTHON</code> still names another libpython to use instead.</p>"""
+
+
+def _documentation(model: str, record: str, needs: tuple[str, ...], fmi_version: int) -> str:
+    values = dict(line.split("=", 1) for line in record.splitlines())
+    exporter = "pythonfmu3" if fmi_version == 3 else "pythonfmu"
+    body = (_self_contained_page(values, needs, fmi_version) if values.get("self_contained") == "1"
+            else _needs_page(values, needs, fmi_version))
+    connections = f"\n{_CONNECTIONS[model.removesuffix('3')]}" if model.removesuffix("3") in _CONNECTIONS else ""
+    return f"""<!DOCTYPE html>
+<html><head><meta charset="utf-8"><title>{model}: what it needs</title></head><body>
+<h1>{model}</h1>
+<p>An FMI {fmi_version}.0 co-simulation FMU of hopper-cosim, written in Python and exported with {exporter}.
+{body}{connections}
 </body></html>
 """
 
@@ -167,15 +191,24 @@ def _loader_binary(fmi_version: int) -> bytes:
     return _COMPILED[key]
 
 
-def loader_entries(model: str, needs: tuple[str, ...], fmi_version: int = 2) -> dict[str, bytes]:
+def loader_entries(model: str, needs: tuple[str, ...], fmi_version: int = 2, self_contained: bool = False,
+                   system_libraries: tuple[str, ...] = ()) -> dict[str, bytes]:
     """The archive entries our loader adds to a Python FMU of ``fmi_version``: the compiled
-    loader as the FMU's binary, the record and the documentation page.
+    loader as the FMU's binary, the record (of the CPython it carries, when ``self_contained``,
+    and of the ``system_libraries`` its other binaries need besides the loader's) and the
+    documentation page.
 
     Raises
     ------
     CompilationError
         Without a C compiler, or when the loader does not compile.
     """
-    record = host_record(needs)
-    return {f"binaries/{LOADER_PLATFORMS[fmi_version]}/{model}.so": _loader_binary(fmi_version), RECORD_ENTRY: record.encode(),
+    loader = _loader_binary(fmi_version)
+    if self_contained:
+        from fmus.packaging.self_contained import needed_libraries, self_contained_record
+
+        record = self_contained_record(needs, tuple(sorted({*system_libraries, *needed_libraries(loader)})))
+    else:
+        record = host_record(needs)
+    return {f"binaries/{LOADER_PLATFORMS[fmi_version]}/{model}.so": loader, RECORD_ENTRY: record.encode(),
             DOCUMENTATION_ENTRY: _documentation(model, record, needs, fmi_version).encode()}

@@ -51,6 +51,10 @@ class FmuSpec:
     """The FMI version of a Python FMU (pythonfmu for 2, pythonfmu3 for 3); the C kinds say theirs."""
     adapter: str = ""
     """The adapter class in :attr:`module` (default: the model name)."""
+    exercise: str = ""
+    """Python code that runs the paths of the FMU's code that import lazily, run at the build of
+    a self-contained FMU so that the standard-library modules they import are found and carried
+    (numpy's generator imports ``secrets`` only when the ground's random terrain draws)."""
 
     @property
     def adapter_class(self) -> str:
@@ -85,7 +89,8 @@ class FmuSpec:
 
 _PYTHON_FMUS = (
     FmuSpec("HopperPlant", "hopper_plant_fmu", "plant"),
-    FmuSpec("Ground", "ground_fmu", "ground", needs=("numpy",)),  # numpy for the random terrain only
+    FmuSpec("Ground", "ground_fmu", "ground", needs=("numpy",),  # numpy for the random terrain only
+            exercise="import ground; ground.random_terrain(0, 3)"),
     FmuSpec("ForceController", "force_controller_fmu", "controller"),
     FmuSpec("PredictiveController", "predictive_controller_fmu", "controller"),
     FmuSpec("Sensors", "sensors_fmu", "plant"),
@@ -115,10 +120,11 @@ def fmu_set(fmi_version: str = "2") -> tuple[FmuSpec, ...]:
     return (_PYTHON_FMUS if fmi_version == "2" else _PYTHON_FMI3_FMUS) + _C_FMUS
 
 
-def source_digest(spec: FmuSpec) -> str:
+def source_digest(spec: FmuSpec, self_contained: bool = False) -> str:
     """SHA-256 over the sources of one FMU, the pythonfmu version (and pythonfmu3's for an FMI 3
-    Python FMU) and, for a Python FMU, the
-    record of the Python it is built for (another Python makes another FMU)."""
+    Python FMU) and, for a Python FMU, the record of the Python it is built for (another Python
+    makes another FMU); for a self-contained one also how it is bundled and the versions of the
+    packages it carries."""
     import pythonfmu
 
     digest = hashlib.sha256(f"pythonfmu {pythonfmu.__version__}\n".encode())
@@ -130,15 +136,20 @@ def source_digest(spec: FmuSpec) -> str:
         from fmus.packaging.python_host import host_record
 
         digest.update(host_record(spec.needs).encode())
+    if spec.kind == "python" and self_contained:
+        import importlib.metadata
+
+        digest.update(b"self-contained\0" + (PACKAGING_DIR / "self_contained.py").read_bytes())
+        digest.update("".join(f"{name} {importlib.metadata.version(name)}\n" for name in spec.needs).encode())
     for path in spec.sources:
         digest.update(path.relative_to(ROOT).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
     return digest.hexdigest()
 
 
-def is_fresh(fmu: Path, spec: FmuSpec) -> bool:
-    """True if ``fmu`` exists and was built from the current sources."""
+def is_fresh(fmu: Path, spec: FmuSpec, self_contained: bool = False) -> bool:
+    """True if ``fmu`` exists and was built from the current sources (self-contained, or not, as asked)."""
     try:
         with zipfile.ZipFile(fmu) as archive:
-            return archive.read(DIGEST_ENTRY).decode().strip() == source_digest(spec)
+            return archive.read(DIGEST_ENTRY).decode().strip() == source_digest(spec, self_contained)
     except (OSError, KeyError, zipfile.BadZipFile):
         return False

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from support.ecos import ecos_cli, ecos_environment
-from support.native import FMUCHECK_BUILD, FMUCHECK_SCRIPT, PYTHON_FMUS, bare_environment
+from support.native import PYTHON_FMUS, bare_environment
 
 from cosim.engine.master import Master
 from cosim.hopper.systems import prepare_system
@@ -110,13 +110,6 @@ def test_an_fmu_after_the_first_finds_its_packages_too(ecos, built_fmus, tmp_pat
             copy.writestr(item, data)
     columns = _ecos_run(ecos, ssp, tmp_path, False, "--parameterSet", PARAMETER_SET)
     _same_to_the_printed_digits(columns["plant::body_height[REAL]"], _jacobi(system)["plant.body_height"])
-
-
-@pytest.fixture(scope="module")
-def fmucheck() -> Path:
-    if not FMUCHECK_SCRIPT.exists():
-        pytest.skip(f"the FMU Compliance Checker's sources are not beside this clone ({FMUCHECK_SCRIPT} is absent)")
-    return FMUCHECK_BUILD.result()  # started when the session was collected (tests/conftest.py)
 
 
 @pytest.mark.parametrize("name", PYTHON_FMUS)
