@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description
-from support.hidden_python import cpython_places, hidden, opened_files, outside, require_hiding, traced
+from support.hidden_python import CPYTHON_SCAN, cpython_places, hidden, opened_files, outside, require_hiding, traced
 from support.native import PYTHON_FMI3_FMUS, PYTHON_FMUS, bare_environment, build_host, build_parallel_host, parallel_arguments, run_in_host
 
 from fmus.packaging import FMUS, build_fmu
@@ -80,6 +80,12 @@ def test_the_namespace_hides_every_cpython_of_the_machine(hosts, built_fmus, tmp
     assert ran.returncode == 0 and "RAN" not in ran.stdout, (ran.stdout, ran.stderr)
     listed = subprocess.run(hidden(["find", *folders, "-mindepth", "1"]), capture_output=True, text=True)
     assert listed.returncode == 0 and listed.stdout.strip() == "", listed.stdout[:2000]
+    # and a walk of the whole file system there finds no CPython program or library left
+    import tempfile
+
+    scan = CPYTHON_SCAN.format(temp=tempfile.gettempdir())
+    left = subprocess.run(hidden(["/bin/sh", "-c", f"{scan} 2>/dev/null; true"]), capture_output=True, text=True, timeout=300)
+    assert left.returncode == 0 and left.stdout.strip() == "", left.stdout[:2000]
 
 
 @pytest.mark.parametrize("name", EVERY)
