@@ -14,25 +14,46 @@ from cosim import interruption
 __all__ = ["main", "console_main", "exit_skipping_library_destructors"]
 
 
-# Options that take one number: a negative value after them (``--step-size -1e-3``) is taken as
-# their value, so the option's own check answers, rather than read by argparse as another option.
-_NUMBER_OPTIONS = ("--step-size", "--stop-time", "--tolerance", "--step-timeout", "--discard-retries", "--processes", "--retries", "--samples", "--hops", "--seed")
+def _number_options(parser) -> frozenset[str]:
+    """Every option of ``parser`` and its commands that takes one number (its type is one of
+    :data:`cosim.cli.common.NUMBER_TYPES`): read from the parser, so that none is forgotten."""
+    from cosim.cli.common import NUMBER_TYPES
+
+    found, parsers = set(), [parser, *getattr(parser, "command_parsers", {}).values()]
+    for each in parsers:
+        for action in each._actions:
+            if action.option_strings and action.nargs is None and action.type in NUMBER_TYPES:
+                found.update(action.option_strings)
+    return frozenset(found)
 
 
-def _negative_values_attached(argv: list[str]) -> list[str]:
-    """``--step-size -1e-3`` as ``--step-size=-1e-3``."""
+def _negative_values_attached(argv: list[str], number_options: frozenset[str]) -> list[str]:
+    """``--step-size -1e-3`` as ``--step-size=-1e-3``: a negative value after an option that
+    takes one number is taken as its value, so the option's own check answers, rather than read
+    by argparse as another option ("expected one argument")."""
     joined, skip = [], False
     for position, token in enumerate(argv):
         if skip:
             skip = False
             continue
         following = argv[position + 1] if position + 1 < len(argv) else None
-        if token in _NUMBER_OPTIONS and following is not None and following.startswith("-") and _is_number(following):
+        if token in number_options and following is not None and following.startswith("-") and _is_number(following):
             joined.append(f"{token}={following}")
             skip = True
         else:
             joined.append(token)
     return joined
+
+
+def _unrecognized(parser, args, extras: list[str]) -> None:
+    """Refuse ``extras`` as the command's own parser does (its usage, exit 2), naming the option
+    each mistyped one is nearest to, as every other typo is answered."""
+    from cosim.errors import did_you_mean
+
+    command = getattr(parser, "command_parsers", {}).get(getattr(args, "command", None), parser)
+    known = [option for action in command._actions for option in action.option_strings]
+    hints = "".join(did_you_mean(token.split("=", 1)[0], known) for token in extras if token.startswith("--"))
+    command.error(f"unrecognized arguments: {' '.join(extras)}{hints}")
 
 
 def _is_number(text: str) -> bool:
@@ -56,7 +77,9 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout.reconfigure(line_buffering=True)
     parser = build_parser()
     typed = sys.argv[1:] if argv is None else list(argv)
-    args = parser.parse_args(_negative_values_attached(typed))
+    args, extras = parser.parse_known_args(_negative_values_attached(typed, _number_options(parser)))
+    if extras:
+        _unrecognized(parser, args, extras)
     args.typed = typed  # for the line that says how to finish an interrupted sweep
     # Ctrl-C raises KeyboardInterrupt as usual, and is remembered: raised inside an FMU's own
     # Python code it comes back as that FMU's failure, which is then still an interruption.

@@ -10,7 +10,7 @@ from cosim.system.spec import COUPLINGS
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "EXIT_WARNED", "EXIT_INTERRUPTED", "BadInput", "positive_float",
            "non_negative_int", "positive_int", "add_system_options", "output_folder", "output_file", "report_failed_runs",
-           "journaled_executor", "sweep_output_folder"]
+           "journaled_executor", "sweep_output_folder", "NUMBER_TYPES"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 # ``run --strict``: the run finished and its result is written, but with a warning (a physically
@@ -115,6 +115,10 @@ def non_negative_int(text: str) -> int:
 
 def positive_int(text: str) -> int:
     return _integer_at_least(text, 1)
+
+
+NUMBER_TYPES = (positive_float, non_negative_int, positive_int, int, float)
+"""The types of the options that take one number (cosim.cli finds those options by them)."""
 
 
 def instance_list(text: str) -> tuple[str, ...]:

@@ -80,7 +80,14 @@ def build_parser() -> argparse.ArgumentParser:
     debug = argparse.ArgumentParser(add_help=False)
     debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
     add_parser = commands.add_parser
-    commands.add_parser = lambda name, **options: add_parser(name, parents=[debug, *options.pop("parents", [])], **options)
+    parser.command_parsers = {}  # each command's parser, by name: for the errors of its options (cosim.cli.main)
+
+    def add_command(name: str, **options) -> argparse.ArgumentParser:
+        command = add_parser(name, parents=[debug, *options.pop("parents", [])], **options)
+        parser.command_parsers[name] = command
+        return command
+
+    commands.add_parser = add_command
 
     reference = commands.add_parser("reference", help="monolithic reference run (one stiff ODE) to CSV")
     reference.add_argument("scenario", help="undisturbed, drop or soft")

@@ -214,6 +214,29 @@ def test_a_negative_number_is_the_options_value_and_its_check_answers(capsys):
     assert "argument --step-size: must be a finite number > 0, got '-1e-3'" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("option", ["--step-control", "--step-max-multiple", "--tolerance", "--hops"])
+def test_every_number_option_answers_a_negative_value_with_its_own_check(option, capsys):
+    # The options that take a number are read from the parser: none is left to argparse's
+    # "expected one argument" (--step-control was, from a list kept by hand).
+    with pytest.raises(SystemExit) as refused:
+        main(["run", "drop", option, "-1e-3" if option in ("--step-control", "--tolerance") else "-2", "--output", "x.csv"])
+    assert refused.value.code == 2
+    said = capsys.readouterr().err
+    assert f"argument {option}: must be" in said and "expected one argument" not in said, said
+
+
+def test_a_mistyped_option_gets_its_commands_usage_and_the_nearest_name(capsys):
+    with pytest.raises(SystemExit) as refused:
+        main(["run", "drop", "--stop-tme", "1", "--output", "x.csv"])
+    assert refused.value.code == 2
+    said = capsys.readouterr().err
+    assert "hopper-cosim run: error: unrecognized arguments: --stop-tme 1 (did you mean '--stop-time'?)" in said, said
+    assert "usage: hopper-cosim run " in said
+    with pytest.raises(SystemExit):
+        main(["sweep", "--step-sizes", "1e-3", "--out-dir", "sweep-out", "--proceses=2"])
+    assert "hopper-cosim sweep: error: unrecognized arguments: --proceses=2 (did you mean '--processes'?)" in capsys.readouterr().err
+
+
 def test_global_options_may_follow_the_command():
     from cosim.cli.common import BadInput
     from cosim.errors import SystemDescriptionError
