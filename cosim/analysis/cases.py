@@ -12,15 +12,17 @@ from dataclasses import dataclass, fields, replace
 from controller import AdaptiveControllerParameters, ForceControllerParameters, NominalHopper, PredictiveControllerParameters
 from cosim.errors import did_you_mean
 from cosim.system.assignments import parse_value, split_assignment
+from cosim.system.controllers import REFERENCE_LAWS, SAMPLED_LAWS
 from ground import SCENARIOS, GroundSchedule, scenario
 from plant import PlantParameters
 
 __all__ = ["CONTROLLERS", "SAMPLED", "ReferenceCase", "parse_assignment", "reference_case"]
 
-# The reference's kinds of controller: locked motor, the continuous thesis law, or the
-# predictive or adaptive law sampled and held at the co-simulation's step.
-CONTROLLERS = ("passive", "force", "predictive", "adaptive")
-SAMPLED = ("predictive", "adaptive")
+# The reference's kinds of controller, from the one controller table: locked motor, the
+# continuous thesis law, or the predictive or adaptive law sampled and held at the step.
+CONTROLLERS = REFERENCE_LAWS
+SAMPLED = SAMPLED_LAWS
+# The parameters of each law's controller (the passive hopper has none).
 _PARAMETERS = {"force": ForceControllerParameters, "predictive": PredictiveControllerParameters,
                "adaptive": AdaptiveControllerParameters}
 _GROUND_OPTIONS = {"drop": ("drop_depth",), "soft": ("soft_compliance",), "undisturbed": ()}

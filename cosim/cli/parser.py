@@ -7,7 +7,7 @@ from pathlib import Path
 
 from cosim.cli import fmu_commands, robustness_commands, run_commands, study_commands
 from cosim.cli.common import add_fmi_version_option, add_system_options, non_negative_int, positive_float, positive_int
-from cosim.hopper.controllers import controller_help
+from cosim.system.controllers import controller_help, reference_help
 from cosim.system.spec import COUPLINGS
 
 __all__ = ["build_parser"]
@@ -91,9 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     reference = commands.add_parser("reference", help="monolithic reference run (one stiff ODE) to CSV")
     reference.add_argument("scenario", help="undisturbed, drop or soft")
-    reference.add_argument("--controller", default="force",
-                           help="passive (locked motor), force (the thesis law, continuous; default), predictive "
-                                "or adaptive (the sampled laws, sampled and held every --step-size)")
+    reference.add_argument("--controller", default="force", help=reference_help())
     reference.add_argument("--step-size", type=positive_float, default=1e-3,
                            help="sample-and-hold period of the sampled laws [s] (default 1e-3)")
     reference.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")

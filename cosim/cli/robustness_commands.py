@@ -15,7 +15,6 @@ __all__ = ["robustness_command"]
 def robustness_command(args: argparse.Namespace) -> int:
     from cosim.errors import SystemDescriptionError
     from cosim.fmi.builtin import builtin_set
-    from cosim.hopper.controllers import CONTROLLERS
     from cosim.hopper.scenarios import check_scenario_name
     from cosim.hopper.sensors import SENSORS_INSTANCE
     from cosim.hopper.systems import prepare_system
@@ -25,6 +24,7 @@ def robustness_command(args: argparse.Namespace) -> int:
     from cosim.studies.robustness import format_summary, parse_vary, robustness_study, study_cases, summarize, write_robustness
     from cosim.studies.tasks import bundled_swaps
     from cosim.system.assignments import parse_fmu_swaps
+    from cosim.system.controllers import CONTROLLERS
 
     controllers = list(dict.fromkeys(args.controller or ["force", "predictive"]))
     scenarios = list(dict.fromkeys(args.scenario or ["undisturbed"]))
@@ -144,9 +144,9 @@ def targets_command(args: argparse.Namespace) -> int:
     """``robustness-targets``: the targets table of controllers on the uncertain robot."""
     from cosim.errors import SystemDescriptionError
     from cosim.fmi.builtin import builtin_set
-    from cosim.hopper.controllers import CONTROLLERS, law_name
     from cosim.studies.executors import bundle_fmus
     from cosim.studies.targets import STUDIES, run_targets, verdicts, write_targets
+    from cosim.system.controllers import CONTROLLERS, law_name
 
     mine = bool(args.fmu or args.system)
     # The user's controller alone unless ours are asked for too: the table is hours of runs.

@@ -49,7 +49,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
 
 
 def _column(controller: str, source: str, step_size: float) -> str:
-    from cosim.hopper.controllers import law_name
+    from cosim.system.controllers import law_name
 
     law = law_name(controller).split()[0]  # "thesis", "predictive"
     return f"{law}: reference" if source == "reference" else f"{law}: co-sim h = {step_size:g} s"

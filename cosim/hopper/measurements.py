@@ -8,14 +8,16 @@ communication point (its estimators time touchdowns and liftoffs from them)."""
 from __future__ import annotations
 
 from cosim.fmi.builtin import fmi2_name
+from cosim.system.controllers import CONTROLLERS
 from cosim.system.overrides import Overrides
 from cosim.system.spec import SystemSpec
 
 __all__ = ["PREDICTIVE_FMU", "ADAPTIVE_FMU", "DELAY_PARAMETER", "measurement_dating", "date_measurements"]
 
-# The predictive law's FMU and the parameter that tells it its measurements come a step late.
-PREDICTIVE_FMU = "builtin:PredictiveController"
-ADAPTIVE_FMU = "builtin:AdaptiveController"
+# The predictive and adaptive laws' FMUs (from the one controller table), and the parameter that
+# tells the predictive law its measurements come a step late.
+PREDICTIVE_FMU = CONTROLLERS["predictive"].fmu
+ADAPTIVE_FMU = CONTROLLERS["adaptive"].fmu
 DELAY_PARAMETER = "measurement_delay_steps"
 _WHY = "the jacobi coupling (measurements one step late)"
 

@@ -12,12 +12,12 @@ from pathlib import Path
 
 from cosim.errors import SystemDescriptionError, did_you_mean
 from cosim.fmi.builtin import fmi2_name, fmi3_twin
-from cosim.hopper.controllers import CONTROLLER_SYSTEMS, CONTROLLERS
 from cosim.hopper.measurements import measurement_dating
 from cosim.hopper.model import nominal_from_start_values
 from cosim.hopper.scenarios import check_ground_reach, check_scenario_name, check_scenario_value
 from cosim.hopper.sensors import SENSORS_INSTANCE, with_sensors
 from cosim.system.assignments import parse_fmu_swaps, parse_start_values
+from cosim.system.controllers import CONTROLLER_SYSTEMS, CONTROLLERS
 from cosim.system.overrides import Overrides
 from cosim.system.spec import SystemSpec, load_system
 
@@ -91,7 +91,7 @@ def prepare_system(
     scenario : str or None
         Sets ``ground.scenario`` (undisturbed, drop, soft, random); None keeps the file's.
     controller : str
-        A key of :data:`~cosim.hopper.controllers.CONTROLLERS`: which shipped system (and
+        A key of :data:`~cosim.system.controllers.CONTROLLERS`: which shipped system (and
         controller FMU) to use when ``system_path`` is None.
     system_path : path, optional
         A system file of one's own (TOML or SSP).

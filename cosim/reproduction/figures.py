@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from cosim.files import figure_png, write_atomically
-from cosim.hopper.controllers import law_name
+from cosim.system.controllers import law_name
 
 __all__ = ["write_figures", "render_figures", "FIGURES"]
 

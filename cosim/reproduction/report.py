@@ -8,8 +8,8 @@ from pathlib import Path
 
 from cosim.analysis.claims import verdict
 from cosim.analysis.resolution import REFERENCE_RESOLUTION, at_resolution
-from cosim.hopper.controllers import law_name
 from cosim.reproduction.external import NOT_AVAILABLE
+from cosim.system.controllers import law_name
 
 __all__ = ["render_report"]
 

@@ -88,7 +88,7 @@ def check_controllers(controllers) -> tuple[str, ...]:
     SystemDescriptionError
         For a name that is not a force controller (with the nearest one), or none at all.
     """
-    from cosim.hopper.controllers import CONTROLLERS as PRESETS
+    from cosim.system.controllers import CONTROLLERS as PRESETS
 
     chosen = tuple(dict.fromkeys(controllers))
     for name in chosen:
@@ -176,7 +176,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     :data:`~cosim.reproduction.external.NOT_AVAILABLE` where our monolithic reference is needed.
     """
     from controller import ForceControllerParameters, PredictiveControllerParameters, bandwidth_of_gains
-    from cosim.hopper.controllers import CONTROLLERS as PRESETS
+    from cosim.system.controllers import CONTROLLERS as PRESETS
 
     controllers = check_controllers(controllers)
     started = time.perf_counter()
@@ -347,8 +347,8 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
 
 def _robustness_targets(data: dict, step_size: float, targets_file: Path | None, build_dir: Path | None) -> list[str]:
     """The report's robustness section; row 1 measured again goes into ``data``."""
-    from cosim.hopper.controllers import law_name
     from cosim.reproduction.robustness_targets import SHIPPED_TARGETS, load_targets, nominal_row, targets_section
+    from cosim.system.controllers import law_name
 
     targets = load_targets(targets_file)
     laws = list(targets["controllers"]) if targets else ["force", "adaptive"]

@@ -68,7 +68,7 @@ def sensitivity_study(scenario: str, controller: str, step_sizes: list[float], e
         ``rows`` (one dict per step, ascending step), ``order_rms`` and ``order_max`` (observed
         orders), ``largest_rejecting_step`` (None if no step rejects) and ``criterion``.
     """
-    from cosim.hopper.controllers import CONTROLLERS
+    from cosim.system.controllers import CONTROLLERS
 
     steps = sorted(set(float(h) for h in step_sizes))
     reference_assignments = [a for a in assignments if not a.startswith("ground.scenario")]

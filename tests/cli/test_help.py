@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from cosim.cli import main
-from cosim.hopper.controllers import CONTROLLERS
+from cosim.system.controllers import CONTROLLERS
 
 
 @pytest.mark.parametrize("command", ["run", "sweep", "export-ssp", "export-fmu"])
@@ -15,6 +15,24 @@ def test_help_lists_every_controller(command, capsys):
     assert exit_.value.code == 0
     text = " ".join(capsys.readouterr().out.split())
     assert all(name in text for name in CONTROLLERS) and "force-c3" in text
+
+
+def test_the_reference_the_dating_and_the_help_read_the_one_controller_table(capsys):
+    # The reference's kinds of law, which of them it samples, its --controller help and the
+    # FMUs whose measurements are dated all come from cosim.system.controllers.
+    from cosim.analysis import cases
+    from cosim.hopper import measurements
+    from cosim.system.controllers import REFERENCE_LAWS, SAMPLED_LAWS
+
+    assert REFERENCE_LAWS == cases.CONTROLLERS == ("passive", "force", "predictive", "adaptive")
+    assert SAMPLED_LAWS == cases.SAMPLED == ("predictive", "adaptive")
+    assert set(cases._PARAMETERS) == set(REFERENCE_LAWS) - {"passive"}  # every law with parameters has them
+    assert (measurements.PREDICTIVE_FMU, measurements.ADAPTIVE_FMU) == (CONTROLLERS["predictive"].fmu, CONTROLLERS["adaptive"].fmu)
+    with pytest.raises(SystemExit):
+        main(["reference", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert ("passive (locked motor), force (the thesis law, continuous; default), predictive (the predictive law, sampled "
+            "and held every --step-size), adaptive (the adaptive law, sampled and held every --step-size)") in text, text
 
 
 def _subcommands():
