@@ -43,6 +43,7 @@ import numpy as np
 from cosim import interruption
 from cosim.engine.recorder import Recorder
 from cosim.engine.stepping.ports import Port, input_values, wire
+from cosim.engine.stepping.retries import check_retries
 from cosim.engine.stepping.selection import choose_pass
 from cosim.engine.stepping.state import RunState, SteppingPass
 from cosim.errors import ComponentError, StepFailedError, SystemDescriptionError, TerminationRequested, did_you_mean
@@ -166,11 +167,7 @@ class Master:
         self.stepping_reason: str | None = None
         """Why the Python pass steps the run, when it does."""
         if discard_retries:
-            problems = [f"{c.name} cannot save its state (canGetAndSetFMUstate)" for c in self.components.values() if not c.can_save_state]
-            problems += [f"{c.name} has step_multiple {c.step_multiple}" for c in system.components if c.step_multiple != 1]
-            if problems:
-                raise SystemDescriptionError(["discard retries need every component to save its state in a single-rate system: "
-                                              + "; ".join(problems)])
+            check_retries(self.components, {c.name: c.step_multiple for c in system.components})
 
     # -- time -------------------------------------------------------------------------------
     def time_at(self, index: int) -> float:

@@ -69,3 +69,15 @@ def test_a_second_live_instance_of_a_once_per_process_fmu_is_refused(built_fmus,
 def test_discard_retries_are_refused_for_a_fixed_step_fmu():
     with pytest.raises(SystemDescriptionError, match="retrying a step as sub-steps changes the step size, which a cannot"):
         Master(*spec([Flagged("a", {"canHandleVariableCommunicationStepSize": False})]), discard_retries=2)
+
+
+def test_discard_retries_are_refused_for_a_component_that_cannot_save_its_state_or_a_multi_rate_system():
+    class Unsaveable(Flagged):
+        can_save_state = False
+
+    with pytest.raises(SystemDescriptionError, match=r"discard retries need every component to save its state in a "
+                                                     r"single-rate system: a cannot save and restore its state"):
+        Master(*spec([Unsaveable("a", {})]), discard_retries=1)
+    with pytest.raises(SystemDescriptionError, match=r"single-rate system: b has step_multiple 2 \(a retry steps every "
+                                                     r"component over each sub-step\)"):
+        Master(*spec([Flagged("a", {}), Flagged("b", {})], multiples={"b": 2}), discard_retries=1)

@@ -25,9 +25,10 @@ from __future__ import annotations
 
 import math
 
+from cosim.engine.stepping.checkpoint import Checkpoint, published_copy, restore_published
 from cosim.engine.stepping.general import iterate
 from cosim.engine.stepping.state import RunState, SteppingPass, rollback_problems
-from cosim.errors import ComponentError, SystemDescriptionError
+from cosim.errors import SystemDescriptionError
 
 __all__ = ["AdaptivePass", "StepControl", "check_step_control"]
 
@@ -85,26 +86,17 @@ class AdaptivePass(SteppingPass):
             state.ports[name].multiple = m
 
     def _save(self, state: RunState):
-        return ({name: port.component.save_state() for name, port in state.ports.items()},
-                {name: list(v) for name, v in state.published.items()}, dict(state.pending),
-                {name: port.last_end for name, port in state.ports.items()})
+        return (Checkpoint({name: port.component for name, port in state.ports.items()}), published_copy(state),
+                dict(state.pending), {name: port.last_end for name, port in state.ports.items()})
 
     def _restore(self, state: RunState, saved) -> None:
-        states, published, pending, last_ends = saved
+        checkpoint, published, pending, last_ends = saved
+        checkpoint.restore()
         for name, port in state.ports.items():
-            port.component.restore_state(states[name])
             port.last_end = last_ends[name]
-        state.published.clear()
-        state.published.update({name: list(v) for name, v in published.items()})
+        restore_published(state, published)
         state.pending.clear()
         state.pending.update(pending)
-
-    def _discard(self, state: RunState, saved) -> None:
-        for name, port in state.ports.items():
-            try:
-                port.component.discard_state(saved[0][name])
-            except ComponentError:
-                pass
 
     def _steps(self, state: RunState, n: int, count: int, m: int) -> list[list]:
         """Base steps n .. n + count with the varying components at multiple ``m``; the rows."""
@@ -144,13 +136,13 @@ class AdaptivePass(SteppingPass):
             rows = self._steps(state, n, m, m // 2)
             error, where = self._error(state, whole, state.published)
             if error <= 1.0:
-                self._discard(state, saved)
+                saved[0].discard()
                 self._accept(state, rows, m // 2, pieces=2)
                 grow = 2.0 if error == 0.0 else min(2.0, 0.9 / math.sqrt(error))
                 m = min(self.control.max_multiple, max(1, 2 ** int(math.floor(math.log2(max(1.0, m * grow))))))
             else:
                 self._restore(state, saved)
-                self._discard(state, saved)
+                saved[0].discard()
                 self.rejected.append({"time": state.time_at(n), "step": state.time_at(n + m) - state.time_at(n),
                                       "error": error * self.control.tolerance, "output": where,
                                       "why": f"{where} differs by {error:.3g} times the tolerance between the whole step and its halves"})

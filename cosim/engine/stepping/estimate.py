@@ -19,9 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from cosim.engine.stepping.checkpoint import Checkpoint, published_copy, restore_published
 from cosim.engine.stepping.single_rate import single_rate_pass
 from cosim.engine.stepping.state import RunState, SteppingPass, rollback_problems
-from cosim.errors import ComponentError, SystemDescriptionError
+from cosim.errors import SystemDescriptionError
 
 __all__ = ["EstimatingPass", "check_estimate", "ORDER"]
 
@@ -55,24 +56,15 @@ class EstimatingPass(SteppingPass):
         self.rows: list[np.ndarray] = [np.zeros(len(self.columns))]
         state.notes["coupling_error"] = self
         # The half-step solution starts where the run starts.
-        self.fine = {name: c.save_state() for name, c in self.components.items()}
-        self.fine_published = {name: list(values) for name, values in state.published.items()}
+        self.fine = Checkpoint(self.components)
+        self.fine_published = published_copy(state)
 
-    def _swap(self, state: RunState, into: dict, published: dict) -> dict:
+    def _swap(self, state: RunState, into: Checkpoint, published: dict) -> Checkpoint:
         """Save every component's state (returned), then restore ``into`` and its published values."""
-        saved = {name: c.save_state() for name, c in self.components.items()}
-        for name, c in self.components.items():
-            c.restore_state(into[name])
-        state.published.clear()
-        state.published.update({name: list(values) for name, values in published.items()})
+        saved = Checkpoint(self.components)
+        into.restore()
+        restore_published(state, published)
         return saved
-
-    def _discard(self, states: dict) -> None:
-        for name, c in self.components.items():
-            try:
-                c.discard_state(states[name])
-            except ComponentError:
-                pass
 
     def advance(self, state: RunState, count: int) -> None:
         for _ in range(count):
@@ -82,14 +74,14 @@ class EstimatingPass(SteppingPass):
             single_rate_pass(state, start, length)
             coarse = {name: list(values) for name, values in state.published.items()}
             run = self._swap(state, self.fine, self.fine_published)
-            self._discard(self.fine)
+            self.fine.discard()
             half = start + 0.5 * length
             single_rate_pass(state, start, half - start)
             single_rate_pass(state, half, end - half)
             fine_published = {name: list(values) for name, values in state.published.items()}
             self.fine = self._swap(state, run, coarse)
             self.fine_published = fine_published
-            self._discard(run)
+            run.discard()
             factor = 2.0**ORDER / (2.0**ORDER - 1.0)
             self.rows.append(np.array([factor * (float(coarse[name][i]) - float(fine_published[name][i]))
                                        for name in self.reals for i in self.reals[name]]))

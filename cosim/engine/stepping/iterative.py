@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from cosim.engine.stepping.checkpoint import Checkpoint
 from cosim.engine.stepping.general import do_step
 from cosim.engine.stepping.ports import input_values
 from cosim.engine.stepping.state import RunState, SteppingPass
@@ -171,16 +172,14 @@ class IterativePass(SteppingPass):
         the guess and relaxed into the next one."""
         ports, published = state.ports, state.published
         torn = self._torn(state, loop)
-        saved = {name: ports[name].component.save_state() for name in loop}
         settings = self.settings
-        try:
+        with Checkpoint({name: ports[name].component for name in loop}) as saved:
             current = {name: list(published[name]) for name in loop}  # the outputs at the step's start: the first guess
             guess = np.array([float(current[name][i]) for name in loop for i in torn[name]])
             omega, last_residual, change = 1.0, None, math.inf
             for iteration in range(1, settings.max_iterations + 1):
                 if iteration > 1:
-                    for name in loop:
-                        ports[name].component.restore_state(saved[name])
+                    saved.restore()
                 position = 0
                 for name in loop:
                     for i in torn[name]:
@@ -215,9 +214,3 @@ class IterativePass(SteppingPass):
             raise ComponentError(loop[0], "doStep", start,
                                  f"the algebraic loop {', '.join(loop)} did not converge in {settings.max_iterations} iterations "
                                  f"(largest relative change {change:.3g}, tolerance {settings.tolerance:g})", None, [])
-        finally:
-            for name in loop:
-                try:
-                    ports[name].component.discard_state(saved[name])
-                except ComponentError:
-                    pass

@@ -3,11 +3,26 @@
 
 from __future__ import annotations
 
+from cosim.engine.stepping.checkpoint import Checkpoint, published_copy, restore_published
 from cosim.engine.stepping.single_rate import single_rate_pass
-from cosim.engine.stepping.state import RunState, SteppingPass
-from cosim.errors import ComponentError, TerminationRequested
+from cosim.engine.stepping.state import RunState, SteppingPass, rollback_problems
+from cosim.errors import ComponentError, SystemDescriptionError, TerminationRequested
 
-__all__ = ["RetryingPass", "step_with_retries"]
+__all__ = ["RetryingPass", "check_retries", "step_with_retries"]
+
+
+def check_retries(components: dict, multiples: dict[str, int]) -> None:
+    """Refuse what discard retries cannot do: a component that cannot save its state, or a
+    multi-rate system (the pass steps every component over each sub-step).
+
+    Raises
+    ------
+    SystemDescriptionError
+    """
+    problems = rollback_problems(components, multiples, "a retry steps every component over each sub-step")
+    if problems:
+        raise SystemDescriptionError(["discard retries need every component to save its state in a single-rate system: "
+                                      + "; ".join(problems)])
 
 
 def step_with_retries(state: RunState, retries: int) -> None:
@@ -20,10 +35,8 @@ def step_with_retries(state: RunState, retries: int) -> None:
         When the last level fails too, or on any failure other than a Discard.
     """
     start, end = state.time_at(state.index), state.time_at(state.index + 1)
-    components = {name: port.component for name, port in state.ports.items()}
-    saved = {name: c.save_state() for name, c in components.items()}
-    published = {name: list(values) for name, values in state.published.items()}
-    try:
+    with Checkpoint({name: port.component for name, port in state.ports.items()}) as saved:
+        published = published_copy(state)
         for level in range(retries + 1):
             pieces = 2**level
             try:
@@ -38,16 +51,8 @@ def step_with_retries(state: RunState, retries: int) -> None:
                 # A Discard that asks to end the simulation is not retried: the run ends.
                 if error.status != 2 or isinstance(error, TerminationRequested) or level == retries:
                     raise
-                for name, component in components.items():
-                    component.restore_state(saved[name])
-                state.published.clear()
-                state.published.update({name: list(values) for name, values in published.items()})
-    finally:
-        for name, component in components.items():
-            try:
-                component.discard_state(saved[name])
-            except ComponentError:
-                pass
+                saved.restore()
+                restore_published(state, published)
 
 
 class RetryingPass(SteppingPass):
