@@ -100,10 +100,9 @@ class SimulationResult:
             For another extension.
         """
         suffix = Path(path).suffix.lower()
-        writers = {".csv": self.to_csv, ".npz": self.to_npz, ".mat": self.to_mat}
-        if suffix not in writers:
+        if suffix not in _FORMATS:
             raise ValueError(f"{path}: results are written as {', '.join(RESULT_FORMATS)}, not {suffix or 'no extension'!r}")
-        return writers[suffix](path)
+        return getattr(self, _FORMATS[suffix][0])(path)
 
     def _arrays(self) -> dict[str, np.ndarray]:
         """``time`` then every column, text columns as unicode arrays (no pickles needed)."""
@@ -190,6 +189,74 @@ class SimulationResult:
         return write_atomically(path, buffer.getvalue())
 
 
+def _incomplete(path: Path) -> ValueError:
+    return ValueError(f"{path}: marked incomplete (a run that stopped early); replay a complete result")
+
+
+def _read_csv(path: Path) -> SimulationResult:
+    """A CSV result, ours or another tool's with a ``time`` column first (text columns left out)."""
+    import csv
+
+    with open(path, newline="") as stream:
+        rows = list(csv.reader(stream))
+    if rows and rows[0] and rows[0][0].startswith("#"):
+        raise _incomplete(path)
+    if not rows or not rows[0] or rows[0][0].strip() != "time":
+        raise ValueError(f"{path}: the first column must be 'time'")
+    names, body = [name.strip() for name in rows[0]], rows[1:]
+    columns = {}
+    for position, name in enumerate(names):
+        try:
+            columns[name] = np.array([float(row[position]) for row in body])
+        except (ValueError, IndexError):
+            if position == 0:
+                raise ValueError(f"{path}: the time column holds a cell that is not a number") from None
+            continue  # a text column: not a signal
+    time = columns.pop("time")
+    return SimulationResult(time, columns, [], True, {})
+
+
+def _read_npz(path: Path) -> SimulationResult:
+    """A ``.npz`` result as :meth:`SimulationResult.to_npz` writes it (numeric arrays only)."""
+    with np.load(path, allow_pickle=False) as archive:
+        arrays = {name: archive[name] for name in archive.files}
+    if "__complete__" in arrays and not bool(arrays.pop("__complete__")):
+        raise _incomplete(path)
+    if "time" not in arrays:
+        raise ValueError(f"{path}: no 'time' array")
+    time = np.asarray(arrays.pop("time"), dtype=float)
+    warned = {"warnings": [str(w) for w in arrays.pop("__warnings__")]} if "__warnings__" in arrays else {}
+    return SimulationResult(time, {k: np.asarray(v, dtype=float) for k, v in arrays.items() if v.dtype.kind in "fiub"},
+                            [], True, warned)
+
+
+def _read_mat(path: Path) -> SimulationResult:
+    """A ``.mat`` result as :meth:`SimulationResult.to_mat` writes it (numeric fields only)."""
+    from scipy.io import loadmat
+
+    content = loadmat(path, simplify_cells=True)
+    if "complete" in content and not bool(content["complete"]):
+        raise _incomplete(path)
+    if "time" not in content or "columns" not in content:
+        raise ValueError(f"{path}: not a result of hopper-cosim (no 'time' and 'columns')")
+    columns = {}
+    for name, placed in zip(np.atleast_1d(content["columns"]), np.atleast_1d(content["fields"])):
+        instance, _, variable = str(placed).partition(".")
+        value = np.asarray(content[instance][variable])
+        if value.dtype.kind in "fiub":
+            columns[str(name)] = value.astype(float).ravel()
+    warned = {"warnings": [str(w) for w in np.atleast_1d(content["warnings"])]} if "warnings" in content else {}
+    return SimulationResult(np.asarray(content["time"], dtype=float).ravel(), columns, [], True, warned)
+
+
+# The formats of a result, by extension: the method of SimulationResult that writes one and the
+# function that reads it back. One table, so that a format added here is written by save(), read
+# by load_result() and named in every message and check (RESULT_FORMATS).
+_FORMATS = {".csv": ("to_csv", _read_csv), ".npz": ("to_npz", _read_npz), ".mat": ("to_mat", _read_mat)}
+RESULT_FORMATS = tuple(_FORMATS)
+"""The extensions a result is written in and read from."""
+
+
 def load_result(path: str | os.PathLike) -> SimulationResult:
     """A result file as :meth:`SimulationResult.save` writes it (``.csv``, ``.npz``, ``.mat``),
     or a CSV of another tool's with a ``time`` column first; numeric columns only.
@@ -204,51 +271,6 @@ def load_result(path: str | os.PathLike) -> SimulationResult:
     suffix = path.suffix.lower()
     if not path.is_file():
         raise ValueError(f"{path}: no such file")
-    if suffix == ".csv":
-        import csv
-
-        with open(path, newline="") as stream:
-            rows = list(csv.reader(stream))
-        if rows and rows[0] and rows[0][0].startswith("#"):
-            raise ValueError(f"{path}: marked incomplete (a run that stopped early); replay a complete result")
-        if not rows or not rows[0] or rows[0][0].strip() != "time":
-            raise ValueError(f"{path}: the first column must be 'time'")
-        names, body = [name.strip() for name in rows[0]], rows[1:]
-        columns = {}
-        for position, name in enumerate(names):
-            try:
-                columns[name] = np.array([float(row[position]) for row in body])
-            except (ValueError, IndexError):
-                if position == 0:
-                    raise ValueError(f"{path}: the time column holds a cell that is not a number") from None
-                continue  # a text column: not a signal
-        time = columns.pop("time")
-        return SimulationResult(time, columns, [], True, {})
-    if suffix == ".npz":
-        with np.load(path, allow_pickle=False) as archive:
-            arrays = {name: archive[name] for name in archive.files}
-        if "__complete__" in arrays and not bool(arrays.pop("__complete__")):
-            raise ValueError(f"{path}: marked incomplete (a run that stopped early); replay a complete result")
-        if "time" not in arrays:
-            raise ValueError(f"{path}: no 'time' array")
-        time = np.asarray(arrays.pop("time"), dtype=float)
-        warned = {"warnings": [str(w) for w in arrays.pop("__warnings__")]} if "__warnings__" in arrays else {}
-        return SimulationResult(time, {k: np.asarray(v, dtype=float) for k, v in arrays.items() if v.dtype.kind in "fiub"},
-                                [], True, warned)
-    if suffix == ".mat":
-        from scipy.io import loadmat
-
-        content = loadmat(path, simplify_cells=True)
-        if "complete" in content and not bool(content["complete"]):
-            raise ValueError(f"{path}: marked incomplete (a run that stopped early); replay a complete result")
-        if "time" not in content or "columns" not in content:
-            raise ValueError(f"{path}: not a result of hopper-cosim (no 'time' and 'columns')")
-        columns = {}
-        for name, placed in zip(np.atleast_1d(content["columns"]), np.atleast_1d(content["fields"])):
-            instance, _, variable = str(placed).partition(".")
-            value = np.asarray(content[instance][variable])
-            if value.dtype.kind in "fiub":
-                columns[str(name)] = value.astype(float).ravel()
-        warned = {"warnings": [str(w) for w in np.atleast_1d(content["warnings"])]} if "warnings" in content else {}
-        return SimulationResult(np.asarray(content["time"], dtype=float).ravel(), columns, [], True, warned)
-    raise ValueError(f"{path}: a recorded signal is read from {', '.join(RESULT_FORMATS)}, not {suffix or 'no extension'!r}")
+    if suffix not in _FORMATS:
+        raise ValueError(f"{path}: a recorded signal is read from {', '.join(RESULT_FORMATS)}, not {suffix or 'no extension'!r}")
+    return _FORMATS[suffix][1](path)
