@@ -32,7 +32,7 @@ _STEPS, _STEP = 10, 1e-3
 def libpython_path() -> Path | None:
     """The shared libpython of this interpreter, or None for a statically linked Python (the
     library our FMUs' loader records, :func:`fmus.packaging.python_host.libpython`)."""
-    from fmus.packaging.python_host import libpython
+    from fmus.packaging.cpython import libpython
 
     library, _ = libpython()
     return Path(library) if library else None

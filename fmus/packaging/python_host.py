@@ -11,15 +11,14 @@ from ``resources/python-host.txt``.
 
 from __future__ import annotations
 
-import os
 import sys
-import sysconfig
 import tempfile
 from pathlib import Path
 
+from fmus.packaging.cpython import libpython, package_folder
 from toolchain.compiler import compile_c
 
-__all__ = ["libpython", "LOADER_PLATFORMS", "RECORD_ENTRY", "DOCUMENTATION_ENTRY", "host_record", "loader_entries",
+__all__ = ["LOADER_PLATFORMS", "RECORD_ENTRY", "DOCUMENTATION_ENTRY", "host_record", "loader_entries",
            "loader_sources", "loader_files"]
 
 # The platform folder the loader is built for, by FMI version; elsewhere the FMU keeps
@@ -65,34 +64,13 @@ def _fmi3_forwards(header: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-def libpython() -> tuple[str, str]:
-    """The absolute path of this CPython's shared library ("" for a static build) and its soname."""
-    version = f"{sys.version_info.major}.{sys.version_info.minor}"
-    soname = sysconfig.get_config_var("INSTSONAME") or f"libpython{version}.so.1.0"
-    if not soname.endswith(".so") and ".so." not in soname:  # a static build names its archive here
-        soname = f"libpython{version}.so.1.0"
-    folder = sysconfig.get_config_var("LIBDIR") or ""
-    path = os.path.join(folder, soname)
-    return (path if sysconfig.get_config_var("Py_ENABLE_SHARED") and os.path.exists(path) else ""), soname
-
-
-def _package_folder(name: str) -> str:
-    """The folder the package ``name`` is imported from here (its parent: a site-packages)."""
-    import importlib.util
-
-    found = importlib.util.find_spec(name)
-    if found is None or not found.submodule_search_locations:
-        raise RuntimeError(f"the FMU needs the Python package {name}, which this Python cannot import")
-    return str(Path(next(iter(found.submodule_search_locations))).parent)
-
-
 def host_record(needs: tuple[str, ...]) -> str:
     """``resources/python-host.txt``: the CPython library, its version and home, the build's
     interpreter (a virtualenv's, if built in one: the loader makes it the embedded one's program,
     so the environment is the build's whatever the host's PATH says), and the packages the FMU
     needs besides its resources with the folders they were found in."""
     library, soname = libpython()
-    paths = list(dict.fromkeys(_package_folder(name) for name in needs))
+    paths = list(dict.fromkeys(package_folder(name) for name in needs))
     lines = [f"library={library}", f"soname={soname}", f"version={sys.version_info.major}.{sys.version_info.minor}",
              f"home={sys.base_prefix}", f"executable={sys.executable}", f"modules={','.join(needs)}", f"paths={':'.join(paths)}"]
     return "\n".join(lines) + "\n"

@@ -47,6 +47,8 @@ import sysconfig
 import tempfile
 from pathlib import Path
 
+from fmus.packaging.cpython import libpython, package_folder
+
 __all__ = ["HOME", "SelfContainedError", "bundle_runtime", "compile_bytecode", "needed_libraries", "self_contained_record",
            "stdlib_modules", "system_libraries"]
 
@@ -70,17 +72,16 @@ def _stdlib_folders() -> tuple[Path, Path]:
 
 
 def _shared_library() -> Path:
-    """This CPython's shared library (a static build's soname found in its library folder).
+    """This CPython's shared library: its soname (:func:`~fmus.packaging.cpython.libpython`)
+    in its library folder, where a CPython built without a shared interpreter may have one too
+    (Debian's).
 
     Raises
     ------
     SelfContainedError
         When there is none: a CPython built without ``--enable-shared`` and no ``libpython``.
     """
-    soname = sysconfig.get_config_var("INSTSONAME") or f"libpython{_VERSION}.so.1.0"
-    if ".so" not in soname:  # a static build names its archive here
-        soname = f"libpython{_VERSION}.so.1.0"
-    library = Path(sysconfig.get_config_var("LIBDIR") or "") / soname
+    library = Path(sysconfig.get_config_var("LIBDIR") or "") / libpython()[1]
     if not library.is_file():
         raise SelfContainedError(f"a self-contained FMU carries CPython's shared library, and this CPython ({sys.executable}) "
                                  f"has none at {library}: use a CPython built with --enable-shared (pyenv: "
@@ -198,18 +199,19 @@ def stdlib_modules(resources: Path, script: str, needs: tuple[str, ...], exercis
     finder = _Finder(path=[str(resources), str(stdlib), str(dynload)], excludes=list(needs))
     finder.run_script(str(resources / f"{script}.py"))  # step 2: the import closure
     files |= {Path(module.__file__).resolve() for module in finder.modules.values() if module.__file__}
-    need_folders = [Path(_package_folder(name)) for name in needs]
+    need_folders = [_package_folder(name) for name in needs]
     files |= _imported_by_a_child([resources, *need_folders], [script, *needs], exercise)  # step 3
     return sorted(p for p in files if p.is_file() and (p.is_relative_to(stdlib) and not p.is_relative_to(stdlib / "site-packages")
                                                       or p.is_relative_to(dynload)))
 
 
-def _package_folder(name: str) -> str:
-    """The site-packages folder the package ``name`` is imported from here."""
-    found = importlib.util.find_spec(name)
-    if found is None or not found.submodule_search_locations:
-        raise SelfContainedError(f"the FMU needs the Python package {name}, which this Python cannot import")
-    return str(Path(next(iter(found.submodule_search_locations))).resolve().parent)
+def _package_folder(name: str) -> Path:
+    """The site-packages folder the package ``name`` is imported from here (symbolic links
+    resolved), as :func:`~fmus.packaging.cpython.package_folder` finds it."""
+    try:
+        return Path(package_folder(name)).resolve()
+    except RuntimeError as error:
+        raise SelfContainedError(str(error)) from error
 
 
 def compile_bytecode(source: Path, display: str, original: Path | None = None) -> None:
@@ -263,7 +265,7 @@ def _copy_library(library: Path, target: Path) -> None:
 def _copy_package(name: str, site: Path) -> None:
     """The installed package ``name`` (and its wheel's bundled libraries, ``name.libs``) into
     ``site``, without its tests, caches and type stubs; its bytecode compiled beside it."""
-    source = Path(_package_folder(name))
+    source = _package_folder(name)
     ignore = shutil.ignore_patterns("tests", "__pycache__", "*.pyc", "*.pyi")
     shutil.copytree(source / name, site / name, ignore=ignore)
     if (source / f"{name}.libs").is_dir():
@@ -281,7 +283,8 @@ def bundle_runtime(resources: Path, script: str, needs: tuple[str, ...], exercis
     modules = stdlib_modules(resources, script, needs, exercise)
     for path in resources.rglob("*.py"):  # the FMU's own files, before the runtime's are in
         compile_bytecode(path, str(path.relative_to(resources)))
-    _copy_library(_shared_library(), home / "lib" / _shared_library().name)
+    library = _shared_library()
+    _copy_library(library, home / "lib" / library.name)
     for path in modules:
         relative = Path("lib-dynload") / path.relative_to(dynload) if path.is_relative_to(dynload) else path.relative_to(stdlib)
         target = home / _STDLIB / relative

@@ -81,7 +81,7 @@ class FmuSpec:
         files += [self.script, ADAPTERS_DIR / f"{self.binding}.py", *(ADAPTERS_DIR / f"{name}.py" for name in self.helpers)]
         from fmus.packaging.python_host import loader_files
 
-        files += [PACKAGING_DIR / "python_fmu.py", PACKAGING_DIR / "python_host.py", PACKAGING_DIR / "fmi3_header.py",
+        files += [PACKAGING_DIR / "python_fmu.py", PACKAGING_DIR / "python_host.py", PACKAGING_DIR / "cpython.py", PACKAGING_DIR / "fmi3_header.py",
                   *loader_files(self.fmi_version)]
         files += sorted(p for p in package.rglob("*.py") if "__pycache__" not in p.parts)
         return files

@@ -131,7 +131,7 @@ class AdaptivePass(SteppingPass):
                 continue
             saved = self._save(state)
             self._steps(state, n, m, m)
-            whole = {name: list(v) for name, v in state.published.items()}
+            whole = published_copy(state)
             self._restore(state, saved)
             rows = self._steps(state, n, m, m // 2)
             error, where = self._error(state, whole, state.published)

@@ -72,13 +72,13 @@ class EstimatingPass(SteppingPass):
             start, end = state.time_at(n), state.time_at(n + 1)
             length = end - start
             single_rate_pass(state, start, length)
-            coarse = {name: list(values) for name, values in state.published.items()}
+            coarse = published_copy(state)
             run = self._swap(state, self.fine, self.fine_published)
             self.fine.discard()
             half = start + 0.5 * length
             single_rate_pass(state, start, half - start)
             single_rate_pass(state, half, end - half)
-            fine_published = {name: list(values) for name, values in state.published.items()}
+            fine_published = published_copy(state)
             self.fine = self._swap(state, run, coarse)
             self.fine_published = fine_published
             run.discard()
