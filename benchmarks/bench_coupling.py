@@ -24,9 +24,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from support.c_test_fmus import build_oscillator_fmus  # noqa: E402
 
+from cosim.engine.coupling.iterative import LoopSettings  # noqa: E402
+from cosim.engine.coupling.step_control import StepControl  # noqa: E402
 from cosim.engine.master import Master  # noqa: E402
-from cosim.engine.stepping.adaptive import StepControl  # noqa: E402
-from cosim.engine.stepping.iterative import LoopSettings  # noqa: E402
 from cosim.system.spec import load_system  # noqa: E402
 
 
@@ -72,7 +72,7 @@ def main() -> None:
     for relaxation in ("aitken", "none"):
         master = Master(loop.with_experiment(coupling="iterative"))
         master.initialize()
-        master.stepper.settings = LoopSettings(1e-10, 500, relaxation)
+        master.algorithm.settings = LoopSettings(1e-10, 500, relaxation)
         result, _ = timed(master)
         print(f"relaxation {relaxation}: {np.mean(result.metadata['iterations']):.2f} iterations per step on average")
 

@@ -22,7 +22,7 @@ import time
 from _common import best_of, machine
 
 from cosim.engine.master import Master
-from cosim.engine.stepping.general import GeneralPass
+from cosim.engine.stepping.general import GeneralExecutor
 from cosim.engine.stepping.native.gauss_seidel import ELEMENT_TYPES
 from cosim.hopper.systems import prepare_system
 
@@ -64,7 +64,7 @@ def _written_inputs(system) -> dict[str, list[list]]:
                 log.append(list(values))
                 write(values)
             port.write = spy
-    master.stepper = GeneralPass()  # it calls port.write at each step; the hoisted pass bound it already
+    master.stepper = GeneralExecutor(master.algorithm)  # it calls port.write at each step; the hoisted executor bound it already
     master.run()
     return written
 

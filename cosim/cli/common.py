@@ -6,7 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
-from cosim.system.spec import COUPLINGS
+from cosim.engine.coupling import COUPLING_NAMES, coupling_named
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "EXIT_WARNED", "EXIT_INTERRUPTED", "BadInput", "positive_float",
            "non_negative_int", "positive_int", "add_system_options", "output_folder", "output_file", "report_failed_runs",
@@ -20,6 +20,12 @@ EXIT_WARNED = 3
 
 class BadInput(ValueError):
     """An error in what the user typed; printed without a traceback, exit code 2."""
+
+
+def loop_rule_of(system) -> str:
+    """How ``system``'s coupling orders an algebraic loop, for an export's checks; its name is
+    looked up in the one registry (an unknown one is a :class:`SystemDescriptionError`)."""
+    return coupling_named(system.experiment.coupling, f"{system.source}: [experiment] coupling").loop_rule
 
 
 def report_failed_runs(failed: list[dict], total: int) -> int:
@@ -142,7 +148,7 @@ def add_system_options(parser: argparse.ArgumentParser) -> None:
     length = parser.add_mutually_exclusive_group()
     length.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
     length.add_argument("--hops", type=positive_int, help="run this many nominal periods of the plant's start values")
-    parser.add_argument("--coupling", choices=COUPLINGS, help="coupling scheme (default: the system's)")
+    parser.add_argument("--coupling", choices=COUPLING_NAMES, help="coupling scheme (default: the system's)")
     parser.add_argument("--order", type=instance_list, metavar="A,B,...",
                         help="Gauss-Seidel stepping order, every instance once (default: the system's, else derived from direct feedthrough)")
     parser.add_argument("--tolerance", type=positive_float,

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from cosim.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput, output_file, output_folder
+from cosim.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput, loop_rule_of, output_file, output_folder
 
 __all__ = ["build_command", "validate_command", "host_check_command", "export_ssp_command", "export_fmu_command",
            "template_command"]
@@ -122,7 +122,7 @@ def export_ssp_command(args: argparse.Namespace) -> int:
         system = prepare_system(args.scenario, args.controller, _system_file(args), args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
                                 order=args.order, fmi_version=args.fmi_version)
-        path = export_ssp(system, output, self_contained=args.self_contained)
+        path = export_ssp(system, output, self_contained=args.self_contained, loop_rule=loop_rule_of(system))
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
     except SelfContainedError as error:
@@ -148,6 +148,7 @@ def export_fmu_command(args: argparse.Namespace) -> int:
         system = prepare_system(args.scenario, args.controller, _system_file(args), args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
                                 order=args.order, fmi_version=args.fmi_version)
+        loop_rule_of(system)  # an unknown coupling is refused, not noted as one the container replaces
         path, notes = export_fmu(system, output, self_contained=args.self_contained)
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from cosim.cli import fmu_commands, robustness_commands, run_commands, study_commands
 from cosim.cli.common import add_fmi_version_option, add_system_options, non_negative_int, positive_float, positive_int
+from cosim.engine.coupling import COUPLING_NAMES
 from cosim.system.controllers import controller_help, reference_help
-from cosim.system.spec import COUPLINGS
 
 __all__ = ["build_parser"]
 
@@ -143,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
                             "plant.body_height and plant.spring_force, else every Real output)")
     sweep.add_argument("--step-sizes", type=positive_float, nargs="+", metavar="H",
                        help="communication steps [s]; two or more alone make a sensitivity study")
-    sweep.add_argument("--coupling", choices=COUPLINGS, help="coupling scheme (default gauss-seidel, or a --system's own)")
+    sweep.add_argument("--coupling", choices=COUPLING_NAMES, help="coupling scheme (default gauss-seidel, or a --system's own)")
     sweep.add_argument("--grid", action="append", metavar="INST.VAR=V1,V2,...", help="a swept parameter (repeatable)")
     sweep.add_argument("--terrain-seeds", metavar="FIRST..LAST", help="random terrains with these seeds (scenario random)")
     sweep.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="start value for every run")
@@ -182,7 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="the outputs a --system study judges (default: every Real output)")
     robust.add_argument("--sensors", action="store_true", help="put the Sensors FMU in even when no sensors.* value is given")
     robust.add_argument("--step-size", type=positive_float, help="communication step [s] (default 1e-3, or a --system's own)")
-    robust.add_argument("--coupling", choices=COUPLINGS, help="coupling scheme (default gauss-seidel, or a --system's own)")
+    robust.add_argument("--coupling", choices=COUPLING_NAMES, help="coupling scheme (default gauss-seidel, or a --system's own)")
     length = robust.add_mutually_exclusive_group()
     length.add_argument("--stop-time", type=positive_float, help="end time [s] (default: 3 nominal periods)")
     length.add_argument("--hops", type=positive_int, help="run this many nominal periods")

@@ -7,7 +7,7 @@ import resource
 import sys
 import time
 
-from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput, output_folder
+from cosim.cli.common import EXIT_FAILED, EXIT_OK, BadInput, loop_rule_of, output_folder
 
 __all__ = ["robustness_command"]
 
@@ -215,8 +215,9 @@ def _target_entry(args: argparse.Namespace, controllers: list[str]):
     if external.system is not None:
         from cosim.system.spec import load_system
 
-        ssp = external.system if external.system.suffix.lower() == ".ssp" else export_ssp(
-            load_system(external.system), scratch_folder("targets") / f"{Path(external.system).stem}.ssp")
+        system = None if external.system.suffix.lower() == ".ssp" else load_system(external.system)
+        ssp = external.system if system is None else export_ssp(
+            system, scratch_folder("targets") / f"{Path(external.system).stem}.ssp", loop_rule=loop_rule_of(system))
         files[f"system-{ssp.name}"] = Path(ssp)
     return TargetEntry(external.label, swaps, f"system-{ssp.name}" if ssp else None, ssp), files
 

@@ -119,7 +119,7 @@ def run_command(args: argparse.Namespace) -> int:
 def _step_control(args):
     if args.step_control is None:
         return None
-    from cosim.engine.stepping.adaptive import StepControl
+    from cosim.engine.coupling.step_control import StepControl
 
     return StepControl(args.step_control, args.step_max_multiple)
 

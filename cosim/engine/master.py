@@ -1,12 +1,14 @@
-"""The co-simulation master: life cycle, clock, get/set; it picks the pass that steps the run.
+"""The co-simulation master: life cycle, clock, get/set; it makes the run's coupling and picks
+the executor that carries it out.
 
-The checks and the order come from :mod:`cosim.system.wiring`, the passes from
+The checks and the order come from :mod:`cosim.system.wiring`, the couplings from
+:mod:`cosim.engine.coupling` (one registry by name), the executors from
 :mod:`cosim.engine.stepping`, the result table from :mod:`cosim.engine.recorder`.
 
 Time is an integer clock: sample n is at ``start + n * step``; the last sample is the stop time
 itself (when the step does not divide the interval, the last step is shortened to land on it).
 
-Coupling:
+Coupling (each a class of :mod:`cosim.engine.coupling`):
 
 - **Gauss-Seidel**, in an order derived from direct feedthrough (a component whose outputs
   depend on an input it receives comes after that input's source) or given explicitly. Within
@@ -14,6 +16,7 @@ Coupling:
   controller's output at t + h is computed from the plant's state at t + h, with no delay.
 - **Jacobi**: every component takes its inputs from the values at t, so each connection adds
   one step of delay.
+- **iterative**: Gauss-Seidel with each algebraic loop stepped again until it agrees.
 
 Multi-rate: a component with ``step_multiple = m`` steps every m base steps and its outputs
 become visible at the end of its own step. A component without direct feedthrough (a plant)
@@ -21,11 +24,12 @@ takes its inputs at the start of its step and holds them; one with direct feedth
 controller) is stepped when its step ends, so with Gauss-Seidel it samples its inputs at that
 instant and acts as a zero-delay sampled controller of period m * step.
 
-Speed: a run of FMUs, in either coupling, single- or multi-rate, is stepped by a compiled pass
-(:mod:`cosim.engine.stepping.compiled`) that makes the FMI calls from C, many base steps per
-call from Python, with the same values and call order as the Python pass. A per-step time
-limit, discard retries, String or Binary outputs, and a machine without a C compiler use the
-Python pass; the result's ``metadata["stepping"]`` says which ran, and why.
+Speed: a run of FMUs, Gauss-Seidel or Jacobi, single- or multi-rate, is carried out by the
+compiled executor (:mod:`cosim.engine.stepping.compiled`) that makes the FMI calls from C, many
+base steps per call from Python, with the same values and call order as the Python executor. A
+per-step time limit, discard retries, String or Binary outputs, the couplings without a compiled
+loop and a machine without a C compiler use a Python executor; the result's
+``metadata["stepping"]`` says which ran, and why.
 
 Every instance is freed whatever happens; a failed run raises :class:`StepFailedError`
 carrying the samples up to the last good communication point.
@@ -41,11 +45,14 @@ from typing import Callable
 import numpy as np
 
 from cosim import interruption
+from cosim.engine.coupling import Coupling, coupling_named
+from cosim.engine.coupling.error_estimate import ErrorEstimate
+from cosim.engine.coupling.step_control import StepControlled
 from cosim.engine.recorder import Recorder
 from cosim.engine.stepping.ports import Port, input_values, wire
 from cosim.engine.stepping.retries import check_retries
-from cosim.engine.stepping.selection import choose_pass
-from cosim.engine.stepping.state import RunState, SteppingPass
+from cosim.engine.stepping.selection import choose_executor
+from cosim.engine.stepping.state import Executor, RunState
 from cosim.errors import ComponentError, StepFailedError, SystemDescriptionError, TerminationRequested, did_you_mean
 from cosim.fmi import Component
 from cosim.result import SimulationResult
@@ -91,14 +98,14 @@ class Master:
     error_estimate : bool
         Also carry the solution at half the step and record, per Real output, the estimated
         coupling error of the run as a column ``INSTANCE.OUTPUT:error``
-        (:mod:`cosim.engine.stepping.estimate`); the run's own columns do not change.
+        (:mod:`cosim.engine.coupling.error_estimate`); the run's own columns do not change.
     step_control : StepControl, optional
-        Adapt the macro step to a tolerance on the coupling error (:mod:`cosim.engine.stepping.adaptive`).
+        Adapt the macro step to a tolerance on the coupling error (:mod:`cosim.engine.coupling.step_control`).
 
     Raises
     ------
     SystemDescriptionError
-        For unreadable FMUs or invalid start values.
+        For an unknown coupling, unreadable FMUs or invalid start values.
     ConnectionCheckError
         For connections that do not type-check; every problem is listed.
 
@@ -118,31 +125,29 @@ class Master:
         self.step_timeout, self.discard_retries, self.stop_on_warning = step_timeout, discard_retries, stop_on_warning
         if system.experiment.stop is None:
             raise SystemDescriptionError(f"{system.source}: no stop time (set [experiment] stop or pass one)")
+        self.coupling_class: type[Coupling] = coupling_named(system.experiment.coupling, f"{system.source}: [experiment] coupling")
+        """The run's coupling (:mod:`cosim.engine.coupling`), looked up by the system's name for it."""
         self.components = components if components is not None else open_components(system, build_dir)
         self.system = system = expand_array_connections(system, self.components)
-        self.order, self.warnings = check_system(system, self.components)
-        self.loops = algebraic_loops(system, self.components) if system.experiment.coupling == "iterative" else []
-        """The algebraic loops the iterative coupling solves at each step (empty for the others)."""
+        self.order, self.warnings = check_system(system, self.components, self.coupling_class.loop_rule)
+        self.loops = algebraic_loops(system, self.components) if self.coupling_class.loop_rule == "blocks" else []
+        """The algebraic loops a coupling that steps them as blocks solves at each step (empty for the others)."""
         self.error_estimate, self.step_control, self.varying = error_estimate, step_control, []
+        multiples = {c.name: c.step_multiple for c in system.components}
         if step_control is not None:
-            from cosim.engine.stepping.adaptive import check_step_control
-
             if error_estimate or discard_retries:
                 raise SystemDescriptionError("--step-control estimates its own error: give it without --error-estimate "
                                              "and --discard-retries")
-            self.varying = check_step_control(self.components, {c.name: c.step_multiple for c in system.components},
-                                              system.experiment.coupling)
+            self.varying = StepControlled.check(self.components, multiples, self.coupling_class)
         if error_estimate:
-            from cosim.engine.stepping.estimate import check_estimate
-
-            check_estimate(self.components, {c.name: c.step_multiple for c in system.components}, system.experiment.coupling)
+            ErrorEstimate.check(self.components, multiples, self.coupling_class)
             if discard_retries:
                 raise SystemDescriptionError("--error-estimate and --discard-retries: the estimate steps every component over "
                                              "the whole step and two halves; give one of them")
-        if system.experiment.coupling == "iterative":
-            from cosim.engine.stepping.iterative import check_iterative
-
-            check_iterative(self.loops, self.components, {c.name: c.step_multiple for c in system.components})
+        self.coupling_class.check(self.components, multiples, self.loops)
+        if discard_retries and not self.coupling_class.sub_steps:
+            raise SystemDescriptionError(f"discard_retries = {discard_retries}: the {self.coupling_class.name} coupling does not "
+                                         f"step over sub-steps; retry a Gauss-Seidel or Jacobi run")
         fixed = [name for name, c in self.components.items() if c.capability("canHandleVariableCommunicationStepSize") is False]
         if discard_retries and fixed:
             raise SystemDescriptionError(f"discard_retries = {discard_retries}: retrying a step as sub-steps changes the step "
@@ -158,14 +163,17 @@ class Master:
         self.terminated_by: dict | None = None
         self._instantiated: list[Component] = []
         self.state: RunState | None = None
-        """The run state the pass advances (:mod:`cosim.engine.stepping.state`; after :meth:`initialize`)."""
-        self.stepper: SteppingPass | None = None
-        """The pass that steps the run (after :meth:`initialize`)."""
+        """The run state the executor advances (:mod:`cosim.engine.stepping.state`; after :meth:`initialize`)."""
+        self.algorithm: Coupling | None = None
+        """The run's coupling, made for its run state (after :meth:`initialize`): the error
+        estimate or step control over the named coupling when they are asked."""
+        self.stepper: Executor | None = None
+        """The executor that carries the coupling out (after :meth:`initialize`)."""
         self._use_compiled = compiled
         self.stepping = "python"
-        """``compiled`` or ``python``: which pass steps the run (known after :meth:`initialize`)."""
+        """``compiled`` or ``python``: which executor steps the run (known after :meth:`initialize`)."""
         self.stepping_reason: str | None = None
-        """Why the Python pass steps the run, when it does."""
+        """Why a Python executor steps the run, when one does."""
         if discard_retries:
             check_retries(self.components, {c.name: c.step_multiple for c in system.components})
 
@@ -250,15 +258,22 @@ class Master:
         columns = [f"{name}.{output}" for name, port in ports.items() for output in port.outputs]
         # String and Binary outputs: text columns read at every recorded point (the Python pass only).
         self.text_columns = [f"{name}.{text}" for name, port in ports.items() for text in port.texts]
-        self.state = RunState(ports, list(self.order), self.coupling, self.start, self.stop, self.step_size, self.steps,
-                              Recorder(columns, self.steps + 1), self.warnings, self.stop_on_warning, self.step_timeout,
-                              published=published,
-                              text_readers=[port.read_texts for port in ports.values() if port.texts])
-        self.stepper, self.stepping_reason = choose_pass(self.state, settled, self.discard_retries, self._use_compiled, self.loops,
-                                                         self.error_estimate, self.step_control, self.varying)
+        self.state = state = RunState(ports, list(self.order), self.start, self.stop, self.step_size, self.steps,
+                                      Recorder(columns, self.steps + 1), self.warnings, self.stop_on_warning, self.step_timeout,
+                                      published=published,
+                                      text_readers=[port.read_texts for port in ports.values() if port.texts])
+        algorithm = self.coupling_class(state, self.loops)
+        if self.error_estimate:
+            algorithm = ErrorEstimate(algorithm, state)
+        if self.step_control is not None:
+            algorithm = StepControlled(algorithm, state, self.step_control, self.varying)
+        if algorithm.columns:  # its own columns after the outputs', in the one table the Master owns
+            state.recorder = Recorder(columns + list(algorithm.columns), self.steps + 1)
+        self.algorithm = algorithm
+        self.stepper, self.stepping_reason = choose_executor(state, settled, algorithm, self.discard_retries, self._use_compiled)
         self.stepping = "python" if self.stepping_reason is not None else "compiled"
         self._initialized = True
-        self.state.record()
+        state.append(algorithm.start_row(state))
 
     def step(self) -> float:
         """Advance one base step; returns the new time [s]."""
@@ -272,9 +287,9 @@ class Master:
     def run_until(self, time: float, progress: Callable[[float], None] | None = None) -> float:
         """Step while the next sample is at or before ``time`` [s]; returns the time reached.
 
-        ``progress`` is called with the fraction done after each call into the pass (after each
-        step with a Python pass, each block of 512 steps with the compiled pass); an exception it
-        raises stops the run between two steps.
+        ``progress`` is called with the fraction done after each call into the executor (after
+        each step with a Python executor, each block of 512 steps with the compiled one or step
+        control); an exception it raises stops the run between two steps.
         """
         if not self._initialized or self._closed:
             raise RuntimeError("Master.run_until needs an initialized, open master")
@@ -375,12 +390,9 @@ class Master:
                     "stepping": self.stepping if self.stepping_reason is None else f"python: {self.stepping_reason}"}
         if self.terminated_by is not None:
             metadata["terminated_by"] = dict(self.terminated_by)
-        notes = dict(self.state.notes)
-        estimate = notes.pop("coupling_error", None)
-        metadata.update({key: list(value) if isinstance(value, list) else value for key, value in notes.items()})
+        if self.algorithm is not None:
+            metadata.update(self.algorithm.metadata())
         result = self.state.recorder.result(self.index >= self.steps or self.terminated_by is not None, metadata)
-        if estimate is not None:
-            result.columns.update(estimate.columns_of(len(result.time)))
         for position, name in enumerate(self.text_columns):
             result.columns[name] = np.array([row[position] for row in self.state.text_rows[:len(result.time)]], dtype=object)
         return result

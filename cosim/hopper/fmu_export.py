@@ -93,7 +93,7 @@ def export_fmu(system: SystemSpec, output: str | Path, build_dir: Path | None = 
         raise SystemDescriptionError(f"{system.source}: {', '.join(recorded)} is recorded data, which the container "
                                      "cannot hold (it holds FMUs); export the system with an FMU in its place")
     components = open_components(system, build_dir, self_contained)
-    check_system(system, components)
+    check_system(system, components, "declaration")  # the container's Jacobi orders no loop
     problems = [f"component {spec.name!r}: step_multiple = {spec.step_multiple}; the container steps every component "
                 f"at the system's step" for spec in system.components if spec.step_multiple != 1]
     problems += [f"connection {c.source} -> {c.target}: factor/offset; the container links values unscaled"

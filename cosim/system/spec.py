@@ -20,9 +20,8 @@ from pathlib import Path
 from cosim.errors import SystemDescriptionError, did_you_mean
 from cosim.system.overrides import Overrides
 
-__all__ = ["ComponentSpec", "ConnectionSpec", "Experiment", "SystemSpec", "load_system", "COUPLINGS", "SHIPPED_SYSTEMS"]
+__all__ = ["ComponentSpec", "ConnectionSpec", "Experiment", "SystemSpec", "load_system", "SHIPPED_SYSTEMS"]
 
-COUPLINGS = ("gauss-seidel", "jacobi", "iterative")
 SHIPPED_SYSTEMS = {name: Path(__file__).with_name("shipped") / f"{name}.toml" for name in ("passive", "force")}
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _REFERENCE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\.(\S+)$")  # instance.variable; the variable may be v[1,2] (an array element)
@@ -224,8 +223,10 @@ def _check_experiment(experiment: Experiment, where: str, problems: list[str]) -
         problems.append(f"{where} step = {experiment.step!r}: must be a finite number > 0")
     if experiment.tolerance is not None and (not _number(experiment.tolerance) or not experiment.tolerance > 0):
         problems.append(f"{where} tolerance = {experiment.tolerance!r}: must be a finite number > 0")
-    if experiment.coupling not in COUPLINGS:
-        problems.append(f"{where} coupling = {experiment.coupling!r}: must be one of {', '.join(COUPLINGS)}")
+    # The name is the engine's to look up (cosim.engine.coupling.coupling_named: the one registry),
+    # which every run and the command line's choices do; here only its type.
+    if not isinstance(experiment.coupling, str) or not experiment.coupling:
+        problems.append(f"{where} coupling = {experiment.coupling!r}: must be the name of a coupling")
     if experiment.order is not None and (
         not isinstance(experiment.order, (list, tuple)) or not all(isinstance(n, str) for n in experiment.order)
     ):

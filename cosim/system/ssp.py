@@ -49,9 +49,15 @@ def _type_element(parent: ET.Element, prefix: str, kind: str, unit: str | None =
     ET.SubElement(parent, _q(prefix, kind), attributes)
 
 
-def export_ssp(system: SystemSpec, output: str | Path, build_dir: Path | None = None, self_contained: bool = False) -> Path:
+def export_ssp(system: SystemSpec, output: str | Path, build_dir: Path | None = None, self_contained: bool = False,
+               loop_rule: str | None = None) -> Path:
     """Write ``system`` as an SSP 1.0 archive at ``output`` (atomically) and return its path
     (``self_contained``: our Python FMUs in it carry their CPython).
+
+    ``loop_rule`` is how the system's coupling orders an algebraic loop (``Coupling.loop_rule``,
+    which ``export-ssp`` passes): given, the export also makes the order check a run of that
+    coupling makes; None checks the FMUs and connections only, since an SSP carries no order
+    and its importer steps it by its own algorithm.
 
     Raises
     ------
@@ -66,7 +72,7 @@ def export_ssp(system: SystemSpec, output: str | Path, build_dir: Path | None = 
                                      "which an SSP cannot carry as a component other tools read; export the system with an FMU "
                                      "in its place")
     components = open_components(system, build_dir, self_contained)
-    check_system(system, components)  # the checks a run makes, nothing instantiated
+    check_system(system, components, loop_rule)  # the checks a run makes, nothing instantiated
     output = Path(output)
     # Said in the file itself: an importer that applies a set only when told one's name (the ecos
     # command line) otherwise runs every component at its FMU's defaults, not this case.

@@ -18,7 +18,7 @@ from cosim.fmi.data_source import DATA_PREFIX, DataSource
 from cosim.fmi.isolation import IsolatedComponent
 from cosim.system.spec import ConnectionSpec, SystemSpec, flat_items
 
-__all__ = ["TYPE_GROUPS", "SETTABLE", "open_components", "check_start_values", "check_connections", "derive_order", "algebraic_loops",
+__all__ = ["TYPE_GROUPS", "SETTABLE", "LOOP_RULES", "open_components", "check_start_values", "check_connections", "derive_order", "algebraic_loops",
            "resolve_order", "check_capabilities", "check_system", "expanded_start", "expand_array_connections"]
 
 # The master's exchange groups, by FMI 2 type (FMI 3 components report their types in these terms).
@@ -264,20 +264,28 @@ def _lacking_names(system: SystemSpec, instance: str, component: Component, name
             f"(docs/own-controller.md, 'A controller from another tool')")
 
 
+LOOP_RULES = ("refuse", "declaration", "blocks")
+"""How an ordering may treat an algebraic loop (:func:`derive_order`); each coupling names one."""
+
+
 def derive_order(components: dict[str, Component], connections: tuple[ConnectionSpec, ...], declared: list[str],
-                 coupling: str = "gauss-seidel") -> list[str]:
+                 loops: str = "refuse") -> list[str]:
     """Gauss-Seidel order: a source comes before every component whose outputs depend on the
-    input it feeds. Ties keep the declaration order. Under Jacobi an algebraic loop is no
-    obstacle: its components follow in declaration order. Under the iterative coupling each
-    algebraic loop (:func:`algebraic_loops`) takes its place as one block, its members in
-    declaration order, and is iterated at each step.
+    input it feeds. Ties keep the declaration order. An algebraic loop is treated as the
+    coupling says (its ``loop_rule``, :class:`cosim.engine.coupling.base.Coupling`): ``refuse``
+    (Gauss-Seidel: there is no order), ``declaration`` (Jacobi, where it is no obstacle: its
+    components follow in declaration order) or ``blocks`` (the iterative coupling: each loop,
+    :func:`algebraic_loops`, takes its place as one block, its members in declaration order,
+    and is iterated at each step).
 
     Raises
     ------
     SystemDescriptionError
-        For Gauss-Seidel, when direct feedthrough closes a loop (an algebraic loop), naming the
-        two ways out.
+        Under ``refuse``, when direct feedthrough closes a loop (an algebraic loop), naming the
+        two ways out; for a rule not among the three.
     """
+    if loops not in LOOP_RULES:
+        raise SystemDescriptionError(f"loop rule {loops!r}: expected one of {', '.join(LOOP_RULES)}")
     after: dict[str, set[str]] = {name: set() for name in declared}
     fed: dict[str, set[str]] = {name: set() for name in declared}  # inputs each component is given
     for connection in connections:
@@ -296,14 +304,14 @@ def derive_order(components: dict[str, Component], connections: tuple[Connection
     for name in declared:
         if components[name].is_data_source:
             after[name] |= set(plain)
-    if coupling == "iterative":
+    if loops == "blocks":
         return [name for block in _blocks(after, declared) for name in block]
     order: list[str] = []
     remaining = list(declared)
     while remaining:
         ready = [name for name in remaining if after[name] <= set(order)]
         if not ready:
-            if coupling == "jacobi":
+            if loops == "declaration":
                 # Jacobi takes every input from the start of the step, so a loop needs no order;
                 # the order only settles the start values, here the loop in declaration order.
                 return order + remaining
@@ -365,11 +373,12 @@ def algebraic_loops(system: SystemSpec, components: dict[str, Component]) -> lis
     return [block for block in _blocks(after, declared) if len(block) > 1 or block[0] in after[block[0]]]
 
 
-def resolve_order(system: SystemSpec, components: dict[str, Component]) -> list[str]:
-    """``[experiment] order`` when given (each instance once), else :func:`derive_order`."""
+def resolve_order(system: SystemSpec, components: dict[str, Component], loops: str = "refuse") -> list[str]:
+    """``[experiment] order`` when given (each instance once), else :func:`derive_order` under
+    the loop rule ``loops``."""
     declared = [c.name for c in system.components]
     if system.experiment.order is None:
-        return derive_order(components, system.connections, declared, system.experiment.coupling)
+        return derive_order(components, system.connections, declared, loops)
     order = list(system.experiment.order)
     if sorted(order) != sorted(declared):
         raise SystemDescriptionError(
@@ -378,8 +387,10 @@ def resolve_order(system: SystemSpec, components: dict[str, Component]) -> list[
     return order
 
 
-def check_system(system: SystemSpec, components: dict[str, Component]) -> tuple[list[str], list[str]]:
-    """All the checks, in the order a run makes them.
+def check_system(system: SystemSpec, components: dict[str, Component], loops: str | None = "refuse") -> tuple[list[str], list[str]]:
+    """All the checks, in the order a run makes them (``loops``: the coupling's loop rule, see
+    :func:`derive_order`; None: no stepping order is derived, and the declaration order is
+    returned, for a system handed to another tool, which orders it by its own algorithm).
 
     Returns
     -------
@@ -391,7 +402,7 @@ def check_system(system: SystemSpec, components: dict[str, Component]) -> tuple[
     check_start_values(system, components)
     warnings = check_connections(system, components)
     check_capabilities(system, components)
-    return resolve_order(system, components), warnings
+    return (resolve_order(system, components, loops) if loops is not None else [c.name for c in system.components]), warnings
 
 
 def _whole(ratio: float) -> bool:

@@ -16,9 +16,9 @@ import pytest
 from scipy.linalg import expm
 from support.c_test_fmus import OSCILLATOR, build_mixer_fmu
 
+from cosim.engine.coupling.iterative import LoopSettings
+from cosim.engine.coupling.step_control import StepControl
 from cosim.engine.master import Master
-from cosim.engine.stepping.adaptive import StepControl
-from cosim.engine.stepping.iterative import LoopSettings
 from cosim.errors import SystemDescriptionError
 from cosim.hopper.systems import prepare_system
 from cosim.system.spec import load_system
@@ -73,7 +73,7 @@ def test_aitken_relaxation_needs_far_fewer_iterations_than_the_plain_fixed_point
     for relaxation in ("aitken", "none"):
         master = Master(loop)
         master.initialize()
-        master.stepper.settings = LoopSettings(1e-10, 500, relaxation)
+        master.algorithm.settings = LoopSettings(1e-10, 500, relaxation)
         counts[relaxation] = np.mean(master.run().metadata["iterations"])
     assert counts["aitken"] <= 4 and counts["none"] >= 20, counts
 

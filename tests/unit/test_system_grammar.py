@@ -132,7 +132,7 @@ def test_every_problem_of_a_table_is_reported_at_once_with_where_and_what():
             "plant.x -> ctl.u",
             {"from": "plant.x", "to": "ctl", "gain": 2, "factor": "2", "offset": float("inf")},
         ],
-        "experiment": {"stop": 0.0, "start": 1.0, "step": 0, "coupling": "newton", "order": "plant", "tolerance": 0,
+        "experiment": {"stop": 0.0, "start": 1.0, "step": 0, "coupling": 7, "order": "plant", "tolerance": 0,
                        "algorithm": "x"},
     })
     assert problems == [
@@ -159,7 +159,7 @@ def test_every_problem_of_a_table_is_reported_at_once_with_where_and_what():
         "s.toml: [experiment] stop = 0.0: must be after start = 1.0",
         "s.toml: [experiment] step = 0: must be a finite number > 0",
         "s.toml: [experiment] tolerance = 0: must be a finite number > 0",
-        "s.toml: [experiment] coupling = 'newton': must be one of gauss-seidel, jacobi, iterative",
+        "s.toml: [experiment] coupling = 7: must be the name of a coupling",
         "s.toml: [experiment] order = 'plant': must be a list of instance names",
     ]
 
@@ -173,6 +173,17 @@ def test_every_problem_of_a_table_is_reported_at_once_with_where_and_what():
 ])
 def test_each_experiment_field_is_checked(experiment, message):
     assert problems_of(parse, {"components": [{"name": "plant", "fmu": "p.fmu"}], "experiment": experiment}) == [message]
+
+
+def test_a_coupling_of_no_known_name_is_refused_by_the_one_registry_naming_the_file():
+    """The name is looked up where the couplings are (cosim.engine.coupling), before any FMU is
+    opened; the file loads, as its name is no grammar's business."""
+    from cosim.engine.master import Master
+
+    spec = parse({"components": [{"name": "plant", "fmu": "p.fmu"}], "experiment": {"stop": 1.0, "coupling": "jacobbi"}})
+    with pytest.raises(SystemDescriptionError, match=r"^s.toml: \[experiment\] coupling = 'jacobbi': must be one of "
+                                                     r"gauss-seidel, jacobi, iterative \(did you mean 'jacobi'\?\)$"):
+        Master(spec)
 
 
 @pytest.mark.parametrize("experiment", [{"tolerance": 0.5}, {"stop": 1.5, "start": 1.0}, {"order": []}])

@@ -209,8 +209,20 @@ def test_loops_are_found_as_blocks_in_stepping_order():
     connections = [("a.y", "b.u"), ("b.y", "c.u"), ("c.y", "b.u"), ("d.y", "d.u")]
     spec = system(connections, names=("d", "c", "b", "a"))
     assert algebraic_loops(spec, components) == [["d"], ["c", "b"]]
-    assert derive_order(components, spec.connections, ["d", "c", "b", "a"], "iterative") == ["d", "a", "c", "b"]
-    # Jacobi: the loop last, in declaration order; a component feeding itself needs no order.
-    assert derive_order(components, spec.connections, ["d", "c", "b", "a"], "jacobi") == ["d", "a", "c", "b"]
+    # The iterative coupling's rule: each loop one block.
+    assert derive_order(components, spec.connections, ["d", "c", "b", "a"], "blocks") == ["d", "a", "c", "b"]
+    # Jacobi's: the loop last, in declaration order; a component feeding itself needs no order.
+    assert derive_order(components, spec.connections, ["d", "c", "b", "a"], "declaration") == ["d", "a", "c", "b"]
     with pytest.raises(SystemDescriptionError, match="algebraic loop: c, b feed each other"):
         derive_order(components, spec.connections, ["d", "c", "b", "a"])
+    with pytest.raises(SystemDescriptionError, match="loop rule 'jacobi': expected one of refuse, declaration, blocks"):
+        derive_order(components, spec.connections, ["d", "c", "b", "a"], "jacobi")
+
+
+def test_each_coupling_names_the_loop_rule_the_order_knows():
+    from cosim.engine.coupling import COUPLINGS
+    from cosim.system.wiring import LOOP_RULES
+
+    assert {name: coupling.loop_rule for name, coupling in COUPLINGS.items()} == {
+        "gauss-seidel": "refuse", "jacobi": "declaration", "iterative": "blocks"}
+    assert all(coupling.loop_rule in LOOP_RULES for coupling in COUPLINGS.values())

@@ -1,24 +1,25 @@
-"""The compiled pass: Gauss-Seidel and Jacobi, single- and multi-rate, stepped from C, blocks of
-base steps per call.
+"""The compiled executor: Gauss-Seidel and Jacobi, single- and multi-rate, stepped from C, blocks
+of base steps per call.
 
 The C code (:mod:`cosim.engine.stepping.native`) makes the same sets, doSteps, gets, finite
-checks and recording as :func:`cosim.engine.stepping.general.iterate`, in the same order and
-with the same arithmetic, through the FMUs' own entry points. Here: when it applies (and why
-not, when it does not), and how its reports become the Python pass's warnings, errors and state.
+checks and recording as the couplings' :meth:`~cosim.engine.coupling.base.Coupling.step`, in the
+same order and with the same arithmetic, through the FMUs' own entry points. Here: when it
+applies (and why not, when it does not), and how its reports become the Python executor's
+warnings, errors and state.
 """
 
 from __future__ import annotations
 
 from cosim.engine.stepping import native
-from cosim.engine.stepping.general import do_step
+from cosim.engine.stepping.calls import do_step
 from cosim.engine.stepping.native.gauss_seidel import CALL_NAMES, DONE, FAILED, NON_FINITE, TERMINATE, WARNING, CompiledPass
 from cosim.engine.stepping.outcomes import fail_non_finite, record_warning
-from cosim.engine.stepping.state import RunState, SteppingPass
+from cosim.engine.stepping.state import Executor, RunState
 from cosim.errors import TerminationRequested
 from cosim.fmi.component import reached
 from cosim.system.wiring import TYPE_GROUPS
 
-__all__ = ["COMPILED_BLOCK", "CompiledSteppingPass", "compiled_pass"]
+__all__ = ["COMPILED_BLOCK", "CompiledExecutor", "compiled_executor"]
 
 # Base steps per compiled call (about 15 ms of the force-controlled hopper): Python gets control
 # back often enough for a progress bar and for Ctrl-C (which C code never sees), rarely enough
@@ -26,12 +27,15 @@ __all__ = ["COMPILED_BLOCK", "CompiledSteppingPass", "compiled_pass"]
 COMPILED_BLOCK = 512
 
 
-def compiled_pass(state: RunState, settled: dict[str, list]) -> tuple[CompiledSteppingPass | None, str | None]:
-    """The compiled pass for ``state``'s system, or None and the reason it does not apply.
+def compiled_executor(state: RunState, settled: dict[str, list], coupling) -> tuple[CompiledExecutor | None, str | None]:
+    """The compiled executor of ``coupling`` for ``state``'s system, or None and the reason it
+    does not apply (a coupling it has no loop for is refused by name).
 
     ``settled`` holds, per component, the input values the Master wrote while settling the
-    start values: the compiled pass counts them as what the FMUs hold.
+    start values: the compiled executor counts them as what the FMUs hold.
     """
+    if coupling.compiled_scheme not in ("gauss-seidel", "jacobi"):
+        return None, coupling.python_reason or f"the {coupling.name} coupling has no compiled executor"
     declared = state.declared
     ports = state.ports
     texts = [name for name in declared if ports[name].texts]
@@ -51,19 +55,19 @@ def compiled_pass(state: RunState, settled: dict[str, list]) -> tuple[CompiledSt
     kinds = [[TYPE_GROUPS[ports[name].component.variables[v].type] for v in ports[name].outputs] for name in declared]
     sources = [[(declared.index(instance), index, factor, offset, scaled)
                 for instance, index, factor, offset, scaled in ports[name].sources] for name in declared]
-    jacobi = state.coupling == "jacobi"
+    jacobi = coupling.compiled_scheme == "jacobi"
     order = list(range(len(declared))) if jacobi else [declared.index(name) for name in state.order]
     compiled = CompiledPass(library, calls, kinds, sources, order, jacobi, [ports[name].multiple for name in declared],
                             [ports[name].steps_at_end for name in declared])
     for index, name in enumerate(declared):
         if name in settled:
             compiled.hold_inputs(index, settled[name])
-    return CompiledSteppingPass(compiled), None
+    return CompiledExecutor(compiled), None
 
 
-class CompiledSteppingPass(SteppingPass):
-    """The compiled pass under the stepping contract: :class:`CompiledPass` runs the steps, this
-    class hands it the published values and takes back the run state, warnings and failures."""
+class CompiledExecutor(Executor):
+    """The compiled executor under the executors' contract: :class:`CompiledPass` runs the steps,
+    this class hands it the published values and takes back the run state, warnings and failures."""
 
     block = COMPILED_BLOCK
 
@@ -135,8 +139,7 @@ class CompiledSteppingPass(SteppingPass):
         for port in ports.values():
             port.last_end = n + 1
             port.component.stepped_natively(state.time_at(n + 1))
-        state.index = n + 1
-        state.record()
+        state.complete_step()
 
     def _raise_failure(self, state: RunState, report) -> None:
         """Raise what the Python pass raises for the failure ``report`` describes, leaving the

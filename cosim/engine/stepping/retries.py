@@ -1,14 +1,13 @@
-"""Discard retries: a base step that, on a Discard, restores every component and retries as
-2, 4, 8 ... sub-steps."""
+"""The retrying executor: a base step that, on a Discard, restores every component and retries
+as 2, 4, 8 ... sub-steps of its coupling (:meth:`Coupling.sub_step`)."""
 
 from __future__ import annotations
 
 from cosim.engine.stepping.checkpoint import Checkpoint, published_copy, restore_published
-from cosim.engine.stepping.single_rate import single_rate_pass
-from cosim.engine.stepping.state import RunState, SteppingPass, rollback_problems
+from cosim.engine.stepping.state import Executor, RunState, rollback_problems
 from cosim.errors import ComponentError, SystemDescriptionError, TerminationRequested
 
-__all__ = ["RetryingPass", "check_retries", "step_with_retries"]
+__all__ = ["RetryingExecutor", "check_retries", "step_with_retries"]
 
 
 def check_retries(components: dict, multiples: dict[str, int]) -> None:
@@ -25,9 +24,9 @@ def check_retries(components: dict, multiples: dict[str, int]) -> None:
                                       + "; ".join(problems)])
 
 
-def step_with_retries(state: RunState, retries: int) -> None:
-    """Base step ``state.index`` with up to ``retries`` halvings (the clock and the recording
-    are the caller's).
+def step_with_retries(state: RunState, coupling, retries: int) -> None:
+    """Base step ``state.index`` of ``coupling`` with up to ``retries`` halvings (the clock and
+    the recording are the caller's).
 
     Raises
     ------
@@ -43,7 +42,7 @@ def step_with_retries(state: RunState, retries: int) -> None:
                 for piece in range(pieces):
                     a = start + (end - start) * piece / pieces
                     b = end if piece == pieces - 1 else start + (end - start) * (piece + 1) / pieces
-                    single_rate_pass(state, a, b - a)
+                    coupling.sub_step(state, a, b - a)
                 if level:
                     state.warnings.append(f"t = {start!r} s: step retried as {pieces} sub-steps after a Discard")
                 return
@@ -55,18 +54,19 @@ def step_with_retries(state: RunState, retries: int) -> None:
                 restore_published(state, published)
 
 
-class RetryingPass(SteppingPass):
-    """Single-rate, every component able to save its state: each base step is retried as 2, 4,
-    ... sub-steps after a Discard, up to ``retries`` halvings."""
+class RetryingExecutor(Executor):
+    """Single-rate, every component able to save its state: each base step of ``coupling`` is
+    retried as 2, 4, ... sub-steps after a Discard, up to ``retries`` halvings. A coupling that
+    cannot step over an arbitrary interval (:attr:`Coupling.sub_steps`) is refused when the
+    executor is chosen."""
 
-    def __init__(self, retries: int) -> None:
-        self.retries = retries
+    def __init__(self, coupling, retries: int) -> None:
+        self.coupling, self.retries = coupling, retries
 
     def advance(self, state: RunState, count: int) -> None:
         state.finish_terminating_steps = False  # a sub-step is not the base step a row records
         for _ in range(count):
-            step_with_retries(state, self.retries)
-            state.index += 1
+            step_with_retries(state, self.coupling, self.retries)
             for port in state.ports.values():
-                port.last_end = state.index
-            state.record()
+                port.last_end = state.index + 1
+            state.complete_step()

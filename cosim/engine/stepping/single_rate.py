@@ -1,32 +1,29 @@
-"""Single-rate passes in Python: every component steps every base step.
-
-:class:`HoistedPass` is the Python pass of single-rate Gauss-Seidel without a time limit, with
-every lookup hoisted out of the loop (it gives what :func:`cosim.engine.stepping.general.iterate`
-gives, as the compiled pass does). :func:`single_rate_pass` steps any single-rate system over an
-arbitrary interval, for the discard retries' sub-steps.
+"""The hoisted executor: single-rate Gauss-Seidel in Python with every lookup hoisted out of the
+loop. It gives what the general executor gives for that coupling
+(:class:`cosim.engine.coupling.gauss_seidel.GaussSeidel`), as the compiled executor does.
 """
 
 from __future__ import annotations
 
 import math
 
-from cosim.engine.stepping.general import do_step
 from cosim.engine.stepping.outcomes import fail_non_finite, record_warning
-from cosim.engine.stepping.state import RunState, SteppingPass
+from cosim.engine.stepping.state import Executor, RunState
 from cosim.errors import TerminationRequested
 
-__all__ = ["HoistedPass", "hoisted_applies", "single_rate_pass"]
+__all__ = ["HoistedExecutor", "hoisted_applies"]
 
 
-def hoisted_applies(state: RunState) -> bool:
-    """Whether :class:`HoistedPass` can step ``state``: single-rate Gauss-Seidel, no time limit."""
-    return state.coupling == "gauss-seidel" and not state.step_timeout and all(p.multiple == 1 for p in state.ports.values())
+def hoisted_applies(state: RunState, coupling) -> bool:
+    """Whether :class:`HoistedExecutor` can carry ``coupling`` out on ``state``: a coupling that
+    admits it (Gauss-Seidel), single-rate, no time limit."""
+    return coupling.hoistable and not state.step_timeout and all(p.multiple == 1 for p in state.ports.values())
 
 
-class HoistedPass(SteppingPass):
-    """Single-rate Gauss-Seidel without a time limit: exactly what
-    :func:`cosim.engine.stepping.general.iterate` does, with the wiring laid out once as a plan
-    of bound methods and source positions (see :func:`hoisted_applies`)."""
+class HoistedExecutor(Executor):
+    """Single-rate Gauss-Seidel without a time limit: exactly what the coupling's
+    :meth:`~cosim.engine.coupling.gauss_seidel.GaussSeidel.step` does, with the wiring laid out
+    once as a plan of bound methods and source positions (see :func:`hoisted_applies`)."""
 
     def __init__(self, state: RunState) -> None:
         published = state.published
@@ -61,19 +58,5 @@ class HoistedPass(SteppingPass):
                     fail_non_finite(name, port, start, outputs)
                 published[name] = outputs
                 port.last_end = end
-            state.index = end
-            state.record()
+            state.complete_step()
 
-
-def single_rate_pass(state: RunState, start: float, length: float) -> None:
-    """One step of every component over ``[start, start + length]`` (single-rate systems)."""
-    ports, published = state.ports, state.published
-    if state.coupling == "jacobi":
-        snapshot = {name: list(values) for name, values in published.items()}
-        fresh = {}
-        for name, port in ports.items():
-            fresh[name] = do_step(state, name, port, start, length, snapshot)
-        published.update(fresh)
-    else:
-        for name in state.order:
-            published[name] = do_step(state, name, ports[name], start, length, published)

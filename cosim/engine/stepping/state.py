@@ -1,25 +1,32 @@
-"""The run state every stepping pass advances, and the contract a pass implements.
+"""The run state every executor advances, and the contract an executor implements.
 
-A pass is how a run moves from one communication point to the next: the general Python pass
-(any coupling and rate, with a per-step time limit), the hoisted single-rate Gauss-Seidel
-pass, the discard-retry pass and the compiled pass. They must give the same numbers bit for
-bit, so they share one written interface: :class:`RunState` is everything a run is at a
-communication point, and :class:`SteppingPass` says what a pass may read of it, what it must
-update and what it raises. The :class:`~cosim.engine.master.Master` owns the life cycle (open,
-instantiate, initialize, terminate, free) and hands each base step to its pass; a pass can be
-driven without a Master (``tests/engine/test_pass_contract.py`` does).
+A run moves from one communication point to the next by two objects: its **coupling**
+(:class:`cosim.engine.coupling.base.Coupling`: Gauss-Seidel, Jacobi, the iterative coupling, and
+the error estimate and step control over one of them), which says what a base step does, and
+an **executor** (:class:`Executor`: the general Python one, the hoisted single-rate one, the
+discard-retrying one, the compiled one), which carries the coupling's steps out. Executors of
+one coupling must give the same numbers bit for bit, so they share one written interface:
+:class:`RunState` is everything a run is at a communication point, and :class:`Executor` says
+what an executor may read of it, what it must update and what it raises. The
+:class:`~cosim.engine.master.Master` owns the life cycle (open, instantiate, initialize,
+terminate, free) and hands each block of base steps to its executor; both can be driven
+without a Master (``tests/engine/test_pass_contract.py`` does).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Sequence
 
 from cosim.engine.recorder import Recorder
 from cosim.engine.stepping.ports import Port
 
-__all__ = ["RunState", "SteppingPass", "rollback_problems"]
+__all__ = ["RunState", "Row", "Executor", "rollback_problems"]
+
+Row = tuple[list, "list[str] | None"]
+"""One recorded sample: time, the published outputs (and a coupling's own columns), then the text
+values read at it (None without String or Binary outputs)."""
 
 
 def rollback_problems(components: dict, multiples: dict[str, int], why_single_rate: str) -> list[str]:
@@ -41,8 +48,6 @@ class RunState:
         Every component as the passes see it, in declaration order (the result's column order).
     order : list of str
         The Gauss-Seidel stepping order (Jacobi steps in declaration order).
-    coupling : str
-        ``gauss-seidel`` or ``jacobi``.
     start, stop, step_size : float
         The time grid [s]: sample n is at ``start + n * step_size``, the last one at ``stop``.
     steps : int
@@ -74,7 +79,6 @@ class RunState:
 
     ports: dict[str, Port]
     order: list[str]
-    coupling: str
     start: float
     stop: float
     step_size: float
@@ -90,8 +94,6 @@ class RunState:
     text_rows: list[list[str]] = field(default_factory=list)
     terminating: Exception | None = None
     finish_terminating_steps: bool = True
-    notes: dict = field(default_factory=dict)
-    """What a pass adds to the result's metadata (the iterative coupling's iterations per step)."""
 
     @property
     def declared(self) -> list[str]:
@@ -107,18 +109,35 @@ class RunState:
         """Time of the current sample [s]."""
         return self.time_at(self.index)
 
-    def record(self) -> None:
-        """Append the row of the current sample: its time, then every published output; then
-        raise a request to end the simulation that arrived during the step that reached it."""
-        row = [self.time]
-        for values in self.published.values():
-            row.extend(values)
-        self.recorder.record(row)
-        if self.text_readers:
-            self.text_rows.append([text for read in self.text_readers for text in read()])
+    def row(self, index: int, extra: Sequence[float] = ()) -> Row:
+        """The row of sample ``index`` from the values published now: its time, every published
+        output, then ``extra`` (a coupling's own columns); the text outputs read now."""
+        values = [self.time_at(index)]
+        for published in self.published.values():
+            values.extend(published)
+        values.extend(extra)
+        return values, [text for read in self.text_readers for text in read()] if self.text_readers else None
+
+    def append(self, row: Row) -> None:
+        """Add ``row`` to the result table (the Master's first row, at the start)."""
+        values, texts = row
+        self.recorder.record(values)
+        if texts is not None:
+            self.text_rows.append(texts)
+
+    def record(self, rows: Sequence[Row]) -> None:
+        """Move the clock on by one sample per row and record each; then raise a request to end
+        the simulation that arrived during the steps that reached them."""
+        for row in rows:
+            self.index += 1
+            self.append(row)
         if self.terminating is not None:
             request, self.terminating = self.terminating, None
             raise request
+
+    def complete_step(self) -> None:
+        """The base step to the next sample is done: record the values published now as its row."""
+        self.record((self.row(self.index + 1),))
 
     def finished_terminating(self, port: Port, request) -> bool:
         """Take ``request`` (a :class:`~cosim.errors.TerminationRequested`) as the end of the
@@ -131,36 +150,40 @@ class RunState:
         return True
 
 
-class SteppingPass(ABC):
-    """How a run advances from one communication point to the next.
+class Executor(ABC):
+    """How a run's coupling is carried out, from one communication point to the next.
 
-    Every pass implements :meth:`advance` under one contract, so that each gives what the
-    general Python pass gives, bit for bit.
+    Every executor implements :meth:`advance` under one contract, so that each gives what the
+    general Python executor gives for the same coupling, bit for bit; an executor that cannot
+    carry a coupling out refuses it by name when it is chosen
+    (:mod:`cosim.engine.stepping.selection`).
 
     Attributes
     ----------
     block : int
         The most base steps the Master hands to one :meth:`advance` call of a long run: 1 for
-        the Python passes (progress and Ctrl-C between any two steps), more for the compiled
-        one (Python gets control back between blocks).
+        the Python executors (progress and Ctrl-C between any two steps), more for the
+        compiled one (Python gets control back between blocks) and for a coupling whose steps
+        span several base steps (step control).
     """
 
     block: int = 1
 
     @abstractmethod
     def advance(self, state: RunState, count: int) -> None:
-        """Advance ``state`` by ``count`` base steps, ``1 <= count <= state.steps - state.index``.
+        """Advance ``state`` by exactly ``count`` base steps, ``1 <= count <= state.steps - state.index``.
 
-        May read: everything in ``state``; it must not change ``ports``' wiring, ``order``, the
-        clock fields, ``recorder`` rows already written.
+        May read: everything in ``state``; it must not change ``ports`` (wiring, multiples),
+        ``order``, the clock fields, ``recorder`` rows already written.
 
         Must update, for each base step from sample n to n + 1 that completes: the components
-        due at that step are stepped in the coupling's order (Gauss-Seidel: ``order``, each
-        from the newest published values; Jacobi: declaration order, all from the values at
-        n), outputs visible at n + 1 go to ``published`` and those of a longer multi-rate step
-        to ``pending``, each stepped port's ``last_end`` is its step's end sample, ``index``
-        becomes n + 1 and the row of n + 1 is recorded (:meth:`RunState.record`, or filled
-        in ``recorder`` directly). FMI warnings are appended to ``warnings``.
+        due at that step are stepped as the coupling says (Gauss-Seidel: ``order``, each from
+        the newest published values; Jacobi: declaration order, all from the values at n),
+        outputs visible at n + 1 go to ``published`` and those of a longer multi-rate step to
+        ``pending``, each stepped port's ``last_end`` is its step's end sample, and the row of
+        n + 1 is recorded through the run state (:meth:`RunState.record`, which moves
+        ``index`` on, or filled in ``recorder`` directly by the compiled executor). FMI
+        warnings are appended to ``warnings``.
 
         Returns nothing.
 
@@ -169,9 +192,9 @@ class SteppingPass(ABC):
         ComponentError
             When a component fails or returns a non-finite Real (:class:`TerminationRequested`
             when it asks to end the simulation); ``index`` and the recorded rows then end at the
-            last complete point, and ``published`` holds what the general pass holds there.
+            last complete point, and ``published`` holds what the general executor holds there.
         """
 
     def inputs_changed(self) -> None:
-        """Something outside the pass set a component's value (``Master.set``): forget any
-        knowledge of what the FMUs hold. Passes without such knowledge do nothing."""
+        """Something outside the executor set a component's value (``Master.set``): forget any
+        knowledge of what the FMUs hold. Executors without such knowledge do nothing."""

@@ -26,13 +26,14 @@ import math
 
 import numpy as np
 
+from cosim.engine.coupling.base import Coupling
+from cosim.engine.stepping.calls import do_step
 from cosim.engine.stepping.checkpoint import Checkpoint
-from cosim.engine.stepping.general import do_step
 from cosim.engine.stepping.ports import input_values
-from cosim.engine.stepping.state import RunState, SteppingPass
+from cosim.engine.stepping.state import RunState
 from cosim.errors import ComponentError, SystemDescriptionError
 
-__all__ = ["IterativePass", "LoopSettings", "check_iterative"]
+__all__ = ["Iterative", "LoopSettings"]
 
 
 class LoopSettings:
@@ -57,23 +58,28 @@ class LoopSettings:
         self.tolerance, self.max_iterations, self.relaxation = tolerance, max_iterations, relaxation
 
 
-def check_iterative(loops: list[list[str]], components: dict, multiples: dict[str, int]) -> None:
-    """Refuse what the iterative coupling cannot do: roll back a loop member that cannot save
-    its state, or step a multi-rate system.
-
-    Raises
-    ------
-    SystemDescriptionError
-    """
-    problems = [f"{name} (in the loop {', '.join(loop)}) cannot save and restore its state (canGetAndSetFMUstate = false), "
-                f"so the loop cannot be stepped again" for loop in loops for name in loop if not components[name].can_save_state]
-    problems += [f"{name} has step_multiple {m}: the iterative coupling is single-rate" for name, m in multiples.items() if m != 1]
-    if problems:
-        raise SystemDescriptionError(["the iterative coupling: " + p for p in problems])
-
-
-class IterativePass(SteppingPass):
+class Iterative(Coupling):
     """Gauss-Seidel with each loop iterated to agreement (see the module)."""
+
+    name = "iterative"
+    summary = "Gauss-Seidel, each algebraic loop stepped again until its values agree"
+    loop_rule = "blocks"
+    python_reason = "the iterative coupling (loops stepped again until they agree)"
+
+    @classmethod
+    def check(cls, components: dict, multiples: dict[str, int], loops: list[list[str]]) -> None:
+        """Refuse what the iterative coupling cannot do: roll back a loop member that cannot save
+        its state, or step a multi-rate system.
+
+        Raises
+        ------
+        SystemDescriptionError
+        """
+        problems = [f"{name} (in the loop {', '.join(loop)}) cannot save and restore its state (canGetAndSetFMUstate = false), "
+                    f"so the loop cannot be stepped again" for loop in loops for name in loop if not components[name].can_save_state]
+        problems += [f"{name} has step_multiple {m}: the iterative coupling is single-rate" for name, m in multiples.items() if m != 1]
+        if problems:
+            raise SystemDescriptionError(["the iterative coupling: " + p for p in problems])
 
     def __init__(self, state: RunState, loops: list[list[str]], settings: LoopSettings | None = None) -> None:
         self.settings = settings or LoopSettings()
@@ -88,7 +94,6 @@ class IterativePass(SteppingPass):
                 placed.update(block)
         self._ramp_cache: dict[str, tuple | None] = {}
         self.iterations: list[int] = []
-        state.notes["iterations"] = self.iterations
         if self.loops:
             self._settle(state)
 
@@ -121,23 +126,22 @@ class IterativePass(SteppingPass):
                 largest = max(largest, abs(float(new) - float(old)) / (1.0 + abs(float(new))))
         return largest
 
+    def metadata(self) -> dict:
+        return {"iterations": list(self.iterations)}
+
     # -- the steps ---------------------------------------------------------------------------------
-    def advance(self, state: RunState, count: int) -> None:
-        for _ in range(count):
-            n = state.index
-            start, end = state.time_at(n), state.time_at(n + 1)
-            most = 1
-            at_start = {name: list(values) for name, values in state.published.items()}
-            for block in self.blocks:
-                if block in self.loops:
-                    most = max(most, self._solve_loop(state, block, start, end - start, at_start))
-                else:
-                    name = block[0]
-                    state.published[name] = do_step(state, name, state.ports[name], start, end - start, state.published)
-                    state.ports[name].last_end = n + 1
-            self.iterations.append(most)
-            state.index = n + 1
-            state.record()
+    def step(self, state: RunState, n: int, multiples: dict[str, int] | None = None) -> None:
+        start, end = state.time_at(n), state.time_at(n + 1)
+        most = 1
+        at_start = {name: list(values) for name, values in state.published.items()}
+        for block in self.blocks:
+            if block in self.loops:
+                most = max(most, self._solve_loop(state, block, n, start, end - start, at_start))
+            else:
+                name = block[0]
+                state.published[name] = do_step(state, name, state.ports[name], start, end - start, state.published)
+                state.ports[name].last_end = n + 1
+        self.iterations.append(most)
 
     @staticmethod
     def _torn(state: RunState, loop: list[str]) -> dict[str, list[int]]:
@@ -163,8 +167,8 @@ class IterativePass(SteppingPass):
             cache[name] = (writer, positions) if writer is not None else None
         return cache[name]
 
-    def _solve_loop(self, state: RunState, loop: list[str], start: float, length: float, at_start: dict[str, list]) -> int:
-        """Step ``loop`` from ``start`` until its outputs agree; returns the iterations taken.
+    def _solve_loop(self, state: RunState, loop: list[str], n: int, start: float, length: float, at_start: dict[str, list]) -> int:
+        """Step ``loop`` from ``start`` (sample ``n``) until its outputs agree; returns the iterations taken.
 
         Each iteration is a Gauss-Seidel sweep through the members in order: a member takes the
         outputs of the members before it from this sweep, and the outputs of itself and those
@@ -201,7 +205,7 @@ class IterativePass(SteppingPass):
                 if change <= settings.tolerance:
                     for name in loop:
                         published[name] = values[name]
-                        ports[name].last_end = state.index + 1
+                        ports[name].last_end = n + 1
                     return iteration
                 if settings.relaxation == "aitken" and last_residual is not None:
                     difference = residual - last_residual
