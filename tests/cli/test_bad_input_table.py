@@ -89,6 +89,8 @@ def rows(tmp_path):
         "stop before start": (["run", "--system", system_file(tmp_path, "start = 1.0")], 2, "must be after start = 1.0"),
         "TOML syntax": (["run", "--system", system_file(tmp_path, "coupling = gauss")], 2, "not valid TOML"),
         "unknown key": (["run", "--system", system_file(tmp_path, "stpe = 1")], 2, "unknown key 'stpe'"),
+        "unknown coupling": (["run", "--system", system_file(tmp_path, 'coupling = "gauss-seidl"')], 2,
+                             "[experiment] coupling = 'gauss-seidl': must be one of gauss-seidel, jacobi, iterative (did you mean 'gauss-seidel'?)"),
         "wrong causality": (["run", "--system", system_file(tmp_path, extra=CONNECT.format(a="plant.motor_torque", b="controller.motor_angle"))],
                             2, "plant.motor_torque is an input, a connection goes from an output"),
         "type mismatch": (["run", "--system", system_file(tmp_path, extra=CONNECT.format(a="plant.in_contact", b="controller.motor_angle"))],
@@ -109,7 +111,7 @@ def rows(tmp_path):
 @pytest.mark.parametrize("row", [
     "unknown scenario", "unknown controller", "unknown instance", "sensor errors without the Sensors FMU", "unknown variable", "unknown scenario value", "wrong type",
     "not finite", "infinite, named", "step longer than a hop",
-    "malformed --set", "out of physical range", "non-positive step", "unknown FMI version", "stop before start", "TOML syntax", "unknown key",
+    "malformed --set", "out of physical range", "non-positive step", "unknown FMI version", "stop before start", "TOML syntax", "unknown key", "unknown coupling",
     "wrong causality", "type mismatch", "two sources", "unit mismatch", "missing FMU", "not an FMU", "unsafe archive",
     "unknown component for --fmu", "no binary for this platform",
 ])
