@@ -113,7 +113,7 @@ def main() -> None:
         for name, engine in (("ecos (ecospy), no output", ecos), ("libcosim (libcosimpy), no output", libcosim)):
             try:
                 engine(ssp)
-                times[name] = best_of(lambda: engine(ssp), 3)
+                times[name] = best_of(lambda engine=engine: engine(ssp), 3)
             except (ImportError, OSError) as error:
                 print(f"{name}: not available ({error})")
         cli = ecos_cli(folder)

@@ -60,7 +60,8 @@ def _written_inputs(system) -> dict[str, list[list]]:
     written: dict[str, list[list]] = {}
     for name, port in master.ports.items():
         if port.write is not None:
-            def spy(values, write=port.write, log=written.setdefault(name, [])):
+            # The defaults bind this port's writer and log when the spy is made (one per port).
+            def spy(values, write=port.write, log=written.setdefault(name, [])):  # noqa: B008
                 log.append(list(values))
                 write(values)
             port.write = spy

@@ -73,7 +73,7 @@ def main() -> None:
     for label, isolate, compiled in cases:
         system = prepare_system("drop", isolate=isolate)
         Master(system, compiled=compiled).run()  # build, warm up
-        whole = best_of(lambda: Master(system, compiled=compiled).run(), 3)
+        whole = best_of(lambda system=system, compiled=compiled: Master(system, compiled=compiled).run(), 3)
         stepping = min(stepping_time(system, compiled) for _ in range(3))
         simulated = system.experiment.stop - system.experiment.start
         print(f"{label:<40} {1e3 * whole:7.1f} ms {simulated / whole:6.1f}x {1e3 * stepping:7.1f} ms {simulated / stepping:6.1f}x")

@@ -91,8 +91,8 @@ def main() -> None:
             system = prepare_system(scenario, controller, step_size=1e-3)
             case = reference_case(scenario, controller)
             stop = system.experiment.stop
-            cosim = best_of(lambda: Master(system).run(), 3)
-            reference = best_of(lambda: simulate_reference(case.plant, case.schedule, case.controller, stop), 3)
+            cosim = best_of(lambda system=system: Master(system).run(), 3)
+            reference = best_of(lambda case=case, stop=stop: simulate_reference(case.plant, case.schedule, case.controller, stop), 3)
             print(f"  {scenario + '/' + controller:<22} co-sim {1e3 * cosim:7.1f} ms, reference {1e3 * reference:7.1f} ms, "
                   f"ratio reference / co-sim {reference / cosim:5.2f}")
 

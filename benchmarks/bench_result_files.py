@@ -51,7 +51,7 @@ def main() -> None:
         print(f"CSV, whole columns (ours)           {1e3 * t_new:8.1f} ms   {t_old / t_new:.2f}x faster, byte-identical")
         for suffix in (".npz", ".mat"):
             target = folder / f"ours{suffix}"
-            t = best_of(lambda: result.save(target), 3)
+            t = best_of(lambda target=target: result.save(target), 3)
             print(f"{suffix:<35} {1e3 * t:8.1f} ms   {t_old / t:.2f}x faster than the reference CSV, "
                   f"{target.stat().st_size / 1e6:.1f} MB (CSV {new.stat().st_size / 1e6:.1f} MB)")
 

@@ -163,7 +163,7 @@ class FlightReading(NamedTuple):
     variance: float
     count: int
 
-    def update(self, measured: float, window: int) -> "FlightReading":
+    def update(self, measured: float, window: int) -> FlightReading:
         """With one more flight sample ``measured`` [m], over at most ``window`` samples."""
         count = min(self.count + 1, window)
         mean = self.mean + (measured - self.mean) / count
@@ -190,12 +190,12 @@ class InertiaEstimate(NamedTuple):
     velocity_squared: float
 
     @classmethod
-    def prior(cls, inertia: float, impulse: float, samples: float) -> "InertiaEstimate":
+    def prior(cls, inertia: float, impulse: float, samples: float) -> InertiaEstimate:
         """The nominal ``inertia`` [kg.m2] weighted as ``samples`` steps of torque impulse ``impulse``."""
         velocity = impulse / inertia
         return cls(samples * impulse * velocity, samples * velocity * velocity)
 
-    def update(self, impulse: float, velocity_change: float) -> "InertiaEstimate":
+    def update(self, impulse: float, velocity_change: float) -> InertiaEstimate:
         return InertiaEstimate(self.impulse_velocity + impulse * velocity_change,
                                self.velocity_squared + velocity_change * velocity_change)
 

@@ -73,7 +73,7 @@ class ForceControllerParameters(NominalModelParameters):
     def __post_init__(self) -> None:
         check_numbers(self, non_negative=_NON_NEGATIVE)
 
-    def with_bandwidths(self, force_hz: float, retract_hz: float) -> "ForceControllerParameters":
+    def with_bandwidths(self, force_hz: float, retract_hz: float) -> ForceControllerParameters:
         """A copy with critically damped gains for the given bandwidths [Hz] on J."""
         from dataclasses import replace
 

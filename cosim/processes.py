@@ -10,7 +10,7 @@ import os
 import signal
 import threading
 import time
-from typing import Callable
+from collections.abc import Callable
 
 __all__ = ["ORPHAN_CHECK_PERIOD", "SPIN", "how_it_ended", "watch_parent", "leave_orphaned", "wait_briefly"]
 

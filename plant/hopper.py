@@ -251,7 +251,9 @@ class HopperPlant:
             return d0 < -_SURFACE_BAND or (d0 <= _SURFACE_BAND and (dv0 < 0.0 or (dv0 == 0.0 and segment.overlap_accel - segment.w**2 * d0 < 0.0)))
         return d0 > _SURFACE_BAND or (d0 >= -_SURFACE_BAND and (dv0 > 0.0 or (dv0 == 0.0 and segment.overlap_accel > 0.0)))
 
-    def step(self, step_size: float, motor_torque: float, ground_height: float, ground_compliance: float) -> list[PlantEvent]:
+    # noqa: C901 below: one event-locating loop over the segments of a step; its branches are the cases of
+    # one segment (flight, stance, locked, an event inside), read together, and it is the physics' hot path.
+    def step(self, step_size: float, motor_torque: float, ground_height: float, ground_compliance: float) -> list[PlantEvent]:  # noqa: C901
         """Advance the state by ``step_size`` with the inputs held, exactly.
 
         Parameters

@@ -187,7 +187,7 @@ def _run_mutmut(name: str, folder: Path, environment: dict, only: list[str] | No
     double-linked list", after forking with the FMUs' libraries loaded); each mutant's result is
     recorded as it comes, so a new run of the mutants still without one loses nothing."""
     pending = only
-    for attempt in range(attempts):
+    for _attempt in range(attempts):
         with open(folder / "mutmut.log", "a") as log:
             done = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(os.cpu_count() or 2),
                                    *(pending or [])], cwd=folder, env=environment, stdout=log, stderr=subprocess.STDOUT)

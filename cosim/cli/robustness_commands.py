@@ -15,16 +15,12 @@ __all__ = ["robustness_command"]
 def robustness_command(args: argparse.Namespace) -> int:
     from cosim.errors import SystemDescriptionError
     from cosim.fmi.builtin import builtin_set
-    from cosim.hopper.scenarios import check_scenario_name
     from cosim.hopper.sensors import SENSORS_INSTANCE
     from cosim.hopper.systems import prepare_system
     from cosim.studies.checks import check_sweep
     from cosim.studies.executors import bundle_fmus
-    from cosim.studies.grid import parse_seeds
-    from cosim.studies.robustness import format_summary, parse_vary, robustness_study, study_cases, summarize, write_robustness
+    from cosim.studies.robustness import format_summary, parse_vary, robustness_study, summarize, write_robustness
     from cosim.studies.tasks import bundled_swaps
-    from cosim.system.assignments import parse_fmu_swaps
-    from cosim.system.controllers import CONTROLLERS
 
     controllers = list(dict.fromkeys(args.controller or ["force", "predictive"]))
     scenarios = list(dict.fromkeys(args.scenario or ["undisturbed"]))
@@ -39,46 +35,7 @@ def robustness_command(args: argparse.Namespace) -> int:
         box = {}
     if args.system is not None or args.outputs:
         return _system_robustness(args, box, problems)
-    seeds = None
-    if args.terrain_seeds:
-        try:
-            seeds = parse_seeds(args.terrain_seeds)
-        except SystemDescriptionError as error:
-            problems += error.problems
-        if any(s != "random" for s in scenarios):
-            problems.append(f"--terrain-seeds needs --scenario random (random terrain), not {', '.join(s for s in scenarios if s != 'random')}")
-    if not args.vary and not args.terrain_seeds:
-        problems.append("--vary: give at least one range to vary, INST.VAR=LO:HI (for example --vary plant.body_mass=9:11), "
-                        "or --terrain-seeds FIRST..LAST")
-    if args.no_corners and not args.samples and not (args.terrain_seeds and not args.vary):
-        problems.append("--no-corners without --samples N: no case would run")
-    if seeds is not None and box:
-        try:
-            study_cases(box, corners=not args.no_corners, samples=args.samples or 0, terrain_seeds=seeds)
-        except SystemDescriptionError as error:
-            problems += error.problems
-    for name in controllers:
-        if name not in CONTROLLERS:
-            from cosim.errors import did_you_mean
-
-            problems.append(f"--controller {name!r}: unknown{did_you_mean(name, CONTROLLERS)}; known: {', '.join(CONTROLLERS)}")
-    for scenario in scenarios:
-        try:
-            check_scenario_name(scenario)
-        except SystemDescriptionError as error:
-            problems += [f"--scenario {scenario}: {p}" if not p.startswith("--") else p for p in error.problems]
-    try:
-        swaps = parse_fmu_swaps(args.fmu or [])
-    except SystemDescriptionError as error:
-        problems += error.problems
-        swaps = {}
-    if "controller" in swaps:  # the user's controller, in the shipped system of the one --controller (default force)
-        controllers = controllers[:1] if args.controller else ["force"]
-        if len(dict.fromkeys(args.controller or [])) > 1:
-            problems.append(f"--fmu controller={swaps['controller'][0]} replaces the controller: give at most one --controller "
-                            "(the shipped system it goes into; default force)")
-    if problems:
-        raise BadInput("\n".join(dict.fromkeys(problems)))
+    seeds, swaps, controllers = _checked_request(args, box, controllers, scenarios, problems)
     # The Sensors FMU goes in when asked for, or when a sensor error is varied or set.
     sensors = args.sensors or any(name.startswith(f"{SENSORS_INSTANCE}.") for name in [*box, *assignments])
     fmus, shipped = bundled_swaps({instance: path for instance, (path, _) in swaps.items()})
@@ -220,6 +177,71 @@ def _target_entry(args: argparse.Namespace, controllers: list[str]):
             system, scratch_folder("targets") / f"{Path(external.system).stem}.ssp", loop_rule=loop_rule_of(system))
         files[f"system-{ssp.name}"] = Path(ssp)
     return TargetEntry(external.label, swaps, f"system-{ssp.name}" if ssp else None, ssp), files
+
+
+def _terrain_seeds(args: argparse.Namespace, scenarios: list[str], problems: list[str]):
+    """The seeds of ``--terrain-seeds`` (None without it); its problems go to ``problems``."""
+    from cosim.errors import SystemDescriptionError
+    from cosim.studies.grid import parse_seeds
+
+    seeds = None
+    if args.terrain_seeds:
+        try:
+            seeds = parse_seeds(args.terrain_seeds)
+        except SystemDescriptionError as error:
+            problems += error.problems
+        if any(s != "random" for s in scenarios):
+            problems.append(f"--terrain-seeds needs --scenario random (random terrain), not {', '.join(s for s in scenarios if s != 'random')}")
+    return seeds
+
+
+def _checked_request(args: argparse.Namespace, box: dict, controllers: list[str], scenarios: list[str], problems: list[str]):
+    """The terrain seeds, the FMU swaps and the controllers of a study of the shipped hopper,
+    after every check of the words (``problems``: those found so far).
+
+    Raises
+    ------
+    BadInput
+        Listing every problem, once each.
+    """
+    from cosim.errors import SystemDescriptionError, did_you_mean
+    from cosim.hopper.scenarios import check_scenario_name
+    from cosim.studies.robustness import study_cases
+    from cosim.system.assignments import parse_fmu_swaps
+    from cosim.system.controllers import CONTROLLERS
+
+    seeds = _terrain_seeds(args, scenarios, problems)
+    if not args.vary and not args.terrain_seeds:
+        problems.append("--vary: give at least one range to vary, INST.VAR=LO:HI (for example --vary plant.body_mass=9:11), "
+                        "or --terrain-seeds FIRST..LAST")
+    if args.no_corners and not args.samples and not (args.terrain_seeds and not args.vary):
+        problems.append("--no-corners without --samples N: no case would run")
+    if seeds is not None and box:
+        try:
+            study_cases(box, corners=not args.no_corners, samples=args.samples or 0, terrain_seeds=seeds)
+        except SystemDescriptionError as error:
+            problems += error.problems
+    for name in controllers:
+        if name not in CONTROLLERS:
+            problems.append(f"--controller {name!r}: unknown{did_you_mean(name, CONTROLLERS)}; known: {', '.join(CONTROLLERS)}")
+    for scenario in scenarios:
+        try:
+            check_scenario_name(scenario)
+        except SystemDescriptionError as error:
+            problems += [f"--scenario {scenario}: {p}" if not p.startswith("--") else p for p in error.problems]
+    try:
+        swaps = parse_fmu_swaps(args.fmu or [])
+    except SystemDescriptionError as error:
+        problems += error.problems
+        swaps = {}
+    if "controller" in swaps:  # the user's controller, in the shipped system of the one --controller (default force)
+        controllers = controllers[:1] if args.controller else ["force"]
+        if len(dict.fromkeys(args.controller or [])) > 1:
+            problems.append(f"--fmu controller={swaps['controller'][0]} replaces the controller: give at most one --controller "
+                            "(the shipped system it goes into; default force)")
+    if problems:
+        raise BadInput("\n".join(dict.fromkeys(problems)))
+    return seeds, swaps, controllers
 
 
 def _study_executor(bundle, args: argparse.Namespace, name: str):

@@ -39,8 +39,8 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -348,7 +348,7 @@ class Master:
         if errors:
             self.warnings.append("freeing instances: " + "; ".join(errors))
 
-    def __enter__(self) -> "Master":
+    def __enter__(self) -> Master:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -48,7 +48,7 @@ def builtin_set(fmi_version: str = "2", build_dir: Path | None = None) -> list[P
     return [resolve_builtin(f"{BUILTIN_PREFIX}{spec.model_name}", build_dir) for spec in fmu_set(fmi_version)]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _python_pairs() -> dict[str, str]:
     """FMI 2 model name -> FMI 3 model name, for the Python FMUs built in both versions (the
     list is fixed for the process; the checks of every run ask)."""
@@ -57,7 +57,7 @@ def _python_pairs() -> dict[str, str]:
     return {spec.adapter_class: spec.model_name for spec in FMUS if spec.kind == "python" and spec.fmi_version == 3}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _fmi2_names() -> dict[str, str]:
     """FMI 3 model name -> FMI 2 model name (:func:`_python_pairs` the other way)."""
     return {fmi3: fmi2 for fmi2, fmi3 in _python_pairs().items()}

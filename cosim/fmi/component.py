@@ -8,9 +8,10 @@ per set of variables, so the hot loop does no name lookups and builds no ctypes 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from cosim.errors import ComponentError, TerminationRequested
 
@@ -168,7 +169,7 @@ class Component(ABC):
         """Go back to a :meth:`save_state` snapshot."""
         raise NotImplementedError(f"{self.name} cannot restore its state")
 
-    def discard_state(self, state) -> None:
+    def discard_state(self, state) -> None:  # noqa: B027 (a component that keeps snapshots in Python has none to free)
         """Release a snapshot."""
 
     # -- compiled stepping ------------------------------------------------------------------------

@@ -15,8 +15,8 @@ component that recorded it: a replayed run gives the recorded run's values bit f
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from cosim.errors import SystemDescriptionError
 from cosim.fmi.caches import drop_repeated_path_entries, extracted, signatures_cached

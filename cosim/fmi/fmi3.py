@@ -11,9 +11,9 @@ time. Event mode, clocks and intermediate updates are not used.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from ctypes import byref, c_bool, c_double
 from pathlib import Path
-from typing import Callable
 
 from cosim.errors import SystemDescriptionError
 from cosim.fmi.caches import extracted, signatures_cached
@@ -140,21 +140,8 @@ class Fmu3Component(FmuBase):
         array, the ones not among ``names`` at the values last set (at first their start)."""
         import fmpy.fmi3 as fmi3
 
-        plan: dict[str, list] = {}  # FMI type -> [(value reference, size, {element position: name position})]
-        for position, name in enumerate(names):
-            kind = self.fmi3_types[name]
-            if kind not in FMI3_TYPES:
-                raise SystemDescriptionError(f"{self.name}.{name}: FMI 3 {kind} variables cannot be exchanged")
-            array, element = self._element_of.get(name, (name, 0))
-            entries = plan.setdefault(kind, [])
-            entry = next((e for e in entries if e[0] == array), None)
-            if entry is None:
-                size = len(self.arrays[array][1]) if array in self.arrays else 1
-                entry = (array, size, {})
-                entries.append(entry)
-            entry[2][element] = position
         calls = []
-        for kind, entries in plan.items():
+        for kind, entries in self._array_plan(names).items():
             group, ctype, getter, setter = FMI3_TYPES[kind]
             vrs = (fmi3.fmi3ValueReference * len(entries))(*(self._value_reference(array) for array, _, _ in entries))
             total = sum(size for _, size, _ in entries)
@@ -188,6 +175,24 @@ class Fmu3Component(FmuBase):
                     raise self._failed("set", status)
 
         return read if reading else write
+
+    def _array_plan(self, names: list[str]) -> dict[str, list]:
+        """Per FMI type, the arrays (and scalars) ``names`` touch: (name, size, {element position:
+        position in ``names``}), in the order first met."""
+        plan: dict[str, list] = {}
+        for position, name in enumerate(names):
+            kind = self.fmi3_types[name]
+            if kind not in FMI3_TYPES:
+                raise SystemDescriptionError(f"{self.name}.{name}: FMI 3 {kind} variables cannot be exchanged")
+            array, element = self._element_of.get(name, (name, 0))
+            entries = plan.setdefault(kind, [])
+            entry = next((e for e in entries if e[0] == array), None)
+            if entry is None:
+                size = len(self.arrays[array][1]) if array in self.arrays else 1
+                entry = (array, size, {})
+                entries.append(entry)
+            entry[2][element] = position
+        return plan
 
     def _value_reference(self, name: str) -> int:
         if name in self.arrays:

@@ -10,8 +10,9 @@ FMU state calls.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from cosim import interruption
 from cosim.errors import ComponentError, TerminationRequested

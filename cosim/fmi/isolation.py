@@ -26,8 +26,8 @@ import multiprocessing
 import os
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from cosim.errors import ComponentError
 from cosim.fmi.component import Component

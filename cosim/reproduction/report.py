@@ -87,6 +87,24 @@ def _title(name: str, external: str | None) -> str:
     return name if name == external else law_name(name).capitalize()
 
 
+def _run_rows(runs: dict) -> list[str]:
+    """The rows of the runs table: per run and source, each hop's peak force, stance and apex
+    lag, and the run's errors and work."""
+    rows = []
+    for name, sources in runs.items():
+        for source, m in sources.items():
+            hops = m["hops"]
+            peaks = " ".join(f"{h['peak_force']:.1f}" for h in hops)
+            stances = " ".join(f"{h['stance_duration']:.4f}" for h in hops if math.isfinite(h["stance_duration"]))
+            lags = " ".join(f"{1e3 * h['apex_lag']:.2f}" for h in hops if math.isfinite(h["apex_lag"]))
+            rows.append(
+                f"| {name} | {source} | {peaks} | {stances} | {lags} | {m['max_body_error_mm']:.2f} / {m['rms_body_error_mm']:.2f} | "
+                f"{m['rms_force_error']:.1f} | {m['motor_positive_work']:.2f} / {m['motor_negative_work']:.2f} | "
+                f"{m['spring_work_share']:.2f} |"
+            )
+    return rows
+
+
 def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points, targets, figures, elapsed,
                   robustness: list[str] = ()) -> str:
     s = data["settings"]
@@ -123,17 +141,7 @@ def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points
     lines += ["", "The sweeps below show how the outcome depends on the gains and the reflected inertia."]
     lines += ["", "## Runs", "", "| run | source | peak force per hop [N] | stance per hop [s] | apex lag per hop [ms] | "
               "max / RMS CoM error [mm] | RMS force error [N] | motor work +/- [J] | spring share |", "|---|---|---|---|---|---|---|---|---|"]
-    for name, sources in data["runs"].items():
-        for source, m in sources.items():
-            hops = m["hops"]
-            peaks = " ".join(f"{h['peak_force']:.1f}" for h in hops)
-            stances = " ".join(f"{h['stance_duration']:.4f}" for h in hops if math.isfinite(h["stance_duration"]))
-            lags = " ".join(f"{1e3 * h['apex_lag']:.2f}" for h in hops if math.isfinite(h["apex_lag"]))
-            lines.append(
-                f"| {name} | {source} | {peaks} | {stances} | {lags} | {m['max_body_error_mm']:.2f} / {m['rms_body_error_mm']:.2f} | "
-                f"{m['rms_force_error']:.1f} | {m['motor_positive_work']:.2f} / {m['motor_negative_work']:.2f} | "
-                f"{m['spring_work_share']:.2f} |"
-            )
+    lines += _run_rows(data["runs"])
     r = REFERENCE_RESOLUTION
     lines += ["", "## Co-simulation versus the monolithic reference", "",
               f"Errors of the FMU co-simulation at h = {s['step_size']:g} s against the reference, on the co-simulation's grid. "
@@ -153,14 +161,9 @@ def render_report(data, claims: dict, sweep_data, predictive_sweeps, step_points
     lines += ["", "## Physically invalid states", "",
               "Spring bottoming, actuator out of travel (below zero or beyond actuator_max_length) and body below the ground, "
               "and any FMU warning, per run:", ""]
-    found = False
-    for name, sources in data["physical_warnings"].items():
-        for source, messages in sources.items():
-            for message in messages:
-                found = True
-                lines.append(f"- {name} ({source}): {message}")
-    if not found:
-        lines.append("None in any run.")
+    warned = [f"- {name} ({source}): {message}" for name, sources in data["physical_warnings"].items()
+              for source, messages in sources.items() for message in messages]
+    lines += warned or ["None in any run."]
     if sweep_data:
         points, best, inertias, inertia_best = sweep_data
         lines += ["", "## Default gains: the sweep", "",

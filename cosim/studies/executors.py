@@ -15,9 +15,10 @@ import functools
 import hashlib
 import os
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from concurrent.futures import as_completed
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
 
 from cosim import interruption
 from cosim.errors import SystemDescriptionError
@@ -184,10 +185,10 @@ class SweepExecutor(ABC):
             self._report(len(results), len(futures), results[-1])
         return results
 
-    def close(self, cancel: bool = False) -> None:
+    def close(self, cancel: bool = False) -> None:  # noqa: B027 (an executor without workers has none to release)
         """Release workers (``cancel``: at once, stopping what runs)."""
 
-    def __enter__(self) -> "SweepExecutor":
+    def __enter__(self) -> SweepExecutor:
         return self
 
     def __exit__(self, kind, error, traceback) -> None:

@@ -346,7 +346,7 @@ def _deviation_figure(study: dict):
     groups = list(_groups(study))
     figure, axis = plt.subplots(figsize=(max(6.5, 1.6 * len(groups)), 4.6))
     rng = np.random.default_rng(0)  # the points' horizontal jitter only
-    for position, (label, rows) in enumerate(groups):
+    for position, (_label, rows) in enumerate(groups):
         values = np.array([r.get("max_com_deviation_mm", math.nan) for r in rows], dtype=float)
         good = np.isfinite(values) & (values > 0)
         if good.any():

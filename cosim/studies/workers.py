@@ -21,8 +21,8 @@ import multiprocessing.connection
 import os
 import signal
 import threading
+from collections.abc import Callable
 from concurrent.futures import Future
-from typing import Callable
 
 from cosim.processes import how_it_ended, leave_orphaned, watch_parent
 

@@ -39,7 +39,7 @@ class Overrides:
     def __post_init__(self) -> None:
         object.__setattr__(self, "experiment", {k: v for k, v in self.experiment.items() if v is not None})
 
-    def merged(self, later: "Overrides") -> "Overrides":
+    def merged(self, later: Overrides) -> Overrides:
         """These overrides with ``later``'s on top (a key in both takes ``later``'s value)."""
         return Overrides({**self.fmus, **later.fmus}, {**self.starts, **later.starts}, {**self.experiment, **later.experiment},
                          {**self.isolate, **later.isolate})

@@ -139,7 +139,7 @@ class SystemSpec:
                 return component
         raise KeyError(name)
 
-    def with_overrides(self, overrides: Overrides) -> "SystemSpec":
+    def with_overrides(self, overrides: Overrides) -> SystemSpec:
         """A copy with ``overrides`` applied: FMUs swapped, start values added or replaced,
         experiment fields changed, and what the user typed for each kept for messages.
 
@@ -173,19 +173,19 @@ class SystemSpec:
                            for c in self.components)
         return replace(self, components=components, experiment=experiment, origins={**self.origins, **overrides.origins()})
 
-    def with_fmu(self, instance: str, fmu: str, origin: str | None = None) -> "SystemSpec":
+    def with_fmu(self, instance: str, fmu: str, origin: str | None = None) -> SystemSpec:
         """A copy with the FMU of ``instance`` replaced (KeyError for an unknown instance);
         ``origin`` is what the user typed, for messages."""
         self.component(instance)
         return self.with_overrides(Overrides(fmus={instance: (fmu, origin or "")}))
 
-    def with_start_values(self, values: dict[str, object], origins: dict[str, str] | None = None) -> "SystemSpec":
+    def with_start_values(self, values: dict[str, object], origins: dict[str, str] | None = None) -> SystemSpec:
         """A copy with start values ``{"inst.var": value}`` added or overridden; ``origins``
         (``{"inst.var": "--set inst.var=TEXT"}``) say what the user typed, for messages."""
         origins = origins or {}
         return self.with_overrides(Overrides(starts={key: (value, origins.get(key, "")) for key, value in values.items()}))
 
-    def with_experiment(self, **changes) -> "SystemSpec":
+    def with_experiment(self, **changes) -> SystemSpec:
         """A copy with experiment fields changed (None values are ignored)."""
         return self.with_overrides(Overrides(experiment=changes))
 
@@ -240,82 +240,100 @@ def _unknown_keys(table: dict, allowed: set[str], where: str, problems: list[str
 
 
 def parse_system(data: dict, base_dir: Path, source: str) -> SystemSpec:
-    """Build and check a :class:`SystemSpec` from parsed TOML data."""
+    """Build and check a :class:`SystemSpec` from parsed TOML data.
+
+    Raises
+    ------
+    SystemDescriptionError
+        Listing every problem of the components, the connections and the experiment.
+    """
     problems: list[str] = []
     _unknown_keys(data, {"components", "connections", "experiment"}, source, problems)
-    components = []
     raw_components = data.get("components", [])
     if not isinstance(raw_components, list) or not raw_components:
         problems.append(f"{source}: needs at least one [[components]] table")
         raw_components = []
     names: set[str] = set()
-    for i, raw in enumerate(raw_components):
-        where = f"{source}: components[{i}]"
-        if not isinstance(raw, dict):
-            problems.append(f"{where}: must be a table")
-            continue
-        _unknown_keys(raw, {"name", "fmu", "start", "step_multiple", "tolerance", "isolate"}, where, problems)
-        name, fmu = raw.get("name"), raw.get("fmu")
-        if not isinstance(name, str) or not _NAME.match(name):
-            problems.append(f"{where}: name = {name!r} must be an identifier (letters, digits, _)")
-            continue
-        where = f"{source}: component {name!r}"
-        if name in names:
-            problems.append(f"{where}: the name is used twice")
-        names.add(name)
-        if not isinstance(fmu, str) or not fmu:
-            problems.append(f"{where}: fmu = {fmu!r} must be a path or builtin:NAME")
-        start = raw.get("start", {})
-        if not isinstance(start, dict):
-            problems.append(f"{where}: start must be a table of variable = value")
-            start = {}
-        for variable, value in start.items():
-            items = flat_items(value)
-            if any(isinstance(v, float) and not math.isfinite(v) for v in items):
-                problems.append(f"{where}: start value {variable} = {value!r} is not finite")
-            elif not items or not all(isinstance(v, (int, float, bool, str)) for v in items):
-                problems.append(f"{where}: start value {variable} = {value!r} must be a number, boolean or string, "
-                                f"or a list of them for an array")
-        multiple = raw.get("step_multiple", 1)
-        if isinstance(multiple, bool) or not isinstance(multiple, int) or multiple < 1:
-            problems.append(f"{where}: step_multiple = {multiple!r} must be an integer >= 1")
-        tolerance = raw.get("tolerance")
-        if tolerance is not None and (not _number(tolerance) or not tolerance > 0):
-            problems.append(f"{where}: tolerance = {tolerance!r} must be a finite number > 0")
-            tolerance = None
-        isolate = raw.get("isolate", False)
-        if not isinstance(isolate, bool):
-            problems.append(f"{where}: isolate = {isolate!r} must be true or false")
-            isolate = False
-        components.append(ComponentSpec(name, fmu if isinstance(fmu, str) else "", dict(start), multiple,
-                                        float(tolerance) if tolerance is not None else None, isolate))
-
-    connections = []
+    components = [component for i, raw in enumerate(raw_components)
+                  if (component := _component(raw, f"{source}: components[{i}]", source, names, problems)) is not None]
     raw_connections = data.get("connections", [])
     if not isinstance(raw_connections, list):
         problems.append(f"{source}: connections must be an array of tables")
         raw_connections = []
-    for i, raw in enumerate(raw_connections):
-        where = f"{source}: connections[{i}]"
-        if not isinstance(raw, dict):
-            problems.append(f"{where}: must be a table with from and to")
-            continue
-        _unknown_keys(raw, {"from", "to", "factor", "offset"}, where, problems)
-        ends = []
-        for key in ("from", "to"):
-            value = raw.get(key)
-            if not isinstance(value, str) or not _REFERENCE.match(value):
-                problems.append(f"{where}: {key} = {value!r} must be instance.variable")
-            ends.append(value)
-        factor, offset = raw.get("factor", 1.0), raw.get("offset", 0.0)
-        for key, value in (("factor", factor), ("offset", offset)):
-            if not _number(value):
-                problems.append(f"{where}: {key} = {value!r} must be a finite number")
-        if all(isinstance(e, str) for e in ends):
-            connections.append(ConnectionSpec(ends[0], ends[1], float(factor) if _number(factor) else 1.0,
-                                              float(offset) if _number(offset) else 0.0))
+    connections = [connection for i, raw in enumerate(raw_connections)
+                   if (connection := _connection(raw, f"{source}: connections[{i}]", problems)) is not None]
+    experiment = _experiment(data.get("experiment", {}), source, problems)
+    if problems:
+        raise SystemDescriptionError(problems)
+    return SystemSpec(tuple(components), tuple(connections), experiment, base_dir, source)
 
-    raw_experiment = data.get("experiment", {})
+
+def _component(raw, where: str, source: str, names: set[str], problems: list[str]) -> ComponentSpec | None:
+    """One ``[[components]]`` table (``names``: the names so far, this one added), or None
+    when it has no usable name."""
+    if not isinstance(raw, dict):
+        problems.append(f"{where}: must be a table")
+        return None
+    _unknown_keys(raw, {"name", "fmu", "start", "step_multiple", "tolerance", "isolate"}, where, problems)
+    name, fmu = raw.get("name"), raw.get("fmu")
+    if not isinstance(name, str) or not _NAME.match(name):
+        problems.append(f"{where}: name = {name!r} must be an identifier (letters, digits, _)")
+        return None
+    where = f"{source}: component {name!r}"
+    if name in names:
+        problems.append(f"{where}: the name is used twice")
+    names.add(name)
+    if not isinstance(fmu, str) or not fmu:
+        problems.append(f"{where}: fmu = {fmu!r} must be a path or builtin:NAME")
+    start = raw.get("start", {})
+    if not isinstance(start, dict):
+        problems.append(f"{where}: start must be a table of variable = value")
+        start = {}
+    for variable, value in start.items():
+        items = flat_items(value)
+        if any(isinstance(v, float) and not math.isfinite(v) for v in items):
+            problems.append(f"{where}: start value {variable} = {value!r} is not finite")
+        elif not items or not all(isinstance(v, (int, float, bool, str)) for v in items):
+            problems.append(f"{where}: start value {variable} = {value!r} must be a number, boolean or string, "
+                            f"or a list of them for an array")
+    multiple = raw.get("step_multiple", 1)
+    if isinstance(multiple, bool) or not isinstance(multiple, int) or multiple < 1:
+        problems.append(f"{where}: step_multiple = {multiple!r} must be an integer >= 1")
+    tolerance = raw.get("tolerance")
+    if tolerance is not None and (not _number(tolerance) or not tolerance > 0):
+        problems.append(f"{where}: tolerance = {tolerance!r} must be a finite number > 0")
+        tolerance = None
+    isolate = raw.get("isolate", False)
+    if not isinstance(isolate, bool):
+        problems.append(f"{where}: isolate = {isolate!r} must be true or false")
+        isolate = False
+    return ComponentSpec(name, fmu if isinstance(fmu, str) else "", dict(start), multiple,
+                         float(tolerance) if tolerance is not None else None, isolate)
+
+
+def _connection(raw, where: str, problems: list[str]) -> ConnectionSpec | None:
+    """One ``[[connections]]`` table, or None when an end is not a name."""
+    if not isinstance(raw, dict):
+        problems.append(f"{where}: must be a table with from and to")
+        return None
+    _unknown_keys(raw, {"from", "to", "factor", "offset"}, where, problems)
+    ends = []
+    for key in ("from", "to"):
+        value = raw.get(key)
+        if not isinstance(value, str) or not _REFERENCE.match(value):
+            problems.append(f"{where}: {key} = {value!r} must be instance.variable")
+        ends.append(value)
+    factor, offset = raw.get("factor", 1.0), raw.get("offset", 0.0)
+    for key, value in (("factor", factor), ("offset", offset)):
+        if not _number(value):
+            problems.append(f"{where}: {key} = {value!r} must be a finite number")
+    if not all(isinstance(e, str) for e in ends):
+        return None
+    return ConnectionSpec(ends[0], ends[1], float(factor) if _number(factor) else 1.0, float(offset) if _number(offset) else 0.0)
+
+
+def _experiment(raw_experiment, source: str, problems: list[str]) -> Experiment:
+    """The ``[experiment]`` table, checked."""
     if not isinstance(raw_experiment, dict):
         problems.append(f"{source}: [experiment] must be a table")
         raw_experiment = {}
@@ -330,9 +348,7 @@ def parse_system(data: dict, base_dir: Path, source: str) -> SystemSpec:
         tolerance=raw_experiment.get("tolerance"),
     )
     _check_experiment(experiment, f"{source}: [experiment]", problems)
-    if problems:
-        raise SystemDescriptionError(problems)
-    return SystemSpec(tuple(components), tuple(connections), experiment, base_dir, source)
+    return experiment
 
 
 def load_system(path: str | Path) -> SystemSpec:

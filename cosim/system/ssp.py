@@ -181,126 +181,16 @@ def load_ssp(path: str | Path) -> SystemSpec:
         with every problem found.
     """
     path = Path(path)
-    folder = extract_archive(path, prefix="hopper-cosim-ssp-")
-    workspace = tempfile.TemporaryDirectory(prefix="hopper-cosim-ssp-owner-")
-    shutil.rmtree(workspace.name)
-    shutil.move(str(folder), workspace.name)
+    workspace, root = _extracted_ssd(path)
     root_dir = Path(workspace.name)
-    ssd = root_dir / "SystemStructure.ssd"
     where = f"{path}: SystemStructure.ssd"
-    if not ssd.is_file():
-        workspace.cleanup()
-        raise SystemDescriptionError(f"{path}: not an SSP archive: no SystemStructure.ssd")
-    try:
-        root = ET.parse(ssd).getroot()
-    except ET.ParseError as error:
-        workspace.cleanup()
-        raise SystemDescriptionError(f"{where}: not well-formed XML: {error}") from None
     problems: list[str] = []
-    if root.tag != _q("ssd", "SystemStructureDescription"):
-        problems.append(f"{where}: the root is {root.tag!r}, not ssd:SystemStructureDescription")
-    elif root.get("version") != "1.0":
-        problems.append(f"{where}: SSP version {root.get('version')!r} is not supported (1.0 only)")
-    system = root.find(_q("ssd", "System"))
-    if system is None and not problems:
-        problems.append(f"{where}: no ssd:System")
+    system = _ssd_system(root, where, problems)
     components, connections = [], []
     if system is not None and not problems:
-        for element in system.iterfind(f"{_q('ssd', 'Elements')}/{_q('ssd', 'Component')}"):
-            name = element.get("name", "")
-            source = element.get("source", "")
-            if element.get("type", "application/x-fmu-sharedlibrary") != "application/x-fmu-sharedlibrary":
-                problems.append(f"{where}: component {name!r} is of type {element.get('type')!r}; only FMUs are supported")
-                continue
-            start = {}
-            for binding in element.iterfind(f"{_q('ssd', 'ParameterBindings')}/{_q('ssd', 'ParameterBinding')}"):
-                # A set outside ssd:ParameterValues is not SSP; read past, its values would be lost unsaid.
-                strays = [child.tag.split("}")[-1] for child in binding
-                          if child.tag not in {_q("ssd", "ParameterValues"), _q("ssd", "ParameterMapping"), _q("ssc", "Annotations")}]
-                if strays:
-                    problems.append(f"{where}: component {name!r}: a ParameterBinding holds <{strays[0]}>; SSP 1.0 puts an inline "
-                                    "parameter set inside <ssd:ParameterValues>")
-                    continue
-                values = binding.find(f"{_q('ssd', 'ParameterValues')}/{_q('ssv', 'ParameterSet')}")
-                if values is None and binding.get("source"):
-                    ssv = (root_dir / binding.get("source")).resolve()
-                    if root_dir.resolve() not in ssv.parents or not ssv.is_file():
-                        problems.append(f"{where}: component {name!r}: parameter file {binding.get('source')!r} is missing")
-                        continue
-                    try:
-                        values = ET.parse(ssv).getroot()
-                    except ET.ParseError as error:
-                        problems.append(f"{where}: {binding.get('source')}: not well-formed XML: {error}")
-                        continue
-                if values is None:
-                    continue
-                prefix = binding.get("prefix", "")
-                for parameter in values.iterfind(f"{_q('ssv', 'Parameters')}/{_q('ssv', 'Parameter')}"):
-                    pname = parameter.get("name", "")
-                    if prefix and pname.startswith(prefix):
-                        pname = pname[len(prefix):]
-                    value = _value(parameter, f"{where}: component {name!r}, parameter {pname!r}", problems)
-                    if value is not None:
-                        start[pname] = value
-            components.append({"name": name, "fmu": source, "start": start})
-        for element in system.iterfind(f"{_q('ssd', 'Connections')}/{_q('ssd', 'Connection')}"):
-            ends = [element.get(k, "") for k in ("startElement", "startConnector", "endElement", "endConnector")]
-            link = {"from": f"{ends[0]}.{ends[1]}", "to": f"{ends[2]}.{ends[3]}"}
-            transformation = element.find(_q("ssc", "LinearTransformation"))
-            if transformation is not None:
-                try:
-                    link["factor"] = float(transformation.get("factor", "1"))
-                    link["offset"] = float(transformation.get("offset", "0"))
-                except ValueError:
-                    problems.append(f"{where}: connection {link['from']} -> {link['to']}: invalid linear transformation")
-            elif len(element):
-                problems.append(f"{where}: connection {link['from']} -> {link['to']}: only linear transformations are supported")
-            connections.append(link)
-    experiment = {}
-    default = root.find(_q("ssd", "DefaultExperiment"))
-    if default is not None:
-        for key, attribute in (("start", "startTime"), ("stop", "stopTime")):
-            if default.get(attribute) is not None:
-                try:
-                    experiment[key] = float(default.get(attribute))
-                except ValueError:
-                    problems.append(f"{where}: DefaultExperiment {attribute} = {default.get(attribute)!r} is not a number")
-        for annotation in default.iterfind(f"{_q('ssd', 'Annotations')}/{_q('ssc', 'Annotation')}"):
-            if annotation.get("type") == ANNOTATION and annotation.find("Experiment") is not None:
-                ours = annotation.find("Experiment")
-                try:
-                    experiment["step"] = float(ours.get("step", "1e-3"))
-                except ValueError:
-                    problems.append(f"{where}: annotation step {ours.get('step')!r} is not a number")
-                experiment["coupling"] = ours.get("coupling", "gauss-seidel")
-                if ours.get("order"):
-                    experiment["order"] = ours.get("order").split()
-                # A component's own settings; one named in no ssd:Component is left to parse_system's checks.
-                by_name = {component["name"]: component for component in components}
-                for element in ours.iterfind("Component"):
-                    settings = by_name.get(element.get("name"), {})
-                    isolate, multiple = element.get("isolate"), element.get("step_multiple")
-                    if isolate is not None:
-                        if isolate not in ("true", "false"):
-                            problems.append(f"{where}: annotation isolate {isolate!r} must be true or false")
-                        settings["isolate"] = isolate == "true"
-                    if multiple is not None and not (multiple.isdigit() and int(multiple) >= 1):
-                        problems.append(f"{where}: annotation step_multiple {multiple!r} must be an integer >= 1")
-                    elif multiple is not None:
-                        settings["step_multiple"] = int(multiple)
-                tolerances = {"": ours.get("tolerance"), **{c.get("name"): c.get("tolerance") for c in ours.iterfind("Component")}}
-                for name, text in tolerances.items():
-                    if text is None:
-                        continue
-                    try:
-                        value = float(text)
-                    except ValueError:
-                        problems.append(f"{where}: annotation tolerance {text!r} is not a number")
-                        continue
-                    if not name:
-                        experiment["tolerance"] = value
-                    elif name in by_name:
-                        by_name[name]["tolerance"] = value
+        components = _components(system, root_dir, where, problems)
+        connections = _connections(system, where, problems)
+    experiment = _experiment(root, components, where, problems)
     if problems:
         workspace.cleanup()
         raise SystemDescriptionError(problems)
@@ -313,3 +203,159 @@ def load_ssp(path: str | Path) -> SystemSpec:
     from dataclasses import replace
 
     return replace(spec, workspace=workspace)
+
+
+def _extracted_ssd(path: Path) -> tuple[tempfile.TemporaryDirectory, ET.Element]:
+    """The archive extracted into a folder owned by the returned workspace, and its parsed SSD
+    (the workspace is cleaned up when there is none, or it is not XML)."""
+    folder = extract_archive(path, prefix="hopper-cosim-ssp-")
+    workspace = tempfile.TemporaryDirectory(prefix="hopper-cosim-ssp-owner-")
+    shutil.rmtree(workspace.name)
+    shutil.move(str(folder), workspace.name)
+    ssd = Path(workspace.name) / "SystemStructure.ssd"
+    if not ssd.is_file():
+        workspace.cleanup()
+        raise SystemDescriptionError(f"{path}: not an SSP archive: no SystemStructure.ssd")
+    try:
+        return workspace, ET.parse(ssd).getroot()
+    except ET.ParseError as error:
+        workspace.cleanup()
+        raise SystemDescriptionError(f"{path}: SystemStructure.ssd: not well-formed XML: {error}") from None
+
+
+def _ssd_system(root: ET.Element, where: str, problems: list[str]) -> ET.Element | None:
+    """The SSD's ssd:System, after checking the root and the version."""
+    if root.tag != _q("ssd", "SystemStructureDescription"):
+        problems.append(f"{where}: the root is {root.tag!r}, not ssd:SystemStructureDescription")
+    elif root.get("version") != "1.0":
+        problems.append(f"{where}: SSP version {root.get('version')!r} is not supported (1.0 only)")
+    system = root.find(_q("ssd", "System"))
+    if system is None and not problems:
+        problems.append(f"{where}: no ssd:System")
+    return system
+
+
+def _components(system: ET.Element, root_dir: Path, where: str, problems: list[str]) -> list[dict]:
+    """Each FMU component as a system table's entry: name, source and start values."""
+    components = []
+    for element in system.iterfind(f"{_q('ssd', 'Elements')}/{_q('ssd', 'Component')}"):
+        name = element.get("name", "")
+        if element.get("type", "application/x-fmu-sharedlibrary") != "application/x-fmu-sharedlibrary":
+            problems.append(f"{where}: component {name!r} is of type {element.get('type')!r}; only FMUs are supported")
+            continue
+        start = {}
+        for binding in element.iterfind(f"{_q('ssd', 'ParameterBindings')}/{_q('ssd', 'ParameterBinding')}"):
+            start.update(_binding_values(binding, name, root_dir, where, problems))
+        components.append({"name": name, "fmu": element.get("source", ""), "start": start})
+    return components
+
+
+def _binding_values(binding: ET.Element, name: str, root_dir: Path, where: str, problems: list[str]) -> dict:
+    """The start values one parameter binding of component ``name`` gives, inline or from its
+    ``.ssv`` file, with the binding's prefix taken off."""
+    # A set outside ssd:ParameterValues is not SSP; read past, its values would be lost unsaid.
+    strays = [child.tag.split("}")[-1] for child in binding
+              if child.tag not in {_q("ssd", "ParameterValues"), _q("ssd", "ParameterMapping"), _q("ssc", "Annotations")}]
+    if strays:
+        problems.append(f"{where}: component {name!r}: a ParameterBinding holds <{strays[0]}>; SSP 1.0 puts an inline "
+                        "parameter set inside <ssd:ParameterValues>")
+        return {}
+    values = binding.find(f"{_q('ssd', 'ParameterValues')}/{_q('ssv', 'ParameterSet')}")
+    if values is None and binding.get("source"):
+        ssv = (root_dir / binding.get("source")).resolve()
+        if root_dir.resolve() not in ssv.parents or not ssv.is_file():
+            problems.append(f"{where}: component {name!r}: parameter file {binding.get('source')!r} is missing")
+            return {}
+        try:
+            values = ET.parse(ssv).getroot()
+        except ET.ParseError as error:
+            problems.append(f"{where}: {binding.get('source')}: not well-formed XML: {error}")
+            return {}
+    if values is None:
+        return {}
+    start = {}
+    prefix = binding.get("prefix", "")
+    for parameter in values.iterfind(f"{_q('ssv', 'Parameters')}/{_q('ssv', 'Parameter')}"):
+        pname = parameter.get("name", "")
+        if prefix and pname.startswith(prefix):
+            pname = pname[len(prefix):]
+        value = _value(parameter, f"{where}: component {name!r}, parameter {pname!r}", problems)
+        if value is not None:
+            start[pname] = value
+    return start
+
+
+def _connections(system: ET.Element, where: str, problems: list[str]) -> list[dict]:
+    """Each connection as a system table's entry, with its linear transformation."""
+    connections = []
+    for element in system.iterfind(f"{_q('ssd', 'Connections')}/{_q('ssd', 'Connection')}"):
+        ends = [element.get(k, "") for k in ("startElement", "startConnector", "endElement", "endConnector")]
+        link = {"from": f"{ends[0]}.{ends[1]}", "to": f"{ends[2]}.{ends[3]}"}
+        transformation = element.find(_q("ssc", "LinearTransformation"))
+        if transformation is not None:
+            try:
+                link["factor"] = float(transformation.get("factor", "1"))
+                link["offset"] = float(transformation.get("offset", "0"))
+            except ValueError:
+                problems.append(f"{where}: connection {link['from']} -> {link['to']}: invalid linear transformation")
+        elif len(element):
+            problems.append(f"{where}: connection {link['from']} -> {link['to']}: only linear transformations are supported")
+        connections.append(link)
+    return connections
+
+
+def _experiment(root: ET.Element, components: list[dict], where: str, problems: list[str]) -> dict:
+    """The system table's experiment from the default experiment and our annotation of it (which
+    also gives components their settings, in ``components``)."""
+    experiment = {}
+    default = root.find(_q("ssd", "DefaultExperiment"))
+    if default is None:
+        return experiment
+    for key, attribute in (("start", "startTime"), ("stop", "stopTime")):
+        if default.get(attribute) is not None:
+            try:
+                experiment[key] = float(default.get(attribute))
+            except ValueError:
+                problems.append(f"{where}: DefaultExperiment {attribute} = {default.get(attribute)!r} is not a number")
+    for annotation in default.iterfind(f"{_q('ssd', 'Annotations')}/{_q('ssc', 'Annotation')}"):
+        if annotation.get("type") == ANNOTATION and annotation.find("Experiment") is not None:
+            _our_experiment(annotation.find("Experiment"), components, experiment, where, problems)
+    return experiment
+
+
+def _our_experiment(ours: ET.Element, components: list[dict], experiment: dict, where: str, problems: list[str]) -> None:
+    """Read our annotation: step, coupling, order and tolerance into ``experiment``, each
+    component's isolation, step multiple and tolerance into its entry of ``components``."""
+    try:
+        experiment["step"] = float(ours.get("step", "1e-3"))
+    except ValueError:
+        problems.append(f"{where}: annotation step {ours.get('step')!r} is not a number")
+    experiment["coupling"] = ours.get("coupling", "gauss-seidel")
+    if ours.get("order"):
+        experiment["order"] = ours.get("order").split()
+    # A component's own settings; one named in no ssd:Component is left to parse_system's checks.
+    by_name = {component["name"]: component for component in components}
+    for element in ours.iterfind("Component"):
+        settings = by_name.get(element.get("name"), {})
+        isolate, multiple = element.get("isolate"), element.get("step_multiple")
+        if isolate is not None:
+            if isolate not in ("true", "false"):
+                problems.append(f"{where}: annotation isolate {isolate!r} must be true or false")
+            settings["isolate"] = isolate == "true"
+        if multiple is not None and not (multiple.isdigit() and int(multiple) >= 1):
+            problems.append(f"{where}: annotation step_multiple {multiple!r} must be an integer >= 1")
+        elif multiple is not None:
+            settings["step_multiple"] = int(multiple)
+    tolerances = {"": ours.get("tolerance"), **{c.get("name"): c.get("tolerance") for c in ours.iterfind("Component")}}
+    for name, text in tolerances.items():
+        if text is None:
+            continue
+        try:
+            value = float(text)
+        except ValueError:
+            problems.append(f"{where}: annotation tolerance {text!r} is not a number")
+            continue
+        if not name:
+            experiment["tolerance"] = value
+        elif name in by_name:
+            by_name[name]["tolerance"] = value

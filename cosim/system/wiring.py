@@ -188,70 +188,80 @@ def check_connections(system: SystemSpec, components: dict[str, Component]) -> l
     ConnectionCheckError
         Listing every problem.
     """
-    problems, fed, warnings = [], {}, []
+    problems, fed = [], {}
     source = system.source
     # A swapped FMU (--fmu) that lacks names the system connects: one problem for that FMU.
     swapped = {instance for instance in components if f"fmu:{instance}" in system.origins}
     lacking: dict[str, list[str]] = {}
     for connection in system.connections:
         where = f"{source}: connection {connection.source} -> {connection.target}"
-        ends = []
-        for role, instance, variable, causality in (
-            ("from", connection.source_instance, connection.source_variable, "output"),
-            ("to", connection.target_instance, connection.target_variable, "input"),
-        ):
-            component = components.get(instance)
-            if component is None:
-                problems.append(f"{where}: unknown instance {instance!r}{did_you_mean(instance, components)}")
-                ends.append(None)
-                continue
-            info = component.variables.get(variable)
-            if info is None:
-                if instance in swapped:
-                    lacking.setdefault(instance, []).append(f"{variable}{did_you_mean(variable, component.variables)}")
-                else:
-                    problems.append(f"{where}: {instance} has no variable {variable!r}{did_you_mean(variable, component.variables)}")
-                ends.append(None)
-                continue
-            if info.causality != causality:
-                problems.append(f"{where}: {instance}.{variable} is an {info.causality}, a connection goes {role} an {causality}")
-            ends.append(info)
-        out, into = ends
+        out, into = (_connection_end(where, role, instance, variable, causality, components, swapped, lacking, problems)
+                     for role, instance, variable, causality in (
+                         ("from", connection.source_instance, connection.source_variable, "output"),
+                         ("to", connection.target_instance, connection.target_variable, "input")))
         if out is not None and into is not None:
-            kinds = (TYPE_GROUPS.get(out.type), TYPE_GROUPS.get(into.type))
-            if kinds[0] != kinds[1]:
-                problems.append(f"{where}: type {out.type} does not match {into.type}")
-            elif kinds[0] == "String":
-                problems.append(f"{where}: String variables cannot be connected")
-            elif kinds[0] == "Integer":
-                low, high = _integer_range(components[connection.source_instance], connection.source_variable)
-                low_in, high_in = _integer_range(components[connection.target_instance], connection.target_variable)
-                if low < low_in or high > high_in:
-                    problems.append(f"{where}: {_integer_type(components[connection.source_instance], connection.source_variable)} "
-                                    f"values may not fit {_integer_type(components[connection.target_instance], connection.target_variable)}; "
-                                    f"connect an integer to one at least as wide")
-            scaled = connection.factor != 1.0 or connection.offset != 0.0
-            if scaled and kinds[0] != "Real":
-                problems.append(f"{where}: factor and offset apply to Real connections only, not {out.type}")
-            if out.unit and into.unit and out.unit != into.unit and not scaled:
-                problems.append(f"{where}: unit {out.unit} does not match {into.unit}; give factor/offset to convert")
+            problems += _value_problems(where, connection, out, into, components)
         if connection.target in fed:
             problems.append(f"{where}: {connection.target} already has a source, {fed[connection.target]}")
         fed.setdefault(connection.target, connection.source)
     for instance, names in lacking.items():
         problems.append(_lacking_names(system, instance, components[instance], names))
     given = {f"{spec.name}.{variable}" for spec in system.components for variable in spec.start}
-    for name, component in components.items():
-        for info in component.variables.values():
-            # An input given a start value in the system is held there on purpose (the locked
-            # motor's torque in passive.toml); only one left to the FMU's default is suspicious.
-            key = f"{name}.{info.name}"
-            if info.causality == "input" and key not in fed and key not in given:
-                warnings.append(f"{source}: input {key} is not connected and has no start value in the system; "
-                                f"it keeps the FMU's default")
+    # An input given a start value in the system is held there on purpose (the locked motor's
+    # torque in passive.toml); only one left to the FMU's default is suspicious.
+    warnings = [f"{source}: input {name}.{info.name} is not connected and has no start value in the system; "
+                f"it keeps the FMU's default"
+                for name, component in components.items() for info in component.variables.values()
+                if info.causality == "input" and f"{name}.{info.name}" not in fed and f"{name}.{info.name}" not in given]
     if problems:
         raise ConnectionCheckError(problems)
     return warnings
+
+
+def _connection_end(where: str, role: str, instance: str, variable: str, causality: str, components: dict[str, Component],
+                    swapped: set[str], lacking: dict[str, list[str]], problems: list[str]):
+    """The variable at one end of a connection, or None when it does not exist (a name a
+    swapped FMU lacks goes to ``lacking``, to be said once per FMU); a wrong causality is a
+    problem, and the variable is still returned."""
+    component = components.get(instance)
+    if component is None:
+        problems.append(f"{where}: unknown instance {instance!r}{did_you_mean(instance, components)}")
+        return None
+    info = component.variables.get(variable)
+    if info is None:
+        if instance in swapped:
+            lacking.setdefault(instance, []).append(f"{variable}{did_you_mean(variable, component.variables)}")
+        else:
+            problems.append(f"{where}: {instance} has no variable {variable!r}{did_you_mean(variable, component.variables)}")
+        return None
+    if info.causality != causality:
+        problems.append(f"{where}: {instance}.{variable} is an {info.causality}, a connection goes {role} an {causality}")
+    return info
+
+
+def _value_problems(where: str, connection: ConnectionSpec, out, into, components: dict[str, Component]) -> list[str]:
+    """What stops the values of ``out`` reaching ``into``: type groups, integer widths, scaling
+    of a non-Real, units without a conversion."""
+    problems = []
+    kinds = (TYPE_GROUPS.get(out.type), TYPE_GROUPS.get(into.type))
+    if kinds[0] != kinds[1]:
+        problems.append(f"{where}: type {out.type} does not match {into.type}")
+    elif kinds[0] == "String":
+        problems.append(f"{where}: String variables cannot be connected")
+    elif kinds[0] == "Integer":
+        source, target = components[connection.source_instance], components[connection.target_instance]
+        low, high = _integer_range(source, connection.source_variable)
+        low_in, high_in = _integer_range(target, connection.target_variable)
+        if low < low_in or high > high_in:
+            problems.append(f"{where}: {_integer_type(source, connection.source_variable)} "
+                            f"values may not fit {_integer_type(target, connection.target_variable)}; "
+                            f"connect an integer to one at least as wide")
+    scaled = connection.factor != 1.0 or connection.offset != 0.0
+    if scaled and kinds[0] != "Real":
+        problems.append(f"{where}: factor and offset apply to Real connections only, not {out.type}")
+    if out.unit and into.unit and out.unit != into.unit and not scaled:
+        problems.append(f"{where}: unit {out.unit} does not match {into.unit}; give factor/offset to convert")
+    return problems
 
 
 def _lacking_names(system: SystemSpec, instance: str, component: Component, names: list[str]) -> str:

@@ -18,9 +18,10 @@ from __future__ import annotations
 import functools
 import math
 import re
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from operator import attrgetter, itemgetter
-from typing import Any, Callable, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
 __all__ = ["Var", "Experiment", "MEASUREMENTS", "GROUPS", "nominal_model_parameters", "register_table", "FastAccess",
            "TableBinding", "unit_of", "log_error", "log_warning", "check_finite_inputs"]
@@ -254,6 +255,6 @@ def check_finite_inputs(slave, names: tuple[str, ...]) -> list[str]:
     return bad
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _attributes(names: tuple[str, ...]) -> attrgetter:
     return attrgetter(*names)

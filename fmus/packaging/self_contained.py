@@ -63,7 +63,7 @@ class SelfContainedError(RuntimeError):
     """A self-contained FMU cannot be made with this Python (the reason says what is missing)."""
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _stdlib_folders() -> tuple[Path, Path]:
     """This CPython's standard library and its extension modules' folder (``lib-dynload``)."""
     stdlib = Path(sysconfig.get_paths()["stdlib"]).resolve()
@@ -125,7 +125,7 @@ def _bytecode(source: Path, display: str) -> bytes:
     return _compiled(source, display, stamp.st_mtime_ns, stamp.st_size)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _compiled(source: Path, display: str, mtime_ns: int, size: int) -> bytes:
     """:func:`_bytecode` for one version of ``source`` (its time stamp and size are the key)."""
     with tempfile.TemporaryDirectory(prefix="hopper-pyc-") as scratch:
@@ -164,7 +164,7 @@ def _without_main_script_code(tree: ast.Module) -> ast.Module:
     return tree
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _scanned(source: Path, mtime_ns: int, size: int) -> bytes:
     """What :class:`_Finder` scans of ``source``: its code without what runs only when it is
     the main script (:func:`_without_main_script_code`), as a ``.pyc`` image. That code imports

@@ -198,7 +198,7 @@ def test_multi_rate_warnings_and_failures_match(multiples, coupling):
     for options in ({"plant": {"fail_at": 0.5}}, {"controller": {"get_status_at": {0.5: 2}}},
                     {"controller": {"set_status_at": {0.5: 3}}}, "nan"):
         (_, fast_parts, fast_result, fast_error, _), (_, slow_parts, slow_result, slow_error, _) = both(
-            with_nan if options == "nan" else lambda: multi_rate(multiples, coupling=coupling, **options))
+            with_nan if options == "nan" else lambda options=options: multi_rate(multiples, coupling=coupling, **options))
         if options == "nan":  # the message names the output and its value (the mocks' FMU logs differ by pass)
             assert str(fast_error) == str(slow_error) and "x = nan" in str(fast_error)
         assert (fast_error.instance, fast_error.call, fast_error.time, fast_error.status) == \

@@ -52,7 +52,7 @@ def simulate_passive_plant(path, step):
 
 def test_locked_plant_alone_reproduces_the_passive_hopper_at_any_step(built_fmus):
     results = {step: simulate_passive_plant(built_fmus["HopperPlant"], step) for step in (1e-2, 1e-3, 1e-4)}
-    for step, result in results.items():
+    for result in results.values():
         assert result["apex_count"][-1] == 3
         assert result["last_apex_time"][-1] == pytest.approx(3 * T, abs=1e-12)
         assert result["last_apex_height"][-1] == pytest.approx(0.2275, abs=1e-12)

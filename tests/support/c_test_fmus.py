@@ -94,7 +94,7 @@ def _model_c(version: int, token: str) -> str:
     get/set dispatch by value reference."""
     table = _variables(version)
     fields, starts, computations = [], [], []
-    for name, kind, causality, start in table:
+    for name, kind, _causality, start in table:
         storage = _storage(kind)
         if name in SHAPES:
             size = 1

@@ -56,7 +56,7 @@ def _scan(root: str, skip: tuple[str, ...]) -> list[str]:
     return found
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def cpython_places() -> tuple[list[str], list[str]]:
     """The folders and the files that hold a CPython on this machine: the prefixes of this
     Python and its virtualenv (a pyenv root whole), the standard libraries and site-packages of

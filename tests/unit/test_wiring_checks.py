@@ -47,7 +47,10 @@ class Declared(Component):
     instantiate = setup = exit_initialization = terminate = free = reader = writer = do_step = _touched
 
 
-def system(connections=(), starts=None, experiment=Experiment(stop=1.0), multiples=None, names=("a", "b")):
+ONE_SECOND = Experiment(stop=1.0)
+
+
+def system(connections=(), starts=None, experiment=ONE_SECOND, multiples=None, names=("a", "b")):
     starts, multiples = starts or {}, multiples or {}
     components = tuple(ComponentSpec(n, f"{n}.fmu", starts.get(n, {}), multiples.get(n, 1)) for n in names)
     return SystemSpec(components, tuple(ConnectionSpec(*c) for c in connections), experiment, source="s.toml")

@@ -174,7 +174,7 @@ def simulate_reference(
         mode = run.mode_after(t, state)
         functions, kinds = make_events(ode, mode, t, run.ground.waiting_height())
         solution = _integrate(
-            lambda time_, s_: ode.rhs(time_, s_, mode), lambda time_, s_: ode.jacobian(time_, s_, mode),
+            lambda time_, s_, mode=mode: ode.rhs(time_, s_, mode), lambda time_, s_, mode=mode: ode.jacobian(time_, s_, mode),
             t, segment_end, state, functions, options,
         )
         if solution.status < 0:

@@ -66,7 +66,7 @@ class Coupling(ABC):
     block: int | None = None
     columns: list[str] = []
 
-    @classmethod
+    @classmethod  # noqa: B027 (a hook: no checks by default)
     def check(cls, components: dict, multiples: dict[str, int], loops: list[list[str]]) -> None:
         """Refuse, before anything is instantiated, what this coupling cannot step (``loops``:
         the system's algebraic loops).
@@ -76,7 +76,7 @@ class Coupling(ABC):
         SystemDescriptionError
         """
 
-    def __init__(self, state: RunState | None = None, loops: list[list[str]] | None = None) -> None:
+    def __init__(self, state: RunState | None = None, loops: list[list[str]] | None = None) -> None:  # noqa: B027 (keeps nothing by default)
         """Made once per run, after the start values are settled (``state``) and before the
         first row is recorded; ``loops``: the system's algebraic loops. The explicit couplings
         keep nothing."""

@@ -103,7 +103,7 @@ class Iterative(Coupling):
         published = state.published
         for block in self.blocks:
             if block in self.loops:
-                for iteration in range(self.settings.max_iterations):
+                for _ in range(self.settings.max_iterations):
                     before = {name: list(published[name]) for name in block}
                     for name in block:
                         port = state.ports[name]

@@ -4,7 +4,7 @@ the run's time limit, if any), read and check its outputs."""
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 from cosim.engine.stepping.outcomes import fail_non_finite, record_warning
 from cosim.engine.stepping.ports import Port, input_values

@@ -6,8 +6,8 @@ lookups in the hot loop.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 from cosim.fmi import Component
 from cosim.system.spec import SystemSpec

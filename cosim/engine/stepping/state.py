@@ -16,8 +16,8 @@ without a Master (``tests/engine/test_pass_contract.py`` does).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
 
 from cosim.engine.recorder import Recorder
 from cosim.engine.stepping.ports import Port
@@ -195,6 +195,6 @@ class Executor(ABC):
             last complete point, and ``published`` holds what the general executor holds there.
         """
 
-    def inputs_changed(self) -> None:
+    def inputs_changed(self) -> None:  # noqa: B027 (a hook: nothing to forget by default)
         """Something outside the executor set a component's value (``Master.set``): forget any
         knowledge of what the FMUs hold. Executors without such knowledge do nothing."""
