@@ -24,8 +24,12 @@ read only the four measurements, the law's clock and its step, and start from th
   is the nominal profile times the estimate over the nominal mass.
 - **Rotor inertia** (:class:`InertiaEstimate`): in flight the motor is a free inertia, so each
   step's velocity change against the torque held over it measures J.
-- **Actuator travel**: the motor velocity the law commands is limited so that braking at the
-  torque limit stops it ``travel_margin`` inside the actuator's travel.
+- **Actuator travel** (:mod:`controller.travel_guard`): the motor velocity the law commands is
+  limited so that braking at the torque limit stops it ``travel_margin`` inside the actuator's
+  travel.
+
+The estimators are pure functions and small records in :mod:`controller.estimators`; this module
+is the law that wires them to the predictive law and keeps their memory.
 
 Every estimate is an output (:class:`AdaptiveOutput`) and part of :class:`AdaptiveMemory`, which
 an FMU saves and restores together with the predictive law's memory.
@@ -37,13 +41,12 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from .estimators import NO_SUMS, FlightReading, InertiaEstimate, ballistic, flight_velocities, solve_stance_fit, stance_fit
 from .model import check_numbers
 from .predictive import PredictiveControllerParameters, PredictiveForceController, PredictiveMemory, force_integrals
+from .travel_guard import torque_bounds
 
-__all__ = [
-    "AdaptiveControllerParameters", "AdaptiveForceController", "AdaptiveMemory", "AdaptiveOutput", "InertiaEstimate",
-    "FlightReading", "flight_velocities", "solve_stance_fit", "stance_fit",
-]
+__all__ = ["AdaptiveControllerParameters", "AdaptiveForceController", "AdaptiveMemory", "AdaptiveOutput"]
 
 _POSITIVE = ("contact_sigmas", "offset_samples", "mass_prior_samples", "compliance_prior", "ground_change", "actuator_max_length",
              "inertia_prior_samples", "rephase_after")
@@ -53,9 +56,6 @@ _NON_NEGATIVE = ("force_noise", "release_sigmas", "travel_margin", "mass_memory_
 # and mass estimates outside this ratio of the nominal are refused.
 _SHORTEST_STANCE_SHARE = 0.3
 _MASS_RATIO_BOUNDS = (0.5, 2.0)
-# Below this share of the torque limit left for braking (a spring loaded near its bottom) the
-# travel limit is computed as if this much were left: the motor cannot do better.
-_LEAST_BRAKING_SHARE = 0.05
 # The stances the mass's prior counts at most (beyond, the estimate keeps following slow changes).
 _MEMORY_STANCES = 10
 # The height residual one sample of the stance fit is weighted against [m]: the deflection's
@@ -142,117 +142,6 @@ class AdaptiveControllerParameters(PredictiveControllerParameters):
         if self.measurement_delay_steps != 0:
             raise ValueError("AdaptiveControllerParameters.measurement_delay_steps must be 0: the adaptive law dates "
                              f"its measurements at the communication point (Gauss-Seidel), got {self.measurement_delay_steps!r}")
-
-
-# -- estimators (pure functions and small records, unit-tested against analytic cases) -----------
-class FlightReading(NamedTuple):
-    """Running mean and variance of the deflection measured in flight (Welford's update; past
-    the window, each new sample weighs one window's share, an exponential forgetting).
-
-    Attributes
-    ----------
-    mean : float
-        The offset [m].
-    variance : float
-        The noise's variance [m2].
-    count : int
-        Samples in the mean, up to the window.
-    """
-
-    mean: float
-    variance: float
-    count: int
-
-    def update(self, measured: float, window: int) -> FlightReading:
-        """With one more flight sample ``measured`` [m], over at most ``window`` samples."""
-        count = min(self.count + 1, window)
-        mean = self.mean + (measured - self.mean) / count
-        variance = self.variance + ((measured - self.mean) * (measured - mean) - self.variance) / count
-        return FlightReading(mean, variance, count)
-
-    @property
-    def noise(self) -> float:
-        """Standard deviation [m]."""
-        return math.sqrt(max(self.variance, 0.0))
-
-
-class InertiaEstimate(NamedTuple):
-    """Least squares of the rotor inertia from free-motor steps: J = sum(u dw) / sum(dw**2), with
-    u the torque impulse of a step [N.m.s] and dw its velocity change [rad/s].
-
-    Attributes
-    ----------
-    impulse_velocity, velocity_squared : float
-        The two sums, the nominal inertia's prior included.
-    """
-
-    impulse_velocity: float
-    velocity_squared: float
-
-    @classmethod
-    def prior(cls, inertia: float, impulse: float, samples: float) -> InertiaEstimate:
-        """The nominal ``inertia`` [kg.m2] weighted as ``samples`` steps of torque impulse ``impulse``."""
-        velocity = impulse / inertia
-        return cls(samples * impulse * velocity, samples * velocity * velocity)
-
-    def update(self, impulse: float, velocity_change: float) -> InertiaEstimate:
-        return InertiaEstimate(self.impulse_velocity + impulse * velocity_change,
-                               self.velocity_squared + velocity_change * velocity_change)
-
-    @property
-    def value(self) -> float:
-        """J [kg.m2]."""
-        return self.impulse_velocity / self.velocity_squared
-
-
-def flight_velocities(duration: float, liftoff_leg: float, touchdown_leg: float, gravity: float) -> tuple[float, float]:
-    """Liftoff and touchdown velocities [m/s] of a ballistic flight between the same ground.
-
-    The body is ``liftoff_leg`` [m] above the toe when it leaves and ``touchdown_leg`` [m] when it
-    lands (unloaded leg lengths), ``duration`` [s] later; with the ground at one height the
-    body rose by their difference: y_td - y_lo = v_lo T - g T**2 / 2.
-    """
-    liftoff = (touchdown_leg - liftoff_leg) / duration + gravity * duration / 2.0
-    return liftoff, liftoff - gravity * duration
-
-
-_NO_SUMS = (0.0, 0.0, 0.0, 0.0, 0.0)
-
-
-def stance_fit(sums: tuple, moment: float, force: float, residual: float) -> tuple:
-    """The least-squares sums of a stance with one more sample.
-
-    The body's height in stance is the touchdown state carried on, y_td + v_td t - g t**2/2, plus
-    ``moment`` / m; the leg says it is the ground's height plus the loaded leg, minus the ground's
-    give c F. ``residual`` is the leg's height less the carried state [m]: moment a + force c =
-    residual, for a = 1/m [1/kg] and c the ground's compliance [m/N]. The sums are those of the
-    normal equations: (sum M M, sum M F, sum F F, sum M r, sum F r).
-    """
-    mm, mf, ff, mr, fr = sums
-    return (mm + moment * moment, mf + moment * force, ff + force * force, mr + moment * residual, fr + force * residual)
-
-
-def solve_stance_fit(sums: tuple, prior_mass: float, mass_weight: float, compliance_weight: float) -> tuple[float, float]:
-    """The mass [kg] and ground compliance [m/N] that fit a stance's sums, with priors.
-
-    The prior is ``prior_mass`` weighted ``mass_weight`` [N2.s4] and a rigid ground weighted
-    ``compliance_weight`` [N2]; with no samples the answer is the prior.
-    """
-    mm, mf, ff, mr, fr = sums
-    a0 = 1.0 / prior_mass
-    mm, mr, ff = mm + mass_weight, mr + mass_weight * a0, ff + compliance_weight
-    determinant = mm * ff - mf * mf
-    if not determinant > 0.0:
-        return prior_mass, 0.0
-    a = (mr * ff - fr * mf) / determinant
-    c = (mm * fr - mf * mr) / determinant
-    if not a > 0.0:
-        return prior_mass, c
-    return 1.0 / a, c
-
-
-def _ballistic(height: float, velocity: float, span: float, gravity: float) -> tuple[float, float]:
-    return height + velocity * span - gravity * span * span / 2.0, velocity - gravity * span
 
 
 class LoadedSample(NamedTuple):
@@ -413,7 +302,7 @@ class AdaptiveForceController:
         p = self.parameters
         inertia = InertiaEstimate.prior(p.rotor_inertia, p.motor_torque_limit * p.initial_hold, p.inertia_prior_samples)
         return AdaptiveMemory(math.nan, FlightReading(0.0, 0.0, 0), False, 0.0, p.initial_body_height, 0.0, math.nan, 0.0,
-                              0.0, 0.0, 0.0, 0.0, p.body_mass, 0.0, p.body_mass, _NO_SUMS, 0, inertia, 0.0, _NO_LOAD, 0.0)
+                              0.0, 0.0, 0.0, 0.0, p.body_mass, 0.0, p.body_mass, NO_SUMS, 0, inertia, 0.0, _NO_LOAD, 0.0)
 
     def restore(self, memory: AdaptiveMemory, law_memory: PredictiveMemory) -> None:
         """Go back to a saved :attr:`memory` and the predictive law's."""
@@ -437,7 +326,7 @@ class AdaptiveForceController:
         crossing = time - force / force_rate if force_rate > 0.0 else time
         crossing = min(max(crossing, earliest), time)
         leg = self._leg(motor_angle - motor_velocity * (time - crossing))
-        height, velocity = _ballistic(memory.phase_height, memory.phase_velocity, crossing - memory.phase_time, g)
+        height, velocity = ballistic(memory.phase_height, memory.phase_velocity, crossing - memory.phase_time, g)
         if abs(height - leg - memory.ground) < p.ground_change:
             # The ground it left: the leg's length fixes the height, and the flight's duration
             # the velocity (the first fall, from the known apex, has it exactly already).
@@ -447,12 +336,12 @@ class AdaptiveForceController:
         span = time - crossing
         return memory._replace(phase_time=crossing, phase_height=height, phase_velocity=velocity, phase_leg=leg,
                                ground=height - leg, impulse=force * span / 2.0, moment=force * span * span / 6.0,
-                               stance_mass=memory.mass, sums=_NO_SUMS)
+                               stance_mass=memory.mass, sums=NO_SUMS)
 
     def _fitted(self, state: AdaptiveMemory, time: float, force: float, loaded_leg: float) -> AdaptiveMemory:
         """``state`` with the sample at ``time`` in its stance fit, and the mass that fit gives."""
         p, g = self.parameters, self.parameters.gravity
-        carried = _ballistic(state.phase_height, state.phase_velocity, time - state.phase_time, g)[0]
+        carried = ballistic(state.phase_height, state.phase_velocity, time - state.phase_time, g)[0]
         sums = stance_fit(state.sums, state.moment, force, state.ground + loaded_leg - carried)
         weight = self._moment_scale**2 * (p.mass_prior_samples + p.mass_memory_samples * min(state.stances, _MEMORY_STANCES))
         mass, compliance = solve_stance_fit(sums, state.stance_mass, weight, self._compliance_weight)
@@ -490,7 +379,7 @@ class AdaptiveForceController:
         height = state.ground + leg
         velocity = memory.phase_velocity - g * (crossing - memory.phase_time) + impulse / state.mass
         return state._replace(phase_time=crossing, phase_height=height, phase_velocity=velocity, phase_leg=leg,
-                              impulse=0.0, moment=0.0, stances=stances, sums=_NO_SUMS)
+                              impulse=0.0, moment=0.0, stances=stances, sums=NO_SUMS)
 
     def _rephased(self, touchdown: float, shift: float) -> float:
         """The gait clock's shift after a touchdown at ``touchdown`` [s]: unchanged, unless the
@@ -509,7 +398,7 @@ class AdaptiveForceController:
     def _body(self, memory: AdaptiveMemory, time: float, contact: bool) -> tuple[float, float]:
         """Body height [m] and velocity [m/s] at ``time`` from the phase state."""
         g = self.parameters.gravity
-        height, velocity = _ballistic(memory.phase_height, memory.phase_velocity, time - memory.phase_time, g)
+        height, velocity = ballistic(memory.phase_height, memory.phase_velocity, time - memory.phase_time, g)
         if contact:
             height, velocity = height + memory.moment / memory.mass, velocity + memory.impulse / memory.mass
         return height, velocity
@@ -590,24 +479,10 @@ class AdaptiveForceController:
 
     def _travel_bounds(self, force: float, motor_angle: float, motor_velocity: float, rotor_inertia: float,
                        hold: float) -> tuple[float, float]:
-        """Lowest and highest torque [N.m] after which the motor can still stop the actuator
-        ``travel_margin`` inside its travel, braking at the torque limit from one hold on."""
-        p, rho = self.parameters, self._rho
-        length = p.actuator_rest_length + rho * motor_angle
-        spring = rho * force  # the spring's torque on the motor, shortening the actuator [N.m]
-
-        def fastest(room: float, torque: float) -> float:
-            # The actuator rate [m/s] from which braking with ``torque`` one hold late stops
-            # within ``room``: room = r h + r**2 / (2 a).
-            braking = rho * max(torque, _LEAST_BRAKING_SHARE * p.motor_torque_limit) / rotor_inertia  # [m/s2]
-            return braking * (math.sqrt(hold * hold + 2.0 * max(room, 0.0) / braking) - hold)
-
-        # Shortening is braked by the motor against the spring, lengthening by both.
-        longest = fastest(p.actuator_max_length - p.travel_margin - length, p.motor_torque_limit + spring) / rho
-        shortest = -fastest(length - p.travel_margin, p.motor_torque_limit - spring) / rho
-        # theta'(h) = theta' + (tau - rho F) h / J for the motor velocity after the hold.
-        return (rotor_inertia * (shortest - motor_velocity) / hold + spring,
-                rotor_inertia * (longest - motor_velocity) / hold + spring)
+        """The travel guard's torque bounds for this law's actuator (:func:`controller.travel_guard.torque_bounds`)."""
+        p = self.parameters
+        return torque_bounds(force, motor_angle, motor_velocity, rotor_inertia, hold, self._rho, p.actuator_rest_length,
+                             p.actuator_max_length, p.travel_margin, p.motor_torque_limit)
 
     def advance(self, time: float, step_size: float) -> None:
         """Commit the sample evaluated at ``time`` and hold the next torque for ``step_size`` [s].

@@ -89,6 +89,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     commands.add_parser = add_command
 
+    _add_run_commands(commands)
+    _add_study_commands(commands)
+    _add_reproduction_commands(commands)
+    _add_fmu_commands(commands)
+    return parser
+
+
+def _add_run_commands(commands) -> None:
+    """``reference``, ``run`` and the two exports."""
     reference = commands.add_parser("reference", help="monolithic reference run (one stiff ODE) to CSV")
     reference.add_argument("scenario", help="undisturbed, drop or soft")
     reference.add_argument("--controller", default="force", help=reference_help())
@@ -130,6 +139,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_export(commands, "export-fmu", "write a system as one co-simulation FMU (a container), for tools that "
                 "import a single FMU", "FMU", fmu_commands.export_fmu_command)
 
+
+def _add_study_commands(commands) -> None:
+    """``sweep``, ``robustness`` and ``robustness-targets``."""
     sweep = commands.add_parser("sweep", help="step-size sensitivity, or a grid of parameters and terrains")
     sweep.add_argument("scenario", nargs="?", help="undisturbed, drop, soft or random (sets ground.scenario; a --system keeps its own without it)")
     sweep.add_argument("--controller", default="force", help=controller_help())
@@ -208,6 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_output_folder(targets, None, "targets.md, targets.json and a folder per step and row")
     targets.set_defaults(run=robustness_commands.targets_command)
 
+
+def _add_reproduction_commands(commands) -> None:
+    """``host-check``, ``reproduce`` and ``scenarios``."""
     host = commands.add_parser("host-check", help="can a native (C/C++) engine load these FMUs? prints what it needs")
     host.add_argument("fmu", nargs="+", help="FMU files (hopper-cosim build writes ours to ./build/fmus)")
     host.set_defaults(run=fmu_commands.host_check_command)
@@ -236,6 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
     scenarios.add_argument("--set", action="append", metavar="INST.VAR=VALUE", help="override a parameter (repeatable)")
     scenarios.set_defaults(run=run_commands.scenarios_command)
 
+
+def _add_fmu_commands(commands) -> None:
+    """``build``, ``template`` and ``validate``."""
     build = commands.add_parser("build", help="build the plant, ground and controller FMUs from the sources")
     _add_output_folder(build, "build/fmus", "the FMUs, to take to other tools (runs keep their own in a user cache)")
     build.add_argument("--print-dir", action="store_true",
@@ -260,4 +278,3 @@ def build_parser() -> argparse.ArgumentParser:
                                    "only (what hosts accept), 1 on errors, 2 for a file that is not an FMU")
     validate.add_argument("fmu", nargs="+", help="FMU files (hopper-cosim build writes ours to ./build/fmus)")
     validate.set_defaults(run=fmu_commands.validate_command)
-    return parser

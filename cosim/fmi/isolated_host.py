@@ -81,36 +81,39 @@ def serve(connection: Connection, name: str, path: str) -> None:
             kept_error = None
             continue
         try:
-            if operation == "read":
-                value = readers[arguments[0]]()
-            elif operation in ("reader", "writer", "text_reader"):
-                number, names = arguments
-                made = getattr(component, operation)(names)
-                (writers if operation == "writer" else readers)[number] = made
-                value = None
-            elif operation == "save_state":
-                state = component.save_state()
-                states[id(state)] = state
-                value = id(state)
-            elif operation in ("restore_state", "discard_state"):
-                state = states[arguments[0]]
-                getattr(component, operation)(state)
-                if operation == "discard_state":
-                    del states[arguments[0]]
-                value = None
-            elif operation == "do_step":
-                status = component.do_step(*arguments)
-                value = (status, {number: read() for number, read in readers.items()})
-            elif operation in _CALLS:
-                value = getattr(component, operation)(*arguments)
-            else:
-                raise ValueError(f"isolated host: no operation {operation!r}")
+            value = _answer(component, operation, arguments, readers, writers, states)
         except Exception as error:  # noqa: BLE001 - every failure goes back to the master
             connection.send((False, encode_error(error)))
             continue
         connection.send((True, value))
         if operation == "free":
             return
+
+
+def _answer(component, operation: str, arguments, readers: dict, writers: dict, states: dict):
+    """The value one request asks of ``component`` (None for a call that returns nothing);
+    ``readers``, ``writers`` and ``states`` are what earlier requests made, by number."""
+    if operation == "read":
+        return readers[arguments[0]]()
+    if operation in ("reader", "writer", "text_reader"):
+        number, names = arguments
+        (writers if operation == "writer" else readers)[number] = getattr(component, operation)(names)
+        return None
+    if operation == "save_state":
+        state = component.save_state()
+        states[id(state)] = state
+        return id(state)
+    if operation in ("restore_state", "discard_state"):
+        getattr(component, operation)(states[arguments[0]])
+        if operation == "discard_state":
+            del states[arguments[0]]
+        return None
+    if operation == "do_step":
+        status = component.do_step(*arguments)
+        return status, {number: read() for number, read in readers.items()}
+    if operation in _CALLS:
+        return getattr(component, operation)(*arguments)
+    raise ValueError(f"isolated host: no operation {operation!r}")
 
 
 def main(argv: list[str]) -> None:

@@ -156,6 +156,47 @@ def _sweep_plans(sweep: bool, full_sweep: bool, thesis, predictive, force_hz: fl
     return plans
 
 
+def _claims(controllers, mine, cosim, cosim_metrics, reference, reference_metrics, nominal) -> dict:
+    """The thesis's claims judged for each of our force controllers, on the reference and on the
+    co-simulation, and for the user's (``mine``) on the co-simulation only."""
+    amplitude = nominal.initial_body_height - nominal.minimum_body_height
+    peak_energy = 0.5 * nominal.peak_force**2 / nominal.spring_stiffness
+    claims = {}
+    for name in controllers:
+        claims[name] = {
+            "reference": evaluate_claims({k: (reference[k], reference_metrics[k]) for k in reference}, nominal.peak_force,
+                                         amplitude, peak_energy, nominal.initial_body_height, name, REFERENCE_RESOLUTION),
+            "cosim": evaluate_claims({k: (cosim[k], cosim_metrics[k]) for k in cosim}, nominal.peak_force,
+                                     amplitude, peak_energy, nominal.initial_body_height, name),
+        }
+    for name in mine:
+        claims[name] = {"reference": None, "cosim": evaluate_claims({k: (cosim[k], cosim_metrics[k]) for k in cosim},
+                                                                    nominal.peak_force, amplitude, peak_energy,
+                                                                    nominal.initial_body_height, name)}
+    return claims
+
+
+def _sweep_sections(sweep_data, predictive_sweeps) -> dict:
+    """The gain and inertia sweeps' sections of ``metrics.json`` (none when not run)."""
+    sections = {}
+    if sweep_data:
+        points, best, inertias, inertia_best = sweep_data
+        sections["gain_sweep"] = {
+            "criterion": "minimise max(drop, soft) of max|y - y*| relative to the passive hopper; ties: least positive motor work",
+            "points": [_point_dict(p) for p in points],
+            "best": _point_dict(best),
+        }
+        sections["inertia_sweep"] = {
+            "at_default_bandwidths": [_point_dict(p) for p in inertias],
+            "best_per_inertia": [_point_dict(top) for _, top in inertia_best] or None,
+        }
+    if predictive_sweeps:
+        points, best, inertias = predictive_sweeps
+        sections["predictive_sweeps"] = {"points": [_point_dict(p) for p in points], "best": _point_dict(best),
+                                         "inertias": [_point_dict(p) for p in inertias]}
+    return sections
+
+
 def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = None, processes: int | None = None,
               sweep: bool = True, full_sweep: bool = False, log=print, progress: Progress | None = None,
               controllers=FORCE_CONTROLLERS, stage_progress=None, targets_file: Path | None = None,
@@ -259,20 +300,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     cosim_metrics = {(s, name): by_controller[name][s][1] for name in names + mine for s in SCENARIOS}
     reference_metrics = {(s, name): reference_by_kind[s, kinds[name]][1] for name in names for s in SCENARIOS}
 
-    amplitude = nominal.initial_body_height - nominal.minimum_body_height
-    peak_energy = 0.5 * nominal.peak_force**2 / nominal.spring_stiffness
-    claims = {}
-    for name in controllers:
-        claims[name] = {
-            "reference": evaluate_claims({k: (reference[k], reference_metrics[k]) for k in reference}, nominal.peak_force,
-                                         amplitude, peak_energy, nominal.initial_body_height, name, REFERENCE_RESOLUTION),
-            "cosim": evaluate_claims({k: (cosim[k], cosim_metrics[k]) for k in cosim}, nominal.peak_force,
-                                     amplitude, peak_energy, nominal.initial_body_height, name),
-        }
-    for name in mine:
-        claims[name] = {"reference": None, "cosim": evaluate_claims({k: (cosim[k], cosim_metrics[k]) for k in cosim},
-                                                                    nominal.peak_force, amplitude, peak_energy,
-                                                                    nominal.initial_body_height, name)}
+    claims = _claims(controllers, mine, cosim, cosim_metrics, reference, reference_metrics, nominal)
 
     comparison = {
         f"{s}/{c}": {**trajectory_errors(cosim[s, c], reference[s, c]), **_event_errors(cosim_metrics[s, c], reference_metrics[s, c])}
@@ -304,21 +332,7 @@ def reproduce(out_dir: Path, step_size: float = 1e-3, build_dir: Path | None = N
     }
     if external is not None:
         data["settings"]["external"] = external.as_dict()
-    if sweep_data:
-        points, best, inertias, inertia_best = sweep_data
-        data["gain_sweep"] = {
-            "criterion": "minimise max(drop, soft) of max|y - y*| relative to the passive hopper; ties: least positive motor work",
-            "points": [_point_dict(p) for p in points],
-            "best": _point_dict(best),
-        }
-        data["inertia_sweep"] = {
-            "at_default_bandwidths": [_point_dict(p) for p in inertias],
-            "best_per_inertia": [_point_dict(top) for _, top in inertia_best] or None,
-        }
-    if predictive_sweeps:
-        points, best, inertias = predictive_sweeps
-        data["predictive_sweeps"] = {"points": [_point_dict(p) for p in points], "best": _point_dict(best),
-                                     "inertias": [_point_dict(p) for p in inertias]}
+    data.update(_sweep_sections(sweep_data, predictive_sweeps))
     step_points = {}
     for name, runs_by_step in step_sweeps.items():
         passive = by_controller["passive"]

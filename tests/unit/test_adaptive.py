@@ -14,7 +14,7 @@ import pytest
 from support.physics_loop import run_adaptive, run_predictive
 
 from controller import AdaptiveControllerParameters, AdaptiveForceController, NominalHopper, PredictiveControllerParameters
-from controller.adaptive import FlightReading, InertiaEstimate, flight_velocities, solve_stance_fit, stance_fit
+from controller.estimators import FlightReading, InertiaEstimate, flight_velocities, solve_stance_fit, stance_fit
 from ground import random_terrain, scenario
 from plant import PlantParameters
 from plant.sensors import ChannelErrors, SensorParameters
@@ -35,13 +35,16 @@ def test_it_reads_only_what_the_robot_measures():
     from pathlib import Path
 
     import controller.adaptive as module
+    import controller.estimators as estimators
+    import controller.travel_guard as guard
 
-    tree = ast.parse(Path(module.__file__).read_text())
-    siblings = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.level == 1}
-    assert siblings == {"model", "predictive"}, siblings
-    absolute = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
-    absolute |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.level == 0}
-    assert absolute <= {"__future__", "math", "dataclasses", "typing"}, absolute
+    for part, expected in ((module, {"estimators", "model", "predictive", "travel_guard"}), (estimators, set()), (guard, set())):
+        tree = ast.parse(Path(part.__file__).read_text())
+        siblings = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.level == 1}
+        assert siblings == expected, (part.__name__, siblings)
+        absolute = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
+        absolute |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.level == 0}
+        assert absolute <= {"__future__", "math", "dataclasses", "typing"}, (part.__name__, absolute)
     assert list(inspect.signature(AdaptiveForceController.evaluate).parameters) == [
         "self", "time", "spring_deflection", "spring_deflection_rate", "motor_angle", "motor_velocity"]
 
