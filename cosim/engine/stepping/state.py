@@ -10,7 +10,7 @@ one coupling must give the same numbers bit for bit, so they share one written i
 what an executor may read of it, what it must update and what it raises. The
 :class:`~cosim.engine.master.Master` owns the life cycle (open, instantiate, initialize,
 terminate, free) and hands each block of base steps to its executor; both can be driven
-without a Master (``tests/engine/test_pass_contract.py`` does).
+without a Master (``tests/engine/test_executor_contract.py`` does).
 """
 
 from __future__ import annotations
