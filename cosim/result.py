@@ -79,6 +79,14 @@ class SimulationResult:
         except KeyError:
             raise KeyError(f"no column {name!r} in the result; columns: {', '.join(self.columns)}") from None
 
+    def every(self, k: int) -> SimulationResult:
+        """Every ``k``-th sample from the first, and the last one (an output interval of k steps)."""
+        keep = np.arange(0, len(self.time), k)
+        if len(self.time) and keep[-1] != len(self.time) - 1:
+            keep = np.append(keep, len(self.time) - 1)
+        return SimulationResult(self.time[keep], {name: column[keep] for name, column in self.columns.items()},
+                                list(self.events), self.complete, dict(self.metadata))
+
     def event_times(self, kind: str) -> list[float]:
         """Times of the events of one kind [s]."""
         return [e.time for e in self.events if e.kind == kind]

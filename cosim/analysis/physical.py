@@ -6,7 +6,7 @@ import numpy as np
 
 from cosim.result import SimulationResult
 
-__all__ = ["physical_warnings", "invalid_durations", "CHECK_NAMES"]
+__all__ = ["physical_warnings", "invalid_durations", "CHECK_NAMES", "PhysicalWatch"]
 
 # (flag column, what it means, columns whose values the message shows). The spring's flag says it
 # bottomed out during the step that ends at the sample, whose own deflection may be back to
@@ -77,3 +77,58 @@ def physical_warnings(result: SimulationResult) -> list[str]:
             f"{meaning} {when} t = {result.time[first]:.6g} s ({values}); {len(starts)} episode(s), {duration:.4g} s in all"
         )
     return messages
+
+
+class PhysicalWatch:
+    """:func:`physical_warnings` for a run whose samples are not kept: fed the rows in blocks as
+    they are made, it gives the same messages at the end (the same first values, episodes and
+    durations, the durations summed over the same steps in the same order).
+
+    Parameters
+    ----------
+    names : list of str
+        The rows' columns: ``time``, then the result's.
+    """
+
+    def __init__(self, names: list[str]) -> None:
+        position = {name: j for j, name in enumerate(names)}
+        self._position = position
+        self._checks = [(flag, meaning, shown) for flag, meaning, shown in _CHECKS if flag in position]
+        self._episodes = {flag: 0 for flag, _, _ in self._checks}
+        self._first: dict[str, tuple[float, list[tuple[str, float]]]] = {}
+        self._steps: dict[str, list[np.ndarray]] = {flag: [] for flag, _, _ in self._checks}
+        self._previous: tuple[float, dict[str, bool]] | None = None  # the last row's time and flags
+
+    def feed(self, block: np.ndarray) -> None:
+        """The next rows (rows × columns, in ``names`` order)."""
+        if not len(block):
+            return
+        time = block[:, 0]
+        for flag, _, shown in self._checks:
+            on = block[:, self._position[flag]] > 0.5
+            before = self._previous[1][flag] if self._previous is not None else False
+            starts = np.flatnonzero(on & ~np.concatenate(([before], on[:-1])))
+            self._episodes[flag] += len(starts)
+            if len(starts) and flag not in self._first:
+                row = block[int(starts[0])]
+                self._first[flag] = (float(row[0]), [(name, float(row[self._position[name]])) for name in shown
+                                                     if name in self._position])
+            if self._previous is not None and before:  # the step from the last row before to this block's first
+                self._steps[flag].append(np.array([time[0] - self._previous[0]]))
+            self._steps[flag].append(np.diff(time)[on[:-1]])
+        self._previous = (float(time[-1]), {flag: bool(block[-1, self._position[flag]] > 0.5) for flag, _, _ in self._checks})
+
+    def warnings(self) -> list[str]:
+        """The messages of :func:`physical_warnings` for every row fed."""
+        messages = []
+        for flag, meaning, _ in self._checks:
+            if not self._episodes[flag]:
+                continue
+            first_time, values = self._first[flag]
+            shown = ", ".join(f"{name} = {value:.6g}" for name, value in values)
+            steps = np.concatenate(self._steps[flag]) if self._steps[flag] else np.zeros(0)
+            duration = float(np.sum(steps))
+            when = "in the step ending at" if flag == "plant.spring_bottomed" else "at"
+            messages.append(f"{meaning} {when} t = {first_time:.6g} s ({shown}); {self._episodes[flag]} episode(s), "
+                            f"{duration:.4g} s in all")
+        return messages

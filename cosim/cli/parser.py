@@ -131,7 +131,13 @@ def _add_run_commands(commands) -> None:
                           "between --step-size and --step-max-multiple times it")
     run.add_argument("--step-max-multiple", type=positive_int, default=64, metavar="N",
                      help="the longest macro step under --step-control, in steps (a power of two; default 64)")
-    _add_output_file(run, "result (.csv, .npz or .mat, by extension)")
+    run.add_argument("--output-interval", type=positive_float, metavar="SECONDS",
+                     help="write every sample this far apart (a whole number of steps) and the last one, instead of "
+                          "every step; the run and its checks still see every step")
+    run.add_argument("--force", action="store_true",
+                     help="write a result past 1 GB (without it such a run is refused before it starts)")
+    _add_output_file(run, "result (.csv, .npz or .mat, by extension; .csv and .npz are written as the run goes, so its "
+                          "memory stays flat)")
     run.set_defaults(run=run_commands.run_command)
 
     _add_export(commands, "export-ssp", "write a system (with its FMUs) as an SSP 1.0 archive", "SSP",

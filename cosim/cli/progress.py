@@ -20,10 +20,15 @@ class ProgressBar:
         Where to draw (standard error by default).
     delay : float
         Seconds before the bar first appears, so short runs print nothing [s].
+    span : tuple of float, optional
+        The simulated interval (start, stop) [s]: the bar then also shows the simulated time,
+        the real-time factor and the time left.
     """
 
-    def __init__(self, label: str, stream: TextIO | None = None, delay: float = 1.0) -> None:
+    def __init__(self, label: str, stream: TextIO | None = None, delay: float = 1.0,
+                 span: tuple[float, float] | None = None) -> None:
         self.label = label
+        self.span = span
         self.stream = stream if stream is not None else sys.stderr
         self.enabled = self.stream.isatty()
         self.started = time.monotonic()
@@ -40,15 +45,36 @@ class ProgressBar:
         self._last = now
         width = 30
         filled = int(width * min(max(fraction, 0.0), 1.0))
-        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {100 * fraction:5.1f} %")
+        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {100 * fraction:5.1f} %{self._times(fraction, now)}")
         self.stream.flush()
         self._shown = True
+
+    def _times(self, fraction: float, now: float) -> str:
+        """`` t = 25.2 of 60 s, 38.1 x real time, 1.1 s left`` for a bar with a span."""
+        if self.span is None:
+            return ""
+        start, stop = self.span
+        elapsed = now - self.started
+        simulated = fraction * (stop - start)
+        factor = f", {simulated / elapsed:.1f} x real time" if elapsed > 0 else ""
+        left = f", {_duration(elapsed * (1.0 - fraction) / fraction)} left" if 0.0 < fraction < 1.0 else ""
+        return f" t = {start + simulated:.4g} of {stop:.4g} s{factor}{left}   "
 
     def close(self) -> None:
         """End the bar's line if it was drawn."""
         if self._shown:
             self.stream.write("\n")
             self.stream.flush()
+
+
+def _duration(seconds: float) -> str:
+    """``42 s``, ``3 min 5 s``, ``2 h 10 min``."""
+    seconds = round(seconds)
+    if seconds < 60:
+        return f"{seconds} s"
+    if seconds < 3600:
+        return f"{seconds // 60} min {seconds % 60} s"
+    return f"{seconds // 3600} h {seconds % 3600 // 60} min"
 
 
 class TaskProgress:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from cosim.cli.common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_WARNED, BadInput, output_file
 from cosim.result import RESULT_FORMATS
+from cosim.result_stream import incomplete_name
 
 __all__ = ["run_command", "reference_command", "scenarios_command"]
 
@@ -45,16 +46,23 @@ def run_command(args: argparse.Namespace) -> int:
         system = prepare_system(args.scenario, args.controller, args.system, args.step_size, args.stop_time,
                                 args.coupling, args.set or [], args.fmu or [], tolerance=args.tolerance, isolate=tuple(args.isolate), sensors=args.sensors, hops=args.hops,
                                 order=args.order, fmi_version=args.fmi_version)
+        every = _output_every(args.output_interval, system.experiment.step)
+        writing = _ResultWriting(output, every)
         master = Master(system, step_timeout=args.step_timeout, discard_retries=args.discard_retries,
                         stop_on_warning=args.stop_on_warning, error_estimate=args.error_estimate,
-                        step_control=_step_control(args))
+                        step_control=_step_control(args), stream=writing.stream)
     except SystemDescriptionError as error:
         raise BadInput("\n".join(error.problems)) from error
+    try:
+        _check_size(master, output, every, args)
+    except BadInput:
+        master.close()
+        raise
     for warning in master.warnings:
         print(f"hopper-cosim: warning: {warning}", file=sys.stderr)
     printed = len(master.warnings)
-    incomplete = output.with_name(output.stem + ".incomplete" + output.suffix)
-    bar = ProgressBar(f"{args.scenario or 'run'}")
+    incomplete = incomplete_name(output)
+    bar = ProgressBar(f"{args.scenario or 'run'}", span=(master.start, master.stop))
     started = time.perf_counter()
     # Ctrl-C only raises a flag; the run stops between two steps. Raised inside an FMU's own
     # Python code the interrupt would turn into an fmi2Fatal of that FMU instead.
@@ -69,19 +77,19 @@ def run_command(args: argparse.Namespace) -> int:
     from cosim.engine.stepping.timeout import set_hang_handler
 
     # A native FMU hung in this process ends it (nothing can interrupt it): the samples so far first.
-    set_hang_handler(lambda error: _keep_partial(master.result(), incomplete))
+    set_hang_handler(lambda error: writing.keep_partial(master.result(), incomplete))
     try:
         result = master.run(progress=progress)
     except StepFailedError as error:
         bar.close()
         if error.refusal() is not None:
             raise BadInput(error.refusal()) from error
-        _keep_partial(error.result, incomplete)
+        writing.keep_partial(error.result, incomplete)
         print(f"hopper-cosim: simulation failed: {error}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
         bar.close()
-        _keep_partial(master.result(), incomplete)
+        writing.keep_partial(master.result(), incomplete)
         print("hopper-cosim: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
@@ -91,12 +99,12 @@ def run_command(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - started
     # The run's warnings go with its result (npz and mat files keep them; the Python API has
     # them in result.metadata["warnings"]); the system's own were printed before the run.
-    physical = physical_warnings(result)
+    physical = writing.watch.warnings() if writing.streamed else physical_warnings(result)
     warned = result.metadata.get("warnings", [])[printed:] + physical
     result.metadata["warnings"] = result.metadata.get("warnings", []) + physical
-    path = result.save(output)
+    path, rows = writing.finish(result)
     simulated = master.time - master.start  # to the stop time, or to where an FMU ended the run
-    print(f"wrote {path} ({len(result.time)} rows, {simulated / elapsed:.1f} x real time, {elapsed:.2f} s)")
+    print(f"wrote {path} ({rows} rows, {simulated / elapsed:.1f} x real time, {elapsed:.2f} s)")
     if "iterations" in result.metadata:
         iterations = result.metadata["iterations"]
         print(f"iterative coupling: {len(master.loops)} algebraic loop(s), {sum(iterations) / max(1, len(iterations)):.2f} "
@@ -124,12 +132,90 @@ def _step_control(args):
     return StepControl(args.step_control, args.step_max_multiple)
 
 
-def _keep_partial(result, path: Path) -> None:
-    """Write the samples of a run that stopped early, marked incomplete, beside the output."""
-    if len(result.time):
-        result.complete = False
-        result.save(path)
-        print(f"hopper-cosim: samples up to t = {float(result.time[-1])!r} s kept in {path} (marked incomplete)", file=sys.stderr)
+class _ResultWriting:
+    """How a run's samples reach ``output``: streamed as they are made (CSV and ``.npz``, no
+    String or Binary outputs: :mod:`cosim.result_stream`), with the physical checks watching the
+    rows go by; else kept and written at the end. ``every``: the output interval in steps."""
+
+    def __init__(self, output: Path, every: int) -> None:
+        self.output, self.every = output, every
+        self.written = None  # the ResultStream, once the run's columns are known
+        self.watch = None
+
+    @property
+    def streamed(self) -> bool:
+        return self.written is not None
+
+    def stream(self, names: list[str], texts: bool):
+        """The Master's ``stream``: a sink for the rows, or None to keep them."""
+        from cosim.analysis.physical import PhysicalWatch
+        from cosim.result_stream import STREAMED_FORMATS, open_stream
+
+        if texts or self.output.suffix.lower() not in STREAMED_FORMATS:
+            return None
+        self.written, self.watch = open_stream(self.output, names, self.every), PhysicalWatch(names)
+
+        def sink(block) -> None:
+            self.watch.feed(block)
+            self.written.write(block)
+        return sink
+
+    def finish(self, result) -> tuple[Path, int]:
+        """Write the whole result; its path and rows."""
+        if self.streamed:
+            return self.written.finish(True, result.metadata.get("warnings", [])), self.written.rows
+        if self.every > 1:
+            result = result.every(self.every)
+        return result.save(self.output), len(result.time)
+
+    def keep_partial(self, result, path: Path) -> None:
+        """Write the samples of a run that stopped early, marked incomplete, beside the output."""
+        if self.streamed:
+            last = self.written.last_time
+            written = self.written.finish(False, result.metadata.get("warnings", []))
+            if last is None:
+                written.unlink(missing_ok=True)  # no sample: nothing to keep, as without streaming
+                return
+            print(f"hopper-cosim: samples up to t = {last!r} s kept in {written} (marked incomplete)", file=sys.stderr)
+            return
+        if len(result.time):
+            if self.every > 1:
+                result = result.every(self.every)
+            result.complete = False
+            result.save(path)
+            print(f"hopper-cosim: samples up to t = {float(result.time[-1])!r} s kept in {path} (marked incomplete)", file=sys.stderr)
+
+
+# About what one sample of one column takes in a result file [bytes]: a CSV cell is some 11
+# characters (measured on the shipped runs), a binary one 8.
+_CELL_BYTES = {".csv": 12, ".npz": 8, ".mat": 8}
+LARGEST_OUTPUT = 1e9
+"""Bytes of a result file past which ``run`` asks for ``--force`` or ``--output-interval``."""
+
+
+def _output_every(interval: float | None, step: float) -> int:
+    """The output interval in communication steps (1 without one)."""
+    if interval is None:
+        return 1
+    ratio = interval / step
+    if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+        raise BadInput(f"--output-interval {interval:g}: must be a whole number of communication steps of {step:g} s")
+    return int(round(ratio))
+
+
+def _check_size(master, output: Path, every: int, args: argparse.Namespace) -> None:
+    """Refuse, before it starts, a run whose result file would pass :data:`LARGEST_OUTPUT`,
+    unless ``--force``."""
+    from cosim.engine.stepping.ports import TEXT_TYPES
+
+    columns = 1 + sum(1 for component in master.components.values() for v in component.variables.values()
+                      if v.causality == "output" and v.type not in TEXT_TYPES and v.type != "Clock")
+    rows = master.steps // every + 2
+    size = rows * columns * _CELL_BYTES[output.suffix.lower()]
+    if size > LARGEST_OUTPUT and not args.force:
+        raise BadInput(f"--output {output}: this run would write about {size / 1e9:.3g} GB ({rows:,} rows of {columns} columns, "
+                       f"{master.stop - master.start:g} s at {master.step_size:g} s); give --output-interval SECONDS to write "
+                       f"fewer samples, or --force to write them all")
 
 
 def scenarios_command(args: argparse.Namespace) -> int:

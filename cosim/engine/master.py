@@ -101,6 +101,12 @@ class Master:
         (:mod:`cosim.engine.coupling.error_estimate`); the run's own columns do not change.
     step_control : StepControl, optional
         Adapt the macro step to a tolerance on the coupling error (:mod:`cosim.engine.coupling.step_control`).
+    stream : callable, optional
+        Called once the columns are known, with their names (``time`` first) and whether the
+        run has String or Binary outputs (which are kept, not streamed); it returns the
+        function each block of rows (an array, rows × columns) is handed to as the run goes, or
+        None to keep them. With one, memory stays flat however long the run, and
+        :meth:`result` holds no rows (they went to the stream; :mod:`cosim.result_stream`).
 
     Raises
     ------
@@ -117,7 +123,8 @@ class Master:
 
     def __init__(self, system: SystemSpec, components: dict[str, Component] | None = None,
                  build_dir: Path | None = None, step_timeout: float | None = None, discard_retries: int = 0,
-                 stop_on_warning: bool = False, compiled: bool = True, error_estimate: bool = False, step_control=None) -> None:
+                 stop_on_warning: bool = False, compiled: bool = True, error_estimate: bool = False, step_control=None,
+                 stream: Callable[[list[str], bool], Callable | None] | None = None) -> None:
         if step_timeout is not None and not (isinstance(step_timeout, (int, float)) and step_timeout > 0 and math.isfinite(step_timeout)):
             raise SystemDescriptionError(f"step_timeout = {step_timeout!r}: must be a finite number of seconds > 0")
         if isinstance(discard_retries, bool) or not isinstance(discard_retries, int) or discard_retries < 0:
@@ -133,6 +140,7 @@ class Master:
         self.loops = algebraic_loops(system, self.components) if self.coupling_class.loop_rule == "blocks" else []
         """The algebraic loops a coupling that steps them as blocks solves at each step (empty for the others)."""
         self.error_estimate, self.step_control, self.varying = error_estimate, step_control, []
+        self._stream = stream
         multiples = {c.name: c.step_multiple for c in system.components}
         if step_control is not None:
             if error_estimate or discard_retries:
@@ -230,17 +238,7 @@ class Master:
         for spec in self.system.components:
             self.components[spec.name].setup_experiment(self.start, self.stop, tolerances[spec.name])
         for spec in self.system.components:
-            component = self.components[spec.name]
-            start = expanded_start(spec.start, component)
-            groups = {k: TYPE_GROUPS[component.variables[k].type] for k in start}
-            numeric = {k: v for k, v in start.items() if groups[k] not in ("String", "Binary")}
-            if numeric:
-                component.writer(list(numeric))(list(numeric.values()))
-            for name, value in start.items():
-                if groups[name] == "String":
-                    component.set_string(name, value)
-                elif groups[name] == "Binary":
-                    component.set_binary(name, bytes.fromhex(value))
+            self._set_start_values(spec)
         for spec in self.system.components:
             self.components[spec.name].enter_initialization()
         for component in self.components.values():
@@ -262,18 +260,39 @@ class Master:
                                       Recorder(columns, self.steps + 1), self.warnings, self.stop_on_warning, self.step_timeout,
                                       published=published,
                                       text_readers=[port.read_texts for port in ports.values() if port.texts])
+        self.algorithm = algorithm = self._make_algorithm(state)
+        self.stepper, self.stepping_reason = choose_executor(state, settled, algorithm, self.discard_retries, self._use_compiled)
+        self.stepping = "python" if self.stepping_reason is not None else "compiled"
+        self._initialized = True
+        state.append(algorithm.start_row(state))
+
+    def _set_start_values(self, spec) -> None:
+        """The system's start values of one component: the numbers in one call, then each text."""
+        component = self.components[spec.name]
+        start = expanded_start(spec.start, component)
+        groups = {k: TYPE_GROUPS[component.variables[k].type] for k in start}
+        numeric = {k: v for k, v in start.items() if groups[k] not in ("String", "Binary")}
+        if numeric:
+            component.writer(list(numeric))(list(numeric.values()))
+        for name, value in start.items():
+            if groups[name] == "String":
+                component.set_string(name, value)
+            elif groups[name] == "Binary":
+                component.set_binary(name, bytes.fromhex(value))
+
+    def _make_algorithm(self, state: RunState) -> Coupling:
+        """The run's coupling for ``state`` (the error estimate or step control over it when
+        asked), its own columns in the result table, and the stream the rows go to."""
         algorithm = self.coupling_class(state, self.loops)
         if self.error_estimate:
             algorithm = ErrorEstimate(algorithm, state)
         if self.step_control is not None:
             algorithm = StepControlled(algorithm, state, self.step_control, self.varying)
         if algorithm.columns:  # its own columns after the outputs', in the one table the Master owns
-            state.recorder = Recorder(columns + list(algorithm.columns), self.steps + 1)
-        self.algorithm = algorithm
-        self.stepper, self.stepping_reason = choose_executor(state, settled, algorithm, self.discard_retries, self._use_compiled)
-        self.stepping = "python" if self.stepping_reason is not None else "compiled"
-        self._initialized = True
-        state.append(algorithm.start_row(state))
+            state.recorder = Recorder(state.recorder.columns + list(algorithm.columns), self.steps + 1)
+        if self._stream is not None:
+            state.recorder.sink = self._stream(["time", *state.recorder.columns], bool(self.text_columns))
+        return algorithm
 
     def step(self) -> float:
         """Advance one base step; returns the new time [s]."""

@@ -32,7 +32,7 @@ def test_the_same_run_gives_byte_identical_csv(tmp_path, env):
 
 def long_run(tmp_path, env):
     return subprocess.Popen(
-        [console(), "run", "undisturbed", "--stop-time", "500", "--step-size", "1e-4", "--output", "long.csv"],
+        [console(), "run", "undisturbed", "--stop-time", "500", "--step-size", "1e-4", "--force", "--output", "long.csv"],
         cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
 
