@@ -6,11 +6,11 @@ Layers, each importing only those below it (checked by ``lint-imports``):
 - :mod:`cosim.reproduction`: the thesis's runs, report and figures;
 - :mod:`cosim.studies`: step-size and parameter sweeps, gain and inertia sweeps, the executors;
 - :mod:`cosim.analysis` (the monolithic reference, metrics, claims), :mod:`cosim.engine`
-  (the master and its stepping passes) and :mod:`cosim.hopper` (this project's controllers,
+  (the master, its couplings and their executors) and :mod:`cosim.hopper` (this project's controllers,
   scenarios and the system a command's words describe);
 - :mod:`cosim.system`: system files, SSP, overrides and the ``--set`` grammar, the wiring checks;
 - :mod:`cosim.fmi`: opening FMI 2 and FMI 3 FMUs;
-- :mod:`cosim.result`, :mod:`cosim.files`, :mod:`cosim.errors`, :mod:`cosim.scratch`.
+- :mod:`cosim.result`, :mod:`cosim.result_stream`, :mod:`cosim.files`, :mod:`cosim.errors`, :mod:`cosim.scratch`.
 
 The names below are the public API, and only they: what docs/python.md shows, kept from one
 release to the next; every other module is internal and may change. They are loaded on first
@@ -28,7 +28,7 @@ import importlib
 
 __all__ = ["Master", "SimulationResult", "SystemSpec", "load_system", "load_ssp", "export_ssp", "prepare_system",
            "simulate_reference", "CosimError", "SystemDescriptionError", "ConnectionCheckError", "ComponentError",
-           "StepFailedError", "step_size_study", "grid_sweep", "robustness_box", "as_table", "reproduce"]
+           "StepFailedError", "step_size_study", "grid_sweep", "robustness_box", "as_table", "reproduce", "open_stream"]
 
 _WHERE = {
     "Master": "cosim.engine.master", "SimulationResult": "cosim.result", "SystemSpec": "cosim.system.spec",
@@ -37,7 +37,7 @@ _WHERE = {
     "CosimError": "cosim.errors", "SystemDescriptionError": "cosim.errors", "ConnectionCheckError": "cosim.errors",
     "ComponentError": "cosim.errors", "StepFailedError": "cosim.errors",
     "step_size_study": "cosim.studies.api", "grid_sweep": "cosim.studies.api", "robustness_box": "cosim.studies.api",
-    "as_table": "cosim.studies.api", "reproduce": "cosim.reproduction.api",
+    "as_table": "cosim.studies.api", "reproduce": "cosim.reproduction.api", "open_stream": "cosim.result_stream",
 }
 
 
