@@ -133,11 +133,12 @@ def _add_run_commands(commands) -> None:
                      help="the longest macro step under --step-control, in steps (a power of two; default 64)")
     run.add_argument("--output-interval", type=positive_float, metavar="SECONDS",
                      help="write every sample this far apart (a whole number of steps) and the last one, instead of "
-                          "every step; the run and its checks still see every step")
+                          "every step; the run and its checks still see every step (run only: the studies write their "
+                          "runs' metrics, not their samples)")
     run.add_argument("--force", action="store_true",
-                     help="write a result past 1 GB (without it such a run is refused before it starts)")
-    _add_output_file(run, "result (.csv, .npz or .mat, by extension; .csv and .npz are written as the run goes, so its "
-                          "memory stays flat)")
+                     help="write a result past 1 GB (without it such a run is refused before it starts); as on the "
+                          "other commands, --force goes ahead where the command would refuse")
+    _add_output_file(run, "result (.csv, .npz or .mat, by extension; the first two written as the run goes)")
     run.set_defaults(run=run_commands.run_command)
 
     _add_export(commands, "export-ssp", "write a system (with its FMUs) as an SSP 1.0 archive", "SSP",
