@@ -199,7 +199,10 @@ def evaluate_claims(runs: Runs, nominal_peak: float, hop_amplitude: float, peak_
         "5", "On soft ground, the force-controlled hopper keeps the nominal force profile (extending the leg early in stance, retracting late) and its CoM deviates less.",
         "RMS |F - F_d| < 50 % of the passive run's; in the first soft stance the motor angle rises to mid-stance and falls after; max |y - y*| below the passive run's",
         f"RMS force error {soft_f.rms_force_error:.1f} vs {soft_p.rms_force_error:.1f} N; motor angle at touchdown / mid / liftoff "
-        f"{start:.3f} / {middle:.3f} / {end:.3f} rad; max CoM error {soft_f.max_body_error_mm:.1f} vs {soft_p.max_body_error_mm:.1f} mm",
+        # "z": an angle that rounds to zero is printed without its sign, which is roundoff: the
+        # touchdown angle is zero to roundoff, and its printed sign differed between CPython
+        # 3.11.7 and 3.11.2 with the same numpy and scipy.
+        f"{start:z.3f} / {middle:z.3f} / {end:z.3f} rad; max CoM error {soft_f.max_body_error_mm:.1f} vs {soft_p.max_body_error_mm:.1f} mm",
         soft_is_rejected(soft_f, soft_f_result, soft_p),
     ))
 
