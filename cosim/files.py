@@ -14,7 +14,11 @@ import numpy as np
 
 from toolchain.atomic import replace_atomically, write_atomically
 
-__all__ = ["write_atomically", "write_csv_atomically", "figure_png", "save_figure", "replace_atomically"]
+__all__ = ["write_atomically", "write_csv_atomically", "figure_png", "save_figure", "replace_atomically", "numeric_csv_rows",
+           "csv_names_line", "INCOMPLETE_COMMENT"]
+
+INCOMPLETE_COMMENT = "# INCOMPLETE: the run stopped early; rows end at the last good sample"
+"""The first line of the CSV of a run that did not complete; every reader of ours refuses it."""
 
 
 def figure_png(figure) -> bytes:
@@ -47,7 +51,7 @@ def _by_python(values: np.ndarray) -> np.ndarray:
         return ~np.isfinite(values) | ((magnitude < 1e-4) & ~whole) | (whole & (magnitude > 2**53))
 
 
-def _numeric_rows(columns: list[np.ndarray]) -> bytes:
+def numeric_csv_rows(columns: list[np.ndarray]) -> bytes:
     """The CSV rows of equal-length float columns, each cell a number as its shortest
     round-trip ``repr``, an integral one (up to 2^53) as an integer (``3``, not ``3.0``).
 
@@ -86,11 +90,11 @@ def _numeric_rows(columns: list[np.ndarray]) -> bytes:
 
 
 def _column_cells(column: np.ndarray) -> list[bytes]:
-    """A column's cells as UTF-8 bytes, as :func:`_numeric_rows` writes them (numbers) or
+    """A column's cells as UTF-8 bytes, as :func:`numeric_csv_rows` writes them (numbers) or
     quoted by :func:`_quote` (text): for tables with text columns."""
     if column.dtype.kind in "OUS":
         return [_quote(v).encode() for v in column.tolist()]
-    return _numeric_rows([column]).split(b"\n")[:-1]
+    return numeric_csv_rows([column]).split(b"\n")[:-1]
 
 
 def _quote(text: str) -> str:
@@ -99,6 +103,11 @@ def _quote(text: str) -> str:
     if any(c in text for c in ',"\r\n') or text != text.strip():
         return '"' + text.replace('"', '""') + '"'
     return text
+
+
+def csv_names_line(names: list[str]) -> bytes:
+    """The header row of a CSV table, each name quoted where CSV needs it (``matrix[1,2]``)."""
+    return ",".join(_quote(name) for name in names).encode() + b"\n"
 
 
 def write_csv_atomically(
@@ -131,12 +140,12 @@ def write_csv_atomically(
             cells = [_column_cells(a) for a in arrays]
             rows = b"\n".join(map(b",".join, zip(*cells))) + b"\n"
         else:  # numbers only: the whole table at once, no call per value
-            rows = _numeric_rows(arrays)
+            rows = numeric_csv_rows(arrays)
 
     def write(stream: BinaryIO) -> None:
         if comment:
             stream.write(comment.encode() + b"\n")
-        stream.write(",".join(_quote(name) for name in names).encode() + b"\n")  # matrix[1,2] needs quotes
+        stream.write(csv_names_line(names))
         if rows:
             stream.write(rows)
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.files import write_atomically, write_csv_atomically
+from cosim.files import INCOMPLETE_COMMENT, write_atomically, write_csv_atomically
 
 __all__ = ["load_result", "ResultEvent", "SimulationResult", "RESULT_FORMATS", "matlab_field"]
 
@@ -95,7 +95,7 @@ class SimulationResult:
         """Write ``time`` then every column, atomically (see :func:`write_csv_atomically`)."""
         names = ["time", *self.columns]
         data = [self.time, *self.columns.values()]
-        header = None if self.complete else "# INCOMPLETE: the run stopped early; rows end at the last good sample"
+        header = None if self.complete else INCOMPLETE_COMMENT
         return write_csv_atomically(path, names, data, header)
 
     def save(self, path: str | os.PathLike) -> Path:

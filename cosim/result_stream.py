@@ -30,14 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.files import _numeric_rows, _quote
+from cosim.files import INCOMPLETE_COMMENT, csv_names_line, numeric_csv_rows
 from cosim.scratch import scratch_folder
 from toolchain.atomic import replace_atomically
 
-__all__ = ["ResultStream", "CsvStream", "NpzStream", "STREAMED_FORMATS", "open_stream", "incomplete_name", "INCOMPLETE_LINE"]
-
-INCOMPLETE_LINE = "# INCOMPLETE: the run stopped early; rows end at the last good sample"
-"""The first line of a CSV of a run that did not complete (:meth:`SimulationResult.to_csv`'s)."""
+__all__ = ["ResultStream", "CsvStream", "NpzStream", "STREAMED_FORMATS", "open_stream", "incomplete_name"]
 
 _CHUNK = 1 << 20  # bytes copied at a time when a file is made from another
 
@@ -110,11 +107,10 @@ class CsvStream(ResultStream):
         self.incomplete = incomplete_name(self.path)
         self.incomplete.parent.mkdir(parents=True, exist_ok=True)
         self._stream = open(self.incomplete, "wb")  # open for the run's length; closed in finish
-        self._names_line = ",".join(_quote(name) for name in self.names).encode() + b"\n"  # matrix[1,2] needs quotes
-        self._stream.write(INCOMPLETE_LINE.encode() + b"\n" + self._names_line)
+        self._stream.write(INCOMPLETE_COMMENT.encode() + b"\n" + csv_names_line(self.names))
 
     def _write_rows(self, rows: np.ndarray) -> None:
-        self._stream.write(_numeric_rows([rows[:, j] for j in range(rows.shape[1])]))
+        self._stream.write(numeric_csv_rows([rows[:, j] for j in range(rows.shape[1])]))
 
     def _finish(self, complete: bool, warnings: list[str]) -> Path:
         self._stream.close()

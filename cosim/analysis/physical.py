@@ -63,26 +63,19 @@ def physical_warnings(result: SimulationResult) -> list[str]:
     result : SimulationResult
         Any run with the plant's flag columns; missing columns are skipped.
     """
-    messages = []
-    for flag, meaning, shown in _CHECKS:
-        if flag not in result.columns:
-            continue
-        on, starts, duration = _episodes(result, flag)
-        if not len(starts):
-            continue
-        first = int(starts[0])
-        values = ", ".join(f"{name} = {result[name][first]:.6g}" for name in shown if name in result.columns)
-        when = "in the step ending at" if flag == "plant.spring_bottomed" else "at"
-        messages.append(
-            f"{meaning} {when} t = {result.time[first]:.6g} s ({values}); {len(starts)} episode(s), {duration:.4g} s in all"
-        )
-    return messages
+    # The whole result as one block of the columns the checks read (PhysicalWatch's messages).
+    names = ["time", *dict.fromkeys(name for flag, _, shown in _CHECKS for name in (flag, *shown) if name in result.columns)]
+    watch = PhysicalWatch(names)
+    if len(result.time):
+        watch.feed(np.column_stack([np.asarray(result[name], dtype=float) for name in names]))
+    return watch.warnings()
 
 
 class PhysicalWatch:
-    """:func:`physical_warnings` for a run whose samples are not kept: fed the rows in blocks as
-    they are made, it gives the same messages at the end (the same first values, episodes and
-    durations, the durations summed over the same steps in the same order).
+    """The physical checks of a run, fed its rows in blocks as they are made (a run whose samples
+    are not kept) or in one (:func:`physical_warnings`): the same messages either way (the same
+    first values, episodes and durations, the durations summed over the same steps in the same
+    order).
 
     Parameters
     ----------

@@ -8,8 +8,9 @@ import pytest
 
 from cosim.analysis.physical import PhysicalWatch, physical_warnings
 from cosim.engine.recorder import Recorder
+from cosim.files import INCOMPLETE_COMMENT
 from cosim.result import SimulationResult, load_result
-from cosim.result_stream import INCOMPLETE_LINE, CsvStream, NpzStream, incomplete_name, open_stream
+from cosim.result_stream import CsvStream, NpzStream, incomplete_name, open_stream
 
 NAMES = ["time", "plant.body_height", "plant.in_contact", "controller.torque", "plant.spring_bottomed",
          "plant.stance_peak_force", "plant.actuator_out_of_travel", "plant.actuator_length", "plant.motor_angle"]
@@ -72,7 +73,7 @@ def test_a_stream_under_way_is_marked_incomplete_and_a_reader_refuses_it(tmp_pat
     stream = streamed(CsvStream(tmp_path / "s.csv", NAMES), table(50), [10])
     stream._stream.flush()
     partial = tmp_path / "s.incomplete.csv"
-    assert partial.read_text().splitlines()[0] == INCOMPLETE_LINE and not (tmp_path / "s.csv").exists()
+    assert partial.read_text().splitlines()[0] == INCOMPLETE_COMMENT and not (tmp_path / "s.csv").exists()
     with pytest.raises(ValueError, match="marked incomplete"):
         load_result(partial)
     stream.finish(True)

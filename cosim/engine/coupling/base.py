@@ -28,8 +28,6 @@ class Coupling(ABC):
         The name a system, an SSP annotation, ``--coupling`` and the Python API give it (the
         registry's key, :data:`cosim.engine.coupling.COUPLINGS`); empty for the algorithms
         over a coupling (the error estimate, step control), which options choose.
-    summary : str
-        One line for ``--help`` and the docs.
     loop_rule : str
         How the stepping order treats an algebraic loop (one of :data:`cosim.system.wiring.LOOP_RULES`): refuse
         it (no order exists), keep the loop's members in declaration order (each input from
@@ -56,7 +54,6 @@ class Coupling(ABC):
     """
 
     name: ClassVar[str] = ""
-    summary: ClassVar[str] = ""
     loop_rule: ClassVar[str] = "refuse"
     compiled_scheme: ClassVar[str | None] = None
     hoistable: ClassVar[bool] = False

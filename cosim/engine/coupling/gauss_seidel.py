@@ -21,7 +21,6 @@ class GaussSeidel(Coupling):
     """Sequential coupling in the order derived from direct feedthrough (or given)."""
 
     name = "gauss-seidel"
-    summary = "each component in order, from the newest values (no delay along the order)"
     loop_rule = "refuse"
     compiled_scheme = "gauss-seidel"
     hoistable = True

@@ -62,7 +62,6 @@ class Iterative(Coupling):
     """Gauss-Seidel with each loop iterated to agreement (see the module)."""
 
     name = "iterative"
-    summary = "Gauss-Seidel, each algebraic loop stepped again until its values agree"
     loop_rule = "blocks"
     python_reason = "the iterative coupling (loops stepped again until they agree)"
 

@@ -18,7 +18,6 @@ class Jacobi(Coupling):
     """Parallel coupling: all inputs from the previous communication point."""
 
     name = "jacobi"
-    summary = "every component from the values at the step's start (one step of delay per connection)"
     loop_rule = "declaration"
     compiled_scheme = "jacobi"
     sub_steps = True
