@@ -56,7 +56,7 @@ class ForceController(support.FastAccess):
             "mode": lambda: self._output().mode,
         }
         support.register_table(self, VARIABLES, getters, clock=lambda: self._time)
-        self.index_variables(self._output, ControlOutput._fields)
+        self.index_variables(self._output, ControlOutput._fields, feedthrough=DIRECT_FEEDTHROUGH)
 
     def _output(self) -> ControlOutput:
         # The outputs are read in several calls at each communication point; the law runs once

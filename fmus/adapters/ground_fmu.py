@@ -96,7 +96,7 @@ class Ground(support.FastAccess):
             "liftoff_count": lambda: self._output_row()[2],
         }
         support.register_table(self, VARIABLES, getters, clock=lambda: self._time)
-        self.index_variables(self._output_row, [var.name for var in OUTPUTS])
+        self.index_variables(self._output_row, [var.name for var in OUTPUTS], feedthrough=DIRECT_FEEDTHROUGH)
 
     def _output_row(self) -> tuple:
         # The surface for the current (time, inputs), sampled once per distinct (time, inputs)

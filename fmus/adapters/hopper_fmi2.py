@@ -17,7 +17,9 @@ try:  # inside the FMU the support module is top level; in a checkout it sits in
 except ImportError:  # pragma: no cover - exercised inside built FMUs
     import hopper_fmu_support as support
 
-__all__ = ["Fmi2Slave", "fmu_class"]
+__all__ = ["Fmi2Slave", "SharedValues", "fmu_class"]
+
+SharedValues = support.SharedValues  # first among an FMU class's bases (the build writes it so)
 
 
 class Fmi2Slave(support.TableBinding, _PythonFmuSlave):
@@ -33,13 +35,13 @@ class Fmi2Slave(support.TableBinding, _PythonFmuSlave):
 
     # pythonfmu's calls, onto the adapter's tables (support.FastAccess).
     def get_real(self, vrs):
-        return self._reader("Real", vrs)()
+        return self.read("Real", vrs)
 
     def get_integer(self, vrs):
-        return self._reader("Integer", vrs)()
+        return self.read("Integer", vrs)
 
     def get_boolean(self, vrs):
-        return self._reader("Boolean", vrs)()
+        return self.read("Boolean", vrs)
 
     def set_real(self, vrs, values):
         self.write("Real", vrs, values)
@@ -54,4 +56,4 @@ class Fmi2Slave(support.TableBinding, _PythonFmuSlave):
 def fmu_class(adapter: type, name: str | None = None) -> type:
     """The FMI 2 FMU class of ``adapter`` (named as the adapter unless ``name`` is given), as
     the build writes it into the FMU: for in-process use in a checkout."""
-    return type(name or adapter.__name__, (adapter, Fmi2Slave), {"__module__": adapter.__module__})
+    return type(name or adapter.__name__, (SharedValues, adapter, Fmi2Slave), {"__module__": adapter.__module__})

@@ -17,7 +17,9 @@ try:  # inside the FMU the support module is top level; in a checkout it sits in
 except ImportError:  # pragma: no cover - exercised inside built FMUs
     import hopper_fmu_support as support
 
-__all__ = ["Fmi3Slave", "fmu_class"]
+__all__ = ["Fmi3Slave", "SharedValues", "fmu_class"]
+
+SharedValues = support.SharedValues  # first among an FMU class's bases (the build writes it so)
 
 
 class Fmi3Slave(support.TableBinding, _PythonFmuSlave):
@@ -47,13 +49,13 @@ class Fmi3Slave(support.TableBinding, _PythonFmuSlave):
 
     # pythonfmu3's calls, onto the adapter's tables (support.FastAccess).
     def get_float64(self, vrs):
-        return self._reader("Real", vrs)()
+        return self.read("Real", vrs)
 
     def get_int32(self, vrs):
-        return self._reader("Integer", vrs)()
+        return self.read("Integer", vrs)
 
     def get_boolean(self, vrs):
-        return self._reader("Boolean", vrs)()
+        return self.read("Boolean", vrs)
 
     def set_float64(self, vrs, values):
         self.write("Real", vrs, values)
@@ -68,4 +70,4 @@ class Fmi3Slave(support.TableBinding, _PythonFmuSlave):
 def fmu_class(adapter: type, name: str) -> type:
     """The FMI 3 FMU class ``name`` of ``adapter``, as the build writes it into the FMU: for
     in-process use in a checkout."""
-    return type(name, (adapter, Fmi3Slave), {"__module__": adapter.__module__})
+    return type(name, (SharedValues, adapter, Fmi3Slave), {"__module__": adapter.__module__})

@@ -18,13 +18,15 @@ from __future__ import annotations
 import functools
 import math
 import re
+import struct
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from operator import attrgetter, itemgetter
 from typing import Any, NamedTuple
 
 __all__ = ["Var", "Experiment", "MEASUREMENTS", "GROUPS", "nominal_model_parameters", "register_table", "FastAccess",
-           "TableBinding", "unit_of", "log_error", "log_warning", "check_finite_inputs"]
+           "SharedValues", "SharedTable", "TableBinding", "unit_of", "log_error", "log_warning", "check_finite_inputs"]
 
 _UNIT = re.compile(r"\[([^\]]+)\]\s*$")
 # The four kinds of value an adapter exchanges (FMI 2 names; FMI 3 calls them Float64, Int32,
@@ -171,7 +173,8 @@ class FastAccess:
 
     _READER_LIMIT = 64  # distinct value-reference lists remembered per group
 
-    def index_variables(self, row: Callable[[], Sequence] | None = None, row_names: Sequence[str] = ()) -> None:
+    def index_variables(self, row: Callable[[], Sequence] | None = None, row_names: Sequence[str] = (),
+                        feedthrough: bool = True) -> None:
         """Build the look-up tables (after every variable is registered).
 
         Parameters
@@ -180,7 +183,12 @@ class FastAccess:
             Returns the current outputs as one sequence, ordered as ``row_names``.
         row_names : sequence of str
             The output names in ``row`` order.
+        feedthrough : bool
+            Whether an output can change with the inputs between two calls of the FMU's own
+            (the adapter's ``DIRECT_FEEDTHROUGH``); True when not known, which is always safe.
         """
+        self._feedthrough = feedthrough
+        self._row_names = tuple(row_names)
         tables = {group: {} for group in GROUPS}
         setters = {group: {} for group in GROUPS}
         for vr, variable in self.vars.items():
@@ -219,6 +227,10 @@ class FastAccess:
         readers[key] = reader
         return reader
 
+    def read(self, group: str, vrs) -> list:
+        """The values of ``vrs``, all of ``group``."""
+        return self._reader(group, vrs)()
+
     def write(self, group: str, vrs, values) -> None:
         """Set ``vrs``, all of ``group``, to ``values``."""
         table = self._set_tables[group]
@@ -227,6 +239,221 @@ class FastAccess:
 
 
 _CONVERSIONS = {"Real": float, "Integer": int, "Boolean": bool}
+
+
+# ---- values our loader serves from C (fmus/c/python_shared.c) ---------------------------------
+_OFFER = "hopper_cosim_shared_values"  # the list the loader puts in sys while pythonfmu instantiates
+_MAGIC, _LAYOUT, _HEADER = 0x56534348, 1, 32
+_DIRTY, _VALID, _FEEDTHROUGH = 20, 21, 22
+_KIND = {"Real": 1, "Integer": 2, "Boolean": 3}
+_OUTPUT = 0x10
+_PACKING = {"Real": "d", "Integer": "i", "Boolean": "?"}  # float64, int32, one byte 0 or 1
+
+
+class SharedTable:
+    """An instance's inputs and outputs in one bytearray that our loader serves gets and sets from.
+
+    The layout is python_shared.c's (its comment): a header, a kind and a slot per value
+    reference, then the inputs and the outputs packed in the machine's byte order. The outputs
+    are packed as the adapter's row, in one call; an adapter without a row that names every
+    output shares its inputs only. Flags in the header: the loader sets *inputs changed* on a
+    set it served; *outputs known* is set here when the row is packed for the present time and
+    inputs, and cleared by the loader on any call that may change them.
+    """
+
+    def __init__(self, inputs: list[tuple[int, str, str]], outputs: dict[int, tuple[str, int]], row, row_length: int,
+                 feedthrough: bool) -> None:
+        """``inputs``: (value reference, name, group) each; ``outputs``: value reference to
+        (group, position in the row); ``row`` gives the outputs, ``row_length`` long."""
+        by_position = {position: (vr, group) for vr, (group, position) in outputs.items()}
+        if sorted(by_position) != list(range(row_length)):
+            outputs, by_position = {}, {}  # the row is not exactly the outputs: share the inputs only
+        served = [vr for vr, _, _ in inputs] + list(outputs)
+        capacity = max(served) + 1 if served else 0
+        kinds_at = _HEADER
+        slots_at = (kinds_at + capacity + 3) // 4 * 4
+        inputs_at = slots_at + 4 * capacity
+        input_format = "=" + "".join(_PACKING[group] for _, _, group in inputs)
+        output_format = "=" + "".join(_PACKING[by_position[p][1]] for p in range(len(by_position)))
+        outputs_at = inputs_at + struct.calcsize(input_format)
+        self.bytes = bytearray(outputs_at + struct.calcsize(output_format))
+        struct.pack_into("=5I", self.bytes, 0, _MAGIC, _LAYOUT, capacity, kinds_at, slots_at)
+        self.bytes[_FEEDTHROUGH] = int(feedthrough)
+        kinds, slots = bytearray(capacity), [0] * capacity
+        for index, (vr, _, group) in enumerate(inputs):
+            kinds[vr], slots[vr] = _KIND[group], inputs_at + struct.calcsize(input_format[:index + 1])
+        for position, (vr, group) in by_position.items():
+            kinds[vr] = _KIND[group] | _OUTPUT
+            slots[vr] = outputs_at + struct.calcsize(output_format[:position + 1])
+        self.bytes[kinds_at:kinds_at + capacity] = kinds
+        struct.pack_into(f"={capacity}I", self.bytes, slots_at, *slots)
+        self.feedthrough = feedthrough
+        self.output_vrs = frozenset(outputs)
+        self._names = tuple(name for _, name, _ in inputs)
+        self._assign = _attribute_assignment(self._names)
+        self._inputs, self._inputs_at = struct.Struct(input_format), inputs_at
+        self._outputs, self._outputs_at = struct.Struct(output_format), outputs_at
+        self._row = row if outputs else None
+
+    def pull(self, slave) -> None:
+        """The inputs the loader was given since the last pull, into ``slave``'s attributes."""
+        if self.bytes[_DIRTY]:
+            self.bytes[_DIRTY] = 0
+            self._assign(slave, self._inputs.unpack_from(self.bytes, self._inputs_at))
+
+    def push_inputs(self, slave) -> None:
+        """``slave``'s input attributes into the table (they were changed in Python)."""
+        self._inputs.pack_into(self.bytes, self._inputs_at, *(getattr(slave, name) for name in self._names))
+
+    def publish(self) -> None:
+        """The present outputs into the table, for the loader to serve until something changes them."""
+        if self._row is None:
+            return
+        try:
+            self._outputs.pack_into(self.bytes, self._outputs_at, *self._row())
+        except (struct.error, TypeError, ValueError, ArithmeticError):
+            # Unserved then: the next get enters Python and reports whatever is wrong there.
+            self.bytes[_VALID] = 0
+            return
+        self.bytes[_VALID] = 1
+
+
+@functools.cache
+def _attribute_assignment(names: tuple[str, ...]) -> Callable[[Any, tuple], None]:
+    """``assign(slave, values)``: each of ``values`` to the attribute of ``slave`` named in
+    ``names``, as one tuple assignment (a third of the time of a loop of setattr: this runs at
+    every step of every FMU)."""
+    if not names:
+        return lambda slave, values: None
+    if not all(name.isidentifier() for name in names):
+        raise ValueError(f"input names must be identifiers: {names!r}")
+    namespace: dict = {}
+    targets = ", ".join(f"slave.{name}" for name in names)
+    exec(f"def assign(slave, values):\n    {targets}, = values\n", namespace)  # noqa: S102 - names checked above
+    return namespace["assign"]
+
+
+class SharedValues:
+    """Mixin, first among an FMU class's bases: its inputs and outputs in a :class:`SharedTable`.
+
+    Under our loader (fmus/c/python_loader.c), a Python FMU's get or set of its inputs and
+    published outputs is served in C, and Python runs only at the calls that compute: doStep,
+    the initialization and state calls, and a get of outputs the loader does not know. So each
+    call that enters Python first takes the inputs the loader was given (:meth:`SharedTable.pull`)
+    and, when the FMU has no direct feedthrough, leaves its outputs published on the way out.
+    An FMU with direct feedthrough publishes when a get computes its outputs, so they are
+    computed at the same calls, from the same inputs, as without the table.
+
+    Under any other binary (pythonfmu's own, or a class used in process) there is no offer and
+    nothing changes.
+    """
+
+    _table: SharedTable | None = None
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        box = getattr(sys, _OFFER, None)
+        if type(box) is list and not box:  # the loader is instantiating this FMU
+            self._table = self._shared_table()
+            box.append(self._table.bytes)
+            self._table.push_inputs(self)
+            if not self._table.feedthrough:
+                self._table.publish()
+
+    def _shared_table(self) -> SharedTable:
+        inputs, outputs = [], {}
+        positions = self._row_positions if self._row_source is not None else {}
+        for vr, variable in sorted(self.vars.items()):
+            group = self.variable_groups[vr]
+            if group not in _KIND:
+                continue
+            causality = getattr(variable.causality, "name", str(variable.causality))
+            if causality == "input":
+                inputs.append((vr, variable.name, group))
+            elif causality == "output" and vr in positions:
+                outputs[vr] = (group, positions[vr])
+        return SharedTable(inputs, outputs, self._row_source, len(self._row_names), self._feedthrough)
+
+    def _entered(self) -> SharedTable | None:
+        table = self._table
+        if table is not None:
+            table.pull(self)
+        return table
+
+    def _left(self, table: SharedTable | None, inputs_changed: bool = False) -> None:
+        if table is not None:
+            if inputs_changed:
+                table.push_inputs(self)
+            if not table.feedthrough:
+                table.publish()
+
+    def do_step(self, *arguments):
+        table = self._table  # _entered and _left written out: this runs at every step
+        if table is None:
+            return super().do_step(*arguments)
+        if table.bytes[_DIRTY]:
+            table.pull(self)
+        try:
+            return super().do_step(*arguments)
+        finally:
+            if not table.feedthrough:
+                table.publish()
+
+    def setup_experiment(self, *arguments, **options):
+        table = self._entered()
+        try:
+            return super().setup_experiment(*arguments, **options)
+        finally:
+            self._left(table)
+
+    def enter_initialization_mode(self):
+        table = self._entered()
+        try:
+            return super().enter_initialization_mode()
+        finally:
+            self._left(table)
+
+    def exit_initialization_mode(self):
+        table = self._entered()
+        try:
+            return super().exit_initialization_mode()
+        finally:
+            self._left(table)
+
+    def terminate(self):
+        table = self._entered()
+        try:
+            return super().terminate()
+        finally:
+            self._left(table)
+
+    def _get_fmu_state(self):
+        table = self._entered()
+        try:
+            return super()._get_fmu_state()
+        finally:
+            self._left(table)
+
+    def _set_fmu_state(self, state) -> None:
+        table = self._entered()
+        try:
+            super()._set_fmu_state(state)
+        finally:
+            self._left(table, inputs_changed=True)
+
+    def read(self, group: str, vrs) -> list:
+        table = self._entered()
+        values = super().read(group, vrs)
+        if table is not None and not table.output_vrs.isdisjoint(vrs):
+            table.publish()  # computed now from the present inputs: served until they change
+        return values
+
+    def write(self, group: str, vrs, values) -> None:
+        table = self._entered()
+        try:
+            super().write(group, vrs, values)
+        finally:
+            self._left(table, inputs_changed=True)
 
 
 def log_error(slave, time: float, message: str) -> None:

@@ -104,7 +104,7 @@ class HopperPlant(support.FastAccess):
         self._row = None
         getters = {var.name: self._output_getter(var.name) for var in OUTPUTS}
         support.register_table(self, VARIABLES, getters, clock=lambda: self._model.state.time)
-        self.index_variables(self._output_row, _ROW_NAMES)
+        self.index_variables(self._output_row, _ROW_NAMES, feedthrough=DIRECT_FEEDTHROUGH)
 
     def _output_getter(self, name: str):
         position = _ROW_NAMES.index(name)

@@ -75,7 +75,7 @@ class PredictiveController(support.FastAccess):
         self._memo_key = self._memo = None
         getters = {name: (lambda index=index: self._output()[index]) for index, name in enumerate(self.OUTPUT._fields)}
         support.register_table(self, self.VARIABLE_TABLE, getters, clock=lambda: self._time)
-        self.index_variables(self._output, self.OUTPUT._fields)
+        self.index_variables(self._output, self.OUTPUT._fields, feedthrough=DIRECT_FEEDTHROUGH)
 
     def _parameters(self) -> PredictiveControllerParameters:
         return self.LAW_PARAMETERS(**{var.name: getattr(self, var.name) for var in self.PARAMETER_TABLE})

@@ -84,7 +84,7 @@ class Sensors(support.FastAccess):
         self._preview_key = self._preview = None
         getters = {name: (lambda index=index: self._row()[index]) for index, name in enumerate(_ROW)}
         support.register_table(self, VARIABLES, getters, clock=lambda: self._time)
-        self.index_variables(self._row, _ROW)
+        self.index_variables(self._row, _ROW, feedthrough=DIRECT_FEEDTHROUGH)
 
     def _inputs(self) -> tuple[float, float, float, float]:
         return (self.spring_deflection, self.spring_deflection_rate, self.motor_angle, self.motor_velocity)

@@ -1,7 +1,9 @@
 /*
  * The binary of this project's Python FMUs: it brings in the CPython the FMU was built with,
- * then forwards every FMI call to pythonfmu's (or pythonfmu3's) own library. This file is the
- * part both FMI versions share; python_loader_fmi2.c and python_loader_fmi3.c are the APIs.
+ * serves the gets and sets of inputs and outputs from a table the adapter shares with it
+ * (python_shared.c), and forwards every other FMI call to pythonfmu's (or pythonfmu3's) own
+ * library. This file is the part both FMI versions share; python_loader_fmi2.c and
+ * python_loader_fmi3.c are the APIs.
  *
  * pythonfmu's library calls into Python but does not link libpython. Inside a Python process
  * (fmpy, our master) the interpreter is there; in a native host (the ecos command line, the FMU

@@ -1,14 +1,24 @@
 /*
  * The FMI 2.0 API of the Python FMUs' binary (python_loader.c brings CPython and pythonfmu's
- * library in): fmi2Instantiate brings them in at its first call, every other function goes
- * straight to pythonfmu's.
+ * library in): fmi2Instantiate brings them in at its first call. The instance a host holds is
+ * ours: pythonfmu's, and the table of values its adapter shares (python_shared.c), from which
+ * a get or set of inputs and published outputs is served in C. Every other call goes to
+ * pythonfmu's, and tells the table first that Python may change the outputs.
  */
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <stdlib.h>
 
 #include "fmi2Functions.h"
 #include "python_loader.h"
+#include "python_shared.h"
+
+/* What a host holds: pythonfmu's instance and the values its adapter shares (NULL: none). */
+typedef struct {
+    fmi2Component inner;
+    Shared *shared;
+} Instance;
 
 /* ---- pythonfmu's FMI functions, resolved from its library ---------------------------------- */
 static struct {
@@ -93,56 +103,111 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         say(functions, instanceName, fmi2Error, "%s", why);
         return NULL;
     }
-    fmi2Component instance = forward.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible, loggingOn);
-    if (instance) loader_instantiated();
+    Instance *instance = calloc(1, sizeof *instance);
+    if (!instance) {
+        say(functions, instanceName, fmi2Error, "out of memory");
+        return NULL;
+    }
+    int offered = shared_offer();
+    instance->inner = forward.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible, loggingOn);
+    instance->shared = shared_take(offered);
+    if (!instance->inner) {
+        shared_free(instance->shared);
+        free(instance);
+        return NULL;
+    }
+    loader_instantiated();
     return instance;
 }
 
-/* Every other function goes straight to pythonfmu's; before a successful fmi2Instantiate there
- * is no instance to call them on. */
-#define FORWARD(name, parameters, arguments) \
-    fmi2Status fmi2##name parameters { return ready ? forward.name arguments : fmi2Error; }
+/* pythonfmu's instance, once the shared values know that a call may change the outputs. */
+static fmi2Component forwarding(fmi2Component c) {
+    Instance *instance = c;
+    if (!instance) return NULL;
+    shared_forwarding(instance->shared);
+    return instance->inner;
+}
 
-void fmi2FreeInstance(fmi2Component c) { if (ready && c) forward.FreeInstance(c); }
-FORWARD(SetDebugLogging, (fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String categories[]), (c, loggingOn, n, categories))
+static fmi2Component inner(fmi2Component c) {
+    return c ? ((Instance *)c)->inner : NULL;
+}
+
+/* Every other function goes to pythonfmu's; before a successful fmi2Instantiate there is no
+ * instance to call them on. */
+#define FORWARD(name, parameters, ...) \
+    fmi2Status fmi2##name parameters { return ready ? forward.name(forwarding(c), __VA_ARGS__) : fmi2Error; }
+#define FORWARD_ALONE(name) \
+    fmi2Status fmi2##name(fmi2Component c) { return ready ? forward.name(forwarding(c)) : fmi2Error; }
+/* A get or a set the shared values serve, else pythonfmu's (a get changes nothing). */
+#define SERVED(name, type, array) \
+    fmi2Status fmi2Get##name(fmi2Component c, const fmi2ValueReference vr[], size_t n, type value[]) { \
+        if (!ready) return fmi2Error; \
+        if (c && shared_get(((Instance *)c)->shared, array, vr, n, value)) return fmi2OK; \
+        return forward.Get##name(inner(c), vr, n, value); \
+    } \
+    fmi2Status fmi2Set##name(fmi2Component c, const fmi2ValueReference vr[], size_t n, const type value[]) { \
+        if (!ready) return fmi2Error; \
+        if (c && shared_set(((Instance *)c)->shared, array, vr, n, value)) return fmi2OK; \
+        return forward.Set##name(forwarding(c), vr, n, value); \
+    }
+
+void fmi2FreeInstance(fmi2Component c) {
+    if (!ready || !c) return;
+    Instance *instance = c;
+    forward.FreeInstance(instance->inner);
+    shared_free(instance->shared);
+    free(instance);
+}
+
+/* pythonfmu makes the adapter anew: it shares a new table. */
+fmi2Status fmi2Reset(fmi2Component c) {
+    if (!ready || !c) return fmi2Error;
+    Instance *instance = c;
+    int offered = shared_offer();
+    fmi2Status status = forward.Reset(forwarding(c));
+    Shared *fresh = shared_take(offered);
+    shared_free(instance->shared);
+    instance->shared = fresh;
+    return status;
+}
+
+FORWARD(SetDebugLogging, (fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String categories[]), loggingOn, n, categories)
 FORWARD(SetupExperiment, (fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance, fmi2Real startTime,
-                          fmi2Boolean stopTimeDefined, fmi2Real stopTime), (c, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime))
-FORWARD(EnterInitializationMode, (fmi2Component c), (c))
-FORWARD(ExitInitializationMode, (fmi2Component c), (c))
-FORWARD(Terminate, (fmi2Component c), (c))
-FORWARD(Reset, (fmi2Component c), (c))
-FORWARD(GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real value[]), (c, vr, n, value))
-FORWARD(GetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer value[]), (c, vr, n, value))
-FORWARD(GetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean value[]), (c, vr, n, value))
-FORWARD(GetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String value[]), (c, vr, n, value))
-FORWARD(SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]), (c, vr, n, value))
-FORWARD(SetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer value[]), (c, vr, n, value))
-FORWARD(SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean value[]), (c, vr, n, value))
-FORWARD(SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String value[]), (c, vr, n, value))
-FORWARD(GetFMUstate, (fmi2Component c, fmi2FMUstate *state), (c, state))
-FORWARD(SetFMUstate, (fmi2Component c, fmi2FMUstate state), (c, state))
+                          fmi2Boolean stopTimeDefined, fmi2Real stopTime), toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)
+FORWARD_ALONE(EnterInitializationMode)
+FORWARD_ALONE(ExitInitializationMode)
+FORWARD_ALONE(Terminate)
+SERVED(Real, fmi2Real, VALUES_FLOAT64)
+SERVED(Integer, fmi2Integer, VALUES_INT32)
+SERVED(Boolean, fmi2Boolean, VALUES_BOOLEAN_INT)
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String value[]) {
+    return ready ? forward.GetString(inner(c), vr, n, value) : fmi2Error;
+}
+FORWARD(SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String value[]), vr, n, value)
+FORWARD(GetFMUstate, (fmi2Component c, fmi2FMUstate *state), state)
+FORWARD(SetFMUstate, (fmi2Component c, fmi2FMUstate state), state)
 /* The standard sets the caller's pointer to NULL once the state is freed; pythonfmu leaves it. */
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
     if (!ready) return fmi2Error;
-    fmi2Status status = forward.FreeFMUstate(c, state);
+    fmi2Status status = forward.FreeFMUstate(inner(c), state);
     if (status == fmi2OK && state) *state = NULL;
     return status;
 }
-FORWARD(SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate state, size_t *size), (c, state, size))
-FORWARD(SerializeFMUstate, (fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size), (c, state, bytes, size))
-FORWARD(DeSerializeFMUstate, (fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state), (c, bytes, size, state))
+FORWARD(SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate state, size_t *size), state, size)
+FORWARD(SerializeFMUstate, (fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size), state, bytes, size)
+FORWARD(DeSerializeFMUstate, (fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state), bytes, size, state)
 FORWARD(GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference unknown[], size_t nUnknown,
                                    const fmi2ValueReference known[], size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[]),
-        (c, unknown, nUnknown, known, nKnown, dvKnown, dvUnknown))
+        unknown, nUnknown, known, nKnown, dvKnown, dvUnknown)
 FORWARD(SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[],
-                                  const fmi2Real value[]), (c, vr, n, order, value))
+                                  const fmi2Real value[]), vr, n, order, value)
 FORWARD(GetRealOutputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[],
-                                   fmi2Real value[]), (c, vr, n, order, value))
+                                   fmi2Real value[]), vr, n, order, value)
 FORWARD(DoStep, (fmi2Component c, fmi2Real time, fmi2Real step, fmi2Boolean noSetFMUStatePriorToCurrentPoint),
-        (c, time, step, noSetFMUStatePriorToCurrentPoint))
-FORWARD(CancelStep, (fmi2Component c), (c))
-FORWARD(GetStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Status *value), (c, s, value))
-FORWARD(GetRealStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Real *value), (c, s, value))
-FORWARD(GetIntegerStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Integer *value), (c, s, value))
-FORWARD(GetBooleanStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value), (c, s, value))
-FORWARD(GetStringStatus, (fmi2Component c, const fmi2StatusKind s, fmi2String *value), (c, s, value))
+        time, step, noSetFMUStatePriorToCurrentPoint)
+FORWARD_ALONE(CancelStep)
+FORWARD(GetStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Status *value), s, value)
+FORWARD(GetRealStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Real *value), s, value)
+FORWARD(GetIntegerStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Integer *value), s, value)
+FORWARD(GetBooleanStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value), s, value)
+FORWARD(GetStringStatus, (fmi2Component c, const fmi2StatusKind s, fmi2String *value), s, value)

@@ -1,7 +1,9 @@
 /*
  * The FMI 3.0 API of the Python FMUs' binary, as python_loader_fmi2.c is for FMI 2.0: the first
- * fmi3InstantiateCoSimulation brings CPython and pythonfmu3's library in (python_loader.c);
- * every other function goes straight to pythonfmu3's.
+ * fmi3InstantiateCoSimulation brings CPython and pythonfmu3's library in (python_loader.c); the
+ * instance a host holds is ours, pythonfmu3's and the values its adapter shares
+ * (python_shared.c), from which scalar gets and sets of Float64, Int32 and Boolean inputs and
+ * published outputs are served in C; every other function goes to pythonfmu3's.
  *
  * The forwarding functions are in fmi3_forwards.h, which the build writes from the standard's
  * fmi3FunctionTypes.h (every function that returns an fmi3Status, with its exact signature).
@@ -9,15 +11,63 @@
  */
 #include <dlfcn.h>
 #include <stdio.h>
+#include <stdlib.h>
 
 #include "fmi3Functions.h"
 #include "python_loader.h"
+#include "python_shared.h"
 
 static int ready = 0; /* pythonfmu3's library is loaded and its functions resolved (python_loader.c) */
 static fmi3InstantiateCoSimulationTYPE *instantiate_co_simulation;
 static fmi3FreeInstanceTYPE *free_instance;
 
+/* What a host holds: pythonfmu3's instance and the values its adapter shares (NULL: none). */
+typedef struct {
+    fmi3Instance inner;
+    Shared *shared;
+} Instance;
+
+/* pythonfmu3's instance, once the shared values know that a call may change the outputs. */
+static fmi3Instance forwarding(fmi3Instance instance) {
+    if (!instance) return NULL;
+    shared_forwarding(((Instance *)instance)->shared);
+    return ((Instance *)instance)->inner;
+}
+
+static fmi3Instance inner(fmi3Instance instance) {
+    return instance ? ((Instance *)instance)->inner : NULL;
+}
+
 #include "fmi3_forwards.h"
+
+/* A scalar get or set the shared values serve (one value per reference), else pythonfmu3's. */
+#define SERVED(name, type, array) \
+    fmi3Status fmi3Get##name(fmi3Instance instance, const fmi3ValueReference vr[], size_t n, type values[], size_t nValues) { \
+        if (!ready || !forward_fmi3Get##name) return fmi3Error; \
+        if (instance && n == nValues && shared_get(((Instance *)instance)->shared, array, vr, n, values)) return fmi3OK; \
+        return forward_fmi3Get##name(inner(instance), vr, n, values, nValues); \
+    } \
+    fmi3Status fmi3Set##name(fmi3Instance instance, const fmi3ValueReference vr[], size_t n, const type values[], size_t nValues) { \
+        if (!ready || !forward_fmi3Set##name) return fmi3Error; \
+        if (instance && n == nValues && shared_set(((Instance *)instance)->shared, array, vr, n, values)) return fmi3OK; \
+        return forward_fmi3Set##name(forwarding(instance), vr, n, values, nValues); \
+    }
+
+SERVED(Float64, fmi3Float64, VALUES_FLOAT64)
+SERVED(Int32, fmi3Int32, VALUES_INT32)
+SERVED(Boolean, fmi3Boolean, VALUES_BOOLEAN_BYTE)
+
+/* pythonfmu3 makes the adapter anew: it shares a new table. */
+fmi3Status fmi3Reset(fmi3Instance instance) {
+    if (!ready || !forward_fmi3Reset || !instance) return fmi3Error;
+    Instance *ours = instance;
+    int offered = shared_offer();
+    fmi3Status status = forward_fmi3Reset(forwarding(instance));
+    Shared *fresh = shared_take(offered);
+    shared_free(ours->shared);
+    ours->shared = fresh;
+    return status;
+}
 
 static void say(fmi3InstanceEnvironment environment, fmi3LogMessageCallback logger, fmi3Status status, const char *message) {
     if (logger) logger(environment, status, status == fmi3Error ? "logStatusError" : "logStatusWarning", message);
@@ -50,11 +100,22 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
         say(instanceEnvironment, logMessage, fmi3Error, why);
         return NULL;
     }
-    fmi3Instance instance = instantiate_co_simulation(instanceName, instantiationToken, resourcePath, visible, loggingOn,
-                                                      eventModeUsed, earlyReturnAllowed, requiredIntermediateVariables,
-                                                      nRequiredIntermediateVariables, instanceEnvironment, logMessage,
-                                                      intermediateUpdate);
-    if (instance) loader_instantiated();
+    Instance *instance = calloc(1, sizeof *instance);
+    if (!instance) {
+        say(instanceEnvironment, logMessage, fmi3Error, "out of memory");
+        return NULL;
+    }
+    int offered = shared_offer();
+    instance->inner = instantiate_co_simulation(instanceName, instantiationToken, resourcePath, visible, loggingOn, eventModeUsed,
+                                                earlyReturnAllowed, requiredIntermediateVariables, nRequiredIntermediateVariables,
+                                                instanceEnvironment, logMessage, intermediateUpdate);
+    instance->shared = shared_take(offered);
+    if (!instance->inner) {
+        shared_free(instance->shared);
+        free(instance);
+        return NULL;
+    }
+    loader_instantiated();
     return instance;
 }
 
@@ -78,5 +139,9 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
 }
 
 void fmi3FreeInstance(fmi3Instance instance) {
-    if (ready && instance) free_instance(instance);
+    if (!ready || !instance) return;
+    Instance *ours = instance;
+    free_instance(ours->inner);
+    shared_free(ours->shared);
+    free(ours);
 }

@@ -82,9 +82,9 @@ def fmu_script(spec: FmuSpec) -> str:
     summary = (getattr(adapter, spec.adapter_class).__doc__ or "").strip().splitlines()[0]
     return (f'"""{spec.model_name}: the FMI {spec.fmi_version}.0 co-simulation FMU of {spec.module}.{spec.adapter_class} '
             f'(written by the build)."""\n\n'
-            f"from {spec.binding} import {base}\n"
+            f"from {spec.binding} import {base}, SharedValues\n"
             f"from {spec.module} import {spec.adapter_class} as Adapter\n\n\n"
-            f"class {spec.model_name}(Adapter, {base}):\n"
+            f"class {spec.model_name}(SharedValues, Adapter, {base}):\n"
             f'    """{summary}"""\n\n'
             "    def __init__(self, **kwargs) -> None:  # see fmus/packaging/python_fmu.py: keeps this module alive\n"
             "        super().__init__(**kwargs)\n")

@@ -33,17 +33,28 @@ DOCUMENTATION_ENTRY = "documentation/index.html"
 
 def loader_sources(fmi_version: int) -> list[Path]:
     """The loader's C files for one FMI version (the common part and that version's API)."""
-    return [_C_DIR / "python_loader.c", _C_DIR / f"python_loader_fmi{fmi_version}.c"]
+    return [_C_DIR / "python_loader.c", _C_DIR / "python_shared.c", _C_DIR / f"python_loader_fmi{fmi_version}.c"]
 
 
 def loader_files(fmi_version: int) -> list[Path]:
     """Every file of ours the loader for ``fmi_version`` is compiled from (its sources and header)."""
-    return [*loader_sources(fmi_version), _C_DIR / "python_loader.h"]
+    return [*loader_sources(fmi_version), _C_DIR / "python_loader.h", _C_DIR / "python_shared.h"]
+
+
+# FMI 3 functions python_loader_fmi3.c writes itself: the gets and sets the shared values serve
+# (python_shared.c) and the reset that shares a new table.
+_FMI3_BY_HAND = frozenset({"fmi3GetFloat64", "fmi3GetInt32", "fmi3GetBoolean", "fmi3SetFloat64", "fmi3SetInt32",
+                           "fmi3SetBoolean", "fmi3Reset"})
 
 
 def _fmi3_forwards(header: Path) -> str:
     """``fmi3_forwards.h``: every FMI 3 function that returns a status, forwarded to pythonfmu3's
-    (fmi3Error before its library is in), and the function that resolves them."""
+    with its instance (fmi3Error before its library is in), and the function that resolves them.
+
+    A forwarded call tells the shared values first that Python may change the outputs
+    (``forwarding``), but a get, which changes nothing (``inner``); the functions of
+    :data:`_FMI3_BY_HAND` are left to python_loader_fmi3.c.
+    """
     from fmus.packaging.fmi3_header import argument_names, status_functions
 
     functions = status_functions(header)
@@ -53,8 +64,13 @@ def _fmi3_forwards(header: Path) -> str:
     lines += [f'    *(void **)&forward_{name} = dlsym(library, "{name}");' for name, _ in functions]
     lines += ["}", ""]
     for name, parameters in functions:
+        if name in _FMI3_BY_HAND:
+            continue
         names = argument_names(parameters)
-        arguments = ", ".join(names)
+        if names[0] != "instance":
+            raise ValueError(f"{header}: {name} does not take the instance first")
+        unwrap = "inner" if name.startswith("fmi3Get") or name == "fmi3FreeFMUState" else "forwarding"
+        arguments = ", ".join([f"{unwrap}(instance)", *names[1:]])
         if name == "fmi3FreeFMUState":  # the standard sets the caller's pointer to NULL; pythonfmu3 leaves it
             lines.append(f"fmi3Status {name}({parameters}) {{ fmi3Status status = ready && forward_{name} ? "
                          f"forward_{name}({arguments}) : fmi3Error; if (status == fmi3OK && {names[-1]}) *{names[-1]} = NULL; "

@@ -1,0 +1,80 @@
+"""This tree against another commit's, measured side by side: whole runs through the Python FMUs.
+
+Each measurement runs in a fresh process of each tree in turn (``--rounds`` times, alternated,
+so that both see the same machine load), and the best of the rounds is printed with the ratio
+this tree / the other. A process builds its FMUs into a folder of its tree's own
+(``HOPPER_COSIM_BUILD_DIR``), warms up with one run, then times one whole ``Master.run`` of the
+soft scenario at 1 kHz for 10 s, in process (opening the FMUs, instantiation, initialization,
+stepping, freeing), for the thesis law and the passive hopper, FMI 2 and FMI 3.
+
+    python benchmarks/bench_side_by_side.py --other-tree ../old --other-python ../old-venv/bin/python
+
+``--other-tree`` is a checkout of the other commit (``git worktree add ../old d4e1916``) and
+``--other-python`` the interpreter of a virtualenv it is installed in (``pip install -e ../old``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from _common import machine
+
+HERE = Path(__file__).resolve().parents[1]
+
+_WHOLE_RUN = """
+import time
+from cosim.engine.master import Master
+from cosim.hopper.systems import prepare_system
+system = prepare_system("soft", {controller!r}, stop_time={stop_time!r}, fmi_version={version!r})
+Master(system).run()
+started = time.perf_counter()
+Master(system).run()
+print(time.perf_counter() - started)
+"""
+
+MEASUREMENTS = {
+    f"soft 10 s, {controller}, FMI {version}": _WHOLE_RUN.format(controller=controller, stop_time=10.0, version=version)
+    for controller in ("force", "passive") for version in ("2", "3")
+}
+
+
+def measure(code: str, tree: Path, python: str, build_dir: Path) -> float:
+    """Seconds printed by ``code`` run by ``python`` in ``tree``."""
+    environment = {**os.environ, "PYTHONPATH": str(tree), "HOPPER_COSIM_BUILD_DIR": str(build_dir)}
+    done = subprocess.run([python, "-c", code], cwd=tree, env=environment, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise SystemExit(f"{tree}: the measurement failed:\n{done.stderr[-2000:]}")
+    return float(done.stdout.split()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--other-tree", type=Path, required=True, help="a checkout of the commit to compare with")
+    parser.add_argument("--other-python", default=sys.executable, help="the interpreter of that checkout's virtualenv")
+    parser.add_argument("--rounds", type=int, default=5, help="alternated rounds; the best of them is printed")
+    parser.add_argument("--only", help="only the measurements whose name contains this")
+    arguments = parser.parse_args()
+    trees = {"this tree": (HERE, sys.executable), "other tree": (arguments.other_tree.resolve(), arguments.other_python)}
+    print(machine())
+    print(f"other tree: {arguments.other_tree.resolve()}; best of {arguments.rounds} alternated rounds")
+    print(f"{'measurement':32s} {'this [s]':>10s} {'other [s]':>10s} {'this/other':>10s}")
+    with tempfile.TemporaryDirectory(prefix="hopper-side-by-side-") as scratch:
+        builds = {name: Path(scratch) / name.replace(" ", "-") for name in trees}
+        for label, code in MEASUREMENTS.items():
+            if arguments.only and arguments.only not in label:
+                continue
+            best = {name: float("inf") for name in trees}
+            for _ in range(arguments.rounds):
+                for name, (tree, python) in trees.items():
+                    best[name] = min(best[name], measure(code, tree, python, builds[name]))
+            ratio = best["this tree"] / best["other tree"]
+            print(f"{label:32s} {best['this tree']:10.3f} {best['other tree']:10.3f} {ratio:10.2f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

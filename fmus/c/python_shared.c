@@ -1,0 +1,232 @@
+/*
+ * The values our loader serves without entering Python (see python_shared.h).
+ *
+ * The table is a bytearray the adapter makes and leaves, during pythonfmu's instantiation, in
+ * a list the loader put at sys.hopper_cosim_shared_values just before (the loader holds the
+ * interpreter lock across, so no other instantiation can take it). Its layout, in the byte
+ * order of the machine (both sides are one process), written by the adapter's SharedValues:
+ *
+ *   0  uint32 magic "HCSV"      12 uint32 where the kinds are     20 uint8 inputs changed (C sets)
+ *   4  uint32 layout version    16 uint32 where the slots are     21 uint8 outputs known  (both)
+ *   8  uint32 capacity: value references 0 .. capacity-1 are described   22 uint8 direct feedthrough
+ *   kinds[capacity]  uint8: 0 not served, 1 Real, 2 Integer, 3 Boolean; + 0x10 an output
+ *   slots[capacity]  uint32: where the value is: a float64, an int32, a byte 0 or 1
+ *
+ * The loader copies the kinds and slots once, after checking that every value lies inside the
+ * bytes, and holds a memoryview of the bytearray for the instance's life: Python then cannot
+ * resize it, so its address stays valid, and it outlives the instance's Python object if need
+ * be. CPython is reached through dlsym (this library links no libpython; see python_loader.c).
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <pthread.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "python_shared.h"
+
+#define OFFER_NAME "hopper_cosim_shared_values"
+#define MAGIC 0x56534348u /* "HCSV" read as a little-endian uint32 */
+#define LAYOUT 1u
+#define HEADER 32u
+#define DIRTY 20
+#define VALID 21
+#define FEEDTHROUGH 22
+#define OUTPUT 0x10
+#define MOST_REFERENCES 65536u
+
+enum { REAL = 1, INTEGER = 2, BOOLEAN = 3 };
+
+struct Shared {
+    void *owner;          /* a memoryview of the adapter's bytearray */
+    unsigned char *bytes; /* the bytearray's bytes */
+    uint32_t capacity;
+    unsigned char *kinds; /* checked copies of the adapter's table */
+    uint32_t *slots;
+    int feedthrough;
+};
+
+/* ---- CPython, found in the process ---------------------------------------------------------- */
+static struct {
+    int (*IsInitialized)(void);
+    int (*GILStateEnsure)(void);
+    void (*GILStateRelease)(int);
+    int (*SysSetObject)(const char *, void *);
+    void *(*SysGetObject)(const char *);
+    void *(*ListNew)(long);
+    long (*ListSize)(void *);
+    void *(*ListGetItem)(void *, long);
+    int (*IsInstance)(void *, void *);
+    char *(*ByteArrayAsString)(void *);
+    long (*ByteArraySize)(void *);
+    void *(*MemoryViewFromObject)(void *);
+    void (*DecRef)(void *);
+    void (*ErrClear)(void);
+    void *ByteArrayType;
+    void *ListType;
+} py;
+static int bound = 0;
+static pthread_once_t binding = PTHREAD_ONCE_INIT;
+
+static void bind(void) {
+#define BIND(field, symbol) if (!(*(void **)&py.field = dlsym(RTLD_DEFAULT, symbol))) return
+    BIND(IsInitialized, "Py_IsInitialized");
+    BIND(GILStateEnsure, "PyGILState_Ensure");
+    BIND(GILStateRelease, "PyGILState_Release");
+    BIND(SysSetObject, "PySys_SetObject");
+    BIND(SysGetObject, "PySys_GetObject");
+    BIND(ListNew, "PyList_New");
+    BIND(ListSize, "PyList_Size");
+    BIND(ListGetItem, "PyList_GetItem");
+    BIND(IsInstance, "PyObject_IsInstance");
+    BIND(ByteArrayAsString, "PyByteArray_AsString");
+    BIND(ByteArraySize, "PyByteArray_Size");
+    BIND(MemoryViewFromObject, "PyMemoryView_FromObject");
+    BIND(DecRef, "Py_DecRef");
+    BIND(ErrClear, "PyErr_Clear");
+    BIND(ByteArrayType, "PyByteArray_Type");
+    BIND(ListType, "PyList_Type");
+#undef BIND
+    bound = 1;
+}
+
+static int python_here(void) {
+    pthread_once(&binding, bind);
+    return bound && py.IsInitialized();
+}
+
+/* ---- the offer ------------------------------------------------------------------------------ */
+int shared_offer(void) {
+    if (!python_here()) return -1;
+    int state = py.GILStateEnsure();
+    void *box = py.ListNew(0);
+    if (!box || py.SysSetObject(OFFER_NAME, box) != 0) {
+        py.ErrClear();
+        if (box) py.DecRef(box);
+        py.GILStateRelease(state);
+        return -1;
+    }
+    py.DecRef(box); /* sys holds it now */
+    return state;
+}
+
+static uint32_t word(const unsigned char *bytes, size_t at) {
+    uint32_t value;
+    memcpy(&value, bytes + at, sizeof value);
+    return value;
+}
+
+static size_t width(unsigned char kind) {
+    return (kind & 0x0f) == REAL ? 8 : (kind & 0x0f) == INTEGER ? 4 : 1;
+}
+
+/* The table in 'table' (a bytearray), checked and copied; NULL when it does not hold up. */
+static Shared *checked(void *table) {
+    long size = py.ByteArraySize(table);
+    unsigned char *bytes = (unsigned char *)py.ByteArrayAsString(table);
+    if (!bytes || size < (long)HEADER || word(bytes, 0) != MAGIC || word(bytes, 4) != LAYOUT) return NULL;
+    uint32_t capacity = word(bytes, 8), kinds_at = word(bytes, 12), slots_at = word(bytes, 16);
+    if (capacity > MOST_REFERENCES || kinds_at < HEADER || (size_t)kinds_at + capacity > (size_t)size || slots_at < HEADER ||
+        (size_t)slots_at + 4u * (size_t)capacity > (size_t)size)
+        return NULL;
+    Shared *shared = calloc(1, sizeof *shared);
+    if (!shared) return NULL;
+    shared->kinds = malloc(capacity ? capacity : 1);
+    shared->slots = malloc(4u * (capacity ? capacity : 1));
+    if (!shared->kinds || !shared->slots) goto refused;
+    memcpy(shared->kinds, bytes + kinds_at, capacity);
+    memcpy(shared->slots, bytes + slots_at, 4u * (size_t)capacity);
+    for (uint32_t vr = 0; vr < capacity; vr++) {
+        unsigned char kind = shared->kinds[vr];
+        if (!kind) continue;
+        if ((kind & ~(unsigned char)OUTPUT) < REAL || (kind & ~(unsigned char)OUTPUT) > BOOLEAN) goto refused;
+        if (shared->slots[vr] < HEADER || (size_t)shared->slots[vr] + width(kind) > (size_t)size) goto refused;
+    }
+    shared->owner = py.MemoryViewFromObject(table); /* an export: the bytearray cannot be resized now */
+    if (!shared->owner) goto refused;
+    shared->bytes = bytes;
+    shared->capacity = capacity;
+    shared->feedthrough = bytes[FEEDTHROUGH] != 0;
+    return shared;
+refused:
+    free(shared->kinds);
+    free(shared->slots);
+    free(shared);
+    return NULL;
+}
+
+Shared *shared_take(int offered) {
+    if (offered < 0) return NULL;
+    Shared *shared = NULL;
+    void *box = py.SysGetObject(OFFER_NAME); /* borrowed */
+    if (box && py.IsInstance(box, py.ListType) == 1 && py.ListSize(box) == 1) {
+        void *table = py.ListGetItem(box, 0);
+        if (table && py.IsInstance(table, py.ByteArrayType) == 1) shared = checked(table);
+    }
+    py.ErrClear();
+    py.SysSetObject(OFFER_NAME, NULL); /* withdrawn: a later instantiation by another loader finds none */
+    py.ErrClear();
+    py.GILStateRelease(offered);
+    return shared;
+}
+
+void shared_free(Shared *shared) {
+    if (!shared) return;
+    if (python_here()) { /* at exit, after the interpreter is gone, the system takes it all back */
+        int state = py.GILStateEnsure();
+        py.DecRef(shared->owner);
+        py.GILStateRelease(state);
+    }
+    free(shared->kinds);
+    free(shared->slots);
+    free(shared);
+}
+
+/* ---- serving -------------------------------------------------------------------------------- */
+static int group_of(ValueArray type) {
+    return type == VALUES_FLOAT64 ? REAL : type == VALUES_INT32 ? INTEGER : BOOLEAN;
+}
+
+int shared_get(Shared *shared, ValueArray type, const unsigned int vr[], size_t count, void *values) {
+    if (!shared) return 0;
+    int group = group_of(type), known = shared->bytes[VALID] != 0;
+    for (size_t i = 0; i < count; i++) {
+        if (vr[i] >= shared->capacity) return 0;
+        unsigned char kind = shared->kinds[vr[i]];
+        if ((kind & 0x0f) != group || ((kind & OUTPUT) && !known)) return 0;
+    }
+    for (size_t i = 0; i < count; i++) {
+        const unsigned char *value = shared->bytes + shared->slots[vr[i]];
+        switch (type) {
+        case VALUES_FLOAT64: memcpy((double *)values + i, value, 8); break;
+        case VALUES_INT32: memcpy((int32_t *)values + i, value, 4); break;
+        case VALUES_BOOLEAN_INT: ((int *)values)[i] = *value != 0; break;
+        case VALUES_BOOLEAN_BYTE: ((unsigned char *)values)[i] = *value != 0; break;
+        }
+    }
+    return 1;
+}
+
+int shared_set(Shared *shared, ValueArray type, const unsigned int vr[], size_t count, const void *values) {
+    if (!shared) return 0;
+    int group = group_of(type);
+    for (size_t i = 0; i < count; i++)
+        if (vr[i] >= shared->capacity || shared->kinds[vr[i]] != group) return 0; /* inputs only */
+    for (size_t i = 0; i < count; i++) {
+        unsigned char *value = shared->bytes + shared->slots[vr[i]];
+        switch (type) {
+        case VALUES_FLOAT64: memcpy(value, (const double *)values + i, 8); break;
+        case VALUES_INT32: memcpy(value, (const int32_t *)values + i, 4); break;
+        case VALUES_BOOLEAN_INT: *value = ((const int *)values)[i] != 0; break;
+        case VALUES_BOOLEAN_BYTE: *value = ((const unsigned char *)values)[i] != 0; break;
+        }
+    }
+    shared->bytes[DIRTY] = 1;
+    if (shared->feedthrough) shared->bytes[VALID] = 0;
+    return 1;
+}
+
+void shared_forwarding(Shared *shared) {
+    if (shared) shared->bytes[VALID] = 0;
+}
