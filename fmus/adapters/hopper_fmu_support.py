@@ -248,6 +248,10 @@ _DIRTY, _VALID, _FEEDTHROUGH = 20, 21, 22
 _KIND = {"Real": 1, "Integer": 2, "Boolean": 3}
 _OUTPUT = 0x10
 _PACKING = {"Real": "d", "Integer": "i", "Boolean": "?"}  # float64, int32, one byte 0 or 1
+# What SharedValues' entries return to the loader (python_shared.c): done (stepped, or the outputs
+# published), replay (the loader passes the call to pythonfmu, which replays what was met) and
+# messages (the adapter logged: the loader has pythonfmu pass them on).
+_DONE, _REPLAY, _MESSAGES = 1, 2, 4
 
 
 class SharedTable:
@@ -294,6 +298,7 @@ class SharedTable:
         self._inputs, self._inputs_at = struct.Struct(input_format), inputs_at
         self._outputs, self._outputs_at = struct.Struct(output_format), outputs_at
         self._row = row if outputs else None
+        self._pack_outputs = functools.partial(self._outputs.pack_into, self.bytes, outputs_at)
 
     def pull(self, slave) -> None:
         """The inputs the loader was given since the last pull, into ``slave``'s attributes."""
@@ -305,12 +310,18 @@ class SharedTable:
         """``slave``'s input attributes into the table (they were changed in Python)."""
         self._inputs.pack_into(self.bytes, self._inputs_at, *(getattr(slave, name) for name in self._names))
 
-    def publish(self) -> None:
-        """The present outputs into the table, for the loader to serve until something changes them."""
+    @property
+    def has_outputs(self) -> bool:
+        """Whether the table holds the outputs (else the inputs only)."""
+        return self._row is not None
+
+    def publish(self, row: Sequence | None = None) -> None:
+        """The present outputs (``row``, computed now if not given) into the table, for the loader
+        to serve until something changes them."""
         if self._row is None:
             return
         try:
-            self._outputs.pack_into(self.bytes, self._outputs_at, *self._row())
+            self._pack_outputs(*(self._row() if row is None else row))
         except (struct.error, TypeError, ValueError, ArithmeticError):
             # Unserved then: the next get enters Python and reports whatever is wrong there.
             self.bytes[_VALID] = 0
@@ -338,7 +349,10 @@ class SharedValues:
 
     Under our loader (fmus/c/python_loader.c), a Python FMU's get or set of its inputs and
     published outputs is served in C, and Python runs only at the calls that compute: doStep,
-    the initialization and state calls, and a get of outputs the loader does not know. So each
+    the initialization and state calls, and a get of outputs the loader does not know. The first
+    two of those the loader makes by calling :meth:`_loader_step` and :meth:`_loader_refresh`
+    directly, past pythonfmu's C++; whatever those meet that pythonfmu would report (an
+    exception, an answer other than True or False) goes to pythonfmu, which replays it. So each
     call that enters Python first takes the inputs the loader was given (:meth:`SharedTable.pull`)
     and, when the FMU has no direct feedthrough, leaves its outputs published on the way out.
     An FMU with direct feedthrough publishes when a get computes its outputs, so they are
@@ -349,13 +363,14 @@ class SharedValues:
     """
 
     _table: SharedTable | None = None
+    _replay: tuple | None = None  # (exception, outcome) met by an entry, for pythonfmu's call to replay
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         box = getattr(sys, _OFFER, None)
         if type(box) is list and not box:  # the loader is instantiating this FMU
             self._table = self._shared_table()
-            box.append(self._table.bytes)
+            box.extend((self._table.bytes, self._loader_step, self._loader_refresh))
             self._table.push_inputs(self)
             if not self._table.feedthrough:
                 self._table.publish()
@@ -387,7 +402,58 @@ class SharedValues:
             if not table.feedthrough:
                 table.publish()
 
+    # -- what the loader calls directly (python_shared.c), past pythonfmu's C++ ------------------
+    def _messages(self) -> int:
+        return _MESSAGES if self.log_queue else 0  # pythonfmu's (and pythonfmu3's) queue of messages to log
+
+    def _loader_step(self, current_time: float, step_size: float) -> int:
+        """doStep as the loader makes it: ``_DONE`` when the adapter stepped, 0 when it refused,
+        ``_REPLAY`` when it raised or answered something else than True or False (the loader then
+        calls pythonfmu's doStep, whose call of :meth:`do_step` meets the same again and reports
+        it as it always did); ``_MESSAGES`` added when it logged."""
+        table = self._table  # do_step below, written out: this runs at every step
+        if table.bytes[_DIRTY]:
+            table.pull(self)
+        try:
+            outcome = super().do_step(current_time, step_size)
+        except BaseException as error:  # noqa: BLE001 - replayed through pythonfmu, which reports it
+            self._replay = (error, None)
+            return _REPLAY | self._messages()
+        finally:
+            if not table.feedthrough:
+                table.publish()
+        if outcome is True or outcome is False:
+            return outcome | (_MESSAGES if self.log_queue else 0)
+        self._replay = (None, outcome)
+        return _REPLAY | self._messages()
+
+    def _loader_refresh(self) -> int:
+        """The outputs computed and published for a get the loader serves: ``_DONE``, or
+        ``_REPLAY`` when computing them raised (pythonfmu's get then meets the same error);
+        ``_MESSAGES`` added when the adapter logged."""
+        table = self._table
+        if table is None or not table.has_outputs:
+            return 0
+        try:
+            table.pull(self)
+            row = self._row_source()
+        except BaseException as error:  # noqa: BLE001 - replayed through pythonfmu, which reports it
+            self._replay = (error, None)
+            return _REPLAY | self._messages()
+        table.publish(row)
+        return _DONE | self._messages()
+
+    def _replayed(self):
+        error, outcome = self._replay
+        self._replay = None
+        if error is not None:
+            raise error
+        return outcome
+
+    # -- pythonfmu's calls ----------------------------------------------------------------------
     def do_step(self, *arguments):
+        if self._replay is not None:
+            return self._replayed()
         table = self._table  # _entered and _left written out: this runs at every step
         if table is None:
             return super().do_step(*arguments)
@@ -442,6 +508,8 @@ class SharedValues:
             self._left(table, inputs_changed=True)
 
     def read(self, group: str, vrs) -> list:
+        if self._replay is not None:
+            return self._replayed()
         table = self._entered()
         values = super().read(group, vrs)
         if table is not None and not table.output_vrs.isdisjoint(vrs):

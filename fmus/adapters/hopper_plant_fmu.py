@@ -10,6 +10,7 @@ t + h computed with the inputs held over the step, so they do not depend on inpu
 from __future__ import annotations
 
 import math
+import operator
 
 from plant import HopperPlant as PlantModel
 from plant import PlantOutputs, PlantParameters, PlantState
@@ -76,6 +77,7 @@ _INPUT_NAMES = tuple(var.name for var in INPUTS)
 _EVENT_FIELDS = ("touchdown_count", "liftoff_count", "apex_count", "last_touchdown_time", "last_liftoff_time",
                  "last_apex_time", "last_apex_height")
 _ROW_NAMES = PlantOutputs._fields + _EVENT_FIELDS
+_event_values = operator.itemgetter(*_EVENT_FIELDS)  # the event fields' values, in that order, as a tuple
 assert sorted(_ROW_NAMES) == sorted(var.name for var in OUTPUTS), "every output comes from the model or the events"
 
 
@@ -114,7 +116,7 @@ class HopperPlant(support.FastAccess):
         # Every output in _ROW_NAMES order, built once per step and read by value reference.
         row = self._row
         if row is None:
-            row = self._row = self._outputs + tuple(self._events[name] for name in _EVENT_FIELDS)
+            row = self._row = self._outputs + _event_values(self._events)
         return row
 
     # -- FMI hooks -------------------------------------------------------------------------

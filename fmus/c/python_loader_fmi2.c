@@ -2,8 +2,9 @@
  * The FMI 2.0 API of the Python FMUs' binary (python_loader.c brings CPython and pythonfmu's
  * library in): fmi2Instantiate brings them in at its first call. The instance a host holds is
  * ours: pythonfmu's, and the table of values its adapter shares (python_shared.c), from which
- * a get or set of inputs and published outputs is served in C. Every other call goes to
- * pythonfmu's, and tells the table first that Python may change the outputs.
+ * a get or set of inputs and published outputs is served in C; doStep calls the adapter's step
+ * directly. Every other call goes to pythonfmu's, and tells the table first that Python may
+ * change the outputs.
  */
 #include <dlfcn.h>
 #include <stdarg.h>
@@ -18,6 +19,8 @@
 typedef struct {
     fmi2Component inner;
     Shared *shared;
+    int stepped_here;      /* the last doStep was made here (shared_step), not by pythonfmu */
+    fmi2Real last_success; /* then: its fmi2LastSuccessfulTime, as pythonfmu keeps it */
 } Instance;
 
 /* ---- pythonfmu's FMI functions, resolved from its library ---------------------------------- */
@@ -132,6 +135,13 @@ static fmi2Component inner(fmi2Component c) {
     return c ? ((Instance *)c)->inner : NULL;
 }
 
+/* fmi2OK, once what the adapter logged in a call made here is passed on to the host by
+ * pythonfmu: a get of no strings reads its log queue, as each of its calls does at the end. */
+static fmi2Status passed_on(fmi2Component c, int messages) {
+    if (messages) forward.GetString(inner(c), NULL, 0, NULL);
+    return fmi2OK;
+}
+
 /* Every other function goes to pythonfmu's; before a successful fmi2Instantiate there is no
  * instance to call them on. */
 #define FORWARD(name, parameters, ...) \
@@ -142,7 +152,8 @@ static fmi2Component inner(fmi2Component c) {
 #define SERVED(name, type, array) \
     fmi2Status fmi2Get##name(fmi2Component c, const fmi2ValueReference vr[], size_t n, type value[]) { \
         if (!ready) return fmi2Error; \
-        if (c && shared_get(((Instance *)c)->shared, array, vr, n, value)) return fmi2OK; \
+        int messages; \
+        if (c && shared_get(((Instance *)c)->shared, array, vr, n, value, &messages)) return passed_on(c, messages); \
         return forward.Get##name(inner(c), vr, n, value); \
     } \
     fmi2Status fmi2Set##name(fmi2Component c, const fmi2ValueReference vr[], size_t n, const type value[]) { \
@@ -203,11 +214,33 @@ FORWARD(SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[]
                                   const fmi2Real value[]), vr, n, order, value)
 FORWARD(GetRealOutputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[],
                                    fmi2Real value[]), vr, n, order, value)
-FORWARD(DoStep, (fmi2Component c, fmi2Real time, fmi2Real step, fmi2Boolean noSetFMUStatePriorToCurrentPoint),
-        time, step, noSetFMUStatePriorToCurrentPoint)
+/* Made here when the adapter can be stepped directly, with pythonfmu's statuses: fmi2OK when it
+ * stepped, fmi2Discard when it refused; else pythonfmu's. */
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real time, fmi2Real step, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    if (!ready) return fmi2Error;
+    Instance *instance = c;
+    int stepped, messages;
+    if (instance && shared_step(instance->shared, time, step, &stepped, &messages)) {
+        passed_on(c, messages);
+        if (stepped < 0) return fmi2Error;
+        instance->stepped_here = 1;
+        instance->last_success = stepped ? time + step : time;
+        return stepped ? fmi2OK : fmi2Discard;
+    }
+    if (instance) instance->stepped_here = 0;
+    return forward.DoStep(forwarding(c), time, step, noSetFMUStatePriorToCurrentPoint);
+}
 FORWARD_ALONE(CancelStep)
 FORWARD(GetStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Status *value), s, value)
-FORWARD(GetRealStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Real *value), s, value)
+/* The last successful time of a step made here is ours; of one pythonfmu made, its own. */
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    if (!ready) return fmi2Error;
+    if (c && s == fmi2LastSuccessfulTime && ((Instance *)c)->stepped_here && value) {
+        *value = ((Instance *)c)->last_success;
+        return fmi2OK;
+    }
+    return forward.GetRealStatus(inner(c), s, value);
+}
 FORWARD(GetIntegerStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Integer *value), s, value)
 FORWARD(GetBooleanStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value), s, value)
 FORWARD(GetStringStatus, (fmi2Component c, const fmi2StatusKind s, fmi2String *value), s, value)

@@ -40,11 +40,41 @@ static fmi3Instance inner(fmi3Instance instance) {
 
 #include "fmi3_forwards.h"
 
+/* fmi3OK, once what the adapter logged in a call made here is passed on to the host by
+ * pythonfmu3: a get of no strings reads its log queue, as each of its calls does at the end. */
+static fmi3Status passed_on(fmi3Instance instance, int messages) {
+    if (messages && forward_fmi3GetString) forward_fmi3GetString(inner(instance), NULL, 0, NULL, 0);
+    return fmi3OK;
+}
+
+/* Made here when the adapter can be stepped directly, as pythonfmu3 0.3 makes it: fmi3OK and
+ * the step's end as the last successful time when it stepped, fmi3Discard and its start when it
+ * refused; the event, terminate and early-return flags untouched. Else pythonfmu3's. */
+fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize,
+                      fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded,
+                      fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
+    if (!ready || !forward_fmi3DoStep) return fmi3Error;
+    int stepped, messages;
+    if (instance && shared_step(((Instance *)instance)->shared, currentCommunicationPoint, communicationStepSize, &stepped,
+                                &messages)) {
+        passed_on(instance, messages);
+        if (stepped < 0) return fmi3Error;
+        if (lastSuccessfulTime) *lastSuccessfulTime = stepped ? currentCommunicationPoint + communicationStepSize
+                                                              : currentCommunicationPoint;
+        return stepped ? fmi3OK : fmi3Discard;
+    }
+    return forward_fmi3DoStep(forwarding(instance), currentCommunicationPoint, communicationStepSize,
+                              noSetFMUStatePriorToCurrentPoint, eventHandlingNeeded, terminateSimulation, earlyReturn,
+                              lastSuccessfulTime);
+}
+
 /* A scalar get or set the shared values serve (one value per reference), else pythonfmu3's. */
 #define SERVED(name, type, array) \
     fmi3Status fmi3Get##name(fmi3Instance instance, const fmi3ValueReference vr[], size_t n, type values[], size_t nValues) { \
         if (!ready || !forward_fmi3Get##name) return fmi3Error; \
-        if (instance && n == nValues && shared_get(((Instance *)instance)->shared, array, vr, n, values)) return fmi3OK; \
+        int messages; \
+        if (instance && n == nValues && shared_get(((Instance *)instance)->shared, array, vr, n, values, &messages)) \
+            return passed_on(instance, messages); \
         return forward_fmi3Get##name(inner(instance), vr, n, values, nValues); \
     } \
     fmi3Status fmi3Set##name(fmi3Instance instance, const fmi3ValueReference vr[], size_t n, const type values[], size_t nValues) { \

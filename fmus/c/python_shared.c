@@ -15,7 +15,9 @@
  * The loader copies the kinds and slots once, after checking that every value lies inside the
  * bytes, and holds a memoryview of the bytearray for the instance's life: Python then cannot
  * resize it, so its address stays valid, and it outlives the instance's Python object if need
- * be. CPython is reached through dlsym (this library links no libpython; see python_loader.c).
+ * be. After the table the adapter leaves its step and refresh entries (bound methods), which the
+ * loader calls directly for doStep and for outputs a get needs computed. CPython is reached
+ * through dlsym (this library links no libpython; see python_loader.c).
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -40,6 +42,8 @@ enum { REAL = 1, INTEGER = 2, BOOLEAN = 3 };
 
 struct Shared {
     void *owner;          /* a memoryview of the adapter's bytearray */
+    void *step;           /* the adapter's _loader_step and _loader_refresh (NULL: none) */
+    void *refresh;
     unsigned char *bytes; /* the bytearray's bytes */
     uint32_t capacity;
     unsigned char *kinds; /* checked copies of the adapter's table */
@@ -61,8 +65,14 @@ static struct {
     char *(*ByteArrayAsString)(void *);
     long (*ByteArraySize)(void *);
     void *(*MemoryViewFromObject)(void *);
+    void (*IncRef)(void *);
     void (*DecRef)(void *);
     void (*ErrClear)(void);
+    void (*ErrPrint)(void);
+    void *(*CallFunction)(void *, const char *, ...);
+    void *(*CallNoArgs)(void *);
+    long (*LongAsLong)(void *);
+    int (*CallableCheck)(void *);
     void *ByteArrayType;
     void *ListType;
 } py;
@@ -83,8 +93,14 @@ static void bind(void) {
     BIND(ByteArrayAsString, "PyByteArray_AsString");
     BIND(ByteArraySize, "PyByteArray_Size");
     BIND(MemoryViewFromObject, "PyMemoryView_FromObject");
+    BIND(IncRef, "Py_IncRef");
     BIND(DecRef, "Py_DecRef");
     BIND(ErrClear, "PyErr_Clear");
+    BIND(ErrPrint, "PyErr_Print");
+    BIND(CallFunction, "PyObject_CallFunction");
+    BIND(CallNoArgs, "PyObject_CallNoArgs");
+    BIND(LongAsLong, "PyLong_AsLong");
+    BIND(CallableCheck, "PyCallable_Check");
     BIND(ByteArrayType, "PyByteArray_Type");
     BIND(ListType, "PyList_Type");
 #undef BIND
@@ -160,9 +176,17 @@ Shared *shared_take(int offered) {
     if (offered < 0) return NULL;
     Shared *shared = NULL;
     void *box = py.SysGetObject(OFFER_NAME); /* borrowed */
-    if (box && py.IsInstance(box, py.ListType) == 1 && py.ListSize(box) == 1) {
+    long items = box && py.IsInstance(box, py.ListType) == 1 ? py.ListSize(box) : 0;
+    if (items == 1 || items == 3) { /* the table, and maybe the adapter's step and refresh */
         void *table = py.ListGetItem(box, 0);
         if (table && py.IsInstance(table, py.ByteArrayType) == 1) shared = checked(table);
+        void *step = items == 3 ? py.ListGetItem(box, 1) : NULL, *refresh = items == 3 ? py.ListGetItem(box, 2) : NULL;
+        if (shared && step && refresh && py.CallableCheck(step) && py.CallableCheck(refresh)) {
+            py.IncRef(step);
+            py.IncRef(refresh);
+            shared->step = step;
+            shared->refresh = refresh;
+        }
     }
     py.ErrClear();
     py.SysSetObject(OFFER_NAME, NULL); /* withdrawn: a later instantiation by another loader finds none */
@@ -176,6 +200,8 @@ void shared_free(Shared *shared) {
     if (python_here()) { /* at exit, after the interpreter is gone, the system takes it all back */
         int state = py.GILStateEnsure();
         py.DecRef(shared->owner);
+        if (shared->step) py.DecRef(shared->step);
+        if (shared->refresh) py.DecRef(shared->refresh);
         py.GILStateRelease(state);
     }
     free(shared->kinds);
@@ -188,14 +214,67 @@ static int group_of(ValueArray type) {
     return type == VALUES_FLOAT64 ? REAL : type == VALUES_INT32 ? INTEGER : BOOLEAN;
 }
 
-int shared_get(Shared *shared, ValueArray type, const unsigned int vr[], size_t count, void *values) {
+/* What the adapter's entries return (SharedValues._loader_step and _loader_refresh in
+ * fmus/adapters/hopper_fmu_support.py): done (stepped, or outputs published), replay (the call
+ * must go to pythonfmu, which replays what the entry met), and whether the adapter logged. */
+#define ENTRY_DONE 1
+#define ENTRY_REPLAY 2
+#define ENTRY_MESSAGES 4
+
+/* The code an adapter entry returned (called with the interpreter lock), or -1 when the call
+ * failed. The entries catch what the adapter raises, so a failure is the entry's own: its
+ * traceback goes to stderr (sys.stderr), as CPython prints an uncaught exception. */
+static long entry_code(void *result) {
+    if (!result) {
+        py.ErrPrint();
+        return -1;
+    }
+    long code = py.LongAsLong(result);
+    py.DecRef(result);
+    if (code == -1) py.ErrClear();
+    return code;
+}
+
+/* The outputs computed and published by the adapter's refresh; 1 when they are known now. */
+static int refreshed(Shared *shared, int *messages) {
+    if (!shared->refresh) return 0;
+    int state = py.GILStateEnsure();
+    long code = entry_code(py.CallNoArgs(shared->refresh));
+    py.GILStateRelease(state);
+    if (code < 0) return 0; /* pythonfmu's get then computes and reports, as before */
+    *messages = (code & ENTRY_MESSAGES) != 0;
+    return (code & ENTRY_DONE) && !(code & ENTRY_REPLAY) && shared->bytes[VALID];
+}
+
+int shared_step(Shared *shared, double time, double step, int *stepped, int *messages) {
+    *stepped = 0;
+    *messages = 0;
+    if (!shared || !shared->step) return 0;
+    shared->bytes[VALID] = 0;
+    int state = py.GILStateEnsure();
+    long code = entry_code(py.CallFunction(shared->step, "dd", time, step));
+    py.GILStateRelease(state);
+    if (code < 0) {
+        *stepped = -1;
+        return 1;
+    }
+    *messages = (code & ENTRY_MESSAGES) != 0;
+    if (code & ENTRY_REPLAY) return 0;
+    *stepped = (code & ENTRY_DONE) != 0;
+    return 1;
+}
+
+int shared_get(Shared *shared, ValueArray type, const unsigned int vr[], size_t count, void *values, int *messages) {
+    *messages = 0;
     if (!shared) return 0;
-    int group = group_of(type), known = shared->bytes[VALID] != 0;
+    int group = group_of(type), outputs = 0;
     for (size_t i = 0; i < count; i++) {
         if (vr[i] >= shared->capacity) return 0;
         unsigned char kind = shared->kinds[vr[i]];
-        if ((kind & 0x0f) != group || ((kind & OUTPUT) && !known)) return 0;
+        if ((kind & 0x0f) != group) return 0;
+        outputs |= kind & OUTPUT;
     }
+    if (outputs && !shared->bytes[VALID] && !refreshed(shared, messages)) return 0;
     for (size_t i = 0; i < count; i++) {
         const unsigned char *value = shared->bytes + shared->slots[vr[i]];
         switch (type) {

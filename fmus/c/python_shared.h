@@ -10,7 +10,8 @@
  *   - a get of inputs, and of outputs while the adapter has published them for the present
  *     time and inputs (after each of its calls if it has no direct feedthrough, after a get
  *     that computed them if it has);
- * and forwards everything else to pythonfmu, as before.
+ * and forwards everything else to pythonfmu, as before. doStep, and the computing of outputs a
+ * get needs, call the adapter's own entries directly (shared_step, shared_get).
  */
 #ifndef HOPPER_PYTHON_SHARED_H
 #define HOPPER_PYTHON_SHARED_H
@@ -35,13 +36,24 @@ __attribute__((visibility("hidden"))) Shared *shared_take(int offered);
 /* Lets the adapter's table go (NULL is fine). */
 __attribute__((visibility("hidden"))) void shared_free(Shared *shared);
 
-/* Serves a get (1), or 0: forward it. 'count' values of the array type 'type'. */
+/* Serves a get (1), or 0: forward it. 'count' values of the array type 'type'. Outputs not
+ * known are computed first by the adapter's refresh, called directly; '*messages' then says
+ * whether the adapter logged, for the caller to pass on (shared_step). */
 __attribute__((visibility("hidden"))) int shared_get(Shared *shared, ValueArray type, const unsigned int vr[], size_t count,
-                                                     void *values);
+                                                     void *values, int *messages);
 
 /* Serves a set (1), or 0: forward it. */
 __attribute__((visibility("hidden"))) int shared_set(Shared *shared, ValueArray type, const unsigned int vr[], size_t count,
                                                      const void *values);
+
+/* A doStep made by calling the adapter's step directly, past pythonfmu's C++ (the lock, a method
+ * looked up by name, its log queue read at every call). 1 when made: '*stepped' is 1 (the
+ * adapter stepped), 0 (it refused: a discard) or -1 (the call itself failed: an error), and
+ * '*messages' says whether the adapter logged: the caller then has pythonfmu pass the messages
+ * on to the host (a get of no strings does, as pythonfmu does after every call). 0 when the step
+ * must go to pythonfmu: the adapter has none, or it raised or returned something else than True
+ * or False, which pythonfmu's doStep then replays and reports as it always did. */
+__attribute__((visibility("hidden"))) int shared_step(Shared *shared, double time, double step, int *stepped, int *messages);
 
 /* A call other than a get is about to enter Python: the outputs may change. */
 __attribute__((visibility("hidden"))) void shared_forwarding(Shared *shared);

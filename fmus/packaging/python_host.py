@@ -42,9 +42,9 @@ def loader_files(fmi_version: int) -> list[Path]:
 
 
 # FMI 3 functions python_loader_fmi3.c writes itself: the gets and sets the shared values serve
-# (python_shared.c) and the reset that shares a new table.
+# (python_shared.c), the doStep that calls the adapter directly and the reset that shares a new table.
 _FMI3_BY_HAND = frozenset({"fmi3GetFloat64", "fmi3GetInt32", "fmi3GetBoolean", "fmi3SetFloat64", "fmi3SetInt32",
-                           "fmi3SetBoolean", "fmi3Reset"})
+                           "fmi3SetBoolean", "fmi3Reset", "fmi3DoStep"})
 
 
 def _fmi3_forwards(header: Path) -> str:

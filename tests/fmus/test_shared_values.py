@@ -4,20 +4,21 @@ Through fmpy's ctypes calls into the built FMUs (FMI 2 and FMI 3): a get or a se
 serves must not enter Python, and must give what Python would; a call that may change the
 outputs must make the next get of them ask Python again; the FMU state, a reset and a set
 mixing inputs with parameters keep the inputs Python and the host see the same. Python's
-entries are counted on the FMU's own class (the one the FMU's script defines), so what is
-counted is what pythonfmu calls.
+entries are counted on the FMU's own class (the one the FMU's script defines), before the
+instance is made, so what is counted is what pythonfmu and the loader call.
 """
 
 from __future__ import annotations
 
+import ctypes
 import shutil
 import sys
 from collections import Counter
 
 import pytest
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
-from fmpy.fmi3 import FMU3Slave
+from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 
 from fmus.packaging.python_fmu import script_module
 from fmus.packaging.specs import FMUS
@@ -31,27 +32,79 @@ class Opened:
         self.folder = extract(str(path))
         self.fmi3 = self.description.fmiVersion.startswith("3")
         kind = FMU3Slave if self.fmi3 else FMU2Slave
-        self.slave = kind(guid=self.description.guid, unzipDirectory=self.folder, instanceName=name,
-                          modelIdentifier=self.description.coSimulation.modelIdentifier)
+
+        def slave():
+            return kind(guid=self.description.guid, unzipDirectory=self.folder, instanceName=name,
+                        modelIdentifier=self.description.coSimulation.modelIdentifier)
+
         self.vr = {v.name: v.valueReference for v in self.description.modelVariables}
-        self.slave.instantiate()
+        self.messages: list[tuple[int, str]] = []  # (status, message) as the host's logger got them
+        # A first instance imports the FMU's module, whose class is then counted; it lives as
+        # long as the counted one (fmpy's freeInstance also closes the library).
+        self.first = slave()
+        self.first.instantiate()
         spec = next(s for s in FMUS if s.model_name == name)
         self.fmu_class = getattr(sys.modules[script_module(spec)], name)
         self.entries = Counter()
-        self._patched = {}
-        for method in ("read", "write", "do_step", "_set_fmu_state", "exit_initialization_mode"):
-            original = getattr(self.fmu_class, method)
-            self._patched[method] = self.fmu_class.__dict__.get(method)
+        self._patched = []
+        # The adapter's own doStep (the class after SharedValues), which every step reaches.
+        order = self.fmu_class.__mro__
+        adapter = order[order.index(sys.modules["hopper_fmu_support"].SharedValues) + 1]
+        for owner, method in ((self.fmu_class, "read"), (self.fmu_class, "write"), (self.fmu_class, "_set_fmu_state"),
+                              (self.fmu_class, "exit_initialization_mode"), (self.fmu_class, "_loader_refresh"),
+                              (adapter, "do_step")):
+            original = getattr(owner, method)
+            self._patched.append((owner, method, owner.__dict__.get(method)))
 
             def counted(instance, *arguments, _original=original, _method=method):
                 self.entries[_method] += 1
                 return _original(instance, *arguments)
 
-            setattr(self.fmu_class, method, counted)
+            setattr(owner, method, counted)
+        others = {id(o) for o in _instances(self.fmu_class)}
+        self.slave = slave()
+        self._instantiate_logging()  # takes the counted entries
+        self.instance = next(o for o in _instances(self.fmu_class) if id(o) not in others)  # its Python object
         if not self.fmi3:
             self.slave.setupExperiment(startTime=0.0)
         self.slave.enterInitializationMode()
         self.slave.exitInitializationMode()
+
+    def _instantiate_logging(self) -> None:
+        def logged(status: int, message: bytes) -> None:
+            self.messages.append((status, message.decode()))
+
+        if self.fmi3:
+            self._logger = fmi3LogMessageCallback(lambda environment, status, category, message: logged(status, message))
+            self.slave.instantiate(logMessage=self._logger)
+        else:
+            self._logger = fmi2CallbackLoggerTYPE(lambda environment, name, status, category, message: logged(status, message))
+            self._callbacks = fmi2CallbackFunctions()
+            self._callbacks.logger = self._logger
+            self._callbacks.allocateMemory = defaultCallbacks.allocateMemory
+            self._callbacks.freeMemory = defaultCallbacks.freeMemory
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)  # pythonfmu logs nothing without
+
+    def raw_step(self, time: float, size: float = 1e-3) -> tuple[int, float, tuple]:
+        """doStep through the FMU's own entry point (fmpy raises on a discard): its status, the
+        last successful time (fmi2GetRealStatus; FMI 3's argument) and FMI 3's three flags,
+        which were 7 before the call."""
+        dll, instance = self.slave.dll, ctypes.c_void_p(self.slave.component)
+
+        def entry(name, *argtypes):  # with argument types of ours (fmpy's take no byte pointers)
+            return ctypes.CFUNCTYPE(ctypes.c_int, *argtypes)(ctypes.cast(getattr(dll, name), ctypes.c_void_p).value)
+
+        real, pointer, byte = ctypes.c_double, ctypes.c_void_p, ctypes.c_uint8
+        last = real(-1.0)
+        if self.fmi3:
+            flags = [byte(7) for _ in range(3)]
+            step = entry("fmi3DoStep", pointer, real, real, byte, *(ctypes.POINTER(byte),) * 3, ctypes.POINTER(real))
+            status = step(instance, time, size, 0, *(ctypes.byref(f) for f in flags), ctypes.byref(last))
+            return status, last.value, tuple(f.value for f in flags)
+        status = entry("fmi2DoStep", pointer, real, real, ctypes.c_int)(instance, time, size, 0)
+        query = entry("fmi2GetRealStatus", pointer, ctypes.c_int, ctypes.POINTER(real))
+        assert query(instance, 2, ctypes.byref(last)) == 0  # fmi2LastSuccessfulTime
+        return status, last.value, ()
 
     def reals(self, *names):
         get = self.slave.getFloat64 if self.fmi3 else self.slave.getReal
@@ -65,13 +118,14 @@ class Opened:
         self.slave.doStep(time, size)
 
     def close(self):
-        for method, original in self._patched.items():
+        for owner, method, original in reversed(self._patched):
             if original is None:
-                delattr(self.fmu_class, method)
+                delattr(owner, method)
             else:
-                setattr(self.fmu_class, method, original)
+                setattr(owner, method, original)
         self.slave.terminate()
         self.slave.freeInstance()
+        self.first.freeInstance()
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
@@ -100,7 +154,7 @@ def test_a_plant_step_enters_python_once_and_its_outputs_are_served(opened, name
     served = plant.reals(*PLANT_OUTPUTS, "motor_torque")
     assert plant.entries == Counter(do_step=1), "the set and the get went through Python"
     # What Python computes for the same values, asked of Python itself.
-    instance = next(iter(_instances(plant.fmu_class)))
+    instance = plant.instance
     row = dict(zip(instance._row_names, instance._output_row()))
     assert served == [row[n] for n in PLANT_OUTPUTS] + [2.0]
     assert served[0] != 0.2275, "the step did not move the body"
@@ -110,16 +164,21 @@ def test_a_plant_step_enters_python_once_and_its_outputs_are_served(opened, name
 def test_a_set_makes_a_feedthrough_fmu_compute_its_outputs_once_more(opened, name):
     ground = opened(name)
     ground.entries.clear()
+
+    def computed() -> int:  # by the loader's direct call, or by pythonfmu's get
+        return ground.entries["_loader_refresh"] + ground.entries["read"]
+
     first = ground.reals("ground_height", "ground_compliance")
     again = ground.reals("ground_height")
-    assert ground.entries["read"] == 1, "outputs known since the last get must be served"
+    assert computed() == 1, "outputs known since the last get must be served"
     ground.set_reals(toe_height=0.5)
     moved = ground.reals("ground_height", "toe_height")
-    assert ground.entries["read"] == 2, "a set of an input must make the next get ask Python"
+    assert computed() == 2, "a set of an input must make the next get ask Python"
     assert moved[1] == 0.5 and again == first[:1]
     ground.step(0.0)
     ground.reals("ground_height")
-    assert ground.entries["read"] == 3, "a step must make the next get ask Python"
+    assert computed() == 3, "a step must make the next get ask Python"
+    assert ground.entries["read"] == 0, "the loader's own call did not compute the outputs"
 
 
 @pytest.mark.parametrize("name", ["HopperPlant", "HopperPlant3"])
@@ -135,7 +194,7 @@ def test_a_restored_state_restores_the_inputs_the_host_reads(opened, name):
     assert plant.reals("motor_torque") == [1.5]
     assert plant.reals("body_height") == [0.2275] != stepped
     plant.step(0.0)  # Python stepped with the restored torque, not the one set before
-    instance = next(iter(_instances(plant.fmu_class)))
+    instance = plant.instance
     assert instance.motor_torque == 1.5
     plant.slave.freeFMUState(state)
 
@@ -150,7 +209,8 @@ def test_a_set_of_an_input_with_a_parameter_goes_to_python_and_stays_consistent(
     controller.set_reals(spring_deflection=0.02)
     assert controller.entries["write"] == 1
     torque = controller.reals("motor_torque")
-    instance = next(iter(_instances(controller.fmu_class)))
+    assert controller.entries["_loader_refresh"] == 1
+    instance = controller.instance
     assert instance.spring_deflection == 0.02 and torque == [instance._output().motor_torque]
 
 
@@ -177,9 +237,40 @@ def test_a_table_the_loader_cannot_check_is_not_used(opened, monkeypatch):
     second.step(0.0)
     values = second.reals(*PLANT_OUTPUTS)
     assert second.entries == Counter(write=1, do_step=1, read=1), "a table with a wrong header was served"
+    assert plant.entries["_loader_refresh"] == 0
     plant.set_reals(motor_torque=1.0)
     plant.step(0.0)
     assert plant.reals(*PLANT_OUTPUTS) == values
+
+
+@pytest.mark.parametrize("name", ["HopperPlant", "HopperPlant3"])
+def test_a_refused_step_is_a_discard_whose_message_reaches_the_host(opened, name):
+    plant = opened(name)
+    plant.entries.clear()
+    status, last, flags = plant.raw_step(5.0)  # the plant is at t = 0: refused
+    assert (status, last) == (2, 5.0), "a refused step: a discard, its start the last successful time"
+    assert plant.messages[-1] == (3, f"{name} at t = 5.0 s: doStep from t = 5.0 s but the plant is at t = 0.0 s")
+    status, last, flags = plant.raw_step(0.0)
+    assert (status, last) == (0, 0.001)
+    assert flags in ((), (7, 7, 7)), "pythonfmu3 leaves the event, terminate and early-return flags as they were"
+    assert plant.entries["do_step"] == 2
+
+
+@pytest.mark.parametrize("name", ["HopperPlant", "HopperPlant3"])
+def test_an_exception_in_a_step_is_reported_as_pythonfmu_reports_it(opened, name, monkeypatch):
+    plant = opened(name)
+    calls = []
+
+    def broken(self, current_time, step_size):
+        calls.append(current_time)
+        raise RuntimeError("broken on purpose")
+
+    monkeypatch.setattr(sys.modules["hopper_plant_fmu"].HopperPlant, "do_step", broken)
+    status, _, _ = plant.raw_step(0.0)
+    assert calls == [0.0], "the step was made twice"
+    assert status == 4  # fmiFatal, as pythonfmu gives for any exception
+    assert "[doStep] PyObject_CallMethod" in plant.messages[-1][1]
+    assert "RuntimeError('broken on purpose')" in plant.messages[-1][1]
 
 
 def _instances(fmu_class):
