@@ -147,6 +147,9 @@ class PlantOutputs(NamedTuple):
     stance_peak_force: float
 
 
+_make_outputs = tuple.__new__  # _make_outputs(PlantOutputs, values): values in field order, unchecked
+
+
 class HopperPlant:
     """Hopper mechanics with an exact, event-locating step.
 
@@ -395,25 +398,24 @@ class HopperPlant:
             + 0.5 * force * deflection
             + 0.5 * force * force * ground_compliance
         )
-        return PlantOutputs(
-            body_height=s.body_height,
-            body_velocity=s.body_velocity,
-            motor_angle=s.motor_angle,
-            motor_velocity=s.motor_velocity,
-            spring_deflection=deflection,
-            spring_deflection_rate=rate,
-            spring_force=force,
-            toe_height=toe,
-            in_contact=s.in_contact,
-            applied_motor_torque=torque,
-            motor_power=0.0 if p.motor_locked else tau_a * s.motor_velocity,
-            spring_power=force * rate,
-            spring_bottomed=self._bottomed_in_last_step or deflection >= p.spring_rest_length,
-            ground_deflection=force * ground_compliance,
-            mechanical_energy=energy,
-            motor_work=s.motor_work,
-            actuator_length=actuator,
-            actuator_out_of_travel=not 0.0 <= actuator <= p.actuator_max_length,
-            body_below_ground=s.body_height < ground_height,
-            stance_peak_force=max(self._stance_peak_force, force),
-        )
+        # In PlantOutputs' field order, made by tuple.__new__ (a sixth of the time of a call with
+        # keywords, and this runs at every step of every run).
+        return _make_outputs(PlantOutputs, (
+            s.body_height, s.body_velocity, s.motor_angle, s.motor_velocity,
+            deflection,  # spring_deflection
+            rate,  # spring_deflection_rate
+            force,  # spring_force
+            toe,  # toe_height
+            s.in_contact,
+            torque,  # applied_motor_torque
+            0.0 if p.motor_locked else tau_a * s.motor_velocity,  # motor_power
+            force * rate,  # spring_power
+            self._bottomed_in_last_step or deflection >= p.spring_rest_length,  # spring_bottomed
+            force * ground_compliance,  # ground_deflection
+            energy,  # mechanical_energy
+            s.motor_work,
+            actuator,  # actuator_length
+            not 0.0 <= actuator <= p.actuator_max_length,  # actuator_out_of_travel
+            s.body_height < ground_height,  # body_below_ground
+            max(self._stance_peak_force, force),  # stance_peak_force
+        ))

@@ -452,76 +452,78 @@ class SharedValues:
 
     # -- pythonfmu's calls ----------------------------------------------------------------------
     def do_step(self, *arguments):
-        if self._replay is not None:
-            return self._replayed()
-        table = self._table  # _entered and _left written out: this runs at every step
-        if table is None:
-            return super().do_step(*arguments)
-        if table.bytes[_DIRTY]:
-            table.pull(self)
+        table = self._table  # _called written out: this runs at every step in other hosts
         try:
+            if self._replay is not None:
+                return self._replayed()
+            if table is not None and table.bytes[_DIRTY]:
+                table.pull(self)
             return super().do_step(*arguments)
+        except BaseException:
+            _kept_from_pythonfmu(self)
+            raise
         finally:
-            if not table.feedthrough:
+            if table is not None and not table.feedthrough:
                 table.publish()
 
-    def setup_experiment(self, *arguments, **options):
+    def _called(self, method, *arguments, inputs_changed: bool = False, **options):
+        """``method(*arguments, **options)`` between the table's pull and its publish; what it
+        raises is kept from pythonfmu's extra release (:func:`_kept_from_pythonfmu`)."""
         table = self._entered()
         try:
-            return super().setup_experiment(*arguments, **options)
+            return method(*arguments, **options)
+        except BaseException:
+            _kept_from_pythonfmu(self)
+            raise
         finally:
-            self._left(table)
+            self._left(table, inputs_changed)
+
+    def setup_experiment(self, *arguments, **options):
+        return self._called(super().setup_experiment, *arguments, **options)
 
     def enter_initialization_mode(self):
-        table = self._entered()
-        try:
-            return super().enter_initialization_mode()
-        finally:
-            self._left(table)
+        return self._called(super().enter_initialization_mode)
 
     def exit_initialization_mode(self):
-        table = self._entered()
-        try:
-            return super().exit_initialization_mode()
-        finally:
-            self._left(table)
+        return self._called(super().exit_initialization_mode)
 
     def terminate(self):
-        table = self._entered()
-        try:
-            return super().terminate()
-        finally:
-            self._left(table)
+        return self._called(super().terminate)
 
     def _get_fmu_state(self):
-        table = self._entered()
-        try:
-            return super()._get_fmu_state()
-        finally:
-            self._left(table)
+        return self._called(super()._get_fmu_state)
 
     def _set_fmu_state(self, state) -> None:
-        table = self._entered()
-        try:
-            super()._set_fmu_state(state)
-        finally:
-            self._left(table, inputs_changed=True)
+        return self._called(super()._set_fmu_state, state, inputs_changed=True)
 
     def read(self, group: str, vrs) -> list:
-        if self._replay is not None:
-            return self._replayed()
-        table = self._entered()
-        values = super().read(group, vrs)
+        try:
+            if self._replay is not None:
+                return self._replayed()
+            table = self._entered()
+            values = super().read(group, vrs)
+        except BaseException:
+            _kept_from_pythonfmu(self)
+            raise
         if table is not None and not table.output_vrs.isdisjoint(vrs):
             table.publish()  # computed now from the present inputs: served until they change
         return values
 
     def write(self, group: str, vrs, values) -> None:
-        table = self._entered()
-        try:
-            super().write(group, vrs, values)
-        finally:
-            self._left(table, inputs_changed=True)
+        return self._called(super().write, group, vrs, values, inputs_changed=True)
+
+
+# pythonfmu (0.7) and pythonfmu3 (0.3) release their references to the instance, its class and
+# its log queue when a call raises (PySlaveInstance::handle_py_exception), and again when the
+# instance is freed: one release too many, which frees them while they are still in use (a
+# crash later, in the garbage collector, seen after a raising doStep). Each raise into pythonfmu
+# keeps one more reference to the three here, for the process's life: an instance that raised
+# is not freed at all, rather than freed twice.
+_KEPT_FROM_PYTHONFMU: list = []
+
+
+def _kept_from_pythonfmu(slave) -> None:
+    _KEPT_FROM_PYTHONFMU.append((slave, type(slave), slave._get_log_queue()))
 
 
 def log_error(slave, time: float, message: str) -> None:

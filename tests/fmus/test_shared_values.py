@@ -277,3 +277,49 @@ def _instances(fmu_class):
     import gc
 
     return [o for o in gc.get_objects() if type(o) is fmu_class]
+
+
+_RAISE_THEN_FREE = """
+import gc, sys
+from fmpy import read_model_description, extract
+from fmpy.fmi2 import FMU2Slave
+description = read_model_description(sys.argv[1])
+folder = extract(sys.argv[1])
+def slave():
+    return FMU2Slave(guid=description.guid, unzipDirectory=folder, instanceName="p",
+                     modelIdentifier=description.coSimulation.modelIdentifier)
+kept = slave()
+kept.instantiate()  # holds the library while the others come and go
+fmu_class = sys.modules["hopper_plant_fmi2"].HopperPlant
+before = sys.getrefcount(fmu_class)
+mass = next(v.valueReference for v in description.modelVariables if v.name == "body_mass")
+for round in range(3):
+    failing = slave()
+    failing.instantiate()
+    failing.setupExperiment(startTime=0.0)
+    failing.enterInitializationMode()
+    failing.setReal([mass], [-1.0])
+    try:
+        failing.exitInitializationMode()  # the adapter raises: an invalid parameter
+    except Exception as error:
+        print("refused:", error)
+    failing.fmi2FreeInstance(failing.component)  # free the instance, keep the library
+    for _ in range(5):
+        junk = [[object()] for _ in range(50000)]
+        gc.collect()
+    # Every reference released was one taken: the class is held at least as before.
+    print("references to the FMU class:", before, sys.getrefcount(fmu_class))
+    assert sys.getrefcount(fmu_class) >= before, "the FMU's class was released once too often"
+print("alive")
+"""
+
+
+def test_a_call_that_raises_leaves_the_process_sound_when_the_instance_is_freed(built_fmus):
+    # pythonfmu releases the instance, its class and its log queue once too often after a call
+    # that raises; unguarded, the freed class crashed the garbage collector a little later.
+    import subprocess
+
+    done = subprocess.run([sys.executable, "-c", _RAISE_THEN_FREE, str(built_fmus["HopperPlant"])], capture_output=True,
+                          text=True, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert done.stdout.count("refused:") == 3 and done.stdout.strip().endswith("alive")
