@@ -27,9 +27,9 @@ from fmus.packaging.specs import FMUS
 class Opened:
     """One instance of a built FMU through fmpy, initialized, with its Python entries counted."""
 
-    def __init__(self, path, name: str) -> None:
+    def __init__(self, path, name: str, folder=None) -> None:
         self.description = read_model_description(str(path))
-        self.folder = extract(str(path))
+        self.folder = str(folder) if folder is not None else extract(str(path))
         self.fmi3 = self.description.fmiVersion.startswith("3")
         kind = FMU3Slave if self.fmi3 else FMU2Slave
 
@@ -323,3 +323,33 @@ def test_a_call_that_raises_leaves_the_process_sound_when_the_instance_is_freed(
                           text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stderr[-3000:]
     assert done.stdout.count("refused:") == 3 and done.stdout.strip().endswith("alive")
+
+
+@pytest.mark.parametrize("name", ["HopperPlant", "HopperPlant3", "ForceController"])
+def test_under_pythonfmus_own_binary_the_fmu_shares_nothing_and_gives_the_same_numbers(built_fmus, name, tmp_path):
+    # The FMU with its binary replaced by pythonfmu's library (beside it in pythonfmu/): what a
+    # plain pythonfmu FMU of this adapter would be. No offer, no table: every call goes through
+    # pythonfmu, and the samples are the ones our loader serves.
+    ours = Opened(built_fmus[name], name)
+    plain_folder = tmp_path / "plain"
+    shutil.copytree(ours.folder, plain_folder)
+    platform = "x86_64-linux" if ours.fmi3 else "linux64"
+    binaries = plain_folder / "binaries" / platform
+    shutil.copy2(binaries / "pythonfmu" / f"{name}.so", binaries / f"{name}.so")
+    plain = Opened(built_fmus[name], name, folder=plain_folder)
+    try:
+        assert ours.instance._table is not None and plain.instance._table is None
+        inputs = [v.name for v in ours.description.modelVariables if v.causality == "input" and v.type == "Real"]
+        outputs = [v.name for v in ours.description.modelVariables if v.causality == "output" and v.type == "Real"]
+        for step in range(300):
+            values = {n: 0.002 * ((step * 7 + i) % 11) for i, n in enumerate(inputs)}
+            samples = []
+            for fmu in (ours, plain):  # a master's order: set, get (feedthrough), step, get
+                fmu.set_reals(**values)
+                samples.append(fmu.reals(*outputs))
+                fmu.step(step * 1e-3)
+                samples[-1] += fmu.reals(*outputs)
+            assert samples[0] == samples[1], f"step {step}"
+    finally:
+        plain.close()
+        ours.close()
