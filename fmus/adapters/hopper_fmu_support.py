@@ -15,6 +15,7 @@ from there into real unit definitions, so the unit is written once.
 
 from __future__ import annotations
 
+import _thread
 import functools
 import math
 import re
@@ -242,7 +243,7 @@ _CONVERSIONS = {"Real": float, "Integer": int, "Boolean": bool}
 
 
 # ---- values our loader serves from C (fmus/c/python_shared.c) ---------------------------------
-_OFFER = "hopper_cosim_shared_values"  # the list the loader puts in sys while pythonfmu instantiates
+_OFFER = "hopper_cosim_shared_values"  # in sys: the loaders' offers (a list each) by thread, while pythonfmu instantiates
 _MAGIC, _LAYOUT, _HEADER = 0x56534348, 1, 32
 _DIRTY, _VALID, _FEEDTHROUGH = 20, 21, 22
 _KIND = {"Real": 1, "Integer": 2, "Boolean": 3}
@@ -367,7 +368,8 @@ class SharedValues:
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
-        box = getattr(sys, _OFFER, None)
+        offers = getattr(sys, _OFFER, None)  # by thread: the loader's in this one is for this FMU
+        box = offers.get(_thread.get_ident()) if type(offers) is dict else None
         if type(box) is list and not box:  # the loader is instantiating this FMU
             self._table = self._shared_table()
             box.extend((self._table.bytes, self._loader_step, self._loader_refresh))

@@ -2,8 +2,9 @@
  * The values our loader serves without entering Python (see python_shared.h).
  *
  * The table is a bytearray the adapter makes and leaves, during pythonfmu's instantiation, in
- * a list the loader put at sys.hopper_cosim_shared_values just before (the loader holds the
- * interpreter lock across, so no other instantiation can take it). Its layout, in the byte
+ * a list the loader put just before in the dict sys.hopper_cosim_shared_values, under the key
+ * of its thread (threading.get_ident()), so that an instantiation in another thread finds its
+ * own. Its layout, in the byte
  * order of the machine (both sides are one process), written by the adapter's SharedValues:
  *
  *   0  uint32 magic "HCSV"      12 uint32 where the kinds are     20 uint8 inputs changed (C sets)
@@ -75,6 +76,13 @@ static struct {
     int (*CallableCheck)(void *);
     void *ByteArrayType;
     void *ListType;
+    void *DictType;
+    void *(*DictNew)(void);
+    int (*DictSetItem)(void *, void *, void *);
+    void *(*DictGetItem)(void *, void *);
+    int (*DictDelItem)(void *, void *);
+    void *(*LongFromUnsignedLong)(unsigned long);
+    unsigned long (*ThreadIdent)(void);
 } py;
 static int bound = 0;
 static pthread_once_t binding = PTHREAD_ONCE_INIT;
@@ -103,6 +111,13 @@ static void bind(void) {
     BIND(CallableCheck, "PyCallable_Check");
     BIND(ByteArrayType, "PyByteArray_Type");
     BIND(ListType, "PyList_Type");
+    BIND(DictType, "PyDict_Type");
+    BIND(DictNew, "PyDict_New");
+    BIND(DictSetItem, "PyDict_SetItem");
+    BIND(DictGetItem, "PyDict_GetItem");
+    BIND(DictDelItem, "PyDict_DelItem");
+    BIND(LongFromUnsignedLong, "PyLong_FromUnsignedLong");
+    BIND(ThreadIdent, "PyThread_get_thread_ident");
 #undef BIND
     bound = 1;
 }
@@ -113,17 +128,43 @@ static int python_here(void) {
 }
 
 /* ---- the offer ------------------------------------------------------------------------------ */
+/* The offers in progress, by thread: sys.hopper_cosim_shared_values, a dict made at the first
+ * offer (borrowed; NULL when it cannot be had). With the interpreter lock. */
+static void *offers(void) {
+    void *all = py.SysGetObject(OFFER_NAME);
+    if (all && py.IsInstance(all, py.DictType) == 1) return all;
+    py.ErrClear();
+    all = py.DictNew();
+    if (!all || py.SysSetObject(OFFER_NAME, all) != 0) {
+        py.ErrClear();
+        if (all) py.DecRef(all);
+        return NULL;
+    }
+    py.DecRef(all); /* sys holds it */
+    return py.SysGetObject(OFFER_NAME);
+}
+
+/* This thread's key among the offers: what threading.get_ident() gives its Python code. Each
+ * thread has its own offer, because the interpreter hands its lock to other threads while the
+ * adapter's code runs, even though the loader holds the lock's state across the instantiation:
+ * an offer of one name for every thread was taken by the instantiation in another thread (one
+ * run in 1,320 of two FMUs instantiated at once, in test_parallel_instantiation). */
+static void *thread_key(void) {
+    return py.LongFromUnsignedLong(py.ThreadIdent());
+}
+
 int shared_offer(void) {
     if (!python_here()) return -1;
     int state = py.GILStateEnsure();
-    void *box = py.ListNew(0);
-    if (!box || py.SysSetObject(OFFER_NAME, box) != 0) {
+    void *all = offers(), *key = all ? thread_key() : NULL, *box = key ? py.ListNew(0) : NULL;
+    int offered = box && py.DictSetItem(all, key, box) == 0;
+    if (key) py.DecRef(key);
+    if (box) py.DecRef(box); /* the dict holds it */
+    if (!offered) {
         py.ErrClear();
-        if (box) py.DecRef(box);
         py.GILStateRelease(state);
         return -1;
     }
-    py.DecRef(box); /* sys holds it now */
     return state;
 }
 
@@ -175,7 +216,8 @@ refused:
 Shared *shared_take(int offered) {
     if (offered < 0) return NULL;
     Shared *shared = NULL;
-    void *box = py.SysGetObject(OFFER_NAME); /* borrowed */
+    void *all = offers(), *key = all ? thread_key() : NULL;
+    void *box = key ? py.DictGetItem(all, key) : NULL; /* borrowed */
     long items = box && py.IsInstance(box, py.ListType) == 1 ? py.ListSize(box) : 0;
     if (items == 1 || items == 3) { /* the table, and maybe the adapter's step and refresh */
         void *table = py.ListGetItem(box, 0);
@@ -189,7 +231,10 @@ Shared *shared_take(int offered) {
         }
     }
     py.ErrClear();
-    py.SysSetObject(OFFER_NAME, NULL); /* withdrawn: a later instantiation by another loader finds none */
+    if (key) { /* withdrawn: a later instantiation in this thread by another loader finds none */
+        py.DictDelItem(all, key);
+        py.DecRef(key);
+    }
     py.ErrClear();
     py.GILStateRelease(offered);
     return shared;
