@@ -19,8 +19,8 @@ The trees alternate for ``--rounds`` rounds; the best round of each call is prin
 from __future__ import annotations
 
 import argparse
+import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -64,7 +64,6 @@ Master(prepare_system("soft", "force", stop_time=0.01)).run()
 
 _THROUGH_FMPY = """
 import json, sys, time
-from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 folder, guid, model, steps = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 cycle = json.loads(sys.argv[5])
@@ -128,8 +127,6 @@ def from_c(timer: Path, folder: Path, model: str, guid: str, cycle, steps: int) 
 
 
 def through_fmpy(folder: Path, model: str, guid: str, cycle, steps: int) -> list[float]:
-    import json
-
     plain = [(call, vrs, values) for _, call, vrs, values in cycle]
     done = subprocess.run([sys.executable, "-c", _THROUGH_FMPY, str(folder), guid, model, str(steps), json.dumps(plain)],
                           capture_output=True, text=True, check=False, env={**os.environ, "PYTHONPATH": ""})
@@ -177,7 +174,6 @@ def main() -> None:
                 print(f"{model + ': ' + label:46s} {row[0]:8.2f} {row[1]:8.2f} {row[2]:9.2f} {row[3]:10.2f}", flush=True)
             totals = [sum(best[host, name]) / 1e3 for host in ("C", "fmpy") for name in ("now", "other")]
             print(f"{model + ': the whole step':46s} {totals[0]:8.2f} {totals[1]:8.2f} {totals[2]:9.2f} {totals[3]:10.2f}")
-        shutil.rmtree(work, ignore_errors=True)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 from _common import machine
@@ -70,8 +71,6 @@ def measure(code: str, tree: Path, python: str, build_dir: Path) -> float:
 def ecos_seconds(ecos: Path, ssp: Path, folder: Path, options: list[str]) -> float:
     """Wall time of the ecos command line on ``ssp`` for 10 s at 1 ms, without output, in a
     bare environment (no Python variables: the FMUs' loader brings their CPython in)."""
-    import time
-
     from bench_engines import PARAMETER_SET
 
     command = [str(ecos), "simulate", "--path", str(ssp), "--stepSize", "0.001", "--stopTime", "10.0",

@@ -311,11 +311,6 @@ class SharedTable:
         """``slave``'s input attributes into the table (they were changed in Python)."""
         self._inputs.pack_into(self.bytes, self._inputs_at, *(getattr(slave, name) for name in self._names))
 
-    @property
-    def has_outputs(self) -> bool:
-        """Whether the table holds the outputs (else the inputs only)."""
-        return self._row is not None
-
     def publish(self, row: Sequence | None = None) -> None:
         """The present outputs (``row``, computed now if not given) into the table, for the loader
         to serve until something changes them."""
@@ -425,7 +420,7 @@ class SharedValues:
             if not table.feedthrough:
                 table.publish()
         if outcome is True or outcome is False:
-            return outcome | (_MESSAGES if self.log_queue else 0)
+            return outcome | self._messages()
         self._replay = (None, outcome)
         return _REPLAY | self._messages()
 
@@ -433,9 +428,7 @@ class SharedValues:
         """The outputs computed and published for a get the loader serves: ``_DONE``, or
         ``_REPLAY`` when computing them raised (pythonfmu's get then meets the same error);
         ``_MESSAGES`` added when the adapter logged."""
-        table = self._table
-        if table is None or not table.has_outputs:
-            return 0
+        table = self._table  # the loader asks only for outputs the table holds
         try:
             table.pull(self)
             row = self._row_source()
